@@ -1,0 +1,1 @@
+"""ITS analysis: force histograms, the frame cache and the Rerun view."""

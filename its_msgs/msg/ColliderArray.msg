@@ -1,0 +1,5 @@
+# All colliders of the scene. Published on /its/colliders with transient_local durability
+# whenever one is moved, switched, added or the scene is loaded.
+
+std_msgs/Header header   # stamp: simulation time of the change
+Collider[] colliders     # every collider, enabled or not
