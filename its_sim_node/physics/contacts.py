@@ -1,0 +1,149 @@
+"""Contacts with spheres, cubes and the world bounds (thesis 4.1.3).
+
+A vertex found inside a collider or past a bound is moved onto the surface, loses its inward
+velocity and is constrained along the surface normal (one removed direction in the solver's
+filter). It may slide along the surface; it is released when the force pulling it off the
+surface exceeds the contact release force, or when it slides off a cube face.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .model import Bounds, Cube, Sphere
+
+
+@dataclasses.dataclass(frozen=True)
+class Contacts:
+    """Vertices in contact: (k,) vertex, (k, 3) outward unit normal, (k,) obstacle number.
+
+    Obstacle numbers: colliders by position in the scene's list, then 6 per world bound face
+    (len(colliders) + 2 * axis + (0 lower, 1 upper)). A vertex can touch several obstacles.
+    """
+
+    vertex: np.ndarray
+    normal: np.ndarray
+    obstacle: np.ndarray
+
+    @classmethod
+    def empty(cls) -> "Contacts":
+        return cls(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64))
+
+    @property
+    def count(self) -> int:
+        return len(self.vertex)
+
+    def select(self, keep: np.ndarray) -> "Contacts":
+        return Contacts(self.vertex[keep], self.normal[keep], self.obstacle[keep])
+
+
+def _sphere(x: np.ndarray, sphere: Sphere, held: np.ndarray):
+    """Project onto the sphere those inside it and those held in contact (held True, they
+    slide on the surface); returns (vertex, normal, point)."""
+    d = x - np.asarray(sphere.center)
+    dist = np.linalg.norm(d, axis=1)
+    hit = (dist < sphere.radius) | held
+    hit &= dist > 0.0
+    index = np.flatnonzero(hit)
+    normal = d[index] / dist[index, None]
+    return index, normal, np.asarray(sphere.center) + sphere.radius * normal
+
+
+def _cube(x: np.ndarray, cube: Cube, held: np.ndarray, previous_normal: np.ndarray):
+    """Project onto the nearest face those inside the cube, and keep those held on a face
+    (held True) on it while they are over the face; returns (vertex, normal, point)."""
+    local = x - np.asarray(cube.center)
+    depth = cube.half_size - np.abs(local)  # per axis: > 0 between that pair of faces
+    inside = (depth > 0).all(axis=1)
+    axis = np.where(held, np.argmax(np.abs(previous_normal), axis=1), np.argmin(depth, axis=1))
+    over_face = depth >= 0
+    over_face[np.arange(len(x)), axis] = True
+    index = np.flatnonzero(inside | (held & over_face.all(axis=1)))
+    a = axis[index]
+    sign = np.where(held[index], np.sign(previous_normal[index, a]), np.sign(local[index, a]))
+    sign[sign == 0] = 1.0
+    normal = np.zeros((len(index), 3))
+    normal[np.arange(len(index)), a] = sign
+    point = x[index].copy()
+    point[np.arange(len(index)), a] = np.asarray(cube.center)[a] + sign * cube.half_size
+    return index, normal, point
+
+
+def resolve(x: np.ndarray, v: np.ndarray, contacts: Contacts, colliders, bounds: Bounds | None,
+            *, free: np.ndarray | None = None) -> Contacts:
+    """Find contacts at x, move those vertices onto the surfaces and stop their inward motion.
+
+    x, v: (n, 3) positions [m] and velocities [m/s], changed in place; contacts: those held
+    before (kept while the vertex stays on the surface); free: (n,) bool, False for vertices
+    that take no contact (fully pinned). Returns the contacts now in force.
+    """
+    vertices, normals, obstacles = [], [], []
+    n = len(x)
+    movable = np.ones(n, bool) if free is None else free
+    for number, collider in enumerate(colliders):
+        if not collider.enabled:
+            continue
+        held = np.zeros(n, bool)
+        mine = contacts.obstacle == number
+        held[contacts.vertex[mine]] = True
+        previous = np.zeros((n, 3))
+        previous[contacts.vertex[mine]] = contacts.normal[mine]
+        if isinstance(collider, Sphere):
+            index, normal, point = _sphere(x, collider, held)
+        else:
+            index, normal, point = _cube(x, collider, held, previous)
+        keep = movable[index]
+        index, normal, point = index[keep], normal[keep], point[keep]
+        x[index] = point
+        vertices.append(index), normals.append(normal)
+        obstacles.append(np.full(len(index), number))
+    if bounds is not None:
+        base = len(colliders)
+        for axis in range(3):
+            for side, limit in ((0, bounds.lower[axis]), (1, bounds.upper[axis])):
+                outside = x[:, axis] < limit if side == 0 else x[:, axis] > limit
+                number = base + 2 * axis + side
+                held = np.zeros(n, bool)
+                held[contacts.vertex[contacts.obstacle == number]] = True
+                index = np.flatnonzero((outside | held) & movable)
+                x[index, axis] = limit
+                normal = np.zeros((len(index), 3))
+                normal[:, axis] = 1.0 if side == 0 else -1.0
+                vertices.append(index), normals.append(normal)
+                obstacles.append(np.full(len(index), number))
+    if not vertices:
+        return Contacts.empty()
+    result = Contacts(np.concatenate(vertices).astype(np.int64), np.concatenate(normals),
+                      np.concatenate(obstacles).astype(np.int64))
+    inward = np.einsum("ij,ij->i", v[result.vertex], result.normal)
+    stop = inward < 0
+    np.subtract.at(v, result.vertex[stop], inward[stop, None] * result.normal[stop])
+    return result
+
+
+def release(contacts: Contacts, force: np.ndarray, limit: float) -> Contacts:
+    """Drop the contacts whose vertex is pulled off the surface by more than limit [N]."""
+    if contacts.count == 0:
+        return contacts
+    pull = np.einsum("ij,ij->i", force[contacts.vertex], contacts.normal)
+    return contacts.select(pull <= limit)
+
+
+def penetration_depth(x: np.ndarray, colliders, bounds: Bounds | None) -> float:
+    """The deepest any vertex is inside an enabled collider or past a bound [m]."""
+    depth = 0.0
+    for collider in colliders:
+        if not collider.enabled:
+            continue
+        local = x - np.asarray(collider.center)
+        if isinstance(collider, Sphere):
+            depth = max(depth, float(np.max(collider.radius - np.linalg.norm(local, axis=1))))
+        else:
+            inside = np.min(collider.half_size - np.abs(local), axis=1)
+            depth = max(depth, float(np.max(inside)))
+    if bounds is not None:
+        depth = max(depth, float(np.max(np.asarray(bounds.lower) - x)),
+                    float(np.max(x - np.asarray(bounds.upper))))
+    return max(depth, 0.0)

@@ -1,0 +1,327 @@
+"""Time integration of one experiment: forward Euler and backward Euler, with adaptive steps.
+
+`advance` moves a `State` forward by one frame (the requested time step of simulated time),
+cutting the step where the thesis's adaptive rule asks (4.1.4). Work a scene does not need is
+skipped: no matrix for explicit steps, no bending terms at zero bending constants, no contact
+work without colliders or bounds, no force decomposition unless asked for.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+import scipy.sparse
+
+from . import contacts as contact
+from .forces import discrete_shell_terms, spring_terms
+from .model import Bounds, Material, Model, Settings
+from .system import ConstraintFilter, Scatter, modified_pcg, pair_block_values
+
+AXES = np.eye(3)
+
+
+@dataclasses.dataclass
+class State:
+    """What changes while one experiment runs.
+
+    positions, velocities: (n, 3) [m], [m/s]; time: simulation time [s];
+    time_step: the current adaptive step [s]; contacts: vertices held by a surface;
+    acceleration: (n, 3) dv/h of the last implicit step [m/s^2], the next solve's first guess;
+    frame: frames advanced since the start.
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    time: float
+    time_step: float
+    contacts: contact.Contacts = dataclasses.field(default_factory=contact.Contacts.empty)
+    acceleration: np.ndarray | None = None
+    frame: int = 0
+
+    @classmethod
+    def at_rest(cls, model: Model, settings: Settings) -> "State":
+        x = np.array(model.rest_positions, dtype=float)
+        return cls(x, np.zeros_like(x), 0.0, settings.time_step)
+
+    def copy(self) -> "State":
+        return dataclasses.replace(
+            self, positions=self.positions.copy(), velocities=self.velocities.copy(),
+            acceleration=None if self.acceleration is None else self.acceleration.copy())
+
+
+@dataclasses.dataclass(frozen=True)
+class Control:
+    """User inputs shared by the experiments.
+
+    constrained: (k,) vertices with removed directions; masks: (k,) bits x=1, y=2, z=4;
+    drag_vertex: held vertex or -1; drag_target: its spring's fixed end in this experiment [m];
+    drag_stiffness [N/m].
+    """
+
+    constrained: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
+    masks: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.uint8))
+    drag_vertex: int = -1
+    drag_target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    drag_stiffness: float = 0.0
+
+    def fully_pinned(self, n: int) -> np.ndarray:
+        """(n,) bool: vertices with all three directions removed."""
+        pinned = np.zeros(n, bool)
+        pinned[self.constrained[self.masks == 7]] = True
+        return pinned
+
+
+@dataclasses.dataclass(frozen=True)
+class Environment:
+    """The colliders (spheres and cubes) and the world bounds (None: unbounded)."""
+
+    colliders: tuple = ()
+    bounds: Bounds | None = None
+
+    @property
+    def active(self) -> bool:
+        return self.bounds is not None or any(c.enabled for c in self.colliders)
+
+
+@dataclasses.dataclass(frozen=True)
+class StepReport:
+    """What advancing one frame did.
+
+    step_count: steps taken; rejected_step_count: steps retried with half the step;
+    smallest_step: the smallest step tried [s]; diverged: a step at the floor still exceeded
+    the bounds, or produced non-finite values (then it was not applied);
+    cg_*: the last implicit solve (0, 0.0, True for explicit).
+    """
+
+    step_count: int
+    rejected_step_count: int
+    smallest_step: float
+    diverged: bool
+    cg_iterations: int
+    cg_residual: float
+    cg_converged: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class ForceBreakdown:
+    """Per-vertex forces at one state, (n, 3) each [N]: membrane and bending springs or hinges
+    with their damping; total adds gravity and the drag spring."""
+
+    membrane: np.ndarray
+    bending: np.ndarray
+    total: np.ndarray
+
+
+class _Incidence:
+    """Sparse matrices that sum element forces onto vertices (built once per model)."""
+
+    def __init__(self, model: Model):
+        self._model = model
+
+    @functools.cached_property
+    def edges(self):
+        return _pair_incidence(self._model.vertex_count, self._model.edges)
+
+    @functools.cached_property
+    def bending_springs(self):
+        return _pair_incidence(self._model.vertex_count, self._model.hinges[:, 2:])
+
+    @functools.cached_property
+    def hinges(self):
+        h = self._model.hinges
+        rows = h.ravel()
+        return scipy.sparse.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))),
+                                       shape=(self._model.vertex_count, rows.size))
+
+
+def _pair_incidence(n: int, pairs: np.ndarray):
+    s = len(pairs)
+    rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    cols = np.concatenate([np.arange(s), np.arange(s)])
+    data = np.concatenate([np.ones(s), -np.ones(s)])
+    return scipy.sparse.csr_matrix((data, (rows, cols)), shape=(n, s))
+
+
+@functools.lru_cache(maxsize=8)
+def _helpers(model: Model):
+    """Scatter and incidence structures of a model, built on first use and kept with it."""
+    return (Scatter(model.pattern, model.edges, model.hinges), _Incidence(model))
+
+
+class _Evaluation:
+    """Forces and Jacobian blocks at one (x, v), reused by the retries of a rejected step."""
+
+    def __init__(self, model, material, settings, control, x, v, *, jacobian, decompose):
+        scatter, incidence = _helpers(model)
+        self.model, self.scatter, self.jacobian = model, scatter, jacobian
+        self.masses = model.masses(settings.total_mass)
+        self.v = v
+        clamp = settings.clamp_compression
+        membrane = spring_terms(x, v, model.edges, model.edge_rest_length,
+                                material.membrane_stiffness, material.membrane_damping,
+                                jacobian=jacobian, clamp=clamp)
+        self.membrane = membrane
+        f_membrane = incidence.edges @ membrane.force
+        self.spring_bending = self.hinge_bending = None
+        f_bending = None
+        if material.has_bending and model.hinge_count:
+            if material.bending_model == "spring":
+                self.spring_bending = spring_terms(
+                    x, v, model.hinges[:, 2:], model.hinge_rest_length,
+                    material.bending_stiffness * model.hinge_weight,
+                    material.bending_damping * model.hinge_weight, jacobian=jacobian, clamp=clamp)
+                f_bending = incidence.bending_springs @ self.spring_bending.force
+            else:
+                self.hinge_bending = discrete_shell_terms(
+                    x, v, model.hinges, model.hinge_rest_angle, model.hinge_weight,
+                    material.bending_stiffness, material.bending_damping, jacobian=jacobian)
+                f_bending = incidence.hinges @ self.hinge_bending.force.reshape(-1, 3)
+        total = f_membrane + self.masses[:, None] * np.asarray(settings.gravity)
+        if f_bending is not None:
+            total += f_bending
+        self.drag_vertex, self.drag_stiffness = control.drag_vertex, control.drag_stiffness
+        if self.drag_vertex >= 0:
+            total[self.drag_vertex] -= self.drag_stiffness * (
+                x[self.drag_vertex] - np.asarray(control.drag_target))
+        self.force = total
+        self.breakdown = None
+        if decompose:
+            zero = np.zeros_like(total)
+            self.breakdown = ForceBreakdown(f_membrane, zero if f_bending is None else f_bending,
+                                            total)
+
+    def system(self, h: float):
+        """A = M - h df/dv - h^2 df/dx as a BSR matrix and b = h (f0 + h df/dx v0)
+        (Baraff & Witkin 1998, eq. 15)."""
+        s, v = self.scatter, self.v
+        n = self.model.vertex_count
+        values = np.bincount(s.diagonal, np.repeat(self.masses, 9) * np.tile(AXES.ravel(), n),
+                             minlength=self.model.pattern.block_count * 9)
+        kv = np.zeros_like(v)
+        for terms, index, pairs, incidence in self._spring_sets():
+            combined = h * terms.damping + h * h * terms.stiffness
+            values += np.bincount(index, pair_block_values(-combined), minlength=values.size)
+            kv += incidence @ np.einsum("sij,sj->si", terms.stiffness, v[pairs[:, 0]] - v[pairs[:, 1]])
+        if self.hinge_bending is not None:
+            t = self.hinge_bending
+            g = t.gradient
+            coefficient = h * t.damping + h * h * t.stiffness
+            blocks = coefficient[:, None, None, None, None] * (
+                g[:, :, None, :, None] * g[:, None, :, None, :])
+            values += np.bincount(s.hinges, blocks.reshape(-1), minlength=values.size)
+            rate = np.einsum("hkc,hkc->h", g, v[self.model.hinges])
+            kv += _helpers(self.model)[1].hinges @ (
+                -(t.stiffness * rate)[:, None, None] * g).reshape(-1, 3)
+        if self.drag_vertex >= 0:
+            k = self.drag_stiffness
+            d = self.model.pattern.diagonal[self.drag_vertex] * 9
+            values[d + np.array([0, 4, 8])] += h * h * k
+            kv[self.drag_vertex] -= k * v[self.drag_vertex]
+        b = h * (self.force + h * kv)
+        return self.model.pattern.matrix(values), b.reshape(-1), values
+
+    def _spring_sets(self):
+        _, incidence = _helpers(self.model)
+        yield self.membrane, self.scatter.edges, self.model.edges, incidence.edges
+        if self.spring_bending is not None:
+            yield (self.spring_bending, self.scatter.bending_springs, self.model.hinges[:, 2:],
+                   incidence.bending_springs)
+
+
+def _constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
+    bits = np.array([1, 2, 4], np.uint8)
+    rows, axes = np.nonzero(control.masks[:, None] & bits)
+    vertices = np.concatenate([control.constrained[rows], contacts.vertex])
+    directions = np.concatenate([AXES[axes], contacts.normal])
+    return ConstraintFilter.from_directions(vertices, directions)
+
+
+def force_breakdown(model: Model, material: Material, settings: Settings, control: Control,
+                    state: State) -> ForceBreakdown:
+    """Membrane, bending and total force on every vertex at the state (no Jacobians)."""
+    return _Evaluation(model, material, settings, control, state.positions, state.velocities,
+                       jacobian=False, decompose=True).breakdown
+
+
+def advance(model: Model, material: Material, settings: Settings, environment: Environment,
+            control: Control, state: State) -> StepReport:
+    """Advance the state by one frame of settings.time_step simulated seconds, in place.
+
+    Each step takes min(current step, time left in the frame). With settings.adaptive, a step
+    whose largest free velocity change or position change exceeds its bound is rejected and
+    retried with half the step down to settings.min_time_step; at the floor it is taken and
+    reported as diverged. After an accepted step the current step grows by step_growth toward
+    the requested one. A step that produces non-finite values is never applied.
+    """
+    if not settings.adaptive:
+        state.time_step = settings.time_step
+    state.time_step = min(state.time_step, settings.time_step)
+    pinned = control.fully_pinned(model.vertex_count)
+    collide = environment.active
+    remaining = settings.time_step
+    steps = rejected = 0
+    smallest = state.time_step
+    diverged = False
+    cg = (0, 0.0, True)
+    while remaining > 1e-12 * settings.time_step:
+        x0, v0 = state.positions, state.velocities
+        implicit = settings.integrator == "implicit"
+        evaluation = _Evaluation(model, material, settings, control, x0, v0,
+                                 jacobian=implicit, decompose=False)
+        held = contact.release(state.contacts, evaluation.force, settings.contact_release_force)
+        constraints = _constraint_filter(control, held)
+        prescribed = constraints.removed(-v0).reshape(-1)  # stop removed directions
+        while True:
+            h = min(state.time_step, remaining)
+            smallest = min(smallest, h)
+            if implicit:
+                matrix, b, values = evaluation.system(h)
+                diagonal = values.reshape(-1, 9)[model.pattern.diagonal][:, [0, 4, 8]].reshape(-1)
+                guess = None if state.acceleration is None else (state.acceleration * h).reshape(-1)
+                result = modified_pcg(matrix, b, constraints=constraints, prescribed=prescribed,
+                                      x0=guess, inverse_diagonal=1.0 / diagonal,
+                                      tolerance=settings.cg_tolerance,
+                                      max_iterations=settings.cg_max_iterations)
+                dv = result.x.reshape(-1, 3)
+                v1 = v0 + dv
+                x1 = x0 + h * v1
+                cg = (result.iteration_count, result.residual_norm, result.converged)
+            else:
+                free = constraints.apply(h * evaluation.force / evaluation.masses[:, None])
+                dv = free + prescribed.reshape(-1, 3)
+                v1 = v0 + dv
+                x1 = x0 + h * v0
+            finite = bool(np.isfinite(x1).all() and np.isfinite(v1).all())
+            free_change = dv - prescribed.reshape(-1, 3)
+            too_large = not finite or (
+                _max_norm(free_change) > settings.max_velocity_change
+                or _max_norm(x1 - x0) > settings.max_position_change)
+            if too_large and settings.adaptive and h > settings.min_time_step * (1 + 1e-12):
+                state.time_step = max(h / 2, settings.min_time_step)
+                rejected += 1
+                continue
+            break
+        if too_large:
+            diverged = True
+        if not finite:
+            break
+        if collide:
+            held = contact.resolve(x1, v1, held, environment.colliders, environment.bounds,
+                                   free=~pinned)
+        state.positions, state.velocities = x1, v1
+        state.contacts = held
+        if implicit:
+            state.acceleration = dv / h
+        state.time += h
+        remaining -= h
+        steps += 1
+        if settings.adaptive and not too_large:
+            state.time_step = min(settings.time_step, state.time_step * settings.step_growth)
+    state.frame += 1
+    return StepReport(steps, rejected, smallest, diverged, *cg)
+
+
+def _max_norm(a: np.ndarray) -> float:
+    return float(np.sqrt(np.max(np.einsum("ij,ij->i", a, a)))) if len(a) else 0.0

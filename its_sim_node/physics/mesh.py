@@ -1,0 +1,298 @@
+"""Triangle meshes: loading (Hoppe `.m`, OBJ, PLY), validation and the topology the forces need.
+
+A `Mesh` is plain data: vertex positions and triangles. `load_mesh` reads a file, `validate`
+rejects what the simulation cannot run on, and `Topology` derives the edges (membrane springs)
+and hinges (pairs of adjacent triangles, for bending) once per mesh.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import re
+
+import numpy as np
+
+POWDER_BLUE = (176 / 255, 224 / 255, 230 / 255)
+
+
+class MeshError(ValueError):
+    """A mesh file or mesh array that cannot be simulated; the message names where and why."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Mesh:
+    """A triangle mesh.
+
+    positions: (n, 3) float64 vertex positions [m]
+    triangles: (m, 3) int64 vertex indices, counter-clockwise seen from the front
+    color: linear RGB in [0, 1] (the thesis's powder blue unless the file gives one)
+    source: where the mesh came from, for messages and recordings
+    """
+
+    positions: np.ndarray
+    triangles: np.ndarray
+    color: tuple[float, float, float] = POWDER_BLUE
+    source: str = "<array>"
+
+    @property
+    def vertex_count(self) -> int:
+        return len(self.positions)
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.triangles)
+
+    def transformed(self, *, rotation: np.ndarray | None = None,
+                    translation=(0.0, 0.0, 0.0)) -> "Mesh":
+        """The mesh rotated by the (3, 3) matrix `rotation`, then translated [m]."""
+        x = self.positions if rotation is None else self.positions @ np.asarray(rotation).T
+        return dataclasses.replace(self, positions=x + np.asarray(translation, float))
+
+
+def rotation_from_degrees(angles) -> np.ndarray:
+    """Rotation matrix of rotations about x, then y, then z, by `angles` [deg]."""
+    rx, ry, rz = np.radians(np.asarray(angles, float))
+    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
+    x = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    y = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    z = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return z @ y @ x
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+MESH_SUFFIXES = (".m", ".obj", ".ply")
+
+
+def load_mesh(path) -> Mesh:
+    """Read and validate a mesh file: Hoppe `.m`, `.obj` or `.ply` (by suffix)."""
+    path = pathlib.Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise MeshError(f"{path}: unknown mesh format {suffix!r}; allowed: {', '.join(MESH_SUFFIXES)}")
+    try:
+        text_or_none = path.read_text() if suffix == ".m" else None
+    except (OSError, UnicodeDecodeError) as error:
+        raise MeshError(f"{path}: cannot read: {error}") from None
+    mesh = parse_hoppe(text_or_none, source=str(path)) if suffix == ".m" else _read_meshio(path)
+    validate(mesh)
+    return mesh
+
+
+_ATTRIBUTES = re.compile(r"\{(.*)\}\s*$")
+_RGB = re.compile(r"rgb=\(\s*([^)]*)\)")
+
+
+def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
+    """Parse Hugues Hoppe's `.m` format.
+
+    `Vertex id x y z {attrs}` and `Face id v1 v2 v3 {attrs}` lines define the mesh; ids are any
+    positive integers in any order. `Corner` and `Edge` lines (per-corner and per-edge
+    attributes) and `#` comments are accepted and carry nothing the simulation uses. A vertex
+    attribute `rgb=(r g b)` colours the mesh (the mean over the vertices that have one).
+    """
+    vertex_rows: dict[int, int] = {}
+    positions: list[tuple[float, float, float]] = []
+    colors: list[tuple[float, float, float]] = []
+    faces: list[tuple[int, int, int, int]] = []  # (line number, id1, id2, id3)
+    face_ids: set[int] = set()
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        where = f"{source}:{number}"
+        attributes = ""
+        match = _ATTRIBUTES.search(line)
+        if match:
+            attributes, line = match.group(1), line[: match.start()].strip()
+        keyword, *fields = line.split()
+        if keyword == "Vertex":
+            if len(fields) != 4:
+                raise MeshError(f"{where}: expected 'Vertex id x y z', got {raw.strip()!r}")
+            vid = _positive_id(fields[0], where, "vertex")
+            if vid in vertex_rows:
+                raise MeshError(f"{where}: vertex id {vid} defined twice")
+            try:
+                xyz = tuple(float(f) for f in fields[1:])
+            except ValueError:
+                raise MeshError(f"{where}: vertex {vid} coordinates are not numbers: "
+                                f"{' '.join(fields[1:])!r}") from None
+            if not np.all(np.isfinite(xyz)):
+                raise MeshError(f"{where}: vertex {vid} has a non-finite coordinate {xyz}")
+            vertex_rows[vid] = len(positions)
+            positions.append(xyz)
+            rgb = _RGB.search(attributes)
+            if rgb:
+                try:
+                    colors.append(tuple(float(c) for c in rgb.group(1).split()))
+                except ValueError:
+                    raise MeshError(f"{where}: rgb attribute is not three numbers: "
+                                    f"{rgb.group(0)!r}") from None
+                if len(colors[-1]) != 3:
+                    raise MeshError(f"{where}: rgb attribute needs three numbers, got {rgb.group(0)!r}")
+        elif keyword == "Face":
+            if len(fields) < 1:
+                raise MeshError(f"{where}: expected 'Face id v1 v2 v3', got {raw.strip()!r}")
+            fid = _positive_id(fields[0], where, "face")
+            if len(fields) != 4:
+                raise MeshError(f"{where}: face {fid} has {len(fields) - 1} vertices; "
+                                "only triangles are allowed")
+            if fid in face_ids:
+                raise MeshError(f"{where}: face id {fid} defined twice")
+            face_ids.add(fid)
+            faces.append((number, *(_positive_id(f, where, "vertex") for f in fields[1:])))
+        elif keyword in ("Corner", "Edge"):
+            continue
+        else:
+            raise MeshError(f"{where}: unknown line type {keyword!r}; "
+                            "allowed: Vertex, Face, Corner, Edge, # comments")
+    if not faces:
+        raise MeshError(f"{source}: no Face lines; a mesh needs at least one triangle")
+    triangles = np.empty((len(faces), 3), np.int64)
+    for row, (number, *ids) in enumerate(faces):
+        for column, vid in enumerate(ids):
+            if vid not in vertex_rows:
+                raise MeshError(f"{source}:{number}: face refers to vertex id {vid}, "
+                                "which no Vertex line defines")
+            triangles[row, column] = vertex_rows[vid]
+    color = tuple(np.clip(np.mean(colors, axis=0), 0.0, 1.0)) if colors else POWDER_BLUE
+    return Mesh(np.array(positions, float), triangles, tuple(float(c) for c in color), source)
+
+
+def _positive_id(field: str, where: str, kind: str) -> int:
+    try:
+        value = int(field)
+    except ValueError:
+        raise MeshError(f"{where}: {kind} id {field!r} is not an integer") from None
+    if value < 1:
+        raise MeshError(f"{where}: {kind} id {value} must be a positive integer")
+    return value
+
+
+def _read_meshio(path: pathlib.Path) -> Mesh:
+    import meshio  # only needed for OBJ/PLY
+
+    try:
+        data = meshio.read(path)
+    except Exception as error:  # meshio raises many types (ReadError, ValueError, IndexError)
+        raise MeshError(f"{path}: cannot read as {path.suffix[1:].upper()}: {error}") from None
+    other = sorted({block.type for block in data.cells} - {"triangle", "vertex", "line"})
+    if other:
+        raise MeshError(f"{path}: has {', '.join(other)} faces; only triangles are allowed")
+    blocks = [block.data for block in data.cells if block.type == "triangle"]
+    if not blocks:
+        raise MeshError(f"{path}: contains no triangles")
+    return Mesh(np.asarray(data.points, float)[:, :3].copy(),
+                np.concatenate(blocks).astype(np.int64), POWDER_BLUE, str(path))
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation
+
+
+def validate(mesh: Mesh) -> None:
+    """Raise MeshError for anything the simulation cannot run on.
+
+    Non-finite coordinates, indices out of range, degenerate (repeated vertex or zero area) and
+    duplicate triangles, edges shared by more than two triangles, and vertices no triangle uses
+    (they would have no mass).
+    """
+    x, t, src = mesh.positions, mesh.triangles, mesh.source
+    if x.ndim != 2 or x.shape[1] != 3 or len(x) == 0:
+        raise MeshError(f"{src}: positions must be an (n, 3) array with n > 0, got shape {x.shape}")
+    if t.ndim != 2 or t.shape[1] != 3 or len(t) == 0:
+        raise MeshError(f"{src}: triangles must be an (m, 3) array with m > 0, got shape {t.shape}")
+    bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
+    if bad.size:
+        raise MeshError(f"{src}: vertex {bad[0]} has a non-finite coordinate {x[bad[0]].tolist()}")
+    bad = np.flatnonzero((t < 0).any(axis=1) | (t >= len(x)).any(axis=1))
+    if bad.size:
+        raise MeshError(f"{src}: face {bad[0]} refers to vertex {t[bad[0]].tolist()}, "
+                        f"allowed indices are 0..{len(x) - 1}")
+    repeated = (t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])
+    area = triangle_areas(x, t)
+    scale = max(np.ptp(x, axis=0).max(), 1e-300)
+    degenerate = repeated | (area <= 1e-12 * scale * scale)
+    if degenerate.any():
+        f = int(np.flatnonzero(degenerate)[0])
+        raise MeshError(f"{src}: face {f} (vertices {t[f].tolist()}) is degenerate "
+                        f"(area {area[f]:.3g} m^2); every triangle needs three distinct, "
+                        "non-collinear vertices")
+    keys = np.sort(t, axis=1)
+    _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
+    if (counts > 1).any():
+        dup = keys[first[counts > 1][0]]
+        faces = np.flatnonzero((keys == dup).all(axis=1))
+        raise MeshError(f"{src}: faces {faces.tolist()} are the same triangle {dup.tolist()}; "
+                        "duplicate triangles are not allowed")
+    edges, edge_faces = _edge_faces(t)
+    counts = np.bincount(edge_faces[0], minlength=len(edges))
+    if (counts > 2).any():
+        e = int(np.flatnonzero(counts > 2)[0])
+        faces = edge_faces[1][edge_faces[0] == e]
+        raise MeshError(f"{src}: edge {edges[e].tolist()} is shared by faces {faces.tolist()}; "
+                        "a manifold mesh has at most two faces per edge")
+    unused = np.setdiff1d(np.arange(len(x)), t.ravel())
+    if unused.size:
+        raise MeshError(f"{src}: vertex {unused[0]} belongs to no triangle "
+                        f"({unused.size} such vertices); remove unused vertices")
+
+
+def triangle_areas(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(m,) triangle areas [m^2]."""
+    return 0.5 * np.linalg.norm(np.cross(x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]]), axis=1)
+
+
+def _edge_faces(t: np.ndarray):
+    """Unique edges (lower index first) and, for every triangle side, (edge id, face id)."""
+    sides = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    sides.sort(axis=1)
+    edges, inverse = np.unique(sides, axis=0, return_inverse=True)
+    faces = np.tile(np.arange(len(t)), 3)
+    return edges, (inverse.ravel(), faces)
+
+
+# ---------------------------------------------------------------------------------------------
+# Topology
+
+
+@dataclasses.dataclass(frozen=True)
+class Topology:
+    """What the forces need from a mesh's connectivity, derived once.
+
+    edges: (e, 2) unique edges, lower index first (membrane springs)
+    hinges: (h, 4) per interior edge [i, j, a, b]: the edge (i, j), the vertex a opposite it
+        in one triangle and b in the other (bending across the edge)
+    """
+
+    edges: np.ndarray
+    hinges: np.ndarray
+
+    @classmethod
+    def of(cls, mesh: Mesh) -> "Topology":
+        t = mesh.triangles
+        edges, (edge_of_side, face_of_side) = _edge_faces(t)
+        corner = np.concatenate([t[:, 2], t[:, 0], t[:, 1]])  # the vertex opposite each side
+        order = np.argsort(edge_of_side, kind="stable")
+        e_sorted = edge_of_side[order]
+        pair = np.flatnonzero(e_sorted[1:] == e_sorted[:-1])  # sides sharing an edge
+        first, second = order[pair], order[pair + 1]
+        hinge_edges = edges[edge_of_side[first]]
+        hinges = np.column_stack([hinge_edges, corner[first], corner[second]])
+        return cls(_frozen(edges.astype(np.int64)), _frozen(hinges.astype(np.int64)))
+
+    @property
+    def edge_count(self) -> int:
+        return len(self.edges)
+
+    @property
+    def hinge_count(self) -> int:
+        return len(self.hinges)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a

@@ -1,0 +1,279 @@
+"""Several experiments of one mesh, stepped together (thesis 3.2, 4.2.3).
+
+Each experiment has its own `Material` and `State`; they share the `Model`, the `Settings`,
+the colliders and bounds, and the user's controls: a pin or a drag applies to the same vertex
+in every experiment, the drag target carried into each experiment by its offset from the
+grabbed vertex.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .integrator import (Control, Environment, ForceBreakdown, State, StepReport, advance,
+                         force_breakdown)
+from .mesh import Mesh
+from .model import Bounds, Cube, Material, Model, ParameterError, Settings, Sphere
+
+
+class ControlError(ValueError):
+    """A pin, drag or experiment request that names something that does not exist."""
+
+
+@dataclasses.dataclass
+class Experiment:
+    """One experiment: its name, material, state and the report of its last frame."""
+
+    name: str
+    material: Material
+    state: State
+    report: StepReport | None = None
+
+
+@dataclasses.dataclass
+class _Drag:
+    vertex: int
+    anchors: np.ndarray  # (experiments, 3) each experiment's vertex position at grab time [m]
+    offset: np.ndarray  # target - anchor of the experiment the target is given in [m]
+    stiffness: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Snapshot:
+    """Everything needed to continue exactly from a frame: states, materials, settings,
+    colliders, pins and drag."""
+
+    states: tuple
+    materials: tuple
+    settings: Settings
+    colliders: tuple
+    bounds: Bounds | None
+    pins: tuple
+    drag: _Drag | None
+
+
+class Simulation:
+    """Experiments of one mesh under shared settings, colliders and controls.
+
+    mesh: the Mesh (or a built Model); experiments: {name: Material}, in order;
+    colliders: Sphere and Cube objects; bounds: the world box or None.
+    """
+
+    def __init__(self, mesh: Mesh | Model, experiments: dict[str, Material],
+                 settings: Settings | None = None, *, colliders=(), bounds: Bounds | None = None):
+        self.model = mesh if isinstance(mesh, Model) else Model.build(mesh)
+        if not experiments:
+            raise ParameterError("a simulation needs at least one experiment")
+        self.settings = settings or Settings()
+        self.colliders = tuple(colliders)
+        _check_collider_names(self.colliders)
+        self.bounds = bounds
+        self.experiments = [Experiment(name, material, State.at_rest(self.model, self.settings))
+                            for name, material in experiments.items()]
+        self._pins: dict[int, int] = {}
+        self._drag: _Drag | None = None
+        self._initial = self.save()
+
+    # -- stepping --------------------------------------------------------------------------
+
+    def step(self) -> list[StepReport]:
+        """Advance every experiment by one frame (settings.time_step simulated seconds)."""
+        environment = Environment(self.colliders, self.bounds)
+        reports = []
+        for index, experiment in enumerate(self.experiments):
+            experiment.report = advance(self.model, experiment.material, self.settings,
+                                        environment, self.control(index), experiment.state)
+            reports.append(experiment.report)
+        return reports
+
+    def control(self, index: int) -> Control:
+        """The controls as experiment `index` sees them."""
+        vertices = np.array(sorted(self._pins), np.int64)
+        masks = np.array([self._pins[v] for v in vertices], np.uint8)
+        if self._drag is None:
+            return Control(vertices, masks)
+        drag = self._drag
+        target = tuple(drag.anchors[index] + drag.offset)
+        return Control(vertices, masks, drag.vertex, target, drag.stiffness)
+
+    def forces(self, index: int) -> ForceBreakdown:
+        """Membrane, bending and total forces of experiment `index` at its current state."""
+        experiment = self.experiments[self.experiment_index(index)]
+        return force_breakdown(self.model, experiment.material, self.settings,
+                               self.control(self.experiment_index(index)), experiment.state)
+
+    # -- controls ----------------------------------------------------------------------------
+
+    def experiment_index(self, key: int | str) -> int:
+        """The position of an experiment given by position or name."""
+        names = [e.name for e in self.experiments]
+        if isinstance(key, str):
+            if key not in names:
+                raise ControlError(f"unknown experiment {key!r}; experiments: {', '.join(names)}")
+            return names.index(key)
+        if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or not (
+                0 <= key < len(names)):
+            raise ControlError(f"experiment {key!r} out of range; allowed 0..{len(names) - 1} "
+                               f"or a name: {', '.join(names)}")
+        return int(key)
+
+    def _vertex(self, vertex) -> int:
+        n = self.model.vertex_count
+        if isinstance(vertex, bool) or not isinstance(vertex, (int, np.integer)) or not (
+                0 <= vertex < n):
+            raise ControlError(f"vertex {vertex!r} does not exist; allowed 0..{n - 1}")
+        return int(vertex)
+
+    @property
+    def pins(self) -> dict[int, int]:
+        """{vertex: removed-direction mask (x=1, y=2, z=4)}."""
+        return dict(self._pins)
+
+    def pin(self, vertex: int, mask: int = 7) -> None:
+        """Remove the masked directions of a vertex in every experiment (7: fully pinned).
+
+        Its velocity along them is stopped at the next step; along the free ones it moves on.
+        """
+        vertex = self._vertex(vertex)
+        if isinstance(mask, bool) or not isinstance(mask, (int, np.integer)) or not 1 <= mask <= 7:
+            raise ControlError(f"dof mask {mask!r} invalid; allowed 1..7 (x=1, y=2, z=4 summed)")
+        self._pins[vertex] = int(mask)
+
+    def unpin(self, vertex: int) -> None:
+        vertex = self._vertex(vertex)
+        if vertex not in self._pins:
+            raise ControlError(f"vertex {vertex} is not pinned; pinned: "
+                               f"{sorted(self._pins) or 'none'}")
+        del self._pins[vertex]
+
+    def grab(self, vertex: int, target, *, experiment: int | str = 0,
+             stiffness: float | None = None) -> None:
+        """Attach the drag spring (zero rest length) from `vertex` to `target` [m], given in
+        the frame of `experiment`; every experiment gets the same offset from its own vertex."""
+        vertex = self._vertex(vertex)
+        index = self.experiment_index(experiment)
+        target = _finite_point(target)
+        k = self.settings.drag_stiffness if stiffness in (None, 0) else float(stiffness)
+        if not np.isfinite(k) or k <= 0:
+            raise ControlError(f"drag stiffness = {stiffness!r} N/m; must be finite and > 0")
+        anchors = np.array([e.state.positions[vertex] for e in self.experiments])
+        self._drag = _Drag(vertex, anchors, target - anchors[index], k)
+        self._drag_frame = index
+
+    def move_drag(self, target, *, experiment: int | str | None = None) -> None:
+        """Move the drag spring's fixed end to `target` [m] in the grabbing experiment's frame."""
+        if self._drag is None:
+            raise ControlError("no vertex is being dragged; grab one first")
+        index = self._drag_frame if experiment is None else self.experiment_index(experiment)
+        self._drag.offset = _finite_point(target) - self._drag.anchors[index]
+
+    def release(self) -> None:
+        self._drag = None
+
+    @property
+    def drag(self):
+        """(vertex, stiffness) of the drag spring or None."""
+        return None if self._drag is None else (self._drag.vertex, self._drag.stiffness)
+
+    # -- parameters --------------------------------------------------------------------------
+
+    def set_material(self, experiment: int | str, **changes) -> None:
+        """Change an experiment's material constants between steps (validated first)."""
+        index = self.experiment_index(experiment)
+        exp = self.experiments[index]
+        _check_fields(Material, changes)
+        exp.material = dataclasses.replace(exp.material, **changes)
+
+    def set_settings(self, **changes) -> None:
+        """Change global settings between steps (validated first; motion is not disturbed)."""
+        _check_fields(Settings, changes)
+        self.settings = dataclasses.replace(self.settings, **changes)
+
+    def set_collider(self, name: str, **changes) -> None:
+        """Move (center) or switch (enabled) a collider, or resize it."""
+        names = [c.name for c in self.colliders]
+        if name not in names:
+            raise ControlError(f"unknown collider {name!r}; colliders: {', '.join(names) or 'none'}")
+        i = names.index(name)
+        _check_fields(type(self.colliders[i]), changes, forbidden=("name",))
+        colliders = list(self.colliders)
+        colliders[i] = dataclasses.replace(colliders[i], **changes)
+        self.colliders = tuple(colliders)
+
+    def set_bounds(self, bounds: Bounds | None) -> None:
+        self.bounds = bounds
+
+    # -- reset, save, restore ----------------------------------------------------------------
+
+    def save(self) -> Snapshot:
+        """An exact copy of everything that determines the next frames."""
+        drag = None if self._drag is None else dataclasses.replace(
+            self._drag, anchors=self._drag.anchors.copy(), offset=self._drag.offset.copy())
+        return Snapshot(tuple(e.state.copy() for e in self.experiments),
+                        tuple(e.material for e in self.experiments), self.settings,
+                        self.colliders, self.bounds, tuple(sorted(self._pins.items())),
+                        drag)
+
+    def restore(self, snapshot: Snapshot, *, parameters: bool = True) -> None:
+        """Continue exactly from a snapshot; parameters=False keeps the current materials,
+        settings, colliders and controls and takes only the states (thesis 7: resume a past
+        frame with the current parameters)."""
+        if len(snapshot.states) != len(self.experiments):
+            raise ControlError(f"snapshot has {len(snapshot.states)} experiments, the "
+                               f"simulation {len(self.experiments)}")
+        for experiment, state in zip(self.experiments, snapshot.states):
+            if state.positions.shape != (self.model.vertex_count, 3):
+                raise ControlError(f"snapshot state has shape {state.positions.shape}, the mesh "
+                                   f"needs ({self.model.vertex_count}, 3)")
+            experiment.state = state.copy()
+            if not parameters:
+                experiment.state.time_step = min(state.time_step, self.settings.time_step)
+        if parameters:
+            for experiment, material in zip(self.experiments, snapshot.materials):
+                experiment.material = material
+            self.settings, self.colliders, self.bounds = (snapshot.settings, snapshot.colliders,
+                                                          snapshot.bounds)
+            self._pins = dict(snapshot.pins)
+            self._drag = None if snapshot.drag is None else dataclasses.replace(
+                snapshot.drag, anchors=snapshot.drag.anchors.copy(),
+                offset=snapshot.drag.offset.copy())
+
+    def reset(self) -> None:
+        """Back to the initial conditions: rest positions, no motion, the initial pins and
+        parameters (those given at construction)."""
+        self.restore(self._initial)
+        for experiment in self.experiments:
+            experiment.report = None
+
+    def mark_initial(self) -> None:
+        """Make the present state, parameters and controls what reset returns to."""
+        self._initial = self.save()
+
+
+def _finite_point(point) -> np.ndarray:
+    try:
+        p = np.asarray(point, float).reshape(3)
+    except (TypeError, ValueError):
+        raise ControlError(f"point {point!r} must be three numbers [m]") from None
+    if not np.isfinite(p).all():
+        raise ControlError(f"point {p.tolist()} must be finite [m]")
+    return p
+
+
+def _check_fields(cls, changes: dict, *, forbidden=()) -> None:
+    fields = {f.name for f in dataclasses.fields(cls)} - set(forbidden)
+    unknown = sorted(set(changes) - fields)
+    if unknown:
+        raise ParameterError(f"unknown {cls.__name__.lower()} parameter {unknown[0]!r}; "
+                             f"allowed: {', '.join(sorted(fields))}")
+
+
+def _check_collider_names(colliders) -> None:
+    names = [c.name for c in colliders]
+    for c in colliders:
+        if not isinstance(c, (Sphere, Cube)):
+            raise ParameterError(f"collider {c!r} is neither a Sphere nor a Cube")
+    if len(set(names)) != len(names):
+        raise ParameterError(f"collider names must be unique, got {names}")

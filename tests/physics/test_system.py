@@ -1,0 +1,103 @@
+"""The implicit system: A symmetric positive definite, the constraint filter, and the modified
+CG equal to a dense constrained solve."""
+
+import numpy as np
+import pytest
+
+from its_sim_node.physics import Control, Material, Settings, generators
+from its_sim_node.physics.integrator import _constraint_filter, _Evaluation
+from its_sim_node.physics.contacts import Contacts
+from its_sim_node.physics.model import Model
+from its_sim_node.physics.system import ConstraintFilter, modified_pcg
+
+
+def _system(model, material, x, v, h, *, clamp=True, control=Control()):
+    settings = Settings(clamp_compression=clamp)
+    evaluation = _Evaluation(model, material, settings, control, x, v, jacobian=True,
+                             decompose=False)
+    matrix, b, _ = evaluation.system(h)
+    return matrix.toarray(), b
+
+
+@pytest.fixture
+def crushed():
+    """A sheet squeezed to 60 % in x and randomly perturbed: springs in compression."""
+    rng = np.random.default_rng(7)
+    model = Model.build(generators.sheet(columns=5))
+    x = np.array(model.rest_positions) * [0.6, 1.0, 1.0] + rng.normal(scale=0.02, size=(25, 3))
+    v = rng.normal(size=(25, 3))
+    return model, x, v
+
+
+@pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
+def test_system_matrix_is_symmetric_positive_definite_with_clamp(crushed, bending):
+    model, x, v = crushed
+    A, _ = _system(model, Material(1e4, 1.0, 50.0, 0.1, bending), x, v, 0.05)
+    np.testing.assert_allclose(A, A.T, atol=1e-9)
+    assert np.linalg.eigvalsh(A).min() > 0
+
+
+def test_system_matrix_turns_indefinite_without_clamp(crushed):
+    model, x, v = crushed
+    A, _ = _system(model, Material(1e5, 0.0, 0.0, 0.0), x, v, 0.05, clamp=False)
+    assert np.linalg.eigvalsh(A).min() < 0
+
+
+def test_filter_projects_out_removed_directions():
+    vertices = np.array([4, 1, 4, 4, 9, 9])
+    directions = np.array([[1, 0, 0], [0, 0, 2], [1, 1, 0], [5, 5, 0], [0, 1, 1], [0, 1, 1]],
+                          float)
+    S = ConstraintFilter.from_directions(vertices, directions)
+    np.testing.assert_array_equal(S.index, [1, 4, 9])
+    ranks = [round(np.trace(P)) for P in S.projector]
+    assert ranks == [2, 1, 2]  # vertex 4: x and the new part of (1,1,0); (5,5,0) adds nothing
+    for P in S.projector:
+        np.testing.assert_allclose(P @ P, P, atol=1e-12)
+        np.testing.assert_allclose(P, P.T, atol=1e-12)
+    np.testing.assert_allclose(S.projector[1], np.diag([0, 0, 1]), atol=1e-12)
+
+
+def _dense_constrained_solve(A, b, S, z):
+    """x with S(A x - b) = 0 and (I - S) x = (I - S) z, from a basis of the free space."""
+    n = len(b)
+    full = np.eye(n)
+    for k, P in zip(S.index, S.projector):
+        full[3 * k:3 * k + 3, 3 * k:3 * k + 3] = P
+    w, U = np.linalg.eigh(full)
+    Q = U[:, w > 0.5]
+    zr = z - full @ z
+    y = np.linalg.solve(Q.T @ A @ Q, Q.T @ (b - A @ zr))
+    return Q @ y + zr
+
+
+@pytest.mark.parametrize("prescribed", [False, True])
+def test_modified_cg_equals_dense_constrained_solve(crushed, prescribed):
+    model, x, v = crushed
+    rng = np.random.default_rng(11)
+    control = Control(np.array([0, 4, 12]), np.array([7, 1, 6], np.uint8))
+    contacts = Contacts(np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]),
+                        np.array([0, 0]))
+    S = _constraint_filter(control, contacts)
+    A, b = _system(model, Material(1e4, 1.0, 50.0, 0.1), x, v, 0.02)
+    z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
+    result = modified_pcg(A, b, constraints=S, prescribed=z,
+                          inverse_diagonal=1.0 / np.diag(A), tolerance=1e-12,
+                          max_iterations=1000)
+    assert result.converged
+    expected = _dense_constrained_solve(A, b, S, z)
+    np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
+    np.testing.assert_allclose(S.removed(result.x), S.removed(z), atol=1e-14)
+
+
+def test_modified_cg_reports_iterations_residual_and_nonconvergence(crushed):
+    model, x, v = crushed
+    A, b = _system(model, Material(1e4, 1.0, 50.0, 0.1), x, v, 0.02)
+    S = ConstraintFilter.none()
+    short = modified_pcg(A, b, constraints=S, tolerance=1e-12, max_iterations=3)
+    assert (short.iteration_count, short.converged) == (3, False)
+    assert short.residual_norm > 1e-12
+    full = modified_pcg(A, b, constraints=S, tolerance=1e-10, max_iterations=1000)
+    assert full.converged and full.residual_norm <= 1e-10
+    assert np.linalg.norm(b - A @ full.x) <= 1e-10 * np.linalg.norm(b) * 1.0001
+    warm = modified_pcg(A, b, constraints=S, x0=full.x, tolerance=1e-10, max_iterations=1000)
+    assert warm.iteration_count == 0
