@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 _I3 = np.eye(3)
+_TINY = 1e-9  # relative size below which an edge or triangle is treated as collapsed
 
 
 def _norm(a: np.ndarray) -> np.ndarray:
@@ -51,7 +52,9 @@ def spring_terms(x, v, pairs, rest_length, stiffness, damping, *, jacobian: bool
     """
     p, q = pairs[:, 0], pairs[:, 1]
     d = x[p] - x[q]
-    length = _norm(d)
+    # A contact projection can put two vertices on one point; then u = 0 (no direction, no
+    # force) instead of 0/0, and the neighbours' forces pull them apart.
+    length = np.maximum(_norm(d), _TINY * rest_length)
     u = d / length[:, None]
     rate = _dot(v[p] - v[q], u)
     force = -(stiffness * (length - rest_length) + damping * rate)[:, None] * u
@@ -92,17 +95,20 @@ def hinge_geometry(x: np.ndarray, hinges: np.ndarray) -> HingeGeometry:
     i, j, a, b = hinges.T
     xi, xj, xa, xb = x[i], x[j], x[a], x[b]
     e = xj - xi
-    e_length = _norm(e)
+    # collapsed edges or triangles (see spring_terms) get a tiny finite size, not 0/0
+    scale = _norm(xa - xi) + _norm(xb - xi) + _norm(e)
+    e_length = np.maximum(_norm(e), np.maximum(_TINY * scale, np.finfo(float).tiny))
     n1 = np.cross(xa - xi, xa - xj)
     n2 = np.cross(xb - xj, xb - xi)
-    n1_sq, n2_sq = _dot(n1, n1), _dot(n2, n2)
-    n_norm = np.sqrt(n1_sq * n2_sq)
+    floor = np.maximum((_TINY * scale) ** 4, np.finfo(float).tiny)  # four vertices in one point
+    n1_sq, n2_sq = np.maximum(_dot(n1, n1), floor), np.maximum(_dot(n2, n2), floor)
+    n_norm = np.sqrt(n1_sq) * np.sqrt(n2_sq)  # no underflow to 0 at the floor
     cos = _dot(n1, n2) / n_norm
-    sin = _dot(np.cross(n1, n2), e) / (n_norm * e_length)
+    inv_e = 1.0 / e_length
+    sin = _dot(np.cross(n1, n2), e * inv_e[:, None]) / n_norm
     angle = np.arctan2(sin, cos)
     m1 = n1 / n1_sq[:, None]
     m2 = n2 / n2_sq[:, None]
-    inv_e = 1.0 / e_length
     g = np.empty((len(hinges), 4, 3))
     g[:, 2] = -e_length[:, None] * m1
     g[:, 3] = -e_length[:, None] * m2

@@ -255,6 +255,12 @@ def advance(model: Model, material: Material, settings: Settings, environment: E
     reported as diverged. After an accepted step the current step grows by step_growth toward
     the requested one. A step that produces non-finite values is never applied.
     """
+    # A diverging run overflows; that is detected below and reported, not printed by numpy.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _advance(model, material, settings, environment, control, state)
+
+
+def _advance(model, material, settings, environment, control, state) -> StepReport:
     if not settings.adaptive:
         state.time_step = settings.time_step
     state.time_step = min(state.time_step, settings.time_step)

@@ -1,0 +1,266 @@
+"""Experiments stepped together: contacts, drag, pins, adaptive steps, parameter changes,
+determinism, the work skipped when a scene does not need it, and errors for bad requests."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from its_sim_node.physics import (Bounds, ControlError, Cube, Material, ParameterError,
+                                  Settings, Simulation, Sphere, generators)
+from its_sim_node.physics import contacts as contact_module
+from its_sim_node.physics import forces as forces_module
+from its_sim_node.physics import integrator as integrator_module
+from its_sim_node.physics.contacts import penetration_depth
+
+SOFT = Material(membrane_stiffness=2e3, membrane_damping=1.0, bending_stiffness=0.05,
+                bending_damping=0.01)
+
+
+def _sheet(columns=9, **settings):
+    mesh = generators.sheet(1.0, 1.0, columns=columns).transformed(translation=(-0.5, -0.5, 0.5))
+    return Simulation(mesh, {"shells": SOFT,
+                             "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")},
+                      Settings(time_step=0.01, **settings),
+                      colliders=[Sphere("ball", (0, 0, 0), 0.3)],
+                      bounds=Bounds((-2, -2, -0.5), (2, 2, 3)))
+
+
+def test_sheet_drapes_over_sphere_without_penetrating():
+    sim = _sheet()
+    for _ in range(120):
+        sim.step()
+    for experiment in sim.experiments:
+        x = experiment.state.positions
+        assert penetration_depth(x, sim.colliders, sim.bounds) < 1e-9
+        assert experiment.state.contacts.count > 0
+        # the centre rests on top of the ball, the corners hang below its top
+        assert np.linalg.norm(x[40]) == pytest.approx(0.3, abs=1e-6)
+        assert x[[0, 8, 72, 80], 2].max() < 0.25
+
+
+def test_floor_holds_and_a_drag_pulls_a_vertex_off_it():
+    sim = _sheet()
+    sim.set_collider("ball", enabled=False)
+    for _ in range(150):
+        sim.step()
+    x = sim.experiments[0].state.positions
+    assert x[:, 2].min() >= -0.5 and np.allclose(x[:, 2], -0.5, atol=1e-6)
+    on_floor = sim.experiments[0].state.contacts.count
+    assert on_floor == sim.model.vertex_count
+    sim.grab(40, x[40] + [0, 0, 0.5], stiffness=200.0)
+    for _ in range(60):
+        sim.step()
+    for experiment in sim.experiments:
+        assert experiment.state.positions[40, 2] > -0.3
+        assert 40 not in experiment.state.contacts.vertex
+
+
+def test_cube_collider_stops_a_falling_dome():
+    dome = generators.half_sphere(0.3, rings=5).transformed(translation=(0, 0, 0.4))
+    sim = Simulation(dome, {"a": SOFT}, Settings(time_step=0.01),
+                     colliders=[Cube("block", (0, 0, 0), 0.2)])
+    for _ in range(150):
+        sim.step()
+    state = sim.experiments[0].state
+    assert penetration_depth(state.positions, sim.colliders, None) < 1e-9
+    # it comes to rest on the cube (nothing else holds it) with its pole above the top face
+    assert state.contacts.count > 0 and state.positions[0, 2] > 0.2
+    assert np.abs(state.velocities.mean(axis=0)).max() < 0.05
+
+
+def test_drag_moves_the_vertex_toward_the_target_in_every_experiment():
+    sim = _sheet()
+    sim.set_collider("ball", enabled=False)
+    sim.set_settings(gravity=(0, 0, 0))
+    start = [e.state.positions[0].copy() for e in sim.experiments]
+    offset = np.array([0.0, 0.0, 0.4])
+    sim.grab(0, start[1] + offset, experiment="springs", stiffness=100.0)
+    for _ in range(100):
+        sim.step()
+    for experiment, x0 in zip(sim.experiments, start):
+        moved = experiment.state.positions[0] - x0
+        assert moved @ offset / (offset @ offset) > 0.5  # well on its way, same offset
+    sim.move_drag(start[1] + 2 * offset)
+    for _ in range(100):
+        sim.step()
+    assert all(e.state.positions[0, 2] - x0[2] > 0.5 for e, x0 in zip(sim.experiments, start))
+    sim.release()
+    assert sim.drag is None
+
+
+def test_parameter_and_integrator_changes_do_not_jump():
+    sim = _sheet(adaptive=True)
+    sim.set_collider("ball", enabled=False)
+    for _ in range(30):
+        sim.step()
+
+    def largest_frame_motion():
+        before = sim.experiments[0].state.positions.copy()
+        sim.step()
+        return np.abs(sim.experiments[0].state.positions - before).max()
+
+    usual = largest_frame_motion()
+    sim.set_material("shells", membrane_stiffness=8e3, bending_stiffness=0.5)
+    sim.set_settings(total_mass=2.0, gravity=(0, 0, -5.0))
+    assert largest_frame_motion() < 2 * usual
+    sim.set_settings(integrator="explicit", time_step=0.0005)
+    assert largest_frame_motion() < usual
+    sim.set_settings(integrator="implicit", time_step=0.01)
+    assert largest_frame_motion() < 2 * usual
+    assert all(np.isfinite(e.state.positions).all() for e in sim.experiments)
+
+
+def test_save_restore_continues_bit_for_bit_and_reset_returns_to_rest():
+    sim = _sheet()
+    sim.pin(3)
+    for _ in range(20):
+        sim.step()
+    snapshot = sim.save()
+    for _ in range(15):
+        sim.step()
+    first = [e.state.positions.copy() for e in sim.experiments]
+    sim.restore(snapshot)
+    for _ in range(15):
+        sim.step()
+    for experiment, x in zip(sim.experiments, first):
+        np.testing.assert_array_equal(experiment.state.positions, x)
+    sim.reset()
+    assert sim.pins == {}
+    for experiment in sim.experiments:
+        np.testing.assert_array_equal(experiment.state.positions, sim.model.rest_positions)
+        assert experiment.state.time == 0.0 and experiment.state.frame == 0
+
+
+def test_a_step_leaves_the_model_unchanged():
+    sim = _sheet()
+    model = sim.model
+    copies = {name: np.array(getattr(model, name)) for name in
+              ("rest_positions", "edges", "edge_rest_length", "hinges", "hinge_rest_angle",
+               "hinge_weight", "mass_fraction")}
+    for _ in range(5):
+        sim.step()
+    for name, value in copies.items():
+        np.testing.assert_array_equal(getattr(model, name), value)
+        assert not getattr(model, name).flags.writeable
+
+
+def test_adaptive_step_cuts_an_explicit_stiff_step_and_regrows():
+    sim = Simulation(generators.sheet(columns=7), {"a": Material(5e3, 0.5, 0.0, 0.0)},
+                     Settings(time_step=0.005, integrator="explicit", max_velocity_change=0.5,
+                              min_time_step=1e-6))
+    sim.pin(0)
+    sim.pin(6)
+    rejected = 0
+    for _ in range(60):
+        rejected += sim.step()[0].rejected_step_count
+    state = sim.experiments[0].state
+    assert rejected > 0 and state.time_step < 0.005
+    assert np.isfinite(state.positions).all()
+    assert state.time == pytest.approx(60 * 0.005)
+
+
+def test_divergence_is_reported_never_a_silent_nan():
+    sim = Simulation(generators.sheet(columns=7), {"a": Material(1e6, 0.0, 0.0, 0.0)},
+                     Settings(time_step=0.01, integrator="explicit", min_time_step=0.005))
+    sim.pin(0)
+    diverged = False
+    for _ in range(200):
+        diverged |= sim.step()[0].diverged
+        assert np.isfinite(sim.experiments[0].state.positions).all()
+    assert diverged
+
+
+@pytest.mark.parametrize("shape", sorted(generators.GENERATORS))
+@pytest.mark.parametrize("integrator_name", ["implicit", "explicit"])
+def test_no_nan_in_any_shape_with_every_collider(shape, integrator_name):
+    rng = np.random.default_rng(5)
+    mesh = generators.GENERATORS[shape]()
+    mesh = mesh.transformed(translation=-mesh.positions.mean(axis=0) + [0, 0, 0.6])
+    mesh = type(mesh)(mesh.positions + rng.normal(scale=0.01, size=mesh.positions.shape),
+                      mesh.triangles)
+    sim = Simulation(mesh, {"shells": SOFT, "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")},
+                     Settings(time_step=0.01 if integrator_name == "implicit" else 0.002,
+                              integrator=integrator_name, min_time_step=2e-5),
+                     colliders=[Sphere("s1", (0.2, 0, 0), 0.25), Sphere("s2", (-0.4, 0, -0.2), 0.2),
+                                Cube("c", (0, 0.3, 0), 0.2)],
+                     bounds=Bounds((-3, -3, -0.6), (3, 3, 3)))
+    sim.pin(0)
+    sim.grab(mesh.vertex_count // 2, [0, 0, 1.5], stiffness=50.0)
+    for _ in range(25):
+        sim.step()
+    for experiment in sim.experiments:
+        assert np.isfinite(experiment.state.positions).all()
+        assert np.isfinite(experiment.state.velocities).all()
+        forces = sim.forces(experiment.name)
+        assert np.isfinite(forces.total).all()
+
+
+def test_work_a_scene_does_not_need_is_skipped(monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError("called although the scene does not need it")
+
+    mesh = generators.sheet(columns=5)
+    sim = Simulation(mesh, {"flat": Material(bending_stiffness=0.0, bending_damping=0.0)},
+                     Settings(integrator="explicit", time_step=0.001))
+    monkeypatch.setattr(contact_module, "resolve", forbidden)
+    monkeypatch.setattr(integrator_module, "discrete_shell_terms", forbidden)
+    monkeypatch.setattr(integrator_module._Evaluation, "system", forbidden)
+    monkeypatch.setattr(integrator_module.ForceBreakdown, "__init__", forbidden)
+    sim.step()
+    assert forces_module.discrete_shell_terms is not forbidden
+
+
+def test_force_breakdown_sums_to_total_without_gravity_and_drag():
+    sim = _sheet()
+    sim.set_settings(gravity=(0, 0, 0))
+    for _ in range(10):
+        sim.step()
+    sim.experiments[0].state.velocities[:] = 0.0
+    parts = sim.forces(0)
+    np.testing.assert_allclose(parts.membrane + parts.bending, parts.total, atol=1e-9)
+
+
+@pytest.mark.parametrize("call, error, message", [
+    (lambda s: s.pin(999), ControlError, r"vertex 999 does not exist; allowed 0\.\.80"),
+    (lambda s: s.pin(3, 9), ControlError, r"dof mask 9 invalid; allowed 1\.\.7"),
+    (lambda s: s.unpin(3), ControlError, r"vertex 3 is not pinned"),
+    (lambda s: s.grab(2, [0, float("nan"), 0]), ControlError, r"must be finite"),
+    (lambda s: s.grab(2, [0, 0, 0], stiffness=-5), ControlError, r"drag stiffness = -5"),
+    (lambda s: s.move_drag([0, 0, 1]), ControlError, r"no vertex is being dragged"),
+    (lambda s: s.set_material("nope", membrane_stiffness=1), ControlError,
+     r"unknown experiment 'nope'; experiments: shells, springs"),
+    (lambda s: s.set_material(0, membrane_stiffness=-1.0), ParameterError,
+     r"membrane_stiffness = -1; must be finite and >= 0"),
+    (lambda s: s.set_material(0, bending_model="fancy"), ParameterError,
+     r"bending_model = 'fancy'; allowed: spring, discrete_shells"),
+    (lambda s: s.set_settings(time_step=float("nan")), ParameterError, r"time_step = nan s"),
+    (lambda s: s.set_settings(warp=2), ParameterError, r"unknown settings parameter 'warp'"),
+    (lambda s: s.set_collider("moon", enabled=False), ControlError, r"unknown collider 'moon'"),
+])
+def test_bad_requests_raise_clear_errors_and_change_nothing(call, error, message):
+    sim = _sheet()
+    sim.step()
+    before = sim.save()
+    with pytest.raises(error, match=message):
+        call(sim)
+    after = sim.save()
+    assert after.materials == before.materials and after.settings == before.settings
+    assert after.pins == before.pins and after.drag == before.drag
+
+
+def test_physics_core_imports_nothing_from_ros_mcap_or_rerun():
+    code = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('rclpy', 'rerun', 'mcap', 'its_msgs'):
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+import its_sim_node.physics
+from its_sim_node.physics import generators, Simulation, Material
+sim = Simulation(generators.sheet(columns=4), {'a': Material()})
+sim.step()
+"""
+    subprocess.run([sys.executable, "-c", code], check=True)
