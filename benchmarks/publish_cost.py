@@ -1,0 +1,43 @@
+"""Cost of publishing a frame against the cost of stepping it, 101 x 101 sheet (10,201
+vertices): building the ExperimentState (positions, velocities, three force fields) and
+serializing it as rclpy does on publish; the force decomposition on its own."""
+
+import time
+
+from rclpy.serialization import serialize_message
+
+from its_sim_node import messages
+from scenes import swinging_sheet
+
+
+def timed(function, repeat):
+    start = time.perf_counter()
+    for _ in range(repeat):
+        result = function()
+    return (time.perf_counter() - start) / repeat, result
+
+
+def main(n: int = 101):
+    sim = swinging_sheet(n)
+    for _ in range(3):
+        sim.step()
+    step, _ = timed(sim.step, 10)
+    forces_time, forces = timed(lambda: sim.forces(0), 20)
+    e = sim.experiments[0]
+
+    def build():
+        return messages.state_message(name=e.name, index=0, state=e.state, report=e.report,
+                                      forces=forces, paused=False, material=e.material,
+                                      settings=sim.settings, pins=sim.pins, drag=None)
+
+    build_time, message = timed(build, 50)
+    serialize_time, data = timed(lambda: serialize_message(message), 50)
+    publish = build_time + serialize_time
+    print(f"| {n * n} vertices | step {1e3 * step:.1f} ms | message build {1e3 * build_time:.2f} ms "
+          f"| serialize {1e3 * serialize_time:.2f} ms ({len(data) / 1e3:.0f} kB) "
+          f"| publish/step {100 * publish / step:.1f} % | force decomposition "
+          f"{1e3 * forces_time:.1f} ms ({100 * forces_time / step:.1f} % of the step) |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,7 @@
+"""`python -m its_sim_node SCENE`: the simulation node (same as `its sim SCENE`)."""
+
+import sys
+
+from .node import main
+
+sys.exit(main())

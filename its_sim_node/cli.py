@@ -1,0 +1,274 @@
+"""`its`: the user's hand on a running ITS system (there is no `ros2` command here).
+
+Every subcommand has --help. Errors are one line on stderr and a non-zero exit code:
+1 for a refused or failed request, 2 for bad usage or input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+EPILOG = """\
+examples:
+  its launch cylinder_drop                 run a shipped scene (real time, until Ctrl-C)
+  its launch sheet_on_sphere --headless --duration 3 --fast
+  its pause; its pin 12 --dof z; its play  remove z from vertex 12 in every experiment
+  its drag 120 0.5 0.5 1.2                 pull vertex 120 toward (0.5, 0.5, 1.2) m
+  its set experiments.stiff.bending_stiffness 500
+  its status
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="its", description="Interactive Thin Shells: run, drive and inspect simulations.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--timeout", type=float, default=5.0,
+                        help="seconds to wait for the simulation to answer (default 5)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("launch", help="start the nodes of a session", description=(
+        "Start the simulation node (and the others asked for) as separate processes, prefix "
+        "their output with their names, stop all of them on Ctrl-C or when one ends. Exits "
+        "non-zero and names the process when one dies."))
+    p.add_argument("scene", help="scene file or shipped scene name (its scenes lists them)")
+    p.add_argument("--headless", action="store_true", help="start no viewer")
+    p.add_argument("--duration", type=float, help="stop after this much simulated time [s]")
+    p.add_argument("--fast", action="store_true", help="step as fast as possible, not in real time")
+    p.add_argument("--paused", action="store_true", help="start paused")
+
+    p = sub.add_parser("sim", help="run the simulation node alone", add_help=False)
+    p.add_argument("args", nargs=argparse.REMAINDER)
+
+    for name, text in (("play", "resume stepping"), ("pause", "stop stepping"),
+                       ("step", "advance exactly one frame (pauses first)"),
+                       ("reset", "return to the scene's initial conditions")):
+        sub.add_parser(name, help=text, description=text.capitalize() + ".")
+
+    p = sub.add_parser("pin", help="pin or unpin a vertex in every experiment", description=(
+        "Remove degrees of freedom of a vertex in every experiment (thesis 4.2.2; allowed "
+        "while running too), or with --off release them."))
+    p.add_argument("vertex", type=int, help="vertex index")
+    p.add_argument("--dof", default="xyz", help="removed directions: any of x, y, z "
+                                                "(default xyz, fully pinned)")
+    p.add_argument("--off", action="store_true", help="unpin instead")
+
+    p = sub.add_parser("drag", help="pull a vertex toward a point with the drag spring",
+                       description="Grab a vertex with a zero-rest-length spring toward "
+                                   "X Y Z [m]; again with the same vertex moves the target.")
+    p.add_argument("vertex", type=int, help="vertex index")
+    for axis in "xyz":
+        p.add_argument(axis, type=float, help=f"target {axis} [m]")
+    p.add_argument("--experiment", default="", help="experiment the target is given in "
+                                                     "(default: the first)")
+    p.add_argument("--stiffness", type=float, default=0.0,
+                   help="spring constant [N/m] (default: the drag_stiffness parameter)")
+    sub.add_parser("release", help="let go of the dragged vertex",
+                   description="Release the drag spring.")
+
+    p = sub.add_parser("set", help="set a parameter", description=(
+        "Set a parameter of the simulation node; VALUE is read as YAML (5, 0.01, true, "
+        "[0, 0, -9.81], spring). An invalid value is refused with the reason."))
+    p.add_argument("name", help="parameter name, e.g. time_step or experiments.NAME.membrane_stiffness")
+    p.add_argument("value")
+    p = sub.add_parser("get", help="show parameters", description=(
+        "Show one parameter, or all of them with their descriptions."))
+    p.add_argument("name", nargs="?")
+
+    sub.add_parser("status", help="per experiment: frame, time, step, CG, divergence",
+                   description="Print one line per experiment from its latest state.")
+    sub.add_parser("scenes", help="list the shipped scenes", description="List scenes/*.yaml.")
+    p = sub.add_parser("demo", help="run the default scene headless and write its outputs",
+                       description="What `make demo` runs.")
+    p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    p.add_argument("--scene", default="cylinder_drop", help="scene (default cylinder_drop)")
+    return parser
+
+
+class UsageError(Exception):
+    pass
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["sim"]:
+        from .node import main as sim_main
+
+        return sim_main(argv[1:])
+    args = _parser().parse_args(argv)
+    from .client import ClientError
+
+    try:
+        return COMMANDS[args.command](args)
+    except (ClientError, UsageError) as error:
+        print(f"its {args.command}: {error}", file=sys.stderr)
+        return 1 if isinstance(error, ClientError) else 2
+    except KeyboardInterrupt:
+        return 130
+
+
+def _launch_specs(args) -> list:
+    from .launcher import ProcessSpec
+    from .scene import SceneError, resolve_path
+
+    try:
+        scene = str(resolve_path(args.scene))
+    except SceneError as error:
+        raise UsageError(str(error)) from None
+    sim = [sys.executable, "-m", "its_sim_node", scene]
+    if args.duration is not None:
+        sim += ["--duration", str(args.duration), "--exit-at-end"]
+    if args.fast:
+        sim.append("--fast")
+    if args.paused:
+        sim.append("--paused")
+    return [ProcessSpec("sim", sim)]
+
+
+def cmd_launch(args) -> int:
+    from .launcher import Launcher
+
+    return Launcher(_launch_specs(args)).run()
+
+
+def _trigger(name: str):
+    def run(args) -> int:
+        from std_srvs.srv import Trigger
+
+        from .client import Client
+
+        with Client(timeout=args.timeout) as client:
+            print(client.call(Trigger, f"/its/{name}").message)
+        return 0
+
+    return run
+
+
+def cmd_pin(args) -> int:
+    from its_msgs.srv import PinVertex
+
+    from .client import Client
+    from .scene import parse_dof
+
+    try:
+        mask = 0 if args.off else parse_dof(args.dof)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    with Client(timeout=args.timeout) as client:
+        print(client.call(PinVertex, "/its/pin", PinVertex.Request(
+            vertex=args.vertex, dof_mask=mask, pin=not args.off)).message)
+    return 0
+
+
+def cmd_drag(args) -> int:
+    from geometry_msgs.msg import Point
+
+    from its_msgs.srv import Drag
+
+    from .client import Client
+
+    if args.vertex < 0:
+        raise UsageError(f"vertex {args.vertex} must be >= 0")
+    with Client(timeout=args.timeout) as client:
+        request = Drag.Request(grab=True, vertex=args.vertex, experiment=args.experiment,
+                               target=Point(x=args.x, y=args.y, z=args.z),
+                               stiffness=args.stiffness)
+        print(client.call(Drag, "/its/drag", request).message)
+    return 0
+
+
+def cmd_release(args) -> int:
+    from its_msgs.srv import Drag
+
+    from .client import Client
+
+    with Client(timeout=args.timeout) as client:
+        print(client.call(Drag, "/its/drag", Drag.Request(grab=False)).message)
+    return 0
+
+
+def cmd_set(args) -> int:
+    from .client import Client
+
+    with Client(timeout=args.timeout) as client:
+        client.set_parameter(args.name, args.value)
+        value = client.get_parameters([args.name])[args.name]
+    print(f"{args.name} = {value}")
+    return 0
+
+
+def cmd_get(args) -> int:
+    from .client import Client, ClientError
+
+    with Client(timeout=args.timeout) as client:
+        names = client.list_parameters()
+        if args.name:
+            if args.name not in names:
+                raise ClientError(f"unknown parameter {args.name!r}; `its get` lists them")
+            names = [args.name]
+        values = client.get_parameters(names)
+        descriptors = client.describe(names)
+    width = max(len(n) for n in names)
+    for name in names:
+        d = descriptors[name]
+        note = f"  # {d.description}" if d.description else ""
+        note += " (read-only)" if d.read_only else ""
+        print(f"{name.ljust(width)}  {values[name]}{note}")
+    return 0
+
+
+def cmd_status(args) -> int:
+    from .client import Client
+
+    with Client(timeout=args.timeout) as client:
+        experiments = list(client.topology().experiments)
+        states = client.latest_states(experiments)
+    print(f"{'experiment':16s} {'frame':>7s} {'time [s]':>9s} {'step [s]':>10s} "
+          f"{'requested':>10s} {'CG it':>6s} {'residual':>9s}  state")
+    for name in experiments:
+        s = states[name]
+        flags = ["paused" if s.paused else "running"]
+        if s.diverged:
+            flags.append("DIVERGED")
+        if not s.cg_converged:
+            flags.append("CG not converged")
+        if s.rejected_step_count:
+            flags.append(f"{s.rejected_step_count} steps rejected")
+        print(f"{name:16s} {s.frame:7d} {s.sim_time:9.3f} {s.time_step:10.3g} "
+              f"{s.requested_time_step:10.3g} {s.cg_iterations:6d} {s.cg_residual:9.2e}  "
+              f"{', '.join(flags)}")
+    return 0
+
+
+def cmd_scenes(args) -> int:
+    import yaml
+
+    from .scene import SCENES_DIR
+
+    for path in sorted(SCENES_DIR.glob("*.yaml")):
+        data = yaml.safe_load(path.read_text()) or {}
+        print(f"{path.stem:20s} {data.get('description', '')}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .launcher import Launcher
+
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    launch = argparse.Namespace(scene=args.scene, duration=None, fast=True, paused=False,
+                                headless=True)
+    from .scene import load_scene, resolve_path
+
+    spec = load_scene(resolve_path(args.scene))
+    launch.duration = spec.duration or 3.0
+    print(f"its demo: {spec.name}: {spec.description}; {launch.duration:g} s simulated, headless")
+    return Launcher(_launch_specs(launch)).run()
+
+
+COMMANDS = {"launch": cmd_launch, "play": _trigger("play"), "pause": _trigger("pause"),
+            "step": _trigger("step"), "reset": _trigger("reset"), "pin": cmd_pin,
+            "drag": cmd_drag, "release": cmd_release, "set": cmd_set, "get": cmd_get,
+            "status": cmd_status, "scenes": cmd_scenes, "demo": cmd_demo}

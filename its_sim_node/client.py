@@ -1,0 +1,189 @@
+"""A small ROS client for the `its` command line and the launched tests: services, parameters
+and topics of a running simulation, each call with a timeout and a clear error."""
+
+from __future__ import annotations
+
+import time
+
+import rclpy
+import yaml
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from its_msgs.msg import ExperimentState, MeshTopology
+
+NODE = "its_sim"
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class ClientError(RuntimeError):
+    """No answer, or an answer that says the request failed."""
+
+
+class Client:
+    """A private-context ROS node for talking to `its_sim`. Use as a context manager."""
+
+    def __init__(self, name: str = "its_cli", *, timeout: float = 5.0):
+        self.timeout = timeout
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node(name, context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def spin_until(self, done, timeout: float | None = None) -> bool:
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        while not done():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def call(self, service_type, name: str, request=None, *, check: bool = True):
+        """Call a service and return its response; raises ClientError on no answer or, with
+        check, on success == False."""
+        client = self.node.create_client(service_type, name)
+        try:
+            if not self.spin_until(client.service_is_ready):
+                raise ClientError(f"no node answers {name} within {self.timeout:g} s; start the "
+                                  "simulation with `its launch SCENE` (same ROS_DOMAIN_ID)")
+            future = client.call_async(request or service_type.Request())
+            if not self.spin_until(future.done, timeout=max(self.timeout, 30.0)):
+                raise ClientError(f"{name} did not reply")
+            response = future.result()
+        finally:
+            self.node.destroy_client(client)
+        if check and hasattr(response, "success") and not response.success:
+            raise ClientError(response.message)
+        return response
+
+    # -- parameters ----------------------------------------------------------------------
+
+    def list_parameters(self) -> list[str]:
+        response = self.call(ListParameters, f"/{NODE}/list_parameters")
+        return sorted(response.result.names)
+
+    def get_parameters(self, names: list[str]) -> dict:
+        response = self.call(GetParameters, f"/{NODE}/get_parameters",
+                             GetParameters.Request(names=names))
+        return {n: from_parameter_value(v) for n, v in zip(names, response.values)}
+
+    def describe(self, names: list[str]) -> dict:
+        response = self.call(DescribeParameters, f"/{NODE}/describe_parameters",
+                             DescribeParameters.Request(names=names))
+        return {d.name: d for d in response.descriptors}
+
+    def set_parameter(self, name: str, text_or_value) -> None:
+        """Set one parameter; a string is read as YAML and coerced to the declared type."""
+        descriptors = self.describe([name])
+        known = self.list_parameters()
+        if name not in known:
+            raise ClientError(f"unknown parameter {name!r}; `its get` lists them")
+        value = yaml.safe_load(text_or_value) if isinstance(text_or_value, str) else text_or_value
+        message = ParameterMsg(name=name, value=to_parameter_value(
+            value, descriptors[name].type, name))
+        response = self.call(SetParameters, f"/{NODE}/set_parameters",
+                             SetParameters.Request(parameters=[message]))
+        result = response.results[0]
+        if not result.successful:
+            raise ClientError(f"{name} not set: {result.reason}")
+
+    # -- topics ----------------------------------------------------------------------------
+
+    def topology(self) -> MeshTopology:
+        received = []
+        sub = self.node.create_subscription(MeshTopology, "/its/topology", received.append,
+                                            LATCHED)
+        try:
+            if not self.spin_until(lambda: received):
+                raise ClientError(f"no /its/topology within {self.timeout:g} s; is the "
+                                  "simulation running (same ROS_DOMAIN_ID)?")
+        finally:
+            self.node.destroy_subscription(sub)
+        return received[-1]
+
+    def latest_states(self, experiments: list[str], *, after_frame: int = -1,
+                      timeout: float | None = None) -> dict[str, ExperimentState]:
+        """The last state received from each experiment with frame > after_frame.
+
+        Latched frames arrive first, in publication order (after a reset they can carry higher
+        frame numbers than the present), so "latest" means last received."""
+        latest: dict[str, ExperimentState] = {}
+
+        def keep(msg):
+            if msg.frame > after_frame:
+                latest[msg.experiment] = msg
+
+        subs = [self.node.create_subscription(ExperimentState, f"/its/experiments/{e}/state",
+                                              keep, LATCHED) for e in experiments]
+        try:
+            if not self.spin_until(lambda: len(latest) == len(experiments), timeout):
+                missing = sorted(set(experiments) - set(latest))
+                raise ClientError(f"no state from {', '.join(missing)} within "
+                                  f"{self.timeout if timeout is None else timeout:g} s")
+            # while running, newer frames follow the latched ones: collect them, then wait for
+            # every experiment to show the same frame
+            self.spin_until(lambda: False, timeout=0.3)
+            self.spin_until(lambda: len({m.frame for m in latest.values()}) == 1, timeout=0.5)
+        finally:
+            for sub in subs:
+                self.node.destroy_subscription(sub)
+        return latest
+
+
+def from_parameter_value(v: ParameterValue):
+    return {
+        ParameterType.PARAMETER_BOOL: lambda: v.bool_value,
+        ParameterType.PARAMETER_INTEGER: lambda: v.integer_value,
+        ParameterType.PARAMETER_DOUBLE: lambda: v.double_value,
+        ParameterType.PARAMETER_STRING: lambda: v.string_value,
+        ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(v.double_array_value),
+        ParameterType.PARAMETER_INTEGER_ARRAY: lambda: list(v.integer_array_value),
+        ParameterType.PARAMETER_STRING_ARRAY: lambda: list(v.string_array_value),
+        ParameterType.PARAMETER_BOOL_ARRAY: lambda: list(v.bool_array_value),
+    }.get(v.type, lambda: None)()
+
+
+def to_parameter_value(value, kind: int, name: str) -> ParameterValue:
+    """A ParameterValue of the declared type, or ClientError naming what was expected."""
+    try:
+        if kind == ParameterType.PARAMETER_BOOL:
+            if not isinstance(value, bool):
+                raise TypeError
+            return ParameterValue(type=kind, bool_value=value)
+        if kind == ParameterType.PARAMETER_INTEGER:
+            if isinstance(value, bool) or int(value) != value:
+                raise TypeError
+            return ParameterValue(type=kind, integer_value=int(value))
+        if kind == ParameterType.PARAMETER_DOUBLE:
+            if isinstance(value, bool):
+                raise TypeError
+            return ParameterValue(type=kind, double_value=float(value))
+        if kind == ParameterType.PARAMETER_STRING:
+            return ParameterValue(type=kind, string_value=str(value))
+        if kind == ParameterType.PARAMETER_DOUBLE_ARRAY:
+            return ParameterValue(type=kind, double_array_value=[float(x) for x in value])
+    except (TypeError, ValueError):
+        pass
+    expected = {ParameterType.PARAMETER_BOOL: "true or false",
+                ParameterType.PARAMETER_INTEGER: "an integer",
+                ParameterType.PARAMETER_DOUBLE: "a number",
+                ParameterType.PARAMETER_DOUBLE_ARRAY: "a list of numbers, e.g. [0, 0, -9.81]",
+                ParameterType.PARAMETER_STRING: "a string"}.get(kind, f"type {kind}")
+    raise ClientError(f"{name} = {value!r}; must be {expected}")

@@ -1,0 +1,152 @@
+"""Conversions between the physics core and its_msgs: the one module that knows both.
+
+Vertex arrays go on the wire as float32, xyz interleaved, built from `array.array` (numpy
+assignment would copy element by element); received arrays are read with `np.frombuffer`.
+"""
+
+from __future__ import annotations
+
+import array
+
+import numpy as np
+from builtin_interfaces.msg import Time
+
+from its_msgs.msg import (Collider, ColliderArray, ExperimentParameters, ExperimentState,
+                          Interaction, MeshTopology)
+
+from .physics import Cube, Material, Settings, Sphere
+from .physics.integrator import ForceBreakdown, State, StepReport
+
+
+def floats(a: np.ndarray) -> array.array:
+    """A float32[] field value from any array (flattened)."""
+    return array.array("f", np.ascontiguousarray(a, np.float32).tobytes())
+
+
+def uints(a, code: str = "I") -> array.array:
+    dtype = {"I": np.uint32, "B": np.uint8, "H": np.uint16}[code]
+    return array.array(code, np.ascontiguousarray(a, dtype).tobytes())
+
+
+def vertices(field) -> np.ndarray:
+    """(n, 3) float64 from a float32[] field."""
+    return np.frombuffer(field, np.float32).reshape(-1, 3).astype(float)
+
+
+def stamp(seconds: float) -> Time:
+    nanoseconds = int(round(seconds * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def parameters_message(material: Material, settings: Settings) -> ExperimentParameters:
+    return ExperimentParameters(
+        membrane_stiffness=material.membrane_stiffness, membrane_damping=material.membrane_damping,
+        bending_stiffness=material.bending_stiffness, bending_damping=material.bending_damping,
+        bending_model=material.bending_model, integrator=settings.integrator,
+        requested_time_step=settings.time_step, adaptive_time_step=settings.adaptive,
+        total_mass=settings.total_mass, gravity=list(settings.gravity))
+
+
+def state_message(*, name: str, index: int, state: State, report: StepReport | None,
+                  forces: ForceBreakdown | None, paused: bool, material: Material,
+                  settings: Settings, pins: dict[int, int], drag) -> ExperimentState:
+    """The ExperimentState of one experiment; forces None leaves the force fields empty.
+
+    drag: None or (vertex, target in this experiment [m])."""
+    msg = ExperimentState()
+    msg.header.stamp = stamp(state.time)
+    msg.header.frame_id = "world"
+    msg.experiment, msg.experiment_index = name, index
+    msg.frame, msg.sim_time = state.frame, state.time
+    msg.time_step, msg.requested_time_step = state.time_step, settings.time_step
+    msg.positions = floats(state.positions)
+    msg.velocities = floats(state.velocities)
+    if forces is not None:
+        msg.membrane_force = floats(forces.membrane)
+        msg.bending_force = floats(forces.bending)
+        msg.total_force = floats(forces.total)
+    msg.paused = paused
+    if report is not None:
+        msg.diverged = report.diverged
+        msg.step_count, msg.rejected_step_count = report.step_count, report.rejected_step_count
+        msg.cg_iterations, msg.cg_residual = report.cg_iterations, report.cg_residual
+        msg.cg_converged = report.cg_converged
+    else:
+        msg.cg_converged = True
+    vertices_pinned = sorted(pins)
+    msg.constrained_vertices = uints(vertices_pinned)
+    msg.constrained_dof_masks = uints([pins[v] for v in vertices_pinned], "B")
+    msg.contact_count = state.contacts.count
+    if drag is None:
+        msg.drag_vertex = -1
+    else:
+        msg.drag_vertex = int(drag[0])
+        msg.drag_target = [float(c) for c in drag[1]]
+    msg.parameters = parameters_message(material, settings)
+    return msg
+
+
+def topology_message(*, scene: str, model, total_mass: float, experiments: list[str], spacing,
+                     bounds, when: float = 0.0) -> MeshTopology:
+    msg = MeshTopology()
+    msg.header.stamp = stamp(when)
+    msg.header.frame_id = "world"
+    msg.scene, msg.mesh_source = scene, model.source
+    msg.vertex_count = model.vertex_count
+    msg.triangles = uints(model.triangles)
+    msg.rest_positions = floats(model.rest_positions)
+    msg.edges = uints(model.edges)
+    msg.vertex_masses = floats(model.masses(total_mass))
+    msg.color = [float(c) for c in model.color]
+    msg.experiments = list(experiments)
+    msg.experiment_offsets = [float(c) for c in spacing]
+    if bounds is not None:
+        msg.world_min, msg.world_max = list(bounds.lower), list(bounds.upper)
+    return msg
+
+
+def colliders_message(colliders, when: float) -> ColliderArray:
+    msg = ColliderArray()
+    msg.header.stamp = stamp(when)
+    msg.header.frame_id = "world"
+    for c in colliders:
+        sphere = isinstance(c, Sphere)
+        msg.colliders.append(Collider(
+            name=c.name, shape=Collider.SHAPE_SPHERE if sphere else Collider.SHAPE_CUBE,
+            enabled=c.enabled, center=list(c.center), size=c.radius if sphere else c.half_size))
+    return msg
+
+
+def colliders_from_message(msg: ColliderArray) -> list:
+    out = []
+    for c in msg.colliders:
+        if c.shape == Collider.SHAPE_SPHERE:
+            out.append(Sphere(c.name, tuple(c.center), c.size, c.enabled))
+        else:
+            out.append(Cube(c.name, tuple(c.center), c.size, c.enabled))
+    return out
+
+
+def interaction_message(kind: str, *, frame: int, when: float, experiment: str = "",
+                        vertex: int = -1, dof_mask: int = 0, point=(0.0, 0.0, 0.0),
+                        stiffness: float = 0.0, name: str = "", value: str = "") -> Interaction:
+    msg = Interaction(kind=kind, frame=frame, experiment=experiment, vertex=vertex,
+                      dof_mask=dof_mask, point=[float(c) for c in point], stiffness=stiffness,
+                      name=name, value=value)
+    msg.header.stamp = stamp(when)
+    msg.header.frame_id = "world"
+    return msg
+
+
+def state_from_message(msg: ExperimentState, vertex_count: int) -> State:
+    """A core State from a received ExperimentState (float32 precision, no contacts)."""
+    x = vertices(msg.positions)
+    v = vertices(msg.velocities)
+    if x.shape != (vertex_count, 3) or v.shape != (vertex_count, 3):
+        raise ValueError(f"experiment {msg.experiment!r}: state has {len(msg.positions)} "
+                         f"position and {len(msg.velocities)} velocity values; the mesh needs "
+                         f"{3 * vertex_count} of each")
+    if not (np.isfinite(x).all() and np.isfinite(v).all()):
+        raise ValueError(f"experiment {msg.experiment!r}: state holds non-finite values")
+    return State(x, v, float(msg.sim_time), float(msg.time_step) or float(msg.requested_time_step),
+                 frame=int(msg.frame))

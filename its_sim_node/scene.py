@@ -1,0 +1,325 @@
+"""Scene files: YAML -> `SceneSpec` (mirrors the file) -> `Simulation`.
+
+The format is documented in the README ("Scene files"). Every value is SI: metres, seconds,
+kilograms, newtons; angles in degrees. Errors name the file, the key path and what is allowed:
+    SceneError: scenes/x.yaml: experiments[2].bending_stiffness = -1.0; must be finite and >= 0
+No ROS here: the node and the tests use the same parser.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import pathlib
+import re
+
+import yaml
+
+from .physics import (Bounds, Cube, Material, MeshError, ParameterError, Settings, Simulation,
+                      Sphere, generators, load_mesh)
+from .physics.mesh import Mesh, rotation_from_degrees
+
+SCENES_DIR = pathlib.Path(__file__).resolve().parents[1] / "scenes"
+NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+DOF_LETTERS = {"x": 1, "y": 2, "z": 4}
+
+
+class SceneError(ValueError):
+    """A scene file that cannot be loaded; the message names the file, the key and the fix."""
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshSpec:
+    """mesh: either `file` (relative to the scene file) or `generator` with its arguments;
+    then `rotate` [deg about x, y, z, applied in that order] and `translate` [m]."""
+
+    file: str | None
+    generator: str | None
+    arguments: dict
+    rotate: tuple[float, float, float]
+    translate: tuple[float, float, float]
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentSpec:
+    name: str
+    material: Material
+
+
+@dataclasses.dataclass(frozen=True)
+class PinSpec:
+    vertex: int
+    mask: int
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneSpec:
+    """A scene file, parsed and validated, as it reads."""
+
+    name: str
+    description: str
+    path: str
+    mesh: MeshSpec
+    settings: Settings
+    experiments: tuple[ExperimentSpec, ...]
+    colliders: tuple
+    bounds: Bounds | None
+    pins: tuple[PinSpec, ...]
+    spacing: tuple[float, float, float]  # display offset between experiments [m]
+    duration: float  # simulated seconds a run of the scene lasts; 0: until stopped [s]
+
+
+def resolve_path(path: str | pathlib.Path) -> pathlib.Path:
+    """A scene path as given, or relative to the shipped scenes/ folder (with or without
+    .yaml)."""
+    path = pathlib.Path(path)
+    candidates = [path, SCENES_DIR / path, path.with_suffix(".yaml"),
+                  SCENES_DIR / path.with_suffix(".yaml")]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    shipped = ", ".join(sorted(p.stem for p in SCENES_DIR.glob("*.yaml")))
+    raise SceneError(f"{path}: no such scene file; shipped scenes: {shipped}")
+
+
+def load_scene(path: str | pathlib.Path) -> SceneSpec:
+    """Read and validate a scene file (YAML)."""
+    path = resolve_path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise SceneError(f"{path}: not valid YAML: {error}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise SceneError(f"{path}: cannot read: {error}") from None
+    return parse_scene(data, source=str(path))
+
+
+def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
+    """Validate scene data (as loaded from YAML) into a SceneSpec."""
+    r = _Reader(source)
+    top = r.mapping(data, "", {"name", "description", "mesh", "globals", "experiments",
+                               "colliders", "bounds", "pins", "display", "duration"})
+    stem = pathlib.Path(source).stem
+    name = r.name(top.get("name", stem if NAME.match(stem) else "scene"), "name")
+    mesh = _mesh_spec(r, top.get("mesh"), "mesh")
+    settings = r.build(Settings, r.mapping(top.get("globals", {}), "globals",
+                                           {f.name for f in dataclasses.fields(Settings)}),
+                       "globals")
+    experiments = _experiments(r, top.get("experiments"))
+    colliders = tuple(_collider(r, item, f"colliders[{i}]")
+                      for i, item in enumerate(r.sequence(top.get("colliders", []), "colliders")))
+    names = [c.name for c in colliders]
+    for i, n in enumerate(names):
+        if n in names[:i]:
+            raise SceneError(f"{source}: colliders[{i}].name = {n!r} is used twice; names "
+                             "must be unique")
+    bounds = None
+    if top.get("bounds") is not None:
+        b = r.mapping(top["bounds"], "bounds", {"lower", "upper"}, required={"lower", "upper"})
+        bounds = r.build(Bounds, {"lower": b["lower"], "upper": b["upper"]}, "bounds")
+    pins = tuple(_pin(r, item, f"pins[{i}]")
+                 for i, item in enumerate(r.sequence(top.get("pins", []), "pins")))
+    display = r.mapping(top.get("display", {}), "display", {"spacing"})
+    spacing = r.vector(display.get("spacing", (1.5, 0.0, 0.0)), "display.spacing")
+    duration = r.number(top.get("duration", 0.0), "duration", minimum=0.0)
+    return SceneSpec(name, str(top.get("description", "")), source, mesh, settings, experiments,
+                     colliders, bounds, pins, spacing, duration)
+
+
+def build_mesh(spec: SceneSpec) -> Mesh:
+    """The scene's mesh, loaded or generated, then rotated and translated."""
+    m = spec.mesh
+    try:
+        if m.file is not None:
+            file = pathlib.Path(m.file)
+            if not file.is_absolute():
+                file = pathlib.Path(spec.path).parent / file
+            mesh = load_mesh(file)
+        else:
+            mesh = generators.GENERATORS[m.generator](**m.arguments)
+    except (MeshError, TypeError) as error:
+        raise SceneError(f"{spec.path}: mesh: {error}") from None
+    return mesh.transformed(rotation=rotation_from_degrees(m.rotate), translation=m.translate)
+
+
+def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
+    """Compile a scene into a Simulation with its initial pins; reset returns here."""
+    mesh = build_mesh(spec) if mesh is None else mesh
+    sim = Simulation(mesh, {e.name: e.material for e in spec.experiments}, spec.settings,
+                     colliders=spec.colliders, bounds=spec.bounds)
+    for pin in spec.pins:
+        if not 0 <= pin.vertex < sim.model.vertex_count:
+            raise SceneError(f"{spec.path}: pins: vertex {pin.vertex} does not exist; the mesh "
+                             f"has vertices 0..{sim.model.vertex_count - 1}")
+        sim.pin(pin.vertex, pin.mask)
+    sim.mark_initial()
+    return sim
+
+
+def parse_dof(text: str) -> int:
+    """'xyz', 'xz', 'z', ... -> removed-direction mask (x=1, y=2, z=4)."""
+    letters = str(text).lower()
+    if not letters or any(c not in DOF_LETTERS for c in letters) or len(set(letters)) != len(letters):
+        raise ValueError(f"dof {text!r} invalid; give the removed directions as letters from "
+                         "'xyz', e.g. xyz (pinned), z, xy")
+    return sum(DOF_LETTERS[c] for c in letters)
+
+
+def format_dof(mask: int) -> str:
+    return "".join(c for c, bit in DOF_LETTERS.items() if mask & bit)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+class _Reader:
+    """Type checks that name the file and the key path."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key: str, message: str):
+        raise SceneError(f"{self.source}: {key + ' ' if key else ''}{message}")
+
+    def mapping(self, value, key, allowed, *, required=()):
+        if value is None and not required:
+            return {}
+        if not isinstance(value, dict):
+            self.fail(key, f"must be a mapping, got {type(value).__name__}")
+        unknown = sorted(set(map(str, value)) - set(allowed))
+        if unknown:
+            where = f"{key}." if key else ""
+            self.fail("", f"unknown key {where}{unknown[0]}; allowed: {', '.join(sorted(allowed))}")
+        missing = sorted(set(required) - set(value))
+        if missing:
+            self.fail(key, f"needs {', '.join(missing)}")
+        return value
+
+    def sequence(self, value, key):
+        if value is None:
+            return []
+        if not isinstance(value, list):
+            self.fail(key, f"must be a list, got {type(value).__name__}")
+        return value
+
+    def number(self, value, key, *, minimum=None):
+        if isinstance(value, str):
+            try:
+                value = float(value)  # YAML 1.1 reads 1e-6 (no dot) as a string
+            except ValueError:
+                pass
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f"= {value!r}; must be a number")
+        if value != value or value in (float("inf"), float("-inf")):
+            self.fail(key, f"= {value}; must be finite")
+        if minimum is not None and value < minimum:
+            self.fail(key, f"= {value}; must be >= {minimum}")
+        return value
+
+    def vector(self, value, key):
+        if not isinstance(value, (list, tuple)) or len(value) != 3:
+            self.fail(key, f"= {value!r}; must be a list of three numbers")
+        return tuple(float(self.number(v, f"{key}[{i}]")) for i, v in enumerate(value))
+
+    def name(self, value, key):
+        if not isinstance(value, str) or not NAME.match(value):
+            self.fail(key, f"= {value!r}; must start with a letter and hold only letters, "
+                           "digits and _ (it becomes part of topic names)")
+        return value
+
+    def build(self, cls, values: dict, key):
+        """cls(**values) with numbers coerced; a ParameterError becomes a SceneError at key."""
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        coerced = {}
+        for name, value in values.items():
+            default = fields[name].default
+            if isinstance(default, bool) or isinstance(default, str):
+                coerced[name] = value
+            elif isinstance(default, tuple):
+                coerced[name] = self.vector(value, f"{key}.{name}")
+            elif isinstance(default, (int, float)) and not isinstance(value, (list, dict)):
+                coerced[name] = self.number(value, f"{key}.{name}")
+            else:
+                coerced[name] = value
+        try:
+            return cls(**coerced)
+        except ParameterError as error:
+            self.fail("", f"{key}: {error}")
+
+
+def _mesh_spec(r: _Reader, value, key) -> MeshSpec:
+    if value is None:
+        r.fail("", "needs a mesh: {file: PATH} or {generator: NAME, ...}")
+    if not isinstance(value, dict):
+        r.fail(key, f"must be a mapping, got {type(value).__name__}")
+    rotate = r.vector(value.get("rotate", (0, 0, 0)), f"{key}.rotate")
+    translate = r.vector(value.get("translate", (0, 0, 0)), f"{key}.translate")
+    if ("file" in value) == ("generator" in value):
+        r.fail(key, "needs exactly one of file or generator")
+    if "file" in value:
+        r.mapping(value, key, {"file", "rotate", "translate"})
+        return MeshSpec(str(value["file"]), None, {}, rotate, translate)
+    generator = value["generator"]
+    if generator not in generators.GENERATORS:
+        r.fail(f"{key}.generator", f"= {generator!r}; allowed: "
+                                   f"{', '.join(sorted(generators.GENERATORS))}")
+    arguments = {k: v for k, v in value.items() if k not in ("generator", "rotate", "translate")}
+    allowed = set(inspect.signature(generators.GENERATORS[generator]).parameters)
+    r.mapping(arguments, key, allowed)
+    for k, v in arguments.items():
+        if not isinstance(v, str):
+            arguments[k] = r.number(v, f"{key}.{k}")
+    return MeshSpec(None, generator, arguments, rotate, translate)
+
+
+def _experiments(r: _Reader, value) -> tuple[ExperimentSpec, ...]:
+    items = r.sequence(value, "experiments")
+    if not items:
+        r.fail("", "needs at least one entry in experiments")
+    allowed = {"name"} | {f.name for f in dataclasses.fields(Material)}
+    result, names = [], set()
+    for i, item in enumerate(items):
+        key = f"experiments[{i}]"
+        item = r.mapping(item, key, allowed, required={"name"})
+        name = r.name(item["name"], f"{key}.name")
+        if name in names:
+            r.fail(f"{key}.name", f"= {name!r} is used twice; names must be unique")
+        names.add(name)
+        values = {k: v for k, v in item.items() if k != "name"}
+        result.append(ExperimentSpec(name, r.build(Material, values, key)))
+    return tuple(result)
+
+
+def _collider(r: _Reader, item, key):
+    item = r.mapping(item, key, {"name", "shape", "center", "radius", "half_size", "enabled"},
+                     required={"name", "shape", "center"})
+    name = r.name(item["name"], f"{key}.name")
+    enabled = item.get("enabled", True)
+    if not isinstance(enabled, bool):
+        r.fail(f"{key}.enabled", f"= {enabled!r}; must be true or false")
+    center = r.vector(item["center"], f"{key}.center")
+    shape = item["shape"]
+    try:
+        if shape == "sphere":
+            if "radius" not in item:
+                r.fail(key, "needs radius [m] for a sphere")
+            return Sphere(name, center, r.number(item["radius"], f"{key}.radius"), enabled)
+        if shape == "cube":
+            if "half_size" not in item:
+                r.fail(key, "needs half_size [m] (half the edge length) for a cube")
+            return Cube(name, center, r.number(item["half_size"], f"{key}.half_size"), enabled)
+    except ParameterError as error:
+        r.fail(key, str(error))
+    r.fail(f"{key}.shape", f"= {shape!r}; allowed: sphere, cube")
+
+
+def _pin(r: _Reader, item, key) -> PinSpec:
+    item = r.mapping(item, key, {"vertex", "dof"}, required={"vertex"})
+    vertex = item["vertex"]
+    if isinstance(vertex, bool) or not isinstance(vertex, int) or vertex < 0:
+        r.fail(f"{key}.vertex", f"= {vertex!r}; must be a vertex index >= 0")
+    try:
+        mask = parse_dof(item.get("dof", "xyz"))
+    except ValueError as error:
+        r.fail("", f"{key}.dof: {error}")
+    return PinSpec(vertex, mask)

@@ -1,0 +1,80 @@
+"""`its launch`: processes started together, stopped together, a death named."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import psutil
+import pytest
+
+from its_sim_node.client import Client
+from its_sim_node.launcher import Launcher, ProcessSpec
+
+ITS = os.path.join(os.path.dirname(sys.executable), "its")
+
+
+def _launch(scene_file, *extra):
+    return subprocess.Popen([ITS, "launch", str(scene_file), "--headless", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _children(process, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        children = psutil.Process(process.pid).children()
+        if children:
+            return children
+        time.sleep(0.05)
+    raise AssertionError("the launcher started no process")
+
+
+def test_killing_a_node_makes_the_launcher_exit_nonzero_and_name_it(scene_file):
+    launcher = _launch(scene_file)
+    with Client("its_test_launch_probe", timeout=15.0) as client:
+        client.topology()  # the sim is up
+    (child,) = _children(launcher)
+    child.send_signal(signal.SIGKILL)
+    output, _ = launcher.communicate(timeout=20)
+    assert launcher.returncode == 1
+    assert "its launch: sim died (signal 9)" in output
+    assert "[sim]" in output  # its output was prefixed with its name
+
+
+def test_ctrl_c_stops_every_node_cleanly(scene_file):
+    launcher = _launch(scene_file)
+    with Client("its_test_launch_probe2", timeout=15.0) as client:
+        client.topology()
+    children = _children(launcher)
+    launcher.send_signal(signal.SIGINT)
+    output, _ = launcher.communicate(timeout=20)
+    assert launcher.returncode == 0, output
+    assert not any(c.is_running() and c.status() != psutil.STATUS_ZOMBIE for c in children)
+
+
+def test_a_scripted_run_ends_when_its_duration_is_reached(scene_file):
+    launcher = _launch(scene_file, "--duration", "0.3", "--fast")
+    output, _ = launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, output
+    assert "duration 0.3 s reached at frame 30" in output
+
+
+def test_launcher_stops_the_rest_when_one_process_fails(tmp_path):
+    specs = [ProcessSpec("sleeper", [sys.executable, "-c", "import time; time.sleep(60)"]),
+             ProcessSpec("crasher", [sys.executable, "-c",
+                                     "import sys; print('bad input'); sys.exit(3)"])]
+    log = tmp_path / "out.txt"
+    with open(log, "w") as out:
+        started = time.monotonic()
+        code = Launcher(specs, out=out, grace=2.0).run()
+    text = log.read_text()
+    assert code == 1 and time.monotonic() - started < 10
+    assert "[crasher] bad input" in text
+    assert "its launch: crasher died (exit code 3); stopped the others" in text
+
+
+def test_unknown_scene_is_one_clear_line():
+    result = subprocess.run([ITS, "launch", "no_such_scene"], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.startswith("its launch: no_such_scene: no such scene file; shipped")
