@@ -13,6 +13,7 @@ MSGS_STAMP := $(VENV)/.its-msgs
 MSGS_SOURCES := its_msgs/CMakeLists.txt its_msgs/package.xml \
 	$(wildcard its_msgs/msg/*.msg its_msgs/srv/*.srv) tools/build-its-msgs
 DEMO_OUT := out/demo
+PY_SOURCES := its_sim_node its_analysis_node tests benchmarks
 
 .PHONY: setup test demo clean FORCE
 .DEFAULT_GOAL := test
@@ -35,6 +36,8 @@ $(MSGS_STAMP): $(DEPS_STAMP) $(MSGS_SOURCES)
 setup: $(MSGS_STAMP)
 
 test: setup
+	$(VENV)/bin/ruff check --quiet $(PY_SOURCES)
+	$(VENV)/bin/ruff format --check --quiet $(PY_SOURCES)
 	$(PY) -m pytest -q
 
 demo: setup

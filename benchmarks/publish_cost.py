@@ -26,17 +26,28 @@ def main(n: int = 101):
     e = sim.experiments[0]
 
     def build():
-        return messages.state_message(name=e.name, index=0, state=e.state, report=e.report,
-                                      forces=forces, paused=False, material=e.material,
-                                      settings=sim.settings, pins=sim.pins, drag=None)
+        return messages.state_message(
+            name=e.name,
+            index=0,
+            state=e.state,
+            report=e.report,
+            forces=forces,
+            paused=False,
+            material=e.material,
+            settings=sim.settings,
+            pins=sim.pins,
+            drag=None,
+        )
 
     build_time, message = timed(build, 50)
     serialize_time, data = timed(lambda: serialize_message(message), 50)
     publish = build_time + serialize_time
-    print(f"| {n * n} vertices | step {1e3 * step:.1f} ms | message build {1e3 * build_time:.2f} ms "
-          f"| serialize {1e3 * serialize_time:.2f} ms ({len(data) / 1e3:.0f} kB) "
-          f"| publish/step {100 * publish / step:.1f} % | force decomposition "
-          f"{1e3 * forces_time:.1f} ms ({100 * forces_time / step:.1f} % of the step) |")
+    print(
+        f"| {n * n} vertices | step {1e3 * step:.1f} ms | message build {1e3 * build_time:.2f} ms "
+        f"| serialize {1e3 * serialize_time:.2f} ms ({len(data) / 1e3:.0f} kB) "
+        f"| publish/step {100 * publish / step:.1f} % | force decomposition "
+        f"{1e3 * forces_time:.1f} ms ({100 * forces_time / step:.1f} % of the step) |"
+    )
 
 
 if __name__ == "__main__":

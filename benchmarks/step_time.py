@@ -20,8 +20,13 @@ def measure(n: int, steps: int) -> dict:
         report = sim.step()[0]
         iterations.append(report.cg_iterations)
     elapsed = (time.perf_counter() - start) / steps
-    return {"n": n, "vertices": n * n, "ms_per_step": 1e3 * elapsed,
-            "steps_per_s": 1.0 / elapsed, "cg_iterations": float(np.mean(iterations))}
+    return {
+        "n": n,
+        "vertices": n * n,
+        "ms_per_step": 1e3 * elapsed,
+        "steps_per_s": 1.0 / elapsed,
+        "cg_iterations": float(np.mean(iterations)),
+    }
 
 
 def main(sizes):
@@ -30,8 +35,11 @@ def main(sizes):
     print("|---|---|---|---|---|")
     for n in sizes:
         r = measure(n, steps=max(10, 2000 // n))
-        print(f"| {n} x {n} | {r['vertices']} | {r['ms_per_step']:.2f} | {r['steps_per_s']:.0f} "
-              f"| {r['cg_iterations']:.1f} |", flush=True)
+        print(
+            f"| {n} x {n} | {r['vertices']} | {r['ms_per_step']:.2f} | {r['steps_per_s']:.0f} "
+            f"| {r['cg_iterations']:.1f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

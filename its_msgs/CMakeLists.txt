@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/NavigateCache.srv"
   "srv/PinVertex.srv"
   "srv/RestoreFrame.srv"
+  "srv/Seek.srv"
   "srv/SetHistogram.srv"
   DEPENDENCIES builtin_interfaces geometry_msgs std_msgs
 )

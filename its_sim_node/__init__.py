@@ -1,1 +1,2 @@
-"""ITS simulation: the thin-shell physics core (`its_sim_node.physics`, no ROS) and its ROS 2 node."""
+"""ITS simulation: the thin-shell physics core (`its_sim_node.physics`, no ROS) and the
+ROS 2 simulation node, recorder, launcher and `its` command line."""

@@ -23,65 +23,118 @@ examples:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="its", description="Interactive Thin Shells: run, drive and inspect simulations.",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--timeout", type=float, default=5.0,
-                        help="seconds to wait for the simulation to answer (default 5)")
+        prog="its",
+        description="Interactive Thin Shells: run, drive and inspect simulations.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=5.0,
+        help="seconds to wait for the simulation to answer (default 5)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    p = sub.add_parser("launch", help="start the nodes of a session", description=(
-        "Start the simulation node (and the others asked for) as separate processes, prefix "
-        "their output with their names, stop all of them on Ctrl-C or when one ends. Exits "
-        "non-zero and names the process when one dies."))
+    p = sub.add_parser(
+        "launch",
+        help="start the nodes of a session",
+        description=(
+            "Start the simulation node (and the others asked for) as separate processes, prefix "
+            "their output with their names, stop all of them on Ctrl-C or when one ends. Exits "
+            "non-zero and names the process when one dies."
+        ),
+    )
     p.add_argument("scene", help="scene file or shipped scene name (its scenes lists them)")
     p.add_argument("--headless", action="store_true", help="start no viewer")
     p.add_argument("--duration", type=float, help="stop after this much simulated time [s]")
     p.add_argument("--fast", action="store_true", help="step as fast as possible, not in real time")
     p.add_argument("--paused", action="store_true", help="start paused")
+    p.add_argument("--record", metavar="FILE.mcap", help="record the session to an MCAP file")
 
-    p = sub.add_parser("sim", help="run the simulation node alone", add_help=False)
-    p.add_argument("args", nargs=argparse.REMAINDER)
+    for name, text in (
+        ("sim", "run the simulation node alone"),
+        ("record", "record every ITS topic to an MCAP file"),
+    ):
+        p = sub.add_parser(name, help=text, add_help=False)
+        p.add_argument("args", nargs=argparse.REMAINDER)
 
-    for name, text in (("play", "resume stepping"), ("pause", "stop stepping"),
-                       ("step", "advance exactly one frame (pauses first)"),
-                       ("reset", "return to the scene's initial conditions")):
+    for name, text in (
+        ("play", "resume stepping"),
+        ("pause", "stop stepping"),
+        ("step", "advance exactly one frame (pauses first)"),
+        ("reset", "return to the scene's initial conditions"),
+    ):
         sub.add_parser(name, help=text, description=text.capitalize() + ".")
 
-    p = sub.add_parser("pin", help="pin or unpin a vertex in every experiment", description=(
-        "Remove degrees of freedom of a vertex in every experiment (thesis 4.2.2; allowed "
-        "while running too), or with --off release them."))
+    p = sub.add_parser(
+        "pin",
+        help="pin or unpin a vertex in every experiment",
+        description=(
+            "Remove degrees of freedom of a vertex in every experiment (thesis 4.2.2; allowed "
+            "while running too), or with --off release them."
+        ),
+    )
     p.add_argument("vertex", type=int, help="vertex index")
-    p.add_argument("--dof", default="xyz", help="removed directions: any of x, y, z "
-                                                "(default xyz, fully pinned)")
+    p.add_argument(
+        "--dof",
+        default="xyz",
+        help="removed directions: any of x, y, z (default xyz, fully pinned)",
+    )
     p.add_argument("--off", action="store_true", help="unpin instead")
 
-    p = sub.add_parser("drag", help="pull a vertex toward a point with the drag spring",
-                       description="Grab a vertex with a zero-rest-length spring toward "
-                                   "X Y Z [m]; again with the same vertex moves the target.")
+    p = sub.add_parser(
+        "drag",
+        help="pull a vertex toward a point with the drag spring",
+        description="Grab a vertex with a zero-rest-length spring toward "
+        "X Y Z [m]; again with the same vertex moves the target.",
+    )
     p.add_argument("vertex", type=int, help="vertex index")
     for axis in "xyz":
         p.add_argument(axis, type=float, help=f"target {axis} [m]")
-    p.add_argument("--experiment", default="", help="experiment the target is given in "
-                                                     "(default: the first)")
-    p.add_argument("--stiffness", type=float, default=0.0,
-                   help="spring constant [N/m] (default: the drag_stiffness parameter)")
-    sub.add_parser("release", help="let go of the dragged vertex",
-                   description="Release the drag spring.")
+    p.add_argument(
+        "--experiment", default="", help="experiment the target is given in (default: the first)"
+    )
+    p.add_argument(
+        "--stiffness",
+        type=float,
+        default=0.0,
+        help="spring constant [N/m] (default: the drag_stiffness parameter)",
+    )
+    sub.add_parser(
+        "release", help="let go of the dragged vertex", description="Release the drag spring."
+    )
 
-    p = sub.add_parser("set", help="set a parameter", description=(
-        "Set a parameter of the simulation node; VALUE is read as YAML (5, 0.01, true, "
-        "[0, 0, -9.81], spring). An invalid value is refused with the reason."))
-    p.add_argument("name", help="parameter name, e.g. time_step or experiments.NAME.membrane_stiffness")
+    p = sub.add_parser(
+        "set",
+        help="set a parameter",
+        description=(
+            "Set a parameter of the simulation node; VALUE is read as YAML (5, 0.01, true, "
+            "[0, 0, -9.81], spring). An invalid value is refused with the reason."
+        ),
+    )
+    p.add_argument(
+        "name", help="parameter name, e.g. time_step or experiments.NAME.membrane_stiffness"
+    )
     p.add_argument("value")
-    p = sub.add_parser("get", help="show parameters", description=(
-        "Show one parameter, or all of them with their descriptions."))
+    p = sub.add_parser(
+        "get",
+        help="show parameters",
+        description=("Show one parameter, or all of them with their descriptions."),
+    )
     p.add_argument("name", nargs="?")
 
-    sub.add_parser("status", help="per experiment: frame, time, step, CG, divergence",
-                   description="Print one line per experiment from its latest state.")
+    sub.add_parser(
+        "status",
+        help="per experiment: frame, time, step, CG, divergence",
+        description="Print one line per experiment from its latest state.",
+    )
     sub.add_parser("scenes", help="list the shipped scenes", description="List scenes/*.yaml.")
-    p = sub.add_parser("demo", help="run the default scene headless and write its outputs",
-                       description="What `make demo` runs.")
+    p = sub.add_parser(
+        "demo",
+        help="run the default scene headless and write its outputs",
+        description="What `make demo` runs.",
+    )
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--scene", default="cylinder_drop", help="scene (default cylinder_drop)")
     return parser
@@ -97,6 +150,10 @@ def main(argv=None) -> int:
         from .node import main as sim_main
 
         return sim_main(argv[1:])
+    if argv[:1] == ["record"]:
+        from .recorder import main as record_main
+
+        return record_main(argv[1:])
     args = _parser().parse_args(argv)
     from .client import ClientError
 
@@ -124,7 +181,17 @@ def _launch_specs(args) -> list:
         sim.append("--fast")
     if args.paused:
         sim.append("--paused")
-    return [ProcessSpec("sim", sim)]
+    if getattr(args, "record", None):
+        sim.append("--wait-for-subscribers")  # no frame before the recorder listens
+    specs = [ProcessSpec("sim", sim)]
+    if getattr(args, "record", None):
+        specs.insert(
+            0,
+            ProcessSpec(
+                "recorder", [sys.executable, "-m", "its_sim_node.cli", "record", args.record]
+            ),
+        )
+    return specs
 
 
 def cmd_launch(args) -> int:
@@ -157,8 +224,13 @@ def cmd_pin(args) -> int:
     except ValueError as error:
         raise UsageError(str(error)) from None
     with Client(timeout=args.timeout) as client:
-        print(client.call(PinVertex, "/its/pin", PinVertex.Request(
-            vertex=args.vertex, dof_mask=mask, pin=not args.off)).message)
+        print(
+            client.call(
+                PinVertex,
+                "/its/pin",
+                PinVertex.Request(vertex=args.vertex, dof_mask=mask, pin=not args.off),
+            ).message
+        )
     return 0
 
 
@@ -172,9 +244,13 @@ def cmd_drag(args) -> int:
     if args.vertex < 0:
         raise UsageError(f"vertex {args.vertex} must be >= 0")
     with Client(timeout=args.timeout) as client:
-        request = Drag.Request(grab=True, vertex=args.vertex, experiment=args.experiment,
-                               target=Point(x=args.x, y=args.y, z=args.z),
-                               stiffness=args.stiffness)
+        request = Drag.Request(
+            grab=True,
+            vertex=args.vertex,
+            experiment=args.experiment,
+            target=Point(x=args.x, y=args.y, z=args.z),
+            stiffness=args.stiffness,
+        )
         print(client.call(Drag, "/its/drag", request).message)
     return 0
 
@@ -225,8 +301,10 @@ def cmd_status(args) -> int:
     with Client(timeout=args.timeout) as client:
         experiments = list(client.topology().experiments)
         states = client.latest_states(experiments)
-    print(f"{'experiment':16s} {'frame':>7s} {'time [s]':>9s} {'step [s]':>10s} "
-          f"{'requested':>10s} {'CG it':>6s} {'residual':>9s}  state")
+    print(
+        f"{'experiment':16s} {'frame':>7s} {'time [s]':>9s} {'step [s]':>10s} "
+        f"{'requested':>10s} {'CG it':>6s} {'residual':>9s}  state"
+    )
     for name in experiments:
         s = states[name]
         flags = ["paused" if s.paused else "running"]
@@ -236,9 +314,11 @@ def cmd_status(args) -> int:
             flags.append("CG not converged")
         if s.rejected_step_count:
             flags.append(f"{s.rejected_step_count} steps rejected")
-        print(f"{name:16s} {s.frame:7d} {s.sim_time:9.3f} {s.time_step:10.3g} "
-              f"{s.requested_time_step:10.3g} {s.cg_iterations:6d} {s.cg_residual:9.2e}  "
-              f"{', '.join(flags)}")
+        print(
+            f"{name:16s} {s.frame:7d} {s.sim_time:9.3f} {s.time_step:10.3g} "
+            f"{s.requested_time_step:10.3g} {s.cg_iterations:6d} {s.cg_residual:9.2e}  "
+            f"{', '.join(flags)}"
+        )
     return 0
 
 
@@ -258,8 +338,9 @@ def cmd_demo(args) -> int:
 
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    launch = argparse.Namespace(scene=args.scene, duration=None, fast=True, paused=False,
-                                headless=True)
+    launch = argparse.Namespace(
+        scene=args.scene, duration=None, fast=True, paused=False, headless=True
+    )
     from .scene import load_scene, resolve_path
 
     spec = load_scene(resolve_path(args.scene))
@@ -268,7 +349,21 @@ def cmd_demo(args) -> int:
     return Launcher(_launch_specs(launch)).run()
 
 
-COMMANDS = {"launch": cmd_launch, "play": _trigger("play"), "pause": _trigger("pause"),
-            "step": _trigger("step"), "reset": _trigger("reset"), "pin": cmd_pin,
-            "drag": cmd_drag, "release": cmd_release, "set": cmd_set, "get": cmd_get,
-            "status": cmd_status, "scenes": cmd_scenes, "demo": cmd_demo}
+COMMANDS = {
+    "launch": cmd_launch,
+    "play": _trigger("play"),
+    "pause": _trigger("pause"),
+    "step": _trigger("step"),
+    "reset": _trigger("reset"),
+    "pin": cmd_pin,
+    "drag": cmd_drag,
+    "release": cmd_release,
+    "set": cmd_set,
+    "get": cmd_get,
+    "status": cmd_status,
+    "scenes": cmd_scenes,
+    "demo": cmd_demo,
+}
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -16,9 +16,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from its_msgs.msg import ExperimentState, MeshTopology
 
 NODE = "its_sim"
-LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 class ClientError(RuntimeError):
@@ -61,8 +64,10 @@ class Client:
         client = self.node.create_client(service_type, name)
         try:
             if not self.spin_until(client.service_is_ready):
-                raise ClientError(f"no node answers {name} within {self.timeout:g} s; start the "
-                                  "simulation with `its launch SCENE` (same ROS_DOMAIN_ID)")
+                raise ClientError(
+                    f"no node answers {name} within {self.timeout:g} s; start the "
+                    "simulation with `its launch SCENE` (same ROS_DOMAIN_ID)"
+                )
             future = client.call_async(request or service_type.Request())
             if not self.spin_until(future.done, timeout=max(self.timeout, 30.0)):
                 raise ClientError(f"{name} did not reply")
@@ -80,13 +85,17 @@ class Client:
         return sorted(response.result.names)
 
     def get_parameters(self, names: list[str]) -> dict:
-        response = self.call(GetParameters, f"/{NODE}/get_parameters",
-                             GetParameters.Request(names=names))
+        response = self.call(
+            GetParameters, f"/{NODE}/get_parameters", GetParameters.Request(names=names)
+        )
         return {n: from_parameter_value(v) for n, v in zip(names, response.values)}
 
     def describe(self, names: list[str]) -> dict:
-        response = self.call(DescribeParameters, f"/{NODE}/describe_parameters",
-                             DescribeParameters.Request(names=names))
+        response = self.call(
+            DescribeParameters,
+            f"/{NODE}/describe_parameters",
+            DescribeParameters.Request(names=names),
+        )
         return {d.name: d for d in response.descriptors}
 
     def set_parameter(self, name: str, text_or_value) -> None:
@@ -96,10 +105,12 @@ class Client:
         if name not in known:
             raise ClientError(f"unknown parameter {name!r}; `its get` lists them")
         value = yaml.safe_load(text_or_value) if isinstance(text_or_value, str) else text_or_value
-        message = ParameterMsg(name=name, value=to_parameter_value(
-            value, descriptors[name].type, name))
-        response = self.call(SetParameters, f"/{NODE}/set_parameters",
-                             SetParameters.Request(parameters=[message]))
+        message = ParameterMsg(
+            name=name, value=to_parameter_value(value, descriptors[name].type, name)
+        )
+        response = self.call(
+            SetParameters, f"/{NODE}/set_parameters", SetParameters.Request(parameters=[message])
+        )
         result = response.results[0]
         if not result.successful:
             raise ClientError(f"{name} not set: {result.reason}")
@@ -108,18 +119,20 @@ class Client:
 
     def topology(self) -> MeshTopology:
         received = []
-        sub = self.node.create_subscription(MeshTopology, "/its/topology", received.append,
-                                            LATCHED)
+        sub = self.node.create_subscription(MeshTopology, "/its/topology", received.append, LATCHED)
         try:
             if not self.spin_until(lambda: received):
-                raise ClientError(f"no /its/topology within {self.timeout:g} s; is the "
-                                  "simulation running (same ROS_DOMAIN_ID)?")
+                raise ClientError(
+                    f"no /its/topology within {self.timeout:g} s; is the "
+                    "simulation running (same ROS_DOMAIN_ID)?"
+                )
         finally:
             self.node.destroy_subscription(sub)
         return received[-1]
 
-    def latest_states(self, experiments: list[str], *, after_frame: int = -1,
-                      timeout: float | None = None) -> dict[str, ExperimentState]:
+    def latest_states(
+        self, experiments: list[str], *, after_frame: int = -1, timeout: float | None = None
+    ) -> dict[str, ExperimentState]:
         """The last state received from each experiment with frame > after_frame.
 
         Latched frames arrive first, in publication order (after a reset they can carry higher
@@ -130,13 +143,19 @@ class Client:
             if msg.frame > after_frame:
                 latest[msg.experiment] = msg
 
-        subs = [self.node.create_subscription(ExperimentState, f"/its/experiments/{e}/state",
-                                              keep, LATCHED) for e in experiments]
+        subs = [
+            self.node.create_subscription(
+                ExperimentState, f"/its/experiments/{e}/state", keep, LATCHED
+            )
+            for e in experiments
+        ]
         try:
             if not self.spin_until(lambda: len(latest) == len(experiments), timeout):
                 missing = sorted(set(experiments) - set(latest))
-                raise ClientError(f"no state from {', '.join(missing)} within "
-                                  f"{self.timeout if timeout is None else timeout:g} s")
+                raise ClientError(
+                    f"no state from {', '.join(missing)} within "
+                    f"{self.timeout if timeout is None else timeout:g} s"
+                )
             # while running, newer frames follow the latched ones: collect them, then wait for
             # every experiment to show the same frame
             self.spin_until(lambda: False, timeout=0.3)
@@ -181,9 +200,11 @@ def to_parameter_value(value, kind: int, name: str) -> ParameterValue:
             return ParameterValue(type=kind, double_array_value=[float(x) for x in value])
     except (TypeError, ValueError):
         pass
-    expected = {ParameterType.PARAMETER_BOOL: "true or false",
-                ParameterType.PARAMETER_INTEGER: "an integer",
-                ParameterType.PARAMETER_DOUBLE: "a number",
-                ParameterType.PARAMETER_DOUBLE_ARRAY: "a list of numbers, e.g. [0, 0, -9.81]",
-                ParameterType.PARAMETER_STRING: "a string"}.get(kind, f"type {kind}")
+    expected = {
+        ParameterType.PARAMETER_BOOL: "true or false",
+        ParameterType.PARAMETER_INTEGER: "an integer",
+        ParameterType.PARAMETER_DOUBLE: "a number",
+        ParameterType.PARAMETER_DOUBLE_ARRAY: "a list of numbers, e.g. [0, 0, -9.81]",
+        ParameterType.PARAMETER_STRING: "a string",
+    }.get(kind, f"type {kind}")
     raise ClientError(f"{name} = {value!r}; must be {expected}")

@@ -52,21 +52,34 @@ class Launcher:
     def run(self) -> int:
         """Start everything, wait until one process ends or a signal arrives, stop the rest.
         Returns 0 when the first process to end ended with 0 (or on Ctrl-C), else 1."""
-        previous = {s: signal.signal(s, lambda *_: self._stop.set())
-                    for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {
+            s: signal.signal(s, lambda *_: self._stop.set())
+            for s in (signal.SIGINT, signal.SIGTERM)
+        }
         pumps = []
         try:
             for spec in self.specs:
                 # unbuffered Python and ROS logging, so lines interleave as they happen
-                env = {**os.environ, "PYTHONUNBUFFERED": "1",
-                       "RCUTILS_LOGGING_BUFFERED_STREAM": "0",
-                       "RCUTILS_COLORIZED_OUTPUT": "0", **spec.env}
-                process = subprocess.Popen(spec.argv, stdout=subprocess.PIPE,
-                                           stderr=subprocess.STDOUT, text=True, env=env,
-                                           start_new_session=True, bufsize=1)
+                env = {
+                    **os.environ,
+                    "PYTHONUNBUFFERED": "1",
+                    "RCUTILS_LOGGING_BUFFERED_STREAM": "0",
+                    "RCUTILS_COLORIZED_OUTPUT": "0",
+                    **spec.env,
+                }
+                process = subprocess.Popen(
+                    spec.argv,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                    env=env,
+                    start_new_session=True,
+                    bufsize=1,
+                )
                 self.processes[spec.name] = process
-                pump = threading.Thread(target=self._pump, args=(spec.name, process.stdout),
-                                        daemon=True)
+                pump = threading.Thread(
+                    target=self._pump, args=(spec.name, process.stdout), daemon=True
+                )
                 pump.start()
                 pumps.append(pump)
             ended = None
@@ -87,7 +100,8 @@ class Launcher:
             return 0  # stopped by a signal, everything shut down
         code = self.processes[ended].returncode
         if code == 0:
-            self._print(ended, f"finished; stopped {', '.join(n for n in self.processes if n != ended) or 'nothing else'}")
+            others = ", ".join(n for n in self.processes if n != ended) or "nothing else"
+            self._print(ended, f"finished; stopped {others}")
             return 0
         reason = f"signal {-code}" if code < 0 else f"exit code {code}"
         with self._lock:
@@ -97,8 +111,11 @@ class Launcher:
 
     def stop_all(self):
         """Ask every running process to stop; escalate after the grace period."""
-        for sig, wait in ((signal.SIGINT, self.grace), (signal.SIGTERM, 2.0),
-                          (signal.SIGKILL, 2.0)):
+        for sig, wait in (
+            (signal.SIGINT, self.grace),
+            (signal.SIGTERM, 2.0),
+            (signal.SIGKILL, 2.0),
+        ):
             alive = [p for p in self.processes.values() if p.poll() is None]
             if not alive:
                 return

@@ -11,8 +11,14 @@ import array
 import numpy as np
 from builtin_interfaces.msg import Time
 
-from its_msgs.msg import (Collider, ColliderArray, ExperimentParameters, ExperimentState,
-                          Interaction, MeshTopology)
+from its_msgs.msg import (
+    Collider,
+    ColliderArray,
+    ExperimentParameters,
+    ExperimentState,
+    Interaction,
+    MeshTopology,
+)
 
 from .physics import Cube, Material, Settings, Sphere
 from .physics.integrator import ForceBreakdown, State, StepReport
@@ -40,16 +46,33 @@ def stamp(seconds: float) -> Time:
 
 def parameters_message(material: Material, settings: Settings) -> ExperimentParameters:
     return ExperimentParameters(
-        membrane_stiffness=material.membrane_stiffness, membrane_damping=material.membrane_damping,
-        bending_stiffness=material.bending_stiffness, bending_damping=material.bending_damping,
-        bending_model=material.bending_model, integrator=settings.integrator,
-        requested_time_step=settings.time_step, adaptive_time_step=settings.adaptive,
-        total_mass=settings.total_mass, gravity=list(settings.gravity))
+        membrane_stiffness=material.membrane_stiffness,
+        membrane_damping=material.membrane_damping,
+        bending_stiffness=material.bending_stiffness,
+        bending_damping=material.bending_damping,
+        bending_model=material.bending_model,
+        integrator=settings.integrator,
+        requested_time_step=settings.time_step,
+        adaptive_time_step=settings.adaptive,
+        total_mass=settings.total_mass,
+        gravity=list(settings.gravity),
+    )
 
 
-def state_message(*, name: str, index: int, state: State, report: StepReport | None,
-                  forces: ForceBreakdown | None, paused: bool, material: Material,
-                  settings: Settings, pins: dict[int, int], drag) -> ExperimentState:
+def state_message(
+    *,
+    name: str,
+    index: int,
+    state: State,
+    report: StepReport | None,
+    forces: ForceBreakdown | None,
+    paused: bool,
+    material: Material,
+    settings: Settings,
+    pins: dict[int, int],
+    drag,
+    interaction_count: int = 0,
+) -> ExperimentState:
     """The ExperimentState of one experiment; forces None leaves the force fields empty.
 
     drag: None or (vertex, target in this experiment [m])."""
@@ -58,6 +81,7 @@ def state_message(*, name: str, index: int, state: State, report: StepReport | N
     msg.header.frame_id = "world"
     msg.experiment, msg.experiment_index = name, index
     msg.frame, msg.sim_time = state.frame, state.time
+    msg.interaction_count = interaction_count
     msg.time_step, msg.requested_time_step = state.time_step, settings.time_step
     msg.positions = floats(state.positions)
     msg.velocities = floats(state.velocities)
@@ -86,8 +110,16 @@ def state_message(*, name: str, index: int, state: State, report: StepReport | N
     return msg
 
 
-def topology_message(*, scene: str, model, total_mass: float, experiments: list[str], spacing,
-                     bounds, when: float = 0.0) -> MeshTopology:
+def topology_message(
+    *,
+    scene: str,
+    model,
+    total_mass: float,
+    experiments: list[str],
+    spacing,
+    bounds,
+    when: float = 0.0,
+) -> MeshTopology:
     msg = MeshTopology()
     msg.header.stamp = stamp(when)
     msg.header.frame_id = "world"
@@ -111,9 +143,15 @@ def colliders_message(colliders, when: float) -> ColliderArray:
     msg.header.frame_id = "world"
     for c in colliders:
         sphere = isinstance(c, Sphere)
-        msg.colliders.append(Collider(
-            name=c.name, shape=Collider.SHAPE_SPHERE if sphere else Collider.SHAPE_CUBE,
-            enabled=c.enabled, center=list(c.center), size=c.radius if sphere else c.half_size))
+        msg.colliders.append(
+            Collider(
+                name=c.name,
+                shape=Collider.SHAPE_SPHERE if sphere else Collider.SHAPE_CUBE,
+                enabled=c.enabled,
+                center=list(c.center),
+                size=c.radius if sphere else c.half_size,
+            )
+        )
     return msg
 
 
@@ -127,12 +165,32 @@ def colliders_from_message(msg: ColliderArray) -> list:
     return out
 
 
-def interaction_message(kind: str, *, frame: int, when: float, experiment: str = "",
-                        vertex: int = -1, dof_mask: int = 0, point=(0.0, 0.0, 0.0),
-                        stiffness: float = 0.0, name: str = "", value: str = "") -> Interaction:
-    msg = Interaction(kind=kind, frame=frame, experiment=experiment, vertex=vertex,
-                      dof_mask=dof_mask, point=[float(c) for c in point], stiffness=stiffness,
-                      name=name, value=value)
+def interaction_message(
+    kind: str,
+    *,
+    sequence: int,
+    frame: int,
+    when: float,
+    experiment: str = "",
+    vertex: int = -1,
+    dof_mask: int = 0,
+    point=(0.0, 0.0, 0.0),
+    stiffness: float = 0.0,
+    name: str = "",
+    value: str = "",
+) -> Interaction:
+    msg = Interaction(
+        kind=kind,
+        sequence=sequence,
+        frame=frame,
+        experiment=experiment,
+        vertex=vertex,
+        dof_mask=dof_mask,
+        point=[float(c) for c in point],
+        stiffness=stiffness,
+        name=name,
+        value=value,
+    )
     msg.header.stamp = stamp(when)
     msg.header.frame_id = "world"
     return msg
@@ -143,10 +201,17 @@ def state_from_message(msg: ExperimentState, vertex_count: int) -> State:
     x = vertices(msg.positions)
     v = vertices(msg.velocities)
     if x.shape != (vertex_count, 3) or v.shape != (vertex_count, 3):
-        raise ValueError(f"experiment {msg.experiment!r}: state has {len(msg.positions)} "
-                         f"position and {len(msg.velocities)} velocity values; the mesh needs "
-                         f"{3 * vertex_count} of each")
+        raise ValueError(
+            f"experiment {msg.experiment!r}: state has {len(msg.positions)} "
+            f"position and {len(msg.velocities)} velocity values; the mesh needs "
+            f"{3 * vertex_count} of each"
+        )
     if not (np.isfinite(x).all() and np.isfinite(v).all()):
         raise ValueError(f"experiment {msg.experiment!r}: state holds non-finite values")
-    return State(x, v, float(msg.sim_time), float(msg.time_step) or float(msg.requested_time_step),
-                 frame=int(msg.frame))
+    return State(
+        x,
+        v,
+        float(msg.sim_time),
+        float(msg.time_step) or float(msg.requested_time_step),
+        frame=int(msg.frame),
+    )

@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import math
-import pathlib
 import sys
+import time
 
 import rclpy
 import yaml
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -26,25 +29,39 @@ from std_srvs.srv import Trigger
 from its_msgs.msg import ColliderArray, ExperimentState, Interaction, MeshTopology
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 
-from . import messages
-from .physics import (ControlError, Cube, Material, MeshError, ParameterError, Settings,
-                      Simulation, Sphere, load_mesh)
-from .physics.mesh import MESH_SUFFIXES, rotation_from_degrees
-from .scene import SceneError, SceneSpec, build_simulation, format_dof, load_scene
+from . import control, messages
+from .physics import ControlError, Material, MeshError, ParameterError, Settings, Sphere
+from .scene import SceneError, build_simulation, format_dof, load_scene
 
 NODE_NAME = "its_sim"
-LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
-                    reliability=ReliabilityPolicy.RELIABLE,
-                    durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+STREAM = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+# Interactions: latched deep enough that a recorder joining late still gets the session's.
+INTERACTIONS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 # States: the last frames stay available to late subscribers that ask for transient_local
 # (`its status` while paused); those that want only new frames subscribe volatile.
-STATES = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                    reliability=ReliabilityPolicy.RELIABLE,
-                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-FORCE_MODES = ("auto", "always", "never")
+STATES = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+FORCE_MODES = control.FORCE_MODES
 _BIG = sys.float_info.max
 
 SETTINGS_HELP = {
@@ -79,10 +96,25 @@ class SimNode(Node):
     parameters of the same name.
     """
 
-    def __init__(self, scene: str, *, context=None, paused: bool = False,
-                 real_time: bool = True, duration: float | None = None,
-                 exit_at_end: bool = False, forces: str = "auto", history_frames: int = 120):
+    def __init__(
+        self,
+        scene: str,
+        *,
+        context=None,
+        paused: bool = False,
+        real_time: bool = True,
+        duration: float | None = None,
+        exit_at_end: bool = False,
+        forces: str = "auto",
+        history_frames: int = 120,
+        wait_for_subscribers: float = 0.0,
+    ):
         super().__init__(NODE_NAME, context=context)
+        # > 0: hold the first frame until every state topic has a subscriber (a recorder), at
+        # most this long [s]
+        self._wait_until = (
+            (time.monotonic() + wait_for_subscribers) if wait_for_subscribers else None
+        )
         self.finished = False  # set when a scripted run (exit_at_end) reaches its duration
         self._syncing = False
         self._paused = paused
@@ -91,21 +123,34 @@ class SimNode(Node):
         self._sim = build_simulation(spec)
         self._history = collections.deque(maxlen=max(0, history_frames))
         self._last_reports = [None] * len(self._sim.experiments)
-        self._declare_node_parameters(scene, real_time, spec.duration if duration is None
-                                      else duration, exit_at_end, forces, history_frames)
+        self._declare_node_parameters(
+            scene,
+            real_time,
+            spec.duration if duration is None else duration,
+            exit_at_end,
+            forces,
+            history_frames,
+        )
         self._declared: list[str] = []
         self._declare_scene_parameters()
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._topology_pub = self.create_publisher(MeshTopology, "/its/topology", LATCHED)
         self._colliders_pub = self.create_publisher(ColliderArray, "/its/colliders", LATCHED)
-        self._interactions_pub = self.create_publisher(Interaction, "/its/interactions", STREAM)
+        self._interactions_pub = self.create_publisher(
+            Interaction, "/its/interactions", INTERACTIONS
+        )
+        self._interaction_count = 0
         self._state_pubs: list = []
         self._make_state_publishers()
         self.create_subscription(PointStamped, "/its/drag_target", self._on_drag_target, 10)
 
-        for name, handler in (("play", self._srv_play), ("pause", self._srv_pause),
-                              ("step", self._srv_step), ("reset", self._srv_reset)):
+        for name, handler in (
+            ("play", self._srv_play),
+            ("pause", self._srv_pause),
+            ("step", self._srv_step),
+            ("reset", self._srv_reset),
+        ):
             self.create_service(Trigger, f"/its/{name}", handler)
         self.create_service(PinVertex, "/its/pin", self._srv_pin)
         self.create_service(Drag, "/its/drag", self._srv_drag)
@@ -119,25 +164,56 @@ class SimNode(Node):
         self.get_logger().info(
             f"scene {spec.name!r}: {self._sim.model.vertex_count} vertices, experiments "
             f"{', '.join(e.name for e in self._sim.experiments)}; "
-            f"{'paused' if paused else 'running'}")
+            f"{'paused' if paused else 'running'}"
+        )
 
     # -- parameters ------------------------------------------------------------------------
 
     def _declare_node_parameters(self, scene, real_time, duration, exit_at_end, forces, history):
-        self.declare_parameter("scene", str(scene), ParameterDescriptor(
-            description="the scene file this node was started with", read_only=True))
-        self.declare_parameter("real_time", real_time, ParameterDescriptor(
-            description="pace frames at simulated time; false: as fast as possible"))
-        self.declare_parameter("duration", float(duration), _double(
-            "simulated time after which the run pauses (0: never) [s]", 0.0))
-        self.declare_parameter("exit_at_end", exit_at_end, ParameterDescriptor(
-            description="exit the node when the duration is reached", read_only=True))
-        self.declare_parameter("forces", forces, ParameterDescriptor(
-            description="force vectors in the state: auto (while the state topic has "
-                        "subscribers), always, never", additional_constraints="auto|always|never"))
-        self.declare_parameter("history_frames", history, ParameterDescriptor(
-            description="frames kept for restore_frame by frame number", read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=100000, step=1)]))
+        self.declare_parameter(
+            "scene",
+            str(scene),
+            ParameterDescriptor(
+                description="the scene file this node was started with", read_only=True
+            ),
+        )
+        self.declare_parameter(
+            "real_time",
+            real_time,
+            ParameterDescriptor(
+                description="pace frames at simulated time; false: as fast as possible"
+            ),
+        )
+        self.declare_parameter(
+            "duration",
+            float(duration),
+            _double("simulated time after which the run pauses (0: never) [s]", 0.0),
+        )
+        self.declare_parameter(
+            "exit_at_end",
+            exit_at_end,
+            ParameterDescriptor(
+                description="exit the node when the duration is reached", read_only=True
+            ),
+        )
+        self.declare_parameter(
+            "forces",
+            forces,
+            ParameterDescriptor(
+                description="force vectors in the state: auto (while the state topic has "
+                "subscribers), always, never",
+                additional_constraints="auto|always|never",
+            ),
+        )
+        self.declare_parameter(
+            "history_frames",
+            history,
+            ParameterDescriptor(
+                description="frames kept for restore_frame by frame number",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=0, to_value=100000, step=1)],
+            ),
+        )
 
     def _declare_scene_parameters(self):
         for name in self._declared:
@@ -150,8 +226,11 @@ class SimNode(Node):
 
         settings = self._sim.settings
         for field in dataclasses.fields(Settings):
-            declare(field.name, _ros_value(getattr(settings, field.name)),
-                    _describe(field.name, getattr(settings, field.name), SETTINGS_HELP))
+            declare(
+                field.name,
+                _ros_value(getattr(settings, field.name)),
+                _describe(field.name, getattr(settings, field.name), SETTINGS_HELP),
+            )
         for experiment in self._sim.experiments:
             for field in dataclasses.fields(Material):
                 name = f"experiments.{experiment.name}.{field.name}"
@@ -159,76 +238,48 @@ class SimNode(Node):
                 declare(name, _ros_value(value), _describe(field.name, value, MATERIAL_HELP))
         for collider in self._sim.colliders:
             base = f"colliders.{collider.name}"
-            declare(f"{base}.enabled", collider.enabled,
-                    ParameterDescriptor(description="collider takes part in collisions"))
-            declare(f"{base}.center", list(collider.center),
-                    ParameterDescriptor(description="collider centre [m]"))
+            declare(
+                f"{base}.enabled",
+                collider.enabled,
+                ParameterDescriptor(description="collider takes part in collisions"),
+            )
+            declare(
+                f"{base}.center",
+                list(collider.center),
+                ParameterDescriptor(description="collider centre [m]"),
+            )
             size = "radius" if isinstance(collider, Sphere) else "half_size"
-            declare(f"{base}.{size}", getattr(collider, size),
-                    _double("sphere radius [m]" if size == "radius"
-                            else "half the cube's edge length [m]", 0.0))
+            declare(
+                f"{base}.{size}",
+                getattr(collider, size),
+                _double(
+                    "sphere radius [m]" if size == "radius" else "half the cube's edge length [m]",
+                    0.0,
+                ),
+            )
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         if self._syncing:
             return SetParametersResult(successful=True)
         try:
-            plan = self._plan_parameters(parameters)
+            plan = control.plan_parameters(self._sim, {p.name: _plain(p.value) for p in parameters})
         except (ParameterError, ControlError, ValueError, TypeError) as error:
             self.get_logger().warn(f"rejected parameter change: {error}")
             return SetParametersResult(successful=False, reason=str(error))
-        settings, materials, colliders, node_changes = plan
-        sim = self._sim
-        sim.settings = settings
-        for experiment, material in zip(sim.experiments, materials):
-            experiment.material = material
-        colliders_changed = colliders != sim.colliders
-        sim.colliders = colliders
-        frame = self._frame()
+        colliders_changed = control.apply_parameters(self._sim, plan)
         for p in parameters:
-            self._interactions_pub.publish(messages.interaction_message(
-                Interaction.KIND_SET_PARAMETER, frame=frame, when=self._time(), name=p.name,
-                value=yaml.safe_dump(_plain(p.value), default_flow_style=True).strip()))
+            self._interaction(
+                Interaction.KIND_SET_PARAMETER,
+                name=p.name,
+                value=yaml.safe_dump(_plain(p.value), default_flow_style=True).strip(),
+            )
         if colliders_changed:
-            self._colliders_pub.publish(messages.colliders_message(sim.colliders, self._time()))
-        if "real_time" in node_changes or any(p.name == "time_step" for p in parameters):
-            self._restart_timer(real_time=node_changes.get("real_time"))
+            self._colliders_pub.publish(
+                messages.colliders_message(self._sim.colliders, self._time())
+            )
+        if "real_time" in plan.node or any(p.name == "time_step" for p in parameters):
+            self._restart_timer(real_time=plan.node.get("real_time"))
         return SetParametersResult(successful=True)
-
-    def _plan_parameters(self, parameters):
-        """The settings, materials and colliders after the change, all validated; raises on
-        the first invalid value and then nothing is applied."""
-        sim = self._sim
-        settings_changes, node_changes = {}, {}
-        material_changes = [dict() for _ in sim.experiments]
-        collider_changes: dict[str, dict] = {}
-        names = [e.name for e in sim.experiments]
-        collider_names = [c.name for c in sim.colliders]
-        settings_fields = {f.name for f in dataclasses.fields(Settings)}
-        for p in parameters:
-            value = _plain(p.value)
-            parts = p.name.split(".")
-            if p.name in settings_fields:
-                settings_changes[p.name] = tuple(value) if p.name == "gravity" else value
-            elif parts[0] == "experiments" and len(parts) == 3 and parts[1] in names:
-                material_changes[names.index(parts[1])][parts[2]] = value
-            elif parts[0] == "colliders" and len(parts) == 3 and parts[1] in collider_names:
-                collider_changes.setdefault(parts[1], {})[parts[2]] = (
-                    tuple(value) if parts[2] == "center" else value)
-            elif p.name == "forces":
-                if value not in FORCE_MODES:
-                    raise ValueError(f"forces = {value!r}; allowed: {', '.join(FORCE_MODES)}")
-            elif p.name in ("real_time", "duration"):
-                if p.name == "duration" and (not math.isfinite(value) or value < 0):
-                    raise ValueError(f"duration = {value} s; must be finite and >= 0")
-                node_changes[p.name] = value
-            else:
-                raise ValueError(f"parameter {p.name!r} cannot be set")
-        settings = dataclasses.replace(sim.settings, **settings_changes)
-        materials = [dataclasses.replace(e.material, **c) for e, c in
-                     zip(sim.experiments, material_changes)]
-        colliders = tuple(dataclasses.replace(c, **collider_changes.get(c.name, {}))
-                          for c in sim.colliders)
-        return settings, materials, colliders, node_changes
 
     def _sync_parameters(self):
         """Declare the parameters of a newly loaded scene."""
@@ -249,6 +300,14 @@ class SimNode(Node):
         self._timer = self.create_timer(period, self._tick)
 
     def _tick(self):
+        if self._wait_until is not None:
+            if all(p.get_subscription_count() for p in self._state_pubs):
+                self.get_logger().info("every state topic has a subscriber; starting")
+                self._wait_until = None
+            elif time.monotonic() > self._wait_until:
+                self.get_logger().warn("no subscriber on some state topics; starting anyway")
+                self._wait_until = None
+            return
         if not self._paused and not self.finished:
             self.advance()
 
@@ -260,8 +319,9 @@ class SimNode(Node):
             self._history.append((self._frame(), sim.save()))
         diverged = [e.name for e, r in zip(sim.experiments, self._last_reports) if r.diverged]
         if diverged:
-            self.get_logger().warn(f"frame {self._frame()}: diverged: {', '.join(diverged)}",
-                                   throttle_duration_sec=2.0)
+            self.get_logger().warn(
+                f"frame {self._frame()}: diverged: {', '.join(diverged)}", throttle_duration_sec=2.0
+            )
         duration = self.get_parameter("duration").value
         if duration > 0 and self._time() >= duration - 1e-9 and not self._paused:
             self._paused = True
@@ -290,29 +350,56 @@ class SimNode(Node):
             forces = sim.forces(index) if wanted else None
             control = sim.control(index)
             drag = None if control.drag_vertex < 0 else (control.drag_vertex, control.drag_target)
-            publisher.publish(messages.state_message(
-                name=experiment.name, index=index, state=experiment.state,
-                report=self._last_reports[index], forces=forces, paused=self._paused,
-                material=experiment.material, settings=sim.settings, pins=pins, drag=drag))
+            publisher.publish(
+                messages.state_message(
+                    name=experiment.name,
+                    index=index,
+                    state=experiment.state,
+                    report=self._last_reports[index],
+                    forces=forces,
+                    paused=self._paused,
+                    material=experiment.material,
+                    settings=sim.settings,
+                    pins=pins,
+                    drag=drag,
+                    interaction_count=self._interaction_count,
+                )
+            )
 
     def _make_state_publishers(self):
         for publisher in self._state_pubs:
             self.destroy_publisher(publisher)
         self._state_pubs = [
             self.create_publisher(ExperimentState, f"/its/experiments/{e.name}/state", STATES)
-            for e in self._sim.experiments]
+            for e in self._sim.experiments
+        ]
 
     def _publish_scene(self):
         sim = self._sim
-        self._topology_pub.publish(messages.topology_message(
-            scene=self._spec.name, model=sim.model, total_mass=sim.settings.total_mass,
-            experiments=[e.name for e in sim.experiments], spacing=self._spec.spacing,
-            bounds=sim.bounds, when=self._time()))
+        self._topology_pub.publish(
+            messages.topology_message(
+                scene=self._spec.name,
+                model=sim.model,
+                total_mass=sim.settings.total_mass,
+                experiments=[e.name for e in sim.experiments],
+                spacing=self._spec.spacing,
+                bounds=sim.bounds,
+                when=self._time(),
+            )
+        )
         self._colliders_pub.publish(messages.colliders_message(sim.colliders, self._time()))
 
     def _interaction(self, kind: str, **fields):
-        self._interactions_pub.publish(messages.interaction_message(
-            kind, frame=self._frame(), when=self._time(), **fields))
+        self._interactions_pub.publish(
+            messages.interaction_message(
+                kind,
+                sequence=self._interaction_count,
+                frame=self._frame(),
+                when=self._time(),
+                **fields,
+            )
+        )
+        self._interaction_count += 1
 
     # -- services ----------------------------------------------------------------------------
 
@@ -349,17 +436,25 @@ class SimNode(Node):
         """Make the declared parameters show the simulation's values again (after reset)."""
         self._syncing = True
         try:
-            values = [Parameter(f.name, value=_ros_value(getattr(self._sim.settings, f.name)))
-                      for f in dataclasses.fields(Settings)]
+            values = [
+                Parameter(f.name, value=_ros_value(getattr(self._sim.settings, f.name)))
+                for f in dataclasses.fields(Settings)
+            ]
             for e in self._sim.experiments:
-                values += [Parameter(f"experiments.{e.name}.{f.name}",
-                                     value=_ros_value(getattr(e.material, f.name)))
-                           for f in dataclasses.fields(Material)]
+                values += [
+                    Parameter(
+                        f"experiments.{e.name}.{f.name}",
+                        value=_ros_value(getattr(e.material, f.name)),
+                    )
+                    for f in dataclasses.fields(Material)
+                ]
             for c in self._sim.colliders:
                 size = "radius" if isinstance(c, Sphere) else "half_size"
-                values += [Parameter(f"colliders.{c.name}.enabled", value=c.enabled),
-                           Parameter(f"colliders.{c.name}.center", value=list(c.center)),
-                           Parameter(f"colliders.{c.name}.{size}", value=getattr(c, size))]
+                values += [
+                    Parameter(f"colliders.{c.name}.enabled", value=c.enabled),
+                    Parameter(f"colliders.{c.name}.center", value=list(c.center)),
+                    Parameter(f"colliders.{c.name}.{size}", value=getattr(c, size)),
+                ]
             self.set_parameters(values)
         finally:
             self._syncing = False
@@ -368,10 +463,14 @@ class SimNode(Node):
         try:
             if request.pin:
                 self._sim.pin(request.vertex, request.dof_mask)
-                self._interaction(Interaction.KIND_PIN, vertex=request.vertex,
-                                  dof_mask=request.dof_mask)
-                return _reply(response, True, f"vertex {request.vertex} pinned "
-                              f"({format_dof(request.dof_mask)} removed)")
+                self._interaction(
+                    Interaction.KIND_PIN, vertex=request.vertex, dof_mask=request.dof_mask
+                )
+                return _reply(
+                    response,
+                    True,
+                    f"vertex {request.vertex} pinned ({format_dof(request.dof_mask)} removed)",
+                )
             self._sim.unpin(request.vertex)
             self._interaction(Interaction.KIND_UNPIN, vertex=request.vertex)
             return _reply(response, True, f"vertex {request.vertex} unpinned")
@@ -390,19 +489,23 @@ class SimNode(Node):
                 return _reply(response, True, f"released vertex {vertex}")
             target = (request.target.x, request.target.y, request.target.z)
             experiment = request.experiment or 0
-            stiffness = request.stiffness or None
-            if sim.drag is not None and sim.drag[0] == request.vertex and (
-                    stiffness is None or stiffness == sim.drag[1]):
-                sim.move_drag(target, experiment=experiment)
-                kind = Interaction.KIND_DRAG_MOVE
-            else:
-                sim.grab(request.vertex, target, experiment=experiment, stiffness=stiffness)
-                kind = Interaction.KIND_DRAG_START
-            self._interaction(kind, vertex=request.vertex, point=target,
-                              experiment=request.experiment, stiffness=sim.drag[1])
-            return _reply(response, True, f"dragging vertex {request.vertex} toward "
-                          f"({target[0]:g}, {target[1]:g}, {target[2]:g}) m with "
-                          f"{sim.drag[1]:g} N/m")
+            kind = control.grab_or_move(
+                sim, request.vertex, target, experiment, request.stiffness or None
+            )
+            self._interaction(
+                kind,
+                vertex=request.vertex,
+                point=target,
+                experiment=request.experiment,
+                stiffness=sim.drag[1],
+            )
+            return _reply(
+                response,
+                True,
+                f"dragging vertex {request.vertex} toward "
+                f"({target[0]:g}, {target[1]:g}, {target[2]:g}) m with "
+                f"{sim.drag[1]:g} N/m",
+            )
         except (ControlError, TypeError) as error:
             return _reply(response, False, str(error))
 
@@ -413,12 +516,16 @@ class SimNode(Node):
         except ControlError as error:
             self.get_logger().warn(f"drag target ignored: {error}", throttle_duration_sec=2.0)
             return
-        self._interaction(Interaction.KIND_DRAG_MOVE, vertex=self._sim.drag[0], point=target,
-                          experiment=msg.header.frame_id)
+        self._interaction(
+            Interaction.KIND_DRAG_MOVE,
+            vertex=self._sim.drag[0],
+            point=target,
+            experiment=msg.header.frame_id,
+        )
 
     def _srv_load_scene(self, request, response):
         try:
-            spec, sim = self._load(request.path)
+            spec, sim = control.load(self._spec, request.path)
         except (SceneError, MeshError, ParameterError, ControlError) as error:
             response.scene = self._spec.name
             response.vertex_count = self._sim.model.vertex_count
@@ -435,47 +542,50 @@ class SimNode(Node):
         self._publish_states(latch=True)
         response.scene, response.vertex_count = spec.name, sim.model.vertex_count
         response.experiments = [e.name for e in sim.experiments]
-        return _reply(response, True, f"loaded {spec.name!r} ({sim.model.vertex_count} "
-                      f"vertices, {len(sim.experiments)} experiments)")
-
-    def _load(self, path: str) -> tuple[SceneSpec, Simulation]:
-        if pathlib.Path(path).suffix.lower() in MESH_SUFFIXES:
-            mesh = load_mesh(path)
-            m = self._spec.mesh
-            mesh = mesh.transformed(rotation=rotation_from_degrees(m.rotate),
-                                    translation=m.translate)
-            spec = dataclasses.replace(self._spec, pins=tuple(
-                p for p in self._spec.pins if p.vertex < mesh.vertex_count))
-            return spec, build_simulation(spec, mesh)
-        spec = load_scene(path)
-        return spec, build_simulation(spec)
+        return _reply(
+            response,
+            True,
+            f"loaded {spec.name!r} ({sim.model.vertex_count} "
+            f"vertices, {len(sim.experiments)} experiments)",
+        )
 
     def _srv_restore(self, request, response):
         sim = self._sim
         try:
             if request.states:
                 if len(request.states) != len(sim.experiments):
-                    raise ValueError(f"{len(request.states)} states given; the scene has "
-                                     f"{len(sim.experiments)} experiments")
-                states = [messages.state_from_message(s, sim.model.vertex_count)
-                          for s in request.states]
+                    raise ValueError(
+                        f"{len(request.states)} states given; the scene has "
+                        f"{len(sim.experiments)} experiments"
+                    )
+                states = [
+                    messages.state_from_message(s, sim.model.vertex_count) for s in request.states
+                ]
                 snapshot = dataclasses.replace(sim.save(), states=tuple(states))
             else:
                 frames = {frame: snap for frame, snap in self._history}
                 if request.frame not in frames:
-                    held = (f"{self._history[0][0]}..{self._history[-1][0]}" if self._history
-                            else "none")
-                    raise ValueError(f"frame {request.frame} is not in the history (held: "
-                                     f"{held}); send the states to restore an older one")
+                    held = (
+                        f"{self._history[0][0]}..{self._history[-1][0]}"
+                        if self._history
+                        else "none"
+                    )
+                    raise ValueError(
+                        f"frame {request.frame} is not in the history (held: "
+                        f"{held}); send the states to restore an older one"
+                    )
                 snapshot = frames[request.frame]
             sim.restore(snapshot, parameters=False)
         except (ValueError, ControlError) as error:
             return _reply(response, False, f"{error}; the simulation is untouched")
         self._last_reports = [None] * len(sim.experiments)
-        self._interaction(Interaction.KIND_RESTORE, value=str(self._frame()))
+        self._interaction(Interaction.KIND_RESTORE, value="states" if request.states else "history")
         self._publish_states(latch=True)
-        return _reply(response, True, f"restored frame {self._frame()}; continuing with the "
-                      "current parameters")
+        return _reply(
+            response,
+            True,
+            f"restored frame {self._frame()}; continuing with the current parameters",
+        )
 
 
 def _reply(response, success: bool, message: str):
@@ -484,19 +594,25 @@ def _reply(response, success: bool, message: str):
 
 
 def _double(description: str, minimum: float) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, floating_point_range=[
-        FloatingPointRange(from_value=minimum, to_value=_BIG, step=0.0)])
+    return ParameterDescriptor(
+        description=description,
+        floating_point_range=[FloatingPointRange(from_value=minimum, to_value=_BIG, step=0.0)],
+    )
 
 
 def _describe(name: str, value, help_table) -> ParameterDescriptor:
     description = help_table.get(name, name)
     if isinstance(value, bool) or isinstance(value, (str, tuple)):
-        constraints = {"integrator": "implicit|explicit",
-                       "bending_model": "spring|discrete_shells"}.get(name, "")
+        constraints = {
+            "integrator": "implicit|explicit",
+            "bending_model": "spring|discrete_shells",
+        }.get(name, "")
         return ParameterDescriptor(description=description, additional_constraints=constraints)
     if isinstance(value, int):
-        return ParameterDescriptor(description=description, integer_range=[
-            IntegerRange(from_value=1, to_value=1_000_000, step=1)])
+        return ParameterDescriptor(
+            description=description,
+            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)],
+        )
     minimum = 1.0 if name == "step_growth" else 0.0
     return _double(description, minimum)
 
@@ -515,25 +631,52 @@ def _plain(value):
 def main(argv=None) -> int:
     import argparse
 
-    parser = argparse.ArgumentParser(prog="its sim", description=(
-        "Run the ITS simulation node on a scene: publishes /its/topology, /its/colliders, "
-        "/its/experiments/<name>/state and /its/interactions; serves /its/play, /its/pause, "
-        "/its/step, /its/reset, /its/pin, /its/drag, /its/load_scene, /its/restore_frame."))
+    parser = argparse.ArgumentParser(
+        prog="its sim",
+        description=(
+            "Run the ITS simulation node on a scene: publishes /its/topology, /its/colliders, "
+            "/its/experiments/<name>/state and /its/interactions; serves /its/play, /its/pause, "
+            "/its/step, /its/reset, /its/pin, /its/drag, /its/load_scene, /its/restore_frame."
+        ),
+    )
     parser.add_argument("scene", help="scene file, or the name of a shipped scene")
     parser.add_argument("--paused", action="store_true", help="start paused")
-    parser.add_argument("--fast", action="store_true",
-                        help="step as fast as possible instead of at simulated time")
-    parser.add_argument("--duration", type=float, default=None,
-                        help="pause after this much simulated time [s] (default: the scene's)")
-    parser.add_argument("--exit-at-end", action="store_true",
-                        help="exit when the duration is reached")
-    parser.add_argument("--forces", choices=FORCE_MODES, default="auto",
-                        help="force vectors in the state messages (default auto)")
+    parser.add_argument(
+        "--fast", action="store_true", help="step as fast as possible instead of at simulated time"
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="pause after this much simulated time [s] (default: the scene's)",
+    )
+    parser.add_argument(
+        "--exit-at-end", action="store_true", help="exit when the duration is reached"
+    )
+    parser.add_argument(
+        "--forces",
+        choices=FORCE_MODES,
+        default="auto",
+        help="force vectors in the state messages (default auto)",
+    )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        action="store_true",
+        help="hold the first frame until every state topic has a subscriber "
+        "(a recorder), at most 30 s",
+    )
     args, ros_args = parser.parse_known_args(argv)
     rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
     try:
-        node = SimNode(args.scene, paused=args.paused, real_time=not args.fast,
-                       duration=args.duration, exit_at_end=args.exit_at_end, forces=args.forces)
+        node = SimNode(
+            args.scene,
+            paused=args.paused,
+            real_time=not args.fast,
+            duration=args.duration,
+            exit_at_end=args.exit_at_end,
+            forces=args.forces,
+            wait_for_subscribers=30.0 if args.wait_for_subscribers else 0.0,
+        )
     except (SceneError, MeshError, ParameterError) as error:
         print(f"its sim: {error}", file=sys.stderr)
         rclpy.try_shutdown()

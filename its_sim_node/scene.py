@@ -15,8 +15,18 @@ import re
 
 import yaml
 
-from .physics import (Bounds, Cube, Material, MeshError, ParameterError, Settings, Simulation,
-                      Sphere, generators, load_mesh)
+from .physics import (
+    Bounds,
+    Cube,
+    Material,
+    MeshError,
+    ParameterError,
+    Settings,
+    Simulation,
+    Sphere,
+    generators,
+    load_mesh,
+)
 from .physics.mesh import Mesh, rotation_from_degrees
 
 SCENES_DIR = pathlib.Path(__file__).resolve().parents[1] / "scenes"
@@ -73,8 +83,12 @@ def resolve_path(path: str | pathlib.Path) -> pathlib.Path:
     """A scene path as given, or relative to the shipped scenes/ folder (with or without
     .yaml)."""
     path = pathlib.Path(path)
-    candidates = [path, SCENES_DIR / path, path.with_suffix(".yaml"),
-                  SCENES_DIR / path.with_suffix(".yaml")]
+    candidates = [
+        path,
+        SCENES_DIR / path,
+        path.with_suffix(".yaml"),
+        SCENES_DIR / path.with_suffix(".yaml"),
+    ]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
@@ -97,33 +111,67 @@ def load_scene(path: str | pathlib.Path) -> SceneSpec:
 def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
     """Validate scene data (as loaded from YAML) into a SceneSpec."""
     r = _Reader(source)
-    top = r.mapping(data, "", {"name", "description", "mesh", "globals", "experiments",
-                               "colliders", "bounds", "pins", "display", "duration"})
+    top = r.mapping(
+        data,
+        "",
+        {
+            "name",
+            "description",
+            "mesh",
+            "globals",
+            "experiments",
+            "colliders",
+            "bounds",
+            "pins",
+            "display",
+            "duration",
+        },
+    )
     stem = pathlib.Path(source).stem
     name = r.name(top.get("name", stem if NAME.match(stem) else "scene"), "name")
     mesh = _mesh_spec(r, top.get("mesh"), "mesh")
-    settings = r.build(Settings, r.mapping(top.get("globals", {}), "globals",
-                                           {f.name for f in dataclasses.fields(Settings)}),
-                       "globals")
+    settings = r.build(
+        Settings,
+        r.mapping(
+            top.get("globals", {}), "globals", {f.name for f in dataclasses.fields(Settings)}
+        ),
+        "globals",
+    )
     experiments = _experiments(r, top.get("experiments"))
-    colliders = tuple(_collider(r, item, f"colliders[{i}]")
-                      for i, item in enumerate(r.sequence(top.get("colliders", []), "colliders")))
+    colliders = tuple(
+        _collider(r, item, f"colliders[{i}]")
+        for i, item in enumerate(r.sequence(top.get("colliders", []), "colliders"))
+    )
     names = [c.name for c in colliders]
     for i, n in enumerate(names):
         if n in names[:i]:
-            raise SceneError(f"{source}: colliders[{i}].name = {n!r} is used twice; names "
-                             "must be unique")
+            raise SceneError(
+                f"{source}: colliders[{i}].name = {n!r} is used twice; names must be unique"
+            )
     bounds = None
     if top.get("bounds") is not None:
         b = r.mapping(top["bounds"], "bounds", {"lower", "upper"}, required={"lower", "upper"})
         bounds = r.build(Bounds, {"lower": b["lower"], "upper": b["upper"]}, "bounds")
-    pins = tuple(_pin(r, item, f"pins[{i}]")
-                 for i, item in enumerate(r.sequence(top.get("pins", []), "pins")))
+    pins = tuple(
+        _pin(r, item, f"pins[{i}]")
+        for i, item in enumerate(r.sequence(top.get("pins", []), "pins"))
+    )
     display = r.mapping(top.get("display", {}), "display", {"spacing"})
     spacing = r.vector(display.get("spacing", (1.5, 0.0, 0.0)), "display.spacing")
     duration = r.number(top.get("duration", 0.0), "duration", minimum=0.0)
-    return SceneSpec(name, str(top.get("description", "")), source, mesh, settings, experiments,
-                     colliders, bounds, pins, spacing, duration)
+    return SceneSpec(
+        name,
+        str(top.get("description", "")),
+        source,
+        mesh,
+        settings,
+        experiments,
+        colliders,
+        bounds,
+        pins,
+        spacing,
+        duration,
+    )
 
 
 def build_mesh(spec: SceneSpec) -> Mesh:
@@ -145,12 +193,19 @@ def build_mesh(spec: SceneSpec) -> Mesh:
 def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
     """Compile a scene into a Simulation with its initial pins; reset returns here."""
     mesh = build_mesh(spec) if mesh is None else mesh
-    sim = Simulation(mesh, {e.name: e.material for e in spec.experiments}, spec.settings,
-                     colliders=spec.colliders, bounds=spec.bounds)
+    sim = Simulation(
+        mesh,
+        {e.name: e.material for e in spec.experiments},
+        spec.settings,
+        colliders=spec.colliders,
+        bounds=spec.bounds,
+    )
     for pin in spec.pins:
         if not 0 <= pin.vertex < sim.model.vertex_count:
-            raise SceneError(f"{spec.path}: pins: vertex {pin.vertex} does not exist; the mesh "
-                             f"has vertices 0..{sim.model.vertex_count - 1}")
+            raise SceneError(
+                f"{spec.path}: pins: vertex {pin.vertex} does not exist; the mesh "
+                f"has vertices 0..{sim.model.vertex_count - 1}"
+            )
         sim.pin(pin.vertex, pin.mask)
     sim.mark_initial()
     return sim
@@ -159,9 +214,15 @@ def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
 def parse_dof(text: str) -> int:
     """'xyz', 'xz', 'z', ... -> removed-direction mask (x=1, y=2, z=4)."""
     letters = str(text).lower()
-    if not letters or any(c not in DOF_LETTERS for c in letters) or len(set(letters)) != len(letters):
-        raise ValueError(f"dof {text!r} invalid; give the removed directions as letters from "
-                         "'xyz', e.g. xyz (pinned), z, xy")
+    if (
+        not letters
+        or any(c not in DOF_LETTERS for c in letters)
+        or len(set(letters)) != len(letters)
+    ):
+        raise ValueError(
+            f"dof {text!r} invalid; give the removed directions as letters from "
+            "'xyz', e.g. xyz (pinned), z, xy"
+        )
     return sum(DOF_LETTERS[c] for c in letters)
 
 
@@ -223,8 +284,11 @@ class _Reader:
 
     def name(self, value, key):
         if not isinstance(value, str) or not NAME.match(value):
-            self.fail(key, f"= {value!r}; must start with a letter and hold only letters, "
-                           "digits and _ (it becomes part of topic names)")
+            self.fail(
+                key,
+                f"= {value!r}; must start with a letter and hold only letters, "
+                "digits and _ (it becomes part of topic names)",
+            )
         return value
 
     def build(self, cls, values: dict, key):
@@ -261,8 +325,10 @@ def _mesh_spec(r: _Reader, value, key) -> MeshSpec:
         return MeshSpec(str(value["file"]), None, {}, rotate, translate)
     generator = value["generator"]
     if generator not in generators.GENERATORS:
-        r.fail(f"{key}.generator", f"= {generator!r}; allowed: "
-                                   f"{', '.join(sorted(generators.GENERATORS))}")
+        r.fail(
+            f"{key}.generator",
+            f"= {generator!r}; allowed: {', '.join(sorted(generators.GENERATORS))}",
+        )
     arguments = {k: v for k, v in value.items() if k not in ("generator", "rotate", "translate")}
     allowed = set(inspect.signature(generators.GENERATORS[generator]).parameters)
     r.mapping(arguments, key, allowed)
@@ -291,8 +357,12 @@ def _experiments(r: _Reader, value) -> tuple[ExperimentSpec, ...]:
 
 
 def _collider(r: _Reader, item, key):
-    item = r.mapping(item, key, {"name", "shape", "center", "radius", "half_size", "enabled"},
-                     required={"name", "shape", "center"})
+    item = r.mapping(
+        item,
+        key,
+        {"name", "shape", "center", "radius", "half_size", "enabled"},
+        required={"name", "shape", "center"},
+    )
     name = r.name(item["name"], f"{key}.name")
     enabled = item.get("enabled", True)
     if not isinstance(enabled, bool):

@@ -7,8 +7,16 @@ import itertools
 _counter = itertools.count(1)
 
 _SEQUENCE_CODES = {
-    "float": "f", "double": "d", "int8": "b", "uint8": "B", "int16": "h", "uint16": "H",
-    "int32": "i", "uint32": "I", "int64": "q", "uint64": "Q",
+    "float": "f",
+    "double": "d",
+    "int8": "b",
+    "uint8": "B",
+    "int16": "h",
+    "uint16": "H",
+    "int32": "i",
+    "uint32": "I",
+    "int64": "q",
+    "uint64": "Q",
 }
 
 
@@ -40,7 +48,7 @@ def filled(message_class):
 
 def _value(kind):
     if kind.startswith("sequence<"):
-        inner = kind[len("sequence<"):-1].split(",")[0]
+        inner = kind[len("sequence<") : -1].split(",")[0]
         if inner in _SEQUENCE_CODES:
             return array.array(_SEQUENCE_CODES[inner], [_scalar(inner) for _ in range(3)])
         if "/" in inner:

@@ -52,5 +52,6 @@ def test_message_crosses_process_boundary_on_private_domain():
     mine = [m for m in received if m.experiment == marker]
     assert mine, "no message from the talker process within 20 s"
     assert mine[0].frame == 7
-    np.testing.assert_array_equal(np.frombuffer(mine[0].positions, np.float32),
-                                  np.tile(np.float32([0.5, 1.5, 2.5]), 100))
+    np.testing.assert_array_equal(
+        np.frombuffer(mine[0].positions, np.float32), np.tile(np.float32([0.5, 1.5, 2.5]), 100)
+    )

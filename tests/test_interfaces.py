@@ -15,8 +15,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1] / "its_msgs"
 
 
 def _classes(module, attribute):
-    return [c for name, c in inspect.getmembers(module, inspect.isclass)
-            if not name.startswith("_") and hasattr(c, attribute)]
+    return [
+        c
+        for name, c in inspect.getmembers(module, inspect.isclass)
+        if not name.startswith("_") and hasattr(c, attribute)
+    ]
 
 
 MESSAGES = _classes(its_msgs.msg, "get_fields_and_field_types")

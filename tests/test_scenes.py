@@ -1,23 +1,25 @@
 """Scene files: every shipped scene loads and runs; bad scenes name the key and the fix."""
 
-import pathlib
-
 import numpy as np
 import pytest
 import yaml
 
-from its_sim_node.scene import (SCENES_DIR, SceneError, build_simulation, load_scene,
-                                parse_scene)
+from its_sim_node.scene import SCENES_DIR, SceneError, build_simulation, load_scene, parse_scene
 
 SHIPPED = sorted(SCENES_DIR.glob("*.yaml"))
-BASE = {"mesh": {"generator": "sheet", "columns": 4},
-        "experiments": [{"name": "a"}]}
+BASE = {"mesh": {"generator": "sheet", "columns": 4}, "experiments": [{"name": "a"}]}
 
 
 def test_the_thesis_scenes_are_shipped():
     names = {p.stem for p in SHIPPED}
-    assert {"cylinder_drop", "v_beam_pinned", "half_sphere_cube", "half_torus_hanging",
-            "sheet_corner_pin", "sheet_on_sphere"} <= names
+    assert {
+        "cylinder_drop",
+        "v_beam_pinned",
+        "half_sphere_cube",
+        "half_torus_hanging",
+        "sheet_corner_pin",
+        "sheet_on_sphere",
+    } <= names
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -40,38 +42,64 @@ def test_scene_by_name_and_numbers_written_without_a_dot():
 
 
 def test_mesh_file_is_relative_to_the_scene(tmp_path):
-    (tmp_path / "tri.m").write_text("Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 0 1 0\n"
-                                    "Vertex 4 1 1 0\nFace 1 1 2 3\nFace 2 2 4 3\n")
+    (tmp_path / "tri.m").write_text(
+        "Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 0 1 0\n"
+        "Vertex 4 1 1 0\nFace 1 1 2 3\nFace 2 2 4 3\n"
+    )
     scene = tmp_path / "s.yaml"
-    scene.write_text(yaml.safe_dump({"mesh": {"file": "tri.m", "translate": [0, 0, 1]},
-                                     "experiments": [{"name": "a"}]}))
+    scene.write_text(
+        yaml.safe_dump(
+            {"mesh": {"file": "tri.m", "translate": [0, 0, 1]}, "experiments": [{"name": "a"}]}
+        )
+    )
     sim = build_simulation(load_scene(scene))
     assert sim.model.vertex_count == 4 and sim.model.rest_positions[0, 2] == 1.0
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"experiments": []}, "needs at least one entry in experiments"),
-    ({"experiments": [{"name": "a"}, {"name": "a"}]}, r"experiments\[1\].name = 'a' is used twice"),
-    ({"experiments": [{"name": "a", "bending_stiffness": -1.0}]},
-     r"experiments\[0\]: bending_stiffness = -1; must be finite and >= 0"),
-    ({"experiments": [{"name": "a", "stiffnes": 3}]}, r"unknown key experiments\[0\].stiffnes"),
-    ({"experiments": [{"name": "bad name"}]}, r"experiments\[0\].name = 'bad name'; must start"),
-    ({"globals": {"time_step": "fast"}}, r"globals.time_step = 'fast'; must be a number"),
-    ({"globals": {"gravity": [0, 0]}}, r"globals.gravity = \[0, 0\]; must be a list of three"),
-    ({"mesh": {"generator": "teapot"}}, r"mesh.generator = 'teapot'; allowed: cylinder"),
-    ({"mesh": {"generator": "sheet", "colums": 4}}, r"unknown key mesh.colums"),
-    ({"mesh": {"generator": "sheet", "columns": 1}}, r"mesh: columns = 1; must be an integer >= 2"),
-    ({"mesh": {"file": "missing.m"}}, r"mesh: .*missing.m: cannot read"),
-    ({"colliders": [{"name": "c", "shape": "cone", "center": [0, 0, 0]}]},
-     r"colliders\[0\].shape = 'cone'; allowed: sphere, cube"),
-    ({"colliders": [{"name": "c", "shape": "sphere", "center": [0, 0, 0]}]},
-     r"colliders\[0\] needs radius"),
-    ({"bounds": {"lower": [0, 0, 0], "upper": [1, 1, -1]}}, r"bounds: .* must be below"),
-    ({"pins": [{"vertex": 99}]}, r"pins: vertex 99 does not exist; the mesh has vertices 0..15"),
-    ({"pins": [{"vertex": 1, "dof": "xq"}]}, r"pins\[0\].dof: dof 'xq' invalid"),
-    ({"duration": -2}, r"duration = -2; must be >= 0"),
-    ({"gravity": 3}, r"unknown key gravity; allowed: bounds"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"experiments": []}, "needs at least one entry in experiments"),
+        (
+            {"experiments": [{"name": "a"}, {"name": "a"}]},
+            r"experiments\[1\].name = 'a' is used twice",
+        ),
+        (
+            {"experiments": [{"name": "a", "bending_stiffness": -1.0}]},
+            r"experiments\[0\]: bending_stiffness = -1; must be finite and >= 0",
+        ),
+        ({"experiments": [{"name": "a", "stiffnes": 3}]}, r"unknown key experiments\[0\].stiffnes"),
+        (
+            {"experiments": [{"name": "bad name"}]},
+            r"experiments\[0\].name = 'bad name'; must start",
+        ),
+        ({"globals": {"time_step": "fast"}}, r"globals.time_step = 'fast'; must be a number"),
+        ({"globals": {"gravity": [0, 0]}}, r"globals.gravity = \[0, 0\]; must be a list of three"),
+        ({"mesh": {"generator": "teapot"}}, r"mesh.generator = 'teapot'; allowed: cylinder"),
+        ({"mesh": {"generator": "sheet", "colums": 4}}, r"unknown key mesh.colums"),
+        (
+            {"mesh": {"generator": "sheet", "columns": 1}},
+            r"mesh: columns = 1; must be an integer >= 2",
+        ),
+        ({"mesh": {"file": "missing.m"}}, r"mesh: .*missing.m: cannot read"),
+        (
+            {"colliders": [{"name": "c", "shape": "cone", "center": [0, 0, 0]}]},
+            r"colliders\[0\].shape = 'cone'; allowed: sphere, cube",
+        ),
+        (
+            {"colliders": [{"name": "c", "shape": "sphere", "center": [0, 0, 0]}]},
+            r"colliders\[0\] needs radius",
+        ),
+        ({"bounds": {"lower": [0, 0, 0], "upper": [1, 1, -1]}}, r"bounds: .* must be below"),
+        (
+            {"pins": [{"vertex": 99}]},
+            r"pins: vertex 99 does not exist; the mesh has vertices 0..15",
+        ),
+        ({"pins": [{"vertex": 1, "dof": "xq"}]}, r"pins\[0\].dof: dof 'xq' invalid"),
+        ({"duration": -2}, r"duration = -2; must be >= 0"),
+        ({"gravity": 3}, r"unknown key gravity; allowed: bounds"),
+    ],
+)
 def test_bad_scene_raises_one_clear_error(change, message, tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump({**BASE, **change}))

@@ -6,6 +6,7 @@ std_msgs/Header header       # stamp: simulation time of this frame; frame_id: "
 string experiment            # experiment name, as in the scene file
 uint32 experiment_index      # 0-based position of the experiment in the scene
 uint64 frame                 # frame index since the last reset or scene load, 0-based
+uint64 interaction_count     # interactions carried out before this frame was published (see Interaction.sequence)
 float64 sim_time             # simulation time since the last reset [s]
 float64 time_step            # the experiment's current (adaptive) time step [s]
 float64 requested_time_step  # the time step asked for [s]

@@ -15,7 +15,8 @@ string KIND_LOAD_SCENE="load_scene"
 string KIND_RESTORE="restore"
 
 std_msgs/Header header   # stamp: simulation time at which the interaction took effect
-uint64 frame             # the first frame stepped with it in effect
+uint64 sequence          # 0-based number of this interaction since the node started
+uint64 frame             # frames stepped before it took effect; frame + 1 is the first with it
 string kind              # one of the KIND_* values
 string experiment        # experiment the request named, empty for all
 int64 vertex             # vertex index, -1 where none applies
@@ -23,4 +24,4 @@ uint8 dof_mask           # pin: bit 0 = x, bit 1 = y, bit 2 = z removed
 float64[3] point         # drag target [m]
 float64 stiffness        # drag spring constant [N/m]
 string name              # set_parameter: parameter name; load_scene: the scene path
-string value             # set_parameter: the new value, YAML
+string value             # set_parameter: the new value, YAML; restore: how (history or states)

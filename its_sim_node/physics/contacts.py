@@ -71,8 +71,15 @@ def _cube(x: np.ndarray, cube: Cube, held: np.ndarray, previous_normal: np.ndarr
     return index, normal, point
 
 
-def resolve(x: np.ndarray, v: np.ndarray, contacts: Contacts, colliders, bounds: Bounds | None,
-            *, free: np.ndarray | None = None) -> Contacts:
+def resolve(
+    x: np.ndarray,
+    v: np.ndarray,
+    contacts: Contacts,
+    colliders,
+    bounds: Bounds | None,
+    *,
+    free: np.ndarray | None = None,
+) -> Contacts:
     """Find contacts at x, move those vertices onto the surfaces and stop their inward motion.
 
     x, v: (n, 3) positions [m] and velocities [m/s], changed in place; contacts: those held
@@ -115,8 +122,11 @@ def resolve(x: np.ndarray, v: np.ndarray, contacts: Contacts, colliders, bounds:
                 obstacles.append(np.full(len(index), number))
     if not vertices:
         return Contacts.empty()
-    result = Contacts(np.concatenate(vertices).astype(np.int64), np.concatenate(normals),
-                      np.concatenate(obstacles).astype(np.int64))
+    result = Contacts(
+        np.concatenate(vertices).astype(np.int64),
+        np.concatenate(normals),
+        np.concatenate(obstacles).astype(np.int64),
+    )
     inward = np.einsum("ij,ij->i", v[result.vertex], result.normal)
     stop = inward < 0
     np.subtract.at(v, result.vertex[stop], inward[stop, None] * result.normal[stop])
@@ -144,6 +154,9 @@ def penetration_depth(x: np.ndarray, colliders, bounds: Bounds | None) -> float:
             inside = np.min(collider.half_size - np.abs(local), axis=1)
             depth = max(depth, float(np.max(inside)))
     if bounds is not None:
-        depth = max(depth, float(np.max(np.asarray(bounds.lower) - x)),
-                    float(np.max(x - np.asarray(bounds.upper))))
+        depth = max(
+            depth,
+            float(np.max(np.asarray(bounds.lower) - x)),
+            float(np.max(x - np.asarray(bounds.upper))),
+        )
     return max(depth, 0.0)

@@ -38,8 +38,9 @@ class SpringTerms:
     damping: np.ndarray | None = None
 
 
-def spring_terms(x, v, pairs, rest_length, stiffness, damping, *, jacobian: bool = True,
-                 clamp: bool = True) -> SpringTerms:
+def spring_terms(
+    x, v, pairs, rest_length, stiffness, damping, *, jacobian: bool = True, clamp: bool = True
+) -> SpringTerms:
     """Damped linear springs between vertex pairs.
 
     f_p = -(k (l - L) + c (v_p - v_q).u) u,  with d = x_p - x_q, l = |d|, u = d / l
@@ -133,8 +134,9 @@ class HingeTerms:
     damping: np.ndarray | None = None
 
 
-def discrete_shell_terms(x, v, hinges, rest_angle, weight, stiffness, damping, *,
-                         jacobian: bool = True) -> HingeTerms:
+def discrete_shell_terms(
+    x, v, hinges, rest_angle, weight, stiffness, damping, *, jacobian: bool = True
+) -> HingeTerms:
     """Discrete Shells bending E = k_b (theta - theta0)^2 w with w = |e0|/h_e0 (rest values).
 
     f = -(2 k_b w (theta - theta0) + c_b w dtheta/dt) grad theta

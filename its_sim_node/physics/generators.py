@@ -56,8 +56,14 @@ def _positive(name: str, value: float) -> float:
     return float(value)
 
 
-def sheet(width: float = 1.0, height: float = 1.0, *, columns: int = 11, rows: int | None = None,
-          diagonal: str = "right") -> Mesh:
+def sheet(
+    width: float = 1.0,
+    height: float = 1.0,
+    *,
+    columns: int = 11,
+    rows: int | None = None,
+    diagonal: str = "right",
+) -> Mesh:
     """A flat rectangular sheet in the z = 0 plane.
 
     Vertex i*columns + j rests at (j*width/(columns-1), i*height/(rows-1), 0) [m].
@@ -67,13 +73,19 @@ def sheet(width: float = 1.0, height: float = 1.0, *, columns: int = 11, rows: i
     width, height = _positive("width", width), _positive("height", height)
     y, x = np.meshgrid(np.linspace(0, height, rows), np.linspace(0, width, columns), indexing="ij")
     positions = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
-    return _checked(Mesh(positions, _grid_triangles(rows, columns, diagonal),
-                         source=f"sheet(width={width}, height={height}, columns={columns}, "
-                                f"rows={rows}, diagonal={diagonal})"))
+    return _checked(
+        Mesh(
+            positions,
+            _grid_triangles(rows, columns, diagonal),
+            source=f"sheet(width={width}, height={height}, columns={columns}, "
+            f"rows={rows}, diagonal={diagonal})",
+        )
+    )
 
 
-def cylinder(radius: float = 0.5, length: float = 1.0, *, around: int = 16,
-             along: int | None = None) -> Mesh:
+def cylinder(
+    radius: float = 0.5, length: float = 1.0, *, around: int = 16, along: int | None = None
+) -> Mesh:
     """An open (hollow, no caps) cylinder with its axis along x from x = 0 to x = length.
 
     Alternate rings are turned by half a step, so with the default `along` (ring spacing
@@ -87,8 +99,13 @@ def cylinder(radius: float = 0.5, length: float = 1.0, *, around: int = 16,
     along = _at_least("along", along, 2)
     k, m = np.meshgrid(np.arange(along), np.arange(around), indexing="ij")
     phi = (m + 0.5 * (k % 2)) * (2 * np.pi / around)
-    positions = np.column_stack([(k * length / (along - 1)).ravel(),
-                                 (radius * np.cos(phi)).ravel(), (radius * np.sin(phi)).ravel()])
+    positions = np.column_stack(
+        [
+            (k * length / (along - 1)).ravel(),
+            (radius * np.cos(phi)).ravel(),
+            (radius * np.sin(phi)).ravel(),
+        ]
+    )
     triangles = []
     for ring in range(along - 1):
         a = ring * around + np.arange(around)
@@ -98,13 +115,24 @@ def cylinder(radius: float = 0.5, length: float = 1.0, *, around: int = 16,
             triangles += [np.column_stack([a, a1, b]), np.column_stack([b, a1, b1])]
         else:
             triangles += [np.column_stack([a, b1, b]), np.column_stack([a, a1, b1])]
-    return _checked(Mesh(positions, np.concatenate(triangles),
-                         source=f"cylinder(radius={radius}, length={length}, around={around}, "
-                                f"along={along})"))
+    return _checked(
+        Mesh(
+            positions,
+            np.concatenate(triangles),
+            source=f"cylinder(radius={radius}, length={length}, around={around}, along={along})",
+        )
+    )
 
 
-def v_beam(width: float = 0.4, length: float = 1.0, *, angle: float = 90.0, across: int = 9,
-           along: int = 21, diagonal: str = "right") -> Mesh:
+def v_beam(
+    width: float = 0.4,
+    length: float = 1.0,
+    *,
+    angle: float = 90.0,
+    across: int = 9,
+    along: int = 21,
+    diagonal: str = "right",
+) -> Mesh:
     """A v-shaped beam: two flat strips meeting at a crease along the x axis.
 
     width: the unfolded width across both strips [m]; angle: the opening angle between the
@@ -124,9 +152,14 @@ def v_beam(width: float = 0.4, length: float = 1.0, *, angle: float = 90.0, acro
     z = np.abs(s) * np.cos(half)
     i, j = np.meshgrid(np.arange(along), np.arange(across), indexing="ij")
     positions = np.column_stack([(i * length / (along - 1)).ravel(), y[j].ravel(), z[j].ravel()])
-    return _checked(Mesh(positions, _grid_triangles(along, across, diagonal),
-                         source=f"v_beam(width={width}, length={length}, angle={angle}, "
-                                f"across={across}, along={along}, diagonal={diagonal})"))
+    return _checked(
+        Mesh(
+            positions,
+            _grid_triangles(along, across, diagonal),
+            source=f"v_beam(width={width}, length={length}, angle={angle}, "
+            f"across={across}, along={along}, diagonal={diagonal})",
+        )
+    )
 
 
 def _zip_rings(a: np.ndarray, a_angle: np.ndarray, b: np.ndarray, b_angle: np.ndarray):
@@ -160,20 +193,34 @@ def half_sphere(radius: float = 0.5, *, rings: int = 8) -> Mesh:
         count = 6 * k
         phi = (np.arange(count) + 0.5 * (k % 2)) * 2 * np.pi / count
         ids = len(positions) + np.arange(count)
-        positions += list(zip(radius * np.sin(theta) * np.cos(phi),
-                              radius * np.sin(theta) * np.sin(phi),
-                              np.full(count, radius * np.cos(theta))))
+        positions += list(
+            zip(
+                radius * np.sin(theta) * np.cos(phi),
+                radius * np.sin(theta) * np.sin(phi),
+                np.full(count, radius * np.cos(theta)),
+            )
+        )
         if k == 1:
             triangles += [(0, ids[m], ids[(m + 1) % count]) for m in range(count)]
         else:
             triangles += _zip_rings(previous, previous_angle, ids, phi)
         previous, previous_angle = ids, phi
-    return _checked(Mesh(np.array(positions), np.array(triangles, np.int64),
-                         source=f"half_sphere(radius={radius}, rings={rings})"))
+    return _checked(
+        Mesh(
+            np.array(positions),
+            np.array(triangles, np.int64),
+            source=f"half_sphere(radius={radius}, rings={rings})",
+        )
+    )
 
 
-def half_torus(major_radius: float = 0.5, minor_radius: float = 0.15, *, around_major: int = 17,
-               around_minor: int = 12) -> Mesh:
+def half_torus(
+    major_radius: float = 0.5,
+    minor_radius: float = 0.15,
+    *,
+    around_major: int = 17,
+    around_minor: int = 12,
+) -> Mesh:
     """Half a torus: the tube swept over 180 deg, an arch in the x-z plane, open at both ends.
 
     The tube centre runs from (major_radius, 0, 0) over (0, 0, major_radius) to
@@ -187,8 +234,9 @@ def half_torus(major_radius: float = 0.5, minor_radius: float = 0.15, *, around_
     phi = i / (nu - 1) * np.pi
     psi = (j + 0.5 * (i % 2)) * 2 * np.pi / nv
     rho = R + r * np.cos(psi)
-    positions = np.column_stack([(rho * np.cos(phi)).ravel(), (r * np.sin(psi)).ravel(),
-                                 (rho * np.sin(phi)).ravel()])
+    positions = np.column_stack(
+        [(rho * np.cos(phi)).ravel(), (r * np.sin(psi)).ravel(), (rho * np.sin(phi)).ravel()]
+    )
     triangles = []
     for ring in range(nu - 1):
         a = ring * nv + np.arange(nv)
@@ -198,10 +246,20 @@ def half_torus(major_radius: float = 0.5, minor_radius: float = 0.15, *, around_
             triangles += [np.column_stack([a, a1, b]), np.column_stack([b, a1, b1])]
         else:
             triangles += [np.column_stack([a, b1, b]), np.column_stack([a, a1, b1])]
-    return _checked(Mesh(positions, np.concatenate(triangles),
-                         source=f"half_torus(major_radius={R}, minor_radius={r}, "
-                                f"around_major={nu}, around_minor={nv})"))
+    return _checked(
+        Mesh(
+            positions,
+            np.concatenate(triangles),
+            source=f"half_torus(major_radius={R}, minor_radius={r}, "
+            f"around_major={nu}, around_minor={nv})",
+        )
+    )
 
 
-GENERATORS = {"sheet": sheet, "cylinder": cylinder, "v_beam": v_beam,
-              "half_sphere": half_sphere, "half_torus": half_torus}
+GENERATORS = {
+    "sheet": sheet,
+    "cylinder": cylinder,
+    "v_beam": v_beam,
+    "half_sphere": half_sphere,
+    "half_torus": half_torus,
+}

@@ -47,8 +47,11 @@ class State:
 
     def copy(self) -> "State":
         return dataclasses.replace(
-            self, positions=self.positions.copy(), velocities=self.velocities.copy(),
-            acceleration=None if self.acceleration is None else self.acceleration.copy())
+            self,
+            positions=self.positions.copy(),
+            velocities=self.velocities.copy(),
+            acceleration=None if self.acceleration is None else self.acceleration.copy(),
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,8 +135,10 @@ class _Incidence:
     def hinges(self):
         h = self._model.hinges
         rows = h.ravel()
-        return scipy.sparse.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))),
-                                       shape=(self._model.vertex_count, rows.size))
+        return scipy.sparse.csr_matrix(
+            (np.ones(rows.size), (rows, np.arange(rows.size))),
+            shape=(self._model.vertex_count, rows.size),
+        )
 
 
 def _pair_incidence(n: int, pairs: np.ndarray):
@@ -159,9 +164,16 @@ class _Evaluation:
         self.masses = model.masses(settings.total_mass)
         self.v = v
         clamp = settings.clamp_compression
-        membrane = spring_terms(x, v, model.edges, model.edge_rest_length,
-                                material.membrane_stiffness, material.membrane_damping,
-                                jacobian=jacobian, clamp=clamp)
+        membrane = spring_terms(
+            x,
+            v,
+            model.edges,
+            model.edge_rest_length,
+            material.membrane_stiffness,
+            material.membrane_damping,
+            jacobian=jacobian,
+            clamp=clamp,
+        )
         self.membrane = membrane
         f_membrane = incidence.edges @ membrane.force
         self.spring_bending = self.hinge_bending = None
@@ -169,14 +181,27 @@ class _Evaluation:
         if material.has_bending and model.hinge_count:
             if material.bending_model == "spring":
                 self.spring_bending = spring_terms(
-                    x, v, model.hinges[:, 2:], model.hinge_rest_length,
+                    x,
+                    v,
+                    model.hinges[:, 2:],
+                    model.hinge_rest_length,
                     material.bending_stiffness * model.hinge_weight,
-                    material.bending_damping * model.hinge_weight, jacobian=jacobian, clamp=clamp)
+                    material.bending_damping * model.hinge_weight,
+                    jacobian=jacobian,
+                    clamp=clamp,
+                )
                 f_bending = incidence.bending_springs @ self.spring_bending.force
             else:
                 self.hinge_bending = discrete_shell_terms(
-                    x, v, model.hinges, model.hinge_rest_angle, model.hinge_weight,
-                    material.bending_stiffness, material.bending_damping, jacobian=jacobian)
+                    x,
+                    v,
+                    model.hinges,
+                    model.hinge_rest_angle,
+                    model.hinge_weight,
+                    material.bending_stiffness,
+                    material.bending_damping,
+                    jacobian=jacobian,
+                )
                 f_bending = incidence.hinges @ self.hinge_bending.force.reshape(-1, 3)
         total = f_membrane + self.masses[:, None] * np.asarray(settings.gravity)
         if f_bending is not None:
@@ -184,36 +209,45 @@ class _Evaluation:
         self.drag_vertex, self.drag_stiffness = control.drag_vertex, control.drag_stiffness
         if self.drag_vertex >= 0:
             total[self.drag_vertex] -= self.drag_stiffness * (
-                x[self.drag_vertex] - np.asarray(control.drag_target))
+                x[self.drag_vertex] - np.asarray(control.drag_target)
+            )
         self.force = total
         self.breakdown = None
         if decompose:
             zero = np.zeros_like(total)
-            self.breakdown = ForceBreakdown(f_membrane, zero if f_bending is None else f_bending,
-                                            total)
+            self.breakdown = ForceBreakdown(
+                f_membrane, zero if f_bending is None else f_bending, total
+            )
 
     def system(self, h: float):
         """A = M - h df/dv - h^2 df/dx as a BSR matrix and b = h (f0 + h df/dx v0)
         (Baraff & Witkin 1998, eq. 15)."""
         s, v = self.scatter, self.v
         n = self.model.vertex_count
-        values = np.bincount(s.diagonal, np.repeat(self.masses, 9) * np.tile(AXES.ravel(), n),
-                             minlength=self.model.pattern.block_count * 9)
+        values = np.bincount(
+            s.diagonal,
+            np.repeat(self.masses, 9) * np.tile(AXES.ravel(), n),
+            minlength=self.model.pattern.block_count * 9,
+        )
         kv = np.zeros_like(v)
         for terms, index, pairs, incidence in self._spring_sets():
             combined = h * terms.damping + h * h * terms.stiffness
             values += np.bincount(index, pair_block_values(-combined), minlength=values.size)
-            kv += incidence @ np.einsum("sij,sj->si", terms.stiffness, v[pairs[:, 0]] - v[pairs[:, 1]])
+            kv += incidence @ np.einsum(
+                "sij,sj->si", terms.stiffness, v[pairs[:, 0]] - v[pairs[:, 1]]
+            )
         if self.hinge_bending is not None:
             t = self.hinge_bending
             g = t.gradient
             coefficient = h * t.damping + h * h * t.stiffness
             blocks = coefficient[:, None, None, None, None] * (
-                g[:, :, None, :, None] * g[:, None, :, None, :])
+                g[:, :, None, :, None] * g[:, None, :, None, :]
+            )
             values += np.bincount(s.hinges, blocks.reshape(-1), minlength=values.size)
             rate = np.einsum("hkc,hkc->h", g, v[self.model.hinges])
             kv += _helpers(self.model)[1].hinges @ (
-                -(t.stiffness * rate)[:, None, None] * g).reshape(-1, 3)
+                -(t.stiffness * rate)[:, None, None] * g
+            ).reshape(-1, 3)
         if self.drag_vertex >= 0:
             k = self.drag_stiffness
             d = self.model.pattern.diagonal[self.drag_vertex] * 9
@@ -226,8 +260,12 @@ class _Evaluation:
         _, incidence = _helpers(self.model)
         yield self.membrane, self.scatter.edges, self.model.edges, incidence.edges
         if self.spring_bending is not None:
-            yield (self.spring_bending, self.scatter.bending_springs, self.model.hinges[:, 2:],
-                   incidence.bending_springs)
+            yield (
+                self.spring_bending,
+                self.scatter.bending_springs,
+                self.model.hinges[:, 2:],
+                incidence.bending_springs,
+            )
 
 
 def _constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
@@ -238,15 +276,30 @@ def _constraint_filter(control: Control, contacts: contact.Contacts) -> Constrai
     return ConstraintFilter.from_directions(vertices, directions)
 
 
-def force_breakdown(model: Model, material: Material, settings: Settings, control: Control,
-                    state: State) -> ForceBreakdown:
+def force_breakdown(
+    model: Model, material: Material, settings: Settings, control: Control, state: State
+) -> ForceBreakdown:
     """Membrane, bending and total force on every vertex at the state (no Jacobians)."""
-    return _Evaluation(model, material, settings, control, state.positions, state.velocities,
-                       jacobian=False, decompose=True).breakdown
+    return _Evaluation(
+        model,
+        material,
+        settings,
+        control,
+        state.positions,
+        state.velocities,
+        jacobian=False,
+        decompose=True,
+    ).breakdown
 
 
-def advance(model: Model, material: Material, settings: Settings, environment: Environment,
-            control: Control, state: State) -> StepReport:
+def advance(
+    model: Model,
+    material: Material,
+    settings: Settings,
+    environment: Environment,
+    control: Control,
+    state: State,
+) -> StepReport:
     """Advance the state by one frame of settings.time_step simulated seconds, in place.
 
     Each step takes min(current step, time left in the frame). With settings.adaptive, a step
@@ -274,8 +327,9 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
     while remaining > 1e-12 * settings.time_step:
         x0, v0 = state.positions, state.velocities
         implicit = settings.integrator == "implicit"
-        evaluation = _Evaluation(model, material, settings, control, x0, v0,
-                                 jacobian=implicit, decompose=False)
+        evaluation = _Evaluation(
+            model, material, settings, control, x0, v0, jacobian=implicit, decompose=False
+        )
         held = contact.release(state.contacts, evaluation.force, settings.contact_release_force)
         constraints = _constraint_filter(control, held)
         prescribed = constraints.removed(-v0).reshape(-1)  # stop removed directions
@@ -286,10 +340,16 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
                 matrix, b, values = evaluation.system(h)
                 diagonal = values.reshape(-1, 9)[model.pattern.diagonal][:, [0, 4, 8]].reshape(-1)
                 guess = None if state.acceleration is None else (state.acceleration * h).reshape(-1)
-                result = modified_pcg(matrix, b, constraints=constraints, prescribed=prescribed,
-                                      x0=guess, inverse_diagonal=1.0 / diagonal,
-                                      tolerance=settings.cg_tolerance,
-                                      max_iterations=settings.cg_max_iterations)
+                result = modified_pcg(
+                    matrix,
+                    b,
+                    constraints=constraints,
+                    prescribed=prescribed,
+                    x0=guess,
+                    inverse_diagonal=1.0 / diagonal,
+                    tolerance=settings.cg_tolerance,
+                    max_iterations=settings.cg_max_iterations,
+                )
                 dv = result.x.reshape(-1, 3)
                 v1 = v0 + dv
                 x1 = x0 + h * v1
@@ -303,7 +363,8 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
             free_change = dv - prescribed.reshape(-1, 3)
             too_large = not finite or (
                 _max_norm(free_change) > settings.max_velocity_change
-                or _max_norm(x1 - x0) > settings.max_position_change)
+                or _max_norm(x1 - x0) > settings.max_position_change
+            )
             if too_large and settings.adaptive and h > settings.min_time_step * (1 + 1e-12):
                 state.time_step = max(h / 2, settings.min_time_step)
                 rejected += 1
@@ -314,8 +375,9 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
         if not finite:
             break
         if collide:
-            held = contact.resolve(x1, v1, held, environment.colliders, environment.bounds,
-                                   free=~pinned)
+            held = contact.resolve(
+                x1, v1, held, environment.colliders, environment.bounds, free=~pinned
+            )
         state.positions, state.velocities = x1, v1
         state.contacts = held
         if implicit:

@@ -43,8 +43,9 @@ class Mesh:
     def triangle_count(self) -> int:
         return len(self.triangles)
 
-    def transformed(self, *, rotation: np.ndarray | None = None,
-                    translation=(0.0, 0.0, 0.0)) -> "Mesh":
+    def transformed(
+        self, *, rotation: np.ndarray | None = None, translation=(0.0, 0.0, 0.0)
+    ) -> "Mesh":
         """The mesh rotated by the (3, 3) matrix `rotation`, then translated [m]."""
         x = self.positions if rotation is None else self.positions @ np.asarray(rotation).T
         return dataclasses.replace(self, positions=x + np.asarray(translation, float))
@@ -71,7 +72,9 @@ def load_mesh(path) -> Mesh:
     path = pathlib.Path(path)
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
-        raise MeshError(f"{path}: unknown mesh format {suffix!r}; allowed: {', '.join(MESH_SUFFIXES)}")
+        raise MeshError(
+            f"{path}: unknown mesh format {suffix!r}; allowed: {', '.join(MESH_SUFFIXES)}"
+        )
     try:
         text_or_none = path.read_text() if suffix == ".m" else None
     except (OSError, UnicodeDecodeError) as error:
@@ -117,8 +120,9 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
             try:
                 xyz = tuple(float(f) for f in fields[1:])
             except ValueError:
-                raise MeshError(f"{where}: vertex {vid} coordinates are not numbers: "
-                                f"{' '.join(fields[1:])!r}") from None
+                raise MeshError(
+                    f"{where}: vertex {vid} coordinates are not numbers: {' '.join(fields[1:])!r}"
+                ) from None
             if not np.all(np.isfinite(xyz)):
                 raise MeshError(f"{where}: vertex {vid} has a non-finite coordinate {xyz}")
             vertex_rows[vid] = len(positions)
@@ -128,17 +132,22 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
                 try:
                     colors.append(tuple(float(c) for c in rgb.group(1).split()))
                 except ValueError:
-                    raise MeshError(f"{where}: rgb attribute is not three numbers: "
-                                    f"{rgb.group(0)!r}") from None
+                    raise MeshError(
+                        f"{where}: rgb attribute is not three numbers: {rgb.group(0)!r}"
+                    ) from None
                 if len(colors[-1]) != 3:
-                    raise MeshError(f"{where}: rgb attribute needs three numbers, got {rgb.group(0)!r}")
+                    raise MeshError(
+                        f"{where}: rgb attribute needs three numbers, got {rgb.group(0)!r}"
+                    )
         elif keyword == "Face":
             if len(fields) < 1:
                 raise MeshError(f"{where}: expected 'Face id v1 v2 v3', got {raw.strip()!r}")
             fid = _positive_id(fields[0], where, "face")
             if len(fields) != 4:
-                raise MeshError(f"{where}: face {fid} has {len(fields) - 1} vertices; "
-                                "only triangles are allowed")
+                raise MeshError(
+                    f"{where}: face {fid} has {len(fields) - 1} vertices; "
+                    "only triangles are allowed"
+                )
             if fid in face_ids:
                 raise MeshError(f"{where}: face id {fid} defined twice")
             face_ids.add(fid)
@@ -146,16 +155,20 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
         elif keyword in ("Corner", "Edge"):
             continue
         else:
-            raise MeshError(f"{where}: unknown line type {keyword!r}; "
-                            "allowed: Vertex, Face, Corner, Edge, # comments")
+            raise MeshError(
+                f"{where}: unknown line type {keyword!r}; "
+                "allowed: Vertex, Face, Corner, Edge, # comments"
+            )
     if not faces:
         raise MeshError(f"{source}: no Face lines; a mesh needs at least one triangle")
     triangles = np.empty((len(faces), 3), np.int64)
     for row, (number, *ids) in enumerate(faces):
         for column, vid in enumerate(ids):
             if vid not in vertex_rows:
-                raise MeshError(f"{source}:{number}: face refers to vertex id {vid}, "
-                                "which no Vertex line defines")
+                raise MeshError(
+                    f"{source}:{number}: face refers to vertex id {vid}, "
+                    "which no Vertex line defines"
+                )
             triangles[row, column] = vertex_rows[vid]
     color = tuple(np.clip(np.mean(colors, axis=0), 0.0, 1.0)) if colors else POWDER_BLUE
     return Mesh(np.array(positions, float), triangles, tuple(float(c) for c in color), source)
@@ -184,8 +197,12 @@ def _read_meshio(path: pathlib.Path) -> Mesh:
     blocks = [block.data for block in data.cells if block.type == "triangle"]
     if not blocks:
         raise MeshError(f"{path}: contains no triangles")
-    return Mesh(np.asarray(data.points, float)[:, :3].copy(),
-                np.concatenate(blocks).astype(np.int64), POWDER_BLUE, str(path))
+    return Mesh(
+        np.asarray(data.points, float)[:, :3].copy(),
+        np.concatenate(blocks).astype(np.int64),
+        POWDER_BLUE,
+        str(path),
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -209,35 +226,45 @@ def validate(mesh: Mesh) -> None:
         raise MeshError(f"{src}: vertex {bad[0]} has a non-finite coordinate {x[bad[0]].tolist()}")
     bad = np.flatnonzero((t < 0).any(axis=1) | (t >= len(x)).any(axis=1))
     if bad.size:
-        raise MeshError(f"{src}: face {bad[0]} refers to vertex {t[bad[0]].tolist()}, "
-                        f"allowed indices are 0..{len(x) - 1}")
+        raise MeshError(
+            f"{src}: face {bad[0]} refers to vertex {t[bad[0]].tolist()}, "
+            f"allowed indices are 0..{len(x) - 1}"
+        )
     repeated = (t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])
     area = triangle_areas(x, t)
     scale = max(np.ptp(x, axis=0).max(), 1e-300)
     degenerate = repeated | (area <= 1e-12 * scale * scale)
     if degenerate.any():
         f = int(np.flatnonzero(degenerate)[0])
-        raise MeshError(f"{src}: face {f} (vertices {t[f].tolist()}) is degenerate "
-                        f"(area {area[f]:.3g} m^2); every triangle needs three distinct, "
-                        "non-collinear vertices")
+        raise MeshError(
+            f"{src}: face {f} (vertices {t[f].tolist()}) is degenerate "
+            f"(area {area[f]:.3g} m^2); every triangle needs three distinct, "
+            "non-collinear vertices"
+        )
     keys = np.sort(t, axis=1)
     _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
     if (counts > 1).any():
         dup = keys[first[counts > 1][0]]
         faces = np.flatnonzero((keys == dup).all(axis=1))
-        raise MeshError(f"{src}: faces {faces.tolist()} are the same triangle {dup.tolist()}; "
-                        "duplicate triangles are not allowed")
+        raise MeshError(
+            f"{src}: faces {faces.tolist()} are the same triangle {dup.tolist()}; "
+            "duplicate triangles are not allowed"
+        )
     edges, edge_faces = _edge_faces(t)
     counts = np.bincount(edge_faces[0], minlength=len(edges))
     if (counts > 2).any():
         e = int(np.flatnonzero(counts > 2)[0])
         faces = edge_faces[1][edge_faces[0] == e]
-        raise MeshError(f"{src}: edge {edges[e].tolist()} is shared by faces {faces.tolist()}; "
-                        "a manifold mesh has at most two faces per edge")
+        raise MeshError(
+            f"{src}: edge {edges[e].tolist()} is shared by faces {faces.tolist()}; "
+            "a manifold mesh has at most two faces per edge"
+        )
     unused = np.setdiff1d(np.arange(len(x)), t.ravel())
     if unused.size:
-        raise MeshError(f"{src}: vertex {unused[0]} belongs to no triangle "
-                        f"({unused.size} such vertices); remove unused vertices")
+        raise MeshError(
+            f"{src}: vertex {unused[0]} belongs to no triangle "
+            f"({unused.size} such vertices); remove unused vertices"
+        )
 
 
 def triangle_areas(x: np.ndarray, t: np.ndarray) -> np.ndarray:

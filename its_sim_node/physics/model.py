@@ -31,8 +31,9 @@ def _check(name: str, value, *, minimum: float = 0.0, strictly: bool = False, un
     bad = not math.isfinite(value) or value < minimum or (strictly and value == minimum)
     if bad:
         bound = f"> {minimum:g}" if strictly else f">= {minimum:g}"
-        raise ParameterError(f"{name} = {value:g}{' ' + unit if unit else ''}; must be finite "
-                             f"and {bound}")
+        raise ParameterError(
+            f"{name} = {value:g}{' ' + unit if unit else ''}; must be finite and {bound}"
+        )
     return value
 
 
@@ -71,8 +72,12 @@ class Material:
     bending_model: str = "discrete_shells"
 
     def __post_init__(self):
-        for name in ("membrane_stiffness", "membrane_damping", "bending_stiffness",
-                     "bending_damping"):
+        for name in (
+            "membrane_stiffness",
+            "membrane_damping",
+            "bending_stiffness",
+            "bending_damping",
+        ):
             object.__setattr__(self, name, _check(name, getattr(self, name)))
         _check_choice("bending_model", self.bending_model, BENDING_MODELS)
 
@@ -121,15 +126,18 @@ class Settings:
         _check_choice("integrator", self.integrator, INTEGRATORS)
         _check("min_time_step", self.min_time_step, strictly=True, unit="s")
         if self.min_time_step > self.time_step:
-            raise ParameterError(f"min_time_step = {self.min_time_step:g} s; must not exceed "
-                                 f"time_step = {self.time_step:g} s")
+            raise ParameterError(
+                f"min_time_step = {self.min_time_step:g} s; must not exceed "
+                f"time_step = {self.time_step:g} s"
+            )
         _check("max_position_change", self.max_position_change, strictly=True, unit="m")
         _check("max_velocity_change", self.max_velocity_change, strictly=True, unit="m/s")
         _check("step_growth", self.step_growth, minimum=1.0)
         _check("cg_tolerance", self.cg_tolerance, strictly=True)
         if int(self.cg_max_iterations) != self.cg_max_iterations or self.cg_max_iterations < 1:
-            raise ParameterError(f"cg_max_iterations = {self.cg_max_iterations!r}; must be an "
-                                 "integer >= 1")
+            raise ParameterError(
+                f"cg_max_iterations = {self.cg_max_iterations!r}; must be an integer >= 1"
+            )
         _check("contact_release_force", self.contact_release_force, unit="N")
         _check("drag_stiffness", self.drag_stiffness, strictly=True, unit="N/m")
         for name in ("adaptive", "clamp_compression"):
@@ -224,16 +232,27 @@ class Model:
         edge_rest = np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1)
         i, j, a, b = hinges.T
         e_len = np.linalg.norm(x[j] - x[i], axis=1)
-        pair_area = (0.5 * np.linalg.norm(np.cross(x[a] - x[i], x[a] - x[j]), axis=1)
-                     + 0.5 * np.linalg.norm(np.cross(x[b] - x[i], x[b] - x[j]), axis=1))
+        pair_area = 0.5 * np.linalg.norm(
+            np.cross(x[a] - x[i], x[a] - x[j]), axis=1
+        ) + 0.5 * np.linalg.norm(np.cross(x[b] - x[i], x[b] - x[j]), axis=1)
         # h_e = (h_1 + h_2) / 6 with h_k = 2 A_k / |e|, so |e| / h_e = 3 |e|^2 / (A_1 + A_2)
         weight = 3.0 * e_len**2 / pair_area
         rest_angle = hinge_geometry(x, hinges).angle if len(hinges) else np.zeros(0)
         pattern = BlockPattern(len(x), np.concatenate([edges, hinges[:, 2:]]))
-        return cls(_frozen(x), _frozen(t), tuple(mesh.color), mesh.source,
-                   _frozen(vertex_area / vertex_area.sum()), edges, _frozen(edge_rest),
-                   hinges, _frozen(rest_angle), _frozen(weight),
-                   _frozen(np.linalg.norm(x[a] - x[b], axis=1)), pattern)
+        return cls(
+            _frozen(x),
+            _frozen(t),
+            tuple(mesh.color),
+            mesh.source,
+            _frozen(vertex_area / vertex_area.sum()),
+            edges,
+            _frozen(edge_rest),
+            hinges,
+            _frozen(rest_angle),
+            _frozen(weight),
+            _frozen(np.linalg.norm(x[a] - x[b], axis=1)),
+            pattern,
+        )
 
     @property
     def vertex_count(self) -> int:

@@ -12,8 +12,15 @@ import dataclasses
 
 import numpy as np
 
-from .integrator import (Control, Environment, ForceBreakdown, State, StepReport, advance,
-                         force_breakdown)
+from .integrator import (
+    Control,
+    Environment,
+    ForceBreakdown,
+    State,
+    StepReport,
+    advance,
+    force_breakdown,
+)
 from .mesh import Mesh
 from .model import Bounds, Cube, Material, Model, ParameterError, Settings, Sphere
 
@@ -61,8 +68,15 @@ class Simulation:
     colliders: Sphere and Cube objects; bounds: the world box or None.
     """
 
-    def __init__(self, mesh: Mesh | Model, experiments: dict[str, Material],
-                 settings: Settings | None = None, *, colliders=(), bounds: Bounds | None = None):
+    def __init__(
+        self,
+        mesh: Mesh | Model,
+        experiments: dict[str, Material],
+        settings: Settings | None = None,
+        *,
+        colliders=(),
+        bounds: Bounds | None = None,
+    ):
         self.model = mesh if isinstance(mesh, Model) else Model.build(mesh)
         if not experiments:
             raise ParameterError("a simulation needs at least one experiment")
@@ -70,8 +84,10 @@ class Simulation:
         self.colliders = tuple(colliders)
         _check_collider_names(self.colliders)
         self.bounds = bounds
-        self.experiments = [Experiment(name, material, State.at_rest(self.model, self.settings))
-                            for name, material in experiments.items()]
+        self.experiments = [
+            Experiment(name, material, State.at_rest(self.model, self.settings))
+            for name, material in experiments.items()
+        ]
         self._pins: dict[int, int] = {}
         self._drag: _Drag | None = None
         self._initial = self.save()
@@ -83,8 +99,14 @@ class Simulation:
         environment = Environment(self.colliders, self.bounds)
         reports = []
         for index, experiment in enumerate(self.experiments):
-            experiment.report = advance(self.model, experiment.material, self.settings,
-                                        environment, self.control(index), experiment.state)
+            experiment.report = advance(
+                self.model,
+                experiment.material,
+                self.settings,
+                environment,
+                self.control(index),
+                experiment.state,
+            )
             reports.append(experiment.report)
         return reports
 
@@ -101,8 +123,13 @@ class Simulation:
     def forces(self, index: int) -> ForceBreakdown:
         """Membrane, bending and total forces of experiment `index` at its current state."""
         experiment = self.experiments[self.experiment_index(index)]
-        return force_breakdown(self.model, experiment.material, self.settings,
-                               self.control(self.experiment_index(index)), experiment.state)
+        return force_breakdown(
+            self.model,
+            experiment.material,
+            self.settings,
+            self.control(self.experiment_index(index)),
+            experiment.state,
+        )
 
     # -- controls ----------------------------------------------------------------------------
 
@@ -113,16 +140,24 @@ class Simulation:
             if key not in names:
                 raise ControlError(f"unknown experiment {key!r}; experiments: {', '.join(names)}")
             return names.index(key)
-        if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or not (
-                0 <= key < len(names)):
-            raise ControlError(f"experiment {key!r} out of range; allowed 0..{len(names) - 1} "
-                               f"or a name: {', '.join(names)}")
+        if (
+            isinstance(key, bool)
+            or not isinstance(key, (int, np.integer))
+            or not (0 <= key < len(names))
+        ):
+            raise ControlError(
+                f"experiment {key!r} out of range; allowed 0..{len(names) - 1} "
+                f"or a name: {', '.join(names)}"
+            )
         return int(key)
 
     def _vertex(self, vertex) -> int:
         n = self.model.vertex_count
-        if isinstance(vertex, bool) or not isinstance(vertex, (int, np.integer)) or not (
-                0 <= vertex < n):
+        if (
+            isinstance(vertex, bool)
+            or not isinstance(vertex, (int, np.integer))
+            or not (0 <= vertex < n)
+        ):
             raise ControlError(f"vertex {vertex!r} does not exist; allowed 0..{n - 1}")
         return int(vertex)
 
@@ -144,12 +179,14 @@ class Simulation:
     def unpin(self, vertex: int) -> None:
         vertex = self._vertex(vertex)
         if vertex not in self._pins:
-            raise ControlError(f"vertex {vertex} is not pinned; pinned: "
-                               f"{sorted(self._pins) or 'none'}")
+            raise ControlError(
+                f"vertex {vertex} is not pinned; pinned: {sorted(self._pins) or 'none'}"
+            )
         del self._pins[vertex]
 
-    def grab(self, vertex: int, target, *, experiment: int | str = 0,
-             stiffness: float | None = None) -> None:
+    def grab(
+        self, vertex: int, target, *, experiment: int | str = 0, stiffness: float | None = None
+    ) -> None:
         """Attach the drag spring (zero rest length) from `vertex` to `target` [m], given in
         the frame of `experiment`; every experiment gets the same offset from its own vertex."""
         vertex = self._vertex(vertex)
@@ -195,7 +232,9 @@ class Simulation:
         """Move (center) or switch (enabled) a collider, or resize it."""
         names = [c.name for c in self.colliders]
         if name not in names:
-            raise ControlError(f"unknown collider {name!r}; colliders: {', '.join(names) or 'none'}")
+            raise ControlError(
+                f"unknown collider {name!r}; colliders: {', '.join(names) or 'none'}"
+            )
         i = names.index(name)
         _check_fields(type(self.colliders[i]), changes, forbidden=("name",))
         colliders = list(self.colliders)
@@ -209,36 +248,59 @@ class Simulation:
 
     def save(self) -> Snapshot:
         """An exact copy of everything that determines the next frames."""
-        drag = None if self._drag is None else dataclasses.replace(
-            self._drag, anchors=self._drag.anchors.copy(), offset=self._drag.offset.copy())
-        return Snapshot(tuple(e.state.copy() for e in self.experiments),
-                        tuple(e.material for e in self.experiments), self.settings,
-                        self.colliders, self.bounds, tuple(sorted(self._pins.items())),
-                        drag)
+        drag = (
+            None
+            if self._drag is None
+            else dataclasses.replace(
+                self._drag, anchors=self._drag.anchors.copy(), offset=self._drag.offset.copy()
+            )
+        )
+        return Snapshot(
+            tuple(e.state.copy() for e in self.experiments),
+            tuple(e.material for e in self.experiments),
+            self.settings,
+            self.colliders,
+            self.bounds,
+            tuple(sorted(self._pins.items())),
+            drag,
+        )
 
     def restore(self, snapshot: Snapshot, *, parameters: bool = True) -> None:
         """Continue exactly from a snapshot; parameters=False keeps the current materials,
         settings, colliders and controls and takes only the states (thesis 7: resume a past
         frame with the current parameters)."""
         if len(snapshot.states) != len(self.experiments):
-            raise ControlError(f"snapshot has {len(snapshot.states)} experiments, the "
-                               f"simulation {len(self.experiments)}")
+            raise ControlError(
+                f"snapshot has {len(snapshot.states)} experiments, the "
+                f"simulation {len(self.experiments)}"
+            )
         for experiment, state in zip(self.experiments, snapshot.states):
             if state.positions.shape != (self.model.vertex_count, 3):
-                raise ControlError(f"snapshot state has shape {state.positions.shape}, the mesh "
-                                   f"needs ({self.model.vertex_count}, 3)")
+                raise ControlError(
+                    f"snapshot state has shape {state.positions.shape}, the mesh "
+                    f"needs ({self.model.vertex_count}, 3)"
+                )
             experiment.state = state.copy()
             if not parameters:
                 experiment.state.time_step = min(state.time_step, self.settings.time_step)
         if parameters:
             for experiment, material in zip(self.experiments, snapshot.materials):
                 experiment.material = material
-            self.settings, self.colliders, self.bounds = (snapshot.settings, snapshot.colliders,
-                                                          snapshot.bounds)
+            self.settings, self.colliders, self.bounds = (
+                snapshot.settings,
+                snapshot.colliders,
+                snapshot.bounds,
+            )
             self._pins = dict(snapshot.pins)
-            self._drag = None if snapshot.drag is None else dataclasses.replace(
-                snapshot.drag, anchors=snapshot.drag.anchors.copy(),
-                offset=snapshot.drag.offset.copy())
+            self._drag = (
+                None
+                if snapshot.drag is None
+                else dataclasses.replace(
+                    snapshot.drag,
+                    anchors=snapshot.drag.anchors.copy(),
+                    offset=snapshot.drag.offset.copy(),
+                )
+            )
 
     def reset(self) -> None:
         """Back to the initial conditions: rest positions, no motion, the initial pins and
@@ -266,8 +328,10 @@ def _check_fields(cls, changes: dict, *, forbidden=()) -> None:
     fields = {f.name for f in dataclasses.fields(cls)} - set(forbidden)
     unknown = sorted(set(changes) - fields)
     if unknown:
-        raise ParameterError(f"unknown {cls.__name__.lower()} parameter {unknown[0]!r}; "
-                             f"allowed: {', '.join(sorted(fields))}")
+        raise ParameterError(
+            f"unknown {cls.__name__.lower()} parameter {unknown[0]!r}; "
+            f"allowed: {', '.join(sorted(fields))}"
+        )
 
 
 def _check_collider_names(colliders) -> None:

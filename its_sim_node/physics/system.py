@@ -31,7 +31,8 @@ class BlockPattern:
         self._keys = np.unique(rows * n + cols)
         self.indices = (self._keys % n).astype(np.int32)
         self.indptr = np.concatenate(
-            [[0], np.cumsum(np.bincount(self._keys // n, minlength=n))]).astype(np.int32)
+            [[0], np.cumsum(np.bincount(self._keys // n, minlength=n))]
+        ).astype(np.int32)
         self.diagonal = self.slots(np.arange(n), np.arange(n))
 
     @property
@@ -42,8 +43,9 @@ class BlockPattern:
         """Block index of each (row, col) vertex pair; every pair must be in the pattern."""
         keys = np.asarray(rows, np.int64) * self.vertex_count + np.asarray(cols, np.int64)
         slots = np.searchsorted(self._keys, keys)
-        if slots.size and (slots.max() >= len(self._keys) or
-                           not np.array_equal(self._keys[slots], keys)):
+        if slots.size and (
+            slots.max() >= len(self._keys) or not np.array_equal(self._keys[slots], keys)
+        ):
             raise ValueError("vertex pair outside the matrix pattern")
         return slots
 
@@ -60,7 +62,8 @@ class BlockPattern:
         """The BSR matrix with these (blocks * 9,) values."""
         n = self.vertex_count
         return scipy.sparse.bsr_matrix(
-            (values.reshape(-1, 3, 3), self.indices, self.indptr), shape=(3 * n, 3 * n))
+            (values.reshape(-1, 3, 3), self.indices, self.indptr), shape=(3 * n, 3 * n)
+        )
 
 
 class Scatter:
@@ -172,10 +175,17 @@ class CgResult:
     converged: bool
 
 
-def modified_pcg(matrix, b: np.ndarray, *, constraints: ConstraintFilter,
-                 prescribed: np.ndarray | None = None, x0: np.ndarray | None = None,
-                 inverse_diagonal: np.ndarray | None = None, tolerance: float = 1e-6,
-                 max_iterations: int = 500) -> CgResult:
+def modified_pcg(
+    matrix,
+    b: np.ndarray,
+    *,
+    constraints: ConstraintFilter,
+    prescribed: np.ndarray | None = None,
+    x0: np.ndarray | None = None,
+    inverse_diagonal: np.ndarray | None = None,
+    tolerance: float = 1e-6,
+    max_iterations: int = 500,
+) -> CgResult:
     """Solve A x = b on the free directions with x fixed to `prescribed` on the removed ones.
 
     The modified preconditioned CG of Baraff & Witkin (1998, sec. 5.3), Jacobi preconditioned,

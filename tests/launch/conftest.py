@@ -34,8 +34,9 @@ class NodeProcess:
         self.log_path = log
         self._log = open(log, "w")
         env = {**os.environ, "PYTHONUNBUFFERED": "1", "RCUTILS_LOGGING_BUFFERED_STREAM": "0"}
-        self.process = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                        env=env, start_new_session=True)
+        self.process = subprocess.Popen(
+            argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, start_new_session=True
+        )
 
     def alive(self) -> bool:
         return self.process.poll() is None
@@ -52,7 +53,7 @@ class NodeProcess:
         except subprocess.TimeoutExpired:
             os.killpg(self.process.pid, signal.SIGKILL)
             code = self.process.wait()
-            raise AssertionError(f"process did not stop on SIGINT within {timeout} s")
+            raise AssertionError(f"process did not stop on SIGINT within {timeout} s") from None
         finally:
             self._log.close()
         return code

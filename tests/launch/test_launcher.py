@@ -7,7 +7,6 @@ import sys
 import time
 
 import psutil
-import pytest
 
 from its_sim_node.client import Client
 from its_sim_node.launcher import Launcher, ProcessSpec
@@ -16,8 +15,12 @@ ITS = os.path.join(os.path.dirname(sys.executable), "its")
 
 
 def _launch(scene_file, *extra):
-    return subprocess.Popen([ITS, "launch", str(scene_file), "--headless", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return subprocess.Popen(
+        [ITS, "launch", str(scene_file), "--headless", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
 
 def _children(process, timeout=10.0):
@@ -61,9 +64,12 @@ def test_a_scripted_run_ends_when_its_duration_is_reached(scene_file):
 
 
 def test_launcher_stops_the_rest_when_one_process_fails(tmp_path):
-    specs = [ProcessSpec("sleeper", [sys.executable, "-c", "import time; time.sleep(60)"]),
-             ProcessSpec("crasher", [sys.executable, "-c",
-                                     "import sys; print('bad input'); sys.exit(3)"])]
+    specs = [
+        ProcessSpec("sleeper", [sys.executable, "-c", "import time; time.sleep(60)"]),
+        ProcessSpec(
+            "crasher", [sys.executable, "-c", "import sys; print('bad input'); sys.exit(3)"]
+        ),
+    ]
     log = tmp_path / "out.txt"
     with open(log, "w") as out:
         started = time.monotonic()

@@ -24,11 +24,16 @@ NEW_FRAMES = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 def collect(client, *, frames: int, timeout: float = 15.0) -> dict[str, list]:
     """The next `frames` states of every experiment (new ones only)."""
     got = {e: [] for e in EXPERIMENTS}
-    subs = [client.node.create_subscription(ExperimentState, f"/its/experiments/{e}/state",
-                                            got[e].append, NEW_FRAMES) for e in EXPERIMENTS]
+    subs = [
+        client.node.create_subscription(
+            ExperimentState, f"/its/experiments/{e}/state", got[e].append, NEW_FRAMES
+        )
+        for e in EXPERIMENTS
+    ]
     try:
-        assert client.spin_until(lambda: all(len(v) >= frames for v in got.values()), timeout), \
+        assert client.spin_until(lambda: all(len(v) >= frames for v in got.values()), timeout), (
             f"fewer than {frames} frames: { {e: len(v) for e, v in got.items()} }"
+        )
     finally:
         for sub in subs:
             client.node.destroy_subscription(sub)
@@ -64,9 +69,17 @@ def test_drag_moves_the_vertex_toward_the_target_in_every_experiment(probe):
     start = probe.latest_states(EXPERIMENTS)
     x0 = {e: vertices(start[e].positions)[14] for e in EXPERIMENTS}
     target = x0["springs"] + [0.0, 0.0, 1.0]
-    probe.call(Drag, "/its/drag", Drag.Request(grab=True, vertex=14, experiment="springs",
-                                               target=Point(x=target[0], y=target[1],
-                                                            z=target[2]), stiffness=200.0))
+    probe.call(
+        Drag,
+        "/its/drag",
+        Drag.Request(
+            grab=True,
+            vertex=14,
+            experiment="springs",
+            target=Point(x=target[0], y=target[1], z=target[2]),
+            stiffness=200.0,
+        ),
+    )
     probe.call(Trigger, "/its/play")
     got = collect(probe, frames=40)
     for name in EXPERIMENTS:
@@ -78,8 +91,9 @@ def test_drag_moves_the_vertex_toward_the_target_in_every_experiment(probe):
 def _step_frames(client, count: int) -> list:
     """Single-step `count` frames while paused; the shells states, one per frame."""
     got = []
-    sub = client.node.create_subscription(ExperimentState, "/its/experiments/shells/state",
-                                          got.append, NEW_FRAMES)
+    sub = client.node.create_subscription(
+        ExperimentState, "/its/experiments/shells/state", got.append, NEW_FRAMES
+    )
     assert client.spin_until(lambda: sub.get_publisher_count() > 0)
     for _ in range(count):
         client.call(Trigger, "/its/step")
@@ -121,14 +135,17 @@ def test_pause_stops_frames_and_step_advances_exactly_one(probe):
     assert probe.latest_states(EXPERIMENTS)["shells"].frame == frame + 1
 
 
-@pytest.mark.parametrize("name, value, reason", [
-    ("experiments.springs.membrane_stiffness", "-5", "out of range"),
-    ("experiments.springs.bending_model", "curvy", "allowed: spring, discrete_shells"),
-    ("time_step", "0", "time_step = 0 s; must be finite and > 0"),
-    ("integrator", "leapfrog", "allowed: implicit, explicit"),
-    ("gravity", "[0, 0]", "must be three finite numbers"),
-    ("min_time_step", "1.0", "must not exceed time_step"),
-])
+@pytest.mark.parametrize(
+    "name, value, reason",
+    [
+        ("experiments.springs.membrane_stiffness", "-5", "out of range"),
+        ("experiments.springs.bending_model", "curvy", "allowed: spring, discrete_shells"),
+        ("time_step", "0", "time_step = 0 s; must be finite and > 0"),
+        ("integrator", "leapfrog", "allowed: implicit, explicit"),
+        ("gravity", "[0, 0]", "must be three finite numbers"),
+        ("min_time_step", "1.0", "must not exceed time_step"),
+    ],
+)
 def test_invalid_parameter_is_rejected_with_its_reason(probe, name, value, reason):
     before = probe.get_parameters([name])[name]
     with pytest.raises(ClientError, match=reason):
@@ -140,24 +157,40 @@ def test_bad_requests_are_answered_and_the_node_lives_on(probe, tmp_path):
     bad_scene = tmp_path / "broken.yaml"
     bad_scene.write_text("mesh: {generator: sheet}\nexperiments: []\n")
     answers = [
-        probe.call(PinVertex, "/its/pin", PinVertex.Request(vertex=999, dof_mask=7, pin=True),
-                   check=False),
-        probe.call(PinVertex, "/its/pin", PinVertex.Request(vertex=1, dof_mask=0, pin=True),
-                   check=False),
-        probe.call(Drag, "/its/drag", Drag.Request(grab=True, vertex=3, target=Point(
-            x=math.nan, y=0.0, z=0.0)), check=False),
-        probe.call(Drag, "/its/drag", Drag.Request(grab=True, vertex=3, experiment="ghost"),
-                   check=False),
-        probe.call(LoadScene, "/its/load_scene", LoadScene.Request(path=str(bad_scene)),
-                   check=False),
-        probe.call(LoadScene, "/its/load_scene", LoadScene.Request(path="no_such_scene"),
-                   check=False),
-        probe.call(RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=10**9),
-                   check=False),
+        probe.call(
+            PinVertex, "/its/pin", PinVertex.Request(vertex=999, dof_mask=7, pin=True), check=False
+        ),
+        probe.call(
+            PinVertex, "/its/pin", PinVertex.Request(vertex=1, dof_mask=0, pin=True), check=False
+        ),
+        probe.call(
+            Drag,
+            "/its/drag",
+            Drag.Request(grab=True, vertex=3, target=Point(x=math.nan, y=0.0, z=0.0)),
+            check=False,
+        ),
+        probe.call(
+            Drag, "/its/drag", Drag.Request(grab=True, vertex=3, experiment="ghost"), check=False
+        ),
+        probe.call(
+            LoadScene, "/its/load_scene", LoadScene.Request(path=str(bad_scene)), check=False
+        ),
+        probe.call(
+            LoadScene, "/its/load_scene", LoadScene.Request(path="no_such_scene"), check=False
+        ),
+        probe.call(
+            RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=10**9), check=False
+        ),
     ]
-    expected = ["vertex 999 does not exist", "dof mask 0 invalid", "must be finite",
-                "unknown experiment 'ghost'", "needs at least one entry in experiments",
-                "no such scene file", "not in the history"]
+    expected = [
+        "vertex 999 does not exist",
+        "dof mask 0 invalid",
+        "must be finite",
+        "unknown experiment 'ghost'",
+        "needs at least one entry in experiments",
+        "no such scene file",
+        "not in the history",
+    ]
     for answer, text in zip(answers, expected):
         assert not answer.success and text in answer.message, answer.message
     got = collect(probe, frames=3)  # still stepping
@@ -169,8 +202,12 @@ def test_restore_a_past_frame_and_continue(probe):
     probe.call(Trigger, "/its/pause")
     past = {e: got[e][3] for e in EXPERIMENTS}
     restored = {e: [] for e in EXPERIMENTS}
-    subs = [probe.node.create_subscription(ExperimentState, f"/its/experiments/{e}/state",
-                                           restored[e].append, NEW_FRAMES) for e in EXPERIMENTS]
+    subs = [
+        probe.node.create_subscription(
+            ExperimentState, f"/its/experiments/{e}/state", restored[e].append, NEW_FRAMES
+        )
+        for e in EXPERIMENTS
+    ]
     assert probe.spin_until(lambda: all(s.get_publisher_count() for s in subs))
     frame = past["springs"].frame
     assert probe.call(RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=frame)).success
@@ -188,8 +225,11 @@ def test_restore_a_past_frame_and_continue(probe):
 
 def test_load_scene_replaces_topology_and_experiments(probe, scene_file, tmp_path):
     other = tmp_path / "other.yaml"
-    other.write_text(scene_file.read_text().replace("columns: 6", "columns: 4")
-                     .replace("name: probe_scene", "name: other_scene"))
+    other.write_text(
+        scene_file.read_text()
+        .replace("columns: 6", "columns: 4")
+        .replace("name: probe_scene", "name: other_scene")
+    )
     reply = probe.call(LoadScene, "/its/load_scene", LoadScene.Request(path=str(other)))
     assert reply.vertex_count == 16 and list(reply.experiments) == EXPERIMENTS
     assert probe.topology().vertex_count == 16
@@ -200,7 +240,11 @@ def test_load_scene_replaces_topology_and_experiments(probe, scene_file, tmp_pat
 def test_cli_reports_a_missing_simulation_in_one_line():
     lonely = str(int(os.environ["ROS_DOMAIN_ID"]) % 101 + 1)  # a domain with no simulation
     its = os.path.join(os.path.dirname(sys.executable), "its")
-    result = subprocess.run([its, "--timeout", "0.5", "pause"], capture_output=True, text=True,
-                            env={**os.environ, "ROS_DOMAIN_ID": lonely})
+    result = subprocess.run(
+        [its, "--timeout", "0.5", "pause"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "ROS_DOMAIN_ID": lonely},
+    )
     assert result.returncode == 1
     assert result.stderr.count("\n") == 1 and "no node answers /its/pause" in result.stderr

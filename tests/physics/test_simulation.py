@@ -7,24 +7,36 @@ import sys
 import numpy as np
 import pytest
 
-from its_sim_node.physics import (Bounds, ControlError, Cube, Material, ParameterError,
-                                  Settings, Simulation, Sphere, generators)
+from its_sim_node.physics import (
+    Bounds,
+    ControlError,
+    Cube,
+    Material,
+    ParameterError,
+    Settings,
+    Simulation,
+    Sphere,
+    generators,
+)
 from its_sim_node.physics import contacts as contact_module
 from its_sim_node.physics import forces as forces_module
 from its_sim_node.physics import integrator as integrator_module
 from its_sim_node.physics.contacts import penetration_depth
 
-SOFT = Material(membrane_stiffness=2e3, membrane_damping=1.0, bending_stiffness=0.05,
-                bending_damping=0.01)
+SOFT = Material(
+    membrane_stiffness=2e3, membrane_damping=1.0, bending_stiffness=0.05, bending_damping=0.01
+)
 
 
 def _sheet(columns=9, **settings):
     mesh = generators.sheet(1.0, 1.0, columns=columns).transformed(translation=(-0.5, -0.5, 0.5))
-    return Simulation(mesh, {"shells": SOFT,
-                             "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")},
-                      Settings(time_step=0.01, **settings),
-                      colliders=[Sphere("ball", (0, 0, 0), 0.3)],
-                      bounds=Bounds((-2, -2, -0.5), (2, 2, 3)))
+    return Simulation(
+        mesh,
+        {"shells": SOFT, "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")},
+        Settings(time_step=0.01, **settings),
+        colliders=[Sphere("ball", (0, 0, 0), 0.3)],
+        bounds=Bounds((-2, -2, -0.5), (2, 2, 3)),
+    )
 
 
 def test_sheet_drapes_over_sphere_without_penetrating():
@@ -59,8 +71,9 @@ def test_floor_holds_and_a_drag_pulls_a_vertex_off_it():
 
 def test_cube_collider_stops_a_falling_dome():
     dome = generators.half_sphere(0.3, rings=5).transformed(translation=(0, 0, 0.4))
-    sim = Simulation(dome, {"a": SOFT}, Settings(time_step=0.01),
-                     colliders=[Cube("block", (0, 0, 0), 0.2)])
+    sim = Simulation(
+        dome, {"a": SOFT}, Settings(time_step=0.01), colliders=[Cube("block", (0, 0, 0), 0.2)]
+    )
     for _ in range(150):
         sim.step()
     state = sim.experiments[0].state
@@ -136,9 +149,18 @@ def test_save_restore_continues_bit_for_bit_and_reset_returns_to_rest():
 def test_a_step_leaves_the_model_unchanged():
     sim = _sheet()
     model = sim.model
-    copies = {name: np.array(getattr(model, name)) for name in
-              ("rest_positions", "edges", "edge_rest_length", "hinges", "hinge_rest_angle",
-               "hinge_weight", "mass_fraction")}
+    copies = {
+        name: np.array(getattr(model, name))
+        for name in (
+            "rest_positions",
+            "edges",
+            "edge_rest_length",
+            "hinges",
+            "hinge_rest_angle",
+            "hinge_weight",
+            "mass_fraction",
+        )
+    }
     for _ in range(5):
         sim.step()
     for name, value in copies.items():
@@ -147,9 +169,13 @@ def test_a_step_leaves_the_model_unchanged():
 
 
 def test_adaptive_step_cuts_an_explicit_stiff_step_and_regrows():
-    sim = Simulation(generators.sheet(columns=7), {"a": Material(5e3, 0.5, 0.0, 0.0)},
-                     Settings(time_step=0.005, integrator="explicit", max_velocity_change=0.5,
-                              min_time_step=1e-6))
+    sim = Simulation(
+        generators.sheet(columns=7),
+        {"a": Material(5e3, 0.5, 0.0, 0.0)},
+        Settings(
+            time_step=0.005, integrator="explicit", max_velocity_change=0.5, min_time_step=1e-6
+        ),
+    )
     sim.pin(0)
     sim.pin(6)
     rejected = 0
@@ -162,8 +188,11 @@ def test_adaptive_step_cuts_an_explicit_stiff_step_and_regrows():
 
 
 def test_divergence_is_reported_never_a_silent_nan():
-    sim = Simulation(generators.sheet(columns=7), {"a": Material(1e6, 0.0, 0.0, 0.0)},
-                     Settings(time_step=0.01, integrator="explicit", min_time_step=0.005))
+    sim = Simulation(
+        generators.sheet(columns=7),
+        {"a": Material(1e6, 0.0, 0.0, 0.0)},
+        Settings(time_step=0.01, integrator="explicit", min_time_step=0.005),
+    )
     sim.pin(0)
     diverged = False
     for _ in range(200):
@@ -178,14 +207,24 @@ def test_no_nan_in_any_shape_with_every_collider(shape, integrator_name):
     rng = np.random.default_rng(5)
     mesh = generators.GENERATORS[shape]()
     mesh = mesh.transformed(translation=-mesh.positions.mean(axis=0) + [0, 0, 0.6])
-    mesh = type(mesh)(mesh.positions + rng.normal(scale=0.01, size=mesh.positions.shape),
-                      mesh.triangles)
-    sim = Simulation(mesh, {"shells": SOFT, "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")},
-                     Settings(time_step=0.01 if integrator_name == "implicit" else 0.002,
-                              integrator=integrator_name, min_time_step=2e-5),
-                     colliders=[Sphere("s1", (0.2, 0, 0), 0.25), Sphere("s2", (-0.4, 0, -0.2), 0.2),
-                                Cube("c", (0, 0.3, 0), 0.2)],
-                     bounds=Bounds((-3, -3, -0.6), (3, 3, 3)))
+    mesh = type(mesh)(
+        mesh.positions + rng.normal(scale=0.01, size=mesh.positions.shape), mesh.triangles
+    )
+    sim = Simulation(
+        mesh,
+        {"shells": SOFT, "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")},
+        Settings(
+            time_step=0.01 if integrator_name == "implicit" else 0.002,
+            integrator=integrator_name,
+            min_time_step=2e-5,
+        ),
+        colliders=[
+            Sphere("s1", (0.2, 0, 0), 0.25),
+            Sphere("s2", (-0.4, 0, -0.2), 0.2),
+            Cube("c", (0, 0.3, 0), 0.2),
+        ],
+        bounds=Bounds((-3, -3, -0.6), (3, 3, 3)),
+    )
     sim.pin(0)
     sim.grab(mesh.vertex_count // 2, [0, 0, 1.5], stiffness=50.0)
     for _ in range(25):
@@ -202,8 +241,11 @@ def test_work_a_scene_does_not_need_is_skipped(monkeypatch):
         raise AssertionError("called although the scene does not need it")
 
     mesh = generators.sheet(columns=5)
-    sim = Simulation(mesh, {"flat": Material(bending_stiffness=0.0, bending_damping=0.0)},
-                     Settings(integrator="explicit", time_step=0.001))
+    sim = Simulation(
+        mesh,
+        {"flat": Material(bending_stiffness=0.0, bending_damping=0.0)},
+        Settings(integrator="explicit", time_step=0.001),
+    )
     monkeypatch.setattr(contact_module, "resolve", forbidden)
     monkeypatch.setattr(integrator_module, "discrete_shell_terms", forbidden)
     monkeypatch.setattr(integrator_module._Evaluation, "system", forbidden)
@@ -222,23 +264,35 @@ def test_force_breakdown_sums_to_total_without_gravity_and_drag():
     np.testing.assert_allclose(parts.membrane + parts.bending, parts.total, atol=1e-9)
 
 
-@pytest.mark.parametrize("call, error, message", [
-    (lambda s: s.pin(999), ControlError, r"vertex 999 does not exist; allowed 0\.\.80"),
-    (lambda s: s.pin(3, 9), ControlError, r"dof mask 9 invalid; allowed 1\.\.7"),
-    (lambda s: s.unpin(3), ControlError, r"vertex 3 is not pinned"),
-    (lambda s: s.grab(2, [0, float("nan"), 0]), ControlError, r"must be finite"),
-    (lambda s: s.grab(2, [0, 0, 0], stiffness=-5), ControlError, r"drag stiffness = -5"),
-    (lambda s: s.move_drag([0, 0, 1]), ControlError, r"no vertex is being dragged"),
-    (lambda s: s.set_material("nope", membrane_stiffness=1), ControlError,
-     r"unknown experiment 'nope'; experiments: shells, springs"),
-    (lambda s: s.set_material(0, membrane_stiffness=-1.0), ParameterError,
-     r"membrane_stiffness = -1; must be finite and >= 0"),
-    (lambda s: s.set_material(0, bending_model="fancy"), ParameterError,
-     r"bending_model = 'fancy'; allowed: spring, discrete_shells"),
-    (lambda s: s.set_settings(time_step=float("nan")), ParameterError, r"time_step = nan s"),
-    (lambda s: s.set_settings(warp=2), ParameterError, r"unknown settings parameter 'warp'"),
-    (lambda s: s.set_collider("moon", enabled=False), ControlError, r"unknown collider 'moon'"),
-])
+@pytest.mark.parametrize(
+    "call, error, message",
+    [
+        (lambda s: s.pin(999), ControlError, r"vertex 999 does not exist; allowed 0\.\.80"),
+        (lambda s: s.pin(3, 9), ControlError, r"dof mask 9 invalid; allowed 1\.\.7"),
+        (lambda s: s.unpin(3), ControlError, r"vertex 3 is not pinned"),
+        (lambda s: s.grab(2, [0, float("nan"), 0]), ControlError, r"must be finite"),
+        (lambda s: s.grab(2, [0, 0, 0], stiffness=-5), ControlError, r"drag stiffness = -5"),
+        (lambda s: s.move_drag([0, 0, 1]), ControlError, r"no vertex is being dragged"),
+        (
+            lambda s: s.set_material("nope", membrane_stiffness=1),
+            ControlError,
+            r"unknown experiment 'nope'; experiments: shells, springs",
+        ),
+        (
+            lambda s: s.set_material(0, membrane_stiffness=-1.0),
+            ParameterError,
+            r"membrane_stiffness = -1; must be finite and >= 0",
+        ),
+        (
+            lambda s: s.set_material(0, bending_model="fancy"),
+            ParameterError,
+            r"bending_model = 'fancy'; allowed: spring, discrete_shells",
+        ),
+        (lambda s: s.set_settings(time_step=float("nan")), ParameterError, r"time_step = nan s"),
+        (lambda s: s.set_settings(warp=2), ParameterError, r"unknown settings parameter 'warp'"),
+        (lambda s: s.set_collider("moon", enabled=False), ControlError, r"unknown collider 'moon'"),
+    ],
+)
 def test_bad_requests_raise_clear_errors_and_change_nothing(call, error, message):
     sim = _sheet()
     sim.step()

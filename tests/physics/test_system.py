@@ -11,10 +11,12 @@ from its_sim_node.physics.model import Model
 from its_sim_node.physics.system import ConstraintFilter, modified_pcg
 
 
-def _system(model, material, x, v, h, *, clamp=True, control=Control()):
+def _system(model, material, x, v, h, *, clamp=True, control=None):
     settings = Settings(clamp_compression=clamp)
-    evaluation = _Evaluation(model, material, settings, control, x, v, jacobian=True,
-                             decompose=False)
+    control = Control() if control is None else control
+    evaluation = _Evaluation(
+        model, material, settings, control, x, v, jacobian=True, decompose=False
+    )
     matrix, b, _ = evaluation.system(h)
     return matrix.toarray(), b
 
@@ -45,8 +47,7 @@ def test_system_matrix_turns_indefinite_without_clamp(crushed):
 
 def test_filter_projects_out_removed_directions():
     vertices = np.array([4, 1, 4, 4, 9, 9])
-    directions = np.array([[1, 0, 0], [0, 0, 2], [1, 1, 0], [5, 5, 0], [0, 1, 1], [0, 1, 1]],
-                          float)
+    directions = np.array([[1, 0, 0], [0, 0, 2], [1, 1, 0], [5, 5, 0], [0, 1, 1], [0, 1, 1]], float)
     S = ConstraintFilter.from_directions(vertices, directions)
     np.testing.assert_array_equal(S.index, [1, 4, 9])
     ranks = [round(np.trace(P)) for P in S.projector]
@@ -62,7 +63,7 @@ def _dense_constrained_solve(A, b, S, z):
     n = len(b)
     full = np.eye(n)
     for k, P in zip(S.index, S.projector):
-        full[3 * k:3 * k + 3, 3 * k:3 * k + 3] = P
+        full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = P
     w, U = np.linalg.eigh(full)
     Q = U[:, w > 0.5]
     zr = z - full @ z
@@ -75,14 +76,21 @@ def test_modified_cg_equals_dense_constrained_solve(crushed, prescribed):
     model, x, v = crushed
     rng = np.random.default_rng(11)
     control = Control(np.array([0, 4, 12]), np.array([7, 1, 6], np.uint8))
-    contacts = Contacts(np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]),
-                        np.array([0, 0]))
+    contacts = Contacts(
+        np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]), np.array([0, 0])
+    )
     S = _constraint_filter(control, contacts)
     A, b = _system(model, Material(1e4, 1.0, 50.0, 0.1), x, v, 0.02)
     z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
-    result = modified_pcg(A, b, constraints=S, prescribed=z,
-                          inverse_diagonal=1.0 / np.diag(A), tolerance=1e-12,
-                          max_iterations=1000)
+    result = modified_pcg(
+        A,
+        b,
+        constraints=S,
+        prescribed=z,
+        inverse_diagonal=1.0 / np.diag(A),
+        tolerance=1e-12,
+        max_iterations=1000,
+    )
     assert result.converged
     expected = _dense_constrained_solve(A, b, S, z)
     np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())

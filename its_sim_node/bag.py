@@ -1,0 +1,497 @@
+"""MCAP files in the layout rosbag2 (Jazzy) writes, and reading them back.
+
+The adapter between ITS and the `mcap` library; it knows no ROS node. A `BagWriter` takes a path
+or a binary stream: profile `ros2`, schemas `ros2msg` with the full concatenated definition read
+from the installed interface packages, messages `cdr` (the bytes rclpy serializes), channel
+metadata `offered_qos_profiles` and `topic_type_hash`, zstd chunks flushed at least every
+`flush_interval` seconds so that a killed recorder loses at most that much.
+`read_records` streams a file (also a truncated one), `recover` rewrites what a truncated file
+holds into a valid one, `summarize` is what `its info` prints.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import os
+import pathlib
+import re
+import sys
+import time
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+MAGIC = b"\x89MCAP0\r\n"
+PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+    "wstring",
+}
+INFINITE = {"sec": 9223372036, "nsec": 854775807}
+
+
+class RecordingError(ValueError):
+    """A recording that cannot be read or written; the message names the file and the fix."""
+
+
+class NotMcapError(RecordingError):
+    pass
+
+
+class TruncatedError(RecordingError):
+    pass
+
+
+# -- message definitions --------------------------------------------------------------------
+
+
+def share_directories() -> list[pathlib.Path]:
+    """Where interface packages are installed: AMENT_PREFIX_PATH, then this interpreter's
+    prefix (the PyPI ROS wheels install there and leave AMENT_PREFIX_PATH unset)."""
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes += [sys.prefix]
+    return [pathlib.Path(p) / "share" for p in prefixes]
+
+
+def _interface_file(package: str, name: str, suffix: str) -> pathlib.Path:
+    for share in share_directories():
+        path = share / package / "msg" / f"{name}{suffix}"
+        if path.is_file():
+            return path
+    raise RecordingError(
+        f"message {package}/msg/{name}: {name}{suffix} not found under "
+        f"{', '.join(str(s) for s in share_directories())}"
+    )
+
+
+def _split(type_name: str) -> tuple[str, str]:
+    parts = type_name.split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        return parts[0], parts[2]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    raise RecordingError(f"type {type_name!r} is not of the form pkg/msg/Type")
+
+
+def _dependencies(package: str, text: str) -> list[str]:
+    """The non-primitive types a .msg text uses, as pkg/Type, sorted."""
+    found = set()
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        token = re.split(r"[\[<]", line.split()[0])[0]  # float32[3], string<=8 -> base type
+        if token in PRIMITIVES:  # constants are always primitive
+            continue
+        if token == "Header":
+            token = "std_msgs/Header"
+        found.add(token if "/" in token else f"{package}/{token}")
+    return sorted(found)
+
+
+def message_definition(type_name: str) -> str:
+    """The rosbag2 `ros2msg` schema text: the type's .msg text, then every type it depends on
+    once, depth first, dependencies in sorted order, each after a line of 80 '=' and
+    `MSG: pkg/Type`."""
+    package, name = _split(type_name)
+    seen: set[str] = set()
+
+    def expand(pkg: str, text: str) -> str:
+        result = text
+        for dependency in _dependencies(pkg, text):
+            if dependency in seen:
+                continue
+            seen.add(dependency)
+            dep_pkg, dep_name = _split(dependency)
+            dep_text = _interface_file(dep_pkg, dep_name, ".msg").read_text()
+            result += "\n" + "=" * 80 + "\nMSG: " + dependency + "\n" + expand(dep_pkg, dep_text)
+        return result
+
+    return expand(package, _interface_file(package, name, ".msg").read_text())
+
+
+def type_hash(type_name: str) -> str:
+    """The RIHS01 type hash from the installed package's <Type>.json."""
+    package, name = _split(type_name)
+    data = json.loads(_interface_file(package, name, ".json").read_text())
+    full = f"{package}/msg/{name}"
+    for entry in data["type_hashes"]:
+        if entry["type_name"] == full:
+            return entry["hash_string"]
+    raise RecordingError(f"no type hash for {full} in its .json")
+
+
+def qos_yaml(profiles: list[dict]) -> str:
+    """offered_qos_profiles as rosbag2 writes it: a YAML list of maps, enums as strings."""
+    return yaml.safe_dump(profiles, default_flow_style=False, sort_keys=False)
+
+
+def qos_dict(
+    *,
+    reliability: str = "reliable",
+    durability: str = "volatile",
+    history: str = "unknown",
+    depth: int = 0,
+    liveliness: str = "automatic",
+) -> dict:
+    return {
+        "history": history,
+        "depth": depth,
+        "reliability": reliability,
+        "durability": durability,
+        "deadline": dict(INFINITE),
+        "lifespan": dict(INFINITE),
+        "liveliness": liveliness,
+        "liveliness_lease_duration": dict(INFINITE),
+        "avoid_ros_namespace_conventions": False,
+    }
+
+
+# -- writing ----------------------------------------------------------------------------------
+
+
+class BagWriter:
+    """Write a rosbag2-compatible MCAP file. `output`: a path or a binary stream.
+
+    Opening a path that cannot be written raises RecordingError at once; so does any write
+    error later (a full disk), never a silent loss.
+    """
+
+    def __init__(
+        self,
+        output,
+        *,
+        flush_interval: float = 1.0,
+        chunk_size: int = 4 * 2**20,
+        clock=time.monotonic,
+    ):
+        self._own = isinstance(output, (str, os.PathLike))
+        self.name = str(output) if self._own else getattr(output, "name", "<stream>")
+        try:
+            self._stream = open(output, "wb") if self._own else output
+        except OSError as error:
+            raise RecordingError(f"cannot write {self.name}: {error.strerror}") from None
+        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._guard(lambda: self._writer.start(profile="ros2", library="its (mcap python)"))
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._counts: dict[int, int] = {}
+        self._clock, self._flush_interval = clock, flush_interval
+        self._last_flush = clock()
+        self.closed = False
+
+    def _guard(self, action):
+        try:
+            return action()
+        except OSError as error:
+            raise RecordingError(
+                f"writing {self.name} failed: {error.strerror or error}; the recording ends here"
+            ) from None
+
+    def channel(self, topic: str, type_name: str, qos_profiles: list[dict]) -> int:
+        """The channel id of a topic, registered on first use with its schema and QoS."""
+        if topic in self._channels:
+            return self._channels[topic]
+        if type_name not in self._schemas:
+            package, name = _split(type_name)
+            self._schemas[type_name] = self._guard(
+                lambda: self._writer.register_schema(
+                    name=f"{package}/msg/{name}",
+                    encoding="ros2msg",
+                    data=message_definition(type_name).encode(),
+                )
+            )
+        metadata = {
+            "offered_qos_profiles": qos_yaml(qos_profiles),
+            "topic_type_hash": type_hash(type_name),
+        }
+        channel_id = self._guard(
+            lambda: self._writer.register_channel(
+                topic=topic,
+                message_encoding="cdr",
+                schema_id=self._schemas[type_name],
+                metadata=metadata,
+            )
+        )
+        self._channels[topic] = channel_id
+        self._counts[channel_id] = 0
+        return channel_id
+
+    def write(self, channel_id: int, data: bytes, *, log_time: int, publish_time: int) -> None:
+        """One serialized message (CDR with its 4-byte header); times in ns."""
+        sequence = self._counts[channel_id]
+        self._counts[channel_id] = sequence + 1
+        self._guard(
+            lambda: self._writer.add_message(
+                channel_id=channel_id,
+                log_time=log_time,
+                data=data,
+                publish_time=publish_time,
+                sequence=sequence,
+            )
+        )
+        self.flush_if_due()
+
+    def attach(
+        self, name: str, data: bytes, *, media_type: str = "text/plain", log_time: int | None = None
+    ) -> None:
+        now = time.time_ns() if log_time is None else log_time
+        self._guard(
+            lambda: self._writer.add_attachment(
+                create_time=now, log_time=now, name=name, media_type=media_type, data=data
+            )
+        )
+
+    def metadata(self, name: str, values: dict[str, str]) -> None:
+        self._guard(lambda: self._writer.add_metadata(name, values))
+
+    def flush_if_due(self) -> None:
+        if self._clock() - self._last_flush >= self._flush_interval:
+            self.flush()
+
+    def flush(self) -> None:
+        """End the chunk in progress and hand everything to the operating system."""
+        self._guard(self._writer.flush)
+        self._last_flush = self._clock()
+
+    @property
+    def message_count(self) -> int:
+        return sum(self._counts.values())
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self._guard(self._writer.finish)
+        if self._own:
+            self._stream.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# -- reading ----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Record:
+    """A message as read back: topic, ROS type (pkg/msg/Type), times [ns], CDR bytes."""
+
+    topic: str
+    type_name: str
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+def _open(source):
+    if isinstance(source, (str, os.PathLike)):
+        try:
+            return open(source, "rb"), True, str(source)
+        except OSError as error:
+            raise RecordingError(f"cannot read {source}: {error.strerror}") from None
+    return source, False, getattr(source, "name", "<stream>")
+
+
+def check(source) -> None:
+    """Raise NotMcapError, TruncatedError or RecordingError for a file that is not a whole MCAP
+    file; return for a complete one."""
+    stream, own, name = _open(source)
+    try:
+        stream.seek(0, io.SEEK_END)
+        size = stream.tell()
+        stream.seek(0)
+        if size == 0:
+            raise RecordingError(f"{name} is empty (0 bytes); nothing was recorded")
+        head = stream.read(len(MAGIC))
+        if head != MAGIC:
+            raise NotMcapError(
+                f"{name} is not an MCAP file (it starts with {head[:8]!r}, an "
+                f"MCAP file with {MAGIC!r})"
+            )
+        stream.seek(max(size - len(MAGIC), 0))
+        if size < 2 * len(MAGIC) or stream.read(len(MAGIC)) != MAGIC:
+            raise TruncatedError(
+                f"{name} is truncated (no end record, the recorder was "
+                f"stopped abruptly); `its recover {name} OUT.mcap` rewrites "
+                "what it holds into a valid file"
+            )
+    finally:
+        if own:
+            stream.close()
+        else:
+            stream.seek(0)
+
+
+def read_records(source, *, truncated_ok: bool = False):
+    """Yield every message as a Record, in file order (log time order for ITS recordings).
+
+    A truncated file raises TruncatedError unless truncated_ok, in which case the complete
+    records before the damage are yielded."""
+    try:
+        check(source)
+    except TruncatedError:
+        if not truncated_ok:
+            raise
+    stream, own, name = _open(source)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    try:
+        reader = StreamReader(stream, skip_magic=False)
+        try:
+            for record in reader.records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    channel = channels[record.channel_id]
+                    yield Record(
+                        channel.topic,
+                        schemas[channel.schema_id].name,
+                        record.log_time,
+                        record.publish_time,
+                        record.data,
+                    )
+        except (McapError, EOFError, ValueError, KeyError) as error:
+            if not truncated_ok:
+                raise RecordingError(f"{name} is damaged: {error}") from None
+    finally:
+        if own:
+            stream.close()
+
+
+def recover(source, output) -> dict:
+    """Rewrite the complete records of a (truncated) recording into a valid file.
+
+    Returns counts: messages, attachments, and the log time span [ns]."""
+    stream, own, name = _open(source)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    counts = {"messages": 0, "attachments": 0, "first": None, "last": None}
+    out = (
+        Writer(output, compression=CompressionType.ZSTD)
+        if not isinstance(output, (str, os.PathLike))
+        else None
+    )
+    target = open(output, "wb") if out is None else None
+    out = out or Writer(target, compression=CompressionType.ZSTD)
+    try:
+        out.start(profile="ros2", library="its recover (mcap python)")
+        new_schema: dict[int, int] = {}
+        new_channel: dict[int, int] = {}
+        head = stream.read(len(MAGIC))
+        stream.seek(0)
+        if head != MAGIC:
+            raise NotMcapError(f"{name} is not an MCAP file (it starts with {head!r})")
+        try:
+            for record in StreamReader(stream, skip_magic=False).records:
+                if isinstance(record, Schema) and record.id not in new_schema:
+                    schemas[record.id] = record
+                    new_schema[record.id] = out.register_schema(
+                        record.name, record.encoding, record.data
+                    )
+                elif isinstance(record, Channel) and record.id not in new_channel:
+                    channels[record.id] = record
+                    new_channel[record.id] = out.register_channel(
+                        record.topic,
+                        record.message_encoding,
+                        new_schema[record.schema_id],
+                        dict(record.metadata),
+                    )
+                elif isinstance(record, Message):
+                    out.add_message(
+                        new_channel[record.channel_id],
+                        record.log_time,
+                        record.data,
+                        record.publish_time,
+                        record.sequence,
+                    )
+                    counts["messages"] += 1
+                    counts["first"] = (
+                        record.log_time if counts["first"] is None else counts["first"]
+                    )
+                    counts["last"] = record.log_time
+                elif isinstance(record, Attachment):
+                    out.add_attachment(
+                        record.create_time,
+                        record.log_time,
+                        record.name,
+                        record.media_type,
+                        record.data,
+                    )
+                    counts["attachments"] += 1
+                elif isinstance(record, Metadata):
+                    out.add_metadata(record.name, dict(record.metadata))
+        except (McapError, EOFError, ValueError, KeyError):
+            pass  # the damaged tail: everything before it is kept
+        out.finish()
+    finally:
+        if own:
+            stream.close()
+        if target is not None:
+            target.close()
+    return counts
+
+
+def attachments(source) -> dict[str, bytes]:
+    """{name: data} of a complete recording's attachments."""
+    stream, own, _ = _open(source)
+    try:
+        reader = make_reader(stream)
+        return {a.name: a.data for a in reader.iter_attachments()}
+    finally:
+        if own:
+            stream.close()
+
+
+def summarize(source) -> dict:
+    """Topics (type, message count, QoS durability), duration [s], start and end [ns] of a
+    complete recording, from its summary section."""
+    check(source)
+    stream, own, name = _open(source)
+    try:
+        summary = make_reader(stream).get_summary()
+        if summary is None or summary.statistics is None:
+            raise RecordingError(f"{name} has no summary section; `its recover` rewrites it")
+        stats = summary.statistics
+        topics = {}
+        for channel_id, channel in summary.channels.items():
+            qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or []
+            topics[channel.topic] = {
+                "type": summary.schemas[channel.schema_id].name,
+                "count": stats.channel_message_counts.get(channel_id, 0),
+                "durability": sorted({q.get("durability", "?") for q in qos}) or ["?"],
+            }
+        return {
+            "topics": topics,
+            "start": stats.message_start_time,
+            "end": stats.message_end_time,
+            "duration": (stats.message_end_time - stats.message_start_time) / 1e9,
+            "messages": stats.message_count,
+            "attachments": stats.attachment_count,
+        }
+    finally:
+        if own:
+            stream.close()

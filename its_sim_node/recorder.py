@@ -1,0 +1,193 @@
+"""`its record FILE.mcap`: record every ITS topic into one rosbag2-compatible MCAP file.
+
+Topics are discovered as they appear (every /its/... topic and /parameter_events), subscribed
+raw (no deserialization), with the durability their publishers offer so latched topics are
+recorded latched. The scene file the simulation runs is attached. Chunks are flushed at least
+every second; a write error stops the recorder at once with a non-zero exit.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pathlib
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.srv import GetParameters
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from .bag import BagWriter, RecordingError, qos_dict
+
+RECORDED_PREFIXES = ("/its/",)
+RECORDED_TOPICS = ("/parameter_events",)
+
+
+def message_class(type_name: str):
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def _enum(value) -> str:
+    return value.name.lower() if hasattr(value, "name") else str(value).lower()
+
+
+class RecorderNode(Node):
+    def __init__(self, writer: BagWriter, *, context=None, discovery_period: float = 0.2):
+        super().__init__("its_recorder", context=context)
+        self.writer = writer
+        self.failed: str | None = None
+        self._recorded: dict[str, object] = {}
+        self._scene_attached = False
+        self._parameter_client = self.create_client(GetParameters, "/its_sim/get_parameters")
+        self.create_timer(discovery_period, self._discover)
+        self.create_timer(0.25, self._flush)
+        self._discover()
+
+    def _discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or not types:
+                continue
+            if not (topic.startswith(RECORDED_PREFIXES) or topic in RECORDED_TOPICS):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            type_name = types[0]
+            profiles = [
+                qos_dict(
+                    reliability=_enum(p.qos_profile.reliability),
+                    durability=_enum(p.qos_profile.durability),
+                    liveliness=_enum(p.qos_profile.liveliness),
+                )
+                for p in publishers
+            ]
+            latched = any(
+                p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers
+            )
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=1000,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if latched
+                else DurabilityPolicy.VOLATILE,
+                liveliness=LivelinessPolicy.AUTOMATIC,
+            )
+            try:
+                channel = self.writer.channel(topic, type_name, profiles)
+                cls = message_class(type_name)
+            except (RecordingError, ImportError, AttributeError, ValueError) as error:
+                self.get_logger().warn(f"not recording {topic} ({type_name}): {error}")
+                self._recorded[topic] = None
+                continue
+            self._recorded[topic] = self.create_subscription(
+                cls, topic, self._writer_for(channel), qos, raw=True
+            )
+            self.get_logger().info(f"recording {topic} [{type_name}]")
+        if not self._scene_attached and self._parameter_client.service_is_ready():
+            self._scene_attached = True
+            future = self._parameter_client.call_async(GetParameters.Request(names=["scene"]))
+            future.add_done_callback(self._attach_scene)
+
+    def _attach_scene(self, future):
+        try:
+            path = future.result().values[0].string_value
+        except Exception as error:  # the sim went away between discovery and the answer
+            self.get_logger().warn(f"scene not attached: {error}")
+            return
+        from .scene import SceneError, resolve_path
+
+        try:
+            resolved = resolve_path(path)
+            self.writer.attach("scene.yaml", resolved.read_bytes(), media_type="application/yaml")
+            self.writer.metadata("its", {"scene_path": str(resolved.resolve())})
+        except (SceneError, OSError) as error:
+            self.get_logger().warn(f"scene file {path!r} not attached: {error}")
+        except RecordingError as error:
+            self._fail(error)
+
+    def _writer_for(self, channel: int):
+        def write(data: bytes):
+            if self.failed:
+                return
+            now = time.time_ns()
+            try:
+                self.writer.write(channel, data, log_time=now, publish_time=now)
+            except RecordingError as error:
+                self._fail(error)
+
+        return write
+
+    def _flush(self):
+        if self.failed:
+            return
+        try:
+            self.writer.flush_if_due()
+        except RecordingError as error:
+            self._fail(error)
+
+    def _fail(self, error):
+        self.failed = str(error)
+        self.get_logger().error(self.failed)
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="its record",
+        description=(
+            "Record every ITS topic (and /parameter_events) into one MCAP file in the layout "
+            "rosbag2 writes; the scene file is attached. Stops on Ctrl-C; a killed recorder "
+            "loses at most the last second (its recover)."
+        ),
+    )
+    parser.add_argument("file", help="output .mcap file")
+    parser.add_argument(
+        "--flush-interval",
+        type=float,
+        default=1.0,
+        help="longest time between chunk flushes [s] (default 1)",
+    )
+    args, ros_args = parser.parse_known_args(argv)
+    path = pathlib.Path(args.file)
+    if path.parent and not path.parent.exists():
+        print(
+            f"its record: cannot write {path}: folder {path.parent} does not exist", file=sys.stderr
+        )
+        return 2
+    try:
+        writer = BagWriter(path, flush_interval=args.flush_interval)
+    except RecordingError as error:
+        print(f"its record: {error}", file=sys.stderr)
+        return 2
+    rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
+    node = RecorderNode(writer)
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not node.failed:
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        try:
+            writer.close()
+        except RecordingError as error:
+            node.failed = node.failed or str(error)
+    if node.failed:
+        print(f"its record: {node.failed}", file=sys.stderr)
+        return 1
+    print(f"its record: wrote {writer.message_count} messages to {path}")
+    return 0
