@@ -457,6 +457,7 @@ def recover(source, output) -> dict:
 
 def attachments(source) -> dict[str, bytes]:
     """{name: data} of a complete recording's attachments."""
+    check(source)
     stream, own, _ = _open(source)
     try:
         reader = make_reader(stream)

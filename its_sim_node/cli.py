@@ -55,6 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     for name, text in (
         ("sim", "run the simulation node alone"),
         ("record", "record every ITS topic to an MCAP file"),
+        ("replay", "republish a recording with its timing"),
     ):
         p = sub.add_parser(name, help=text, add_help=False)
         p.add_argument("args", nargs=argparse.REMAINDER)
@@ -124,6 +125,28 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("name", nargs="?")
 
+    p = sub.add_parser(
+        "info",
+        help="what a recording holds",
+        description="Topics, message counts, duration, experiments and their parameter history.",
+    )
+    p.add_argument("file")
+    p = sub.add_parser(
+        "recover",
+        help="rewrite a truncated recording into a valid file",
+        description="Keep every complete record of IN (e.g. after kill -9) and write a valid "
+        "MCAP file OUT.",
+    )
+    p.add_argument("input")
+    p.add_argument("output")
+    p = sub.add_parser(
+        "resim",
+        help="re-run a recording and report its deviation",
+        description="Re-run the recorded scene with the recorded interactions and report the "
+        "largest deviation from the recorded positions (0 on the same machine: the simulation "
+        "is deterministic).",
+    )
+    p.add_argument("file")
     sub.add_parser(
         "status",
         help="per experiment: frame, time, step, CG, divergence",
@@ -154,6 +177,10 @@ def main(argv=None) -> int:
         from .recorder import main as record_main
 
         return record_main(argv[1:])
+    if argv[:1] == ["replay"]:
+        from .replayer import main as replay_main
+
+        return replay_main(argv[1:])
     args = _parser().parse_args(argv)
     from .client import ClientError
 
@@ -322,6 +349,55 @@ def cmd_status(args) -> int:
     return 0
 
 
+def _recording_errors(function):
+    def run(args) -> int:
+        from .bag import RecordingError
+        from .scene import SceneError
+
+        try:
+            return function(args)
+        except (RecordingError, SceneError) as error:
+            raise UsageError(str(error)) from None
+
+    return run
+
+
+@_recording_errors
+def cmd_info(args) -> int:
+    from .playback import info
+
+    print(info(args.file))
+    return 0
+
+
+@_recording_errors
+def cmd_recover(args) -> int:
+    from .bag import recover
+
+    counts = recover(args.input, args.output)
+    span = 0.0 if counts["first"] is None else (counts["last"] - counts["first"]) / 1e9
+    print(
+        f"its recover: {counts['messages']} messages ({span:.2f} s) and "
+        f"{counts['attachments']} attachments written to {args.output}"
+    )
+    return 0
+
+
+@_recording_errors
+def cmd_resim(args) -> int:
+    from .playback import progress_printer, resim
+
+    report = resim(args.file, progress=progress_printer("its resim"))
+    print(
+        f"its resim: {report.frames} frames compared; largest deviation "
+        f"{report.deviation:.3g} m (frame {report.worst_frame})"
+    )
+    if report.skipped:
+        print(f"its resim: stopped early: {report.skipped}", file=sys.stderr)
+        return 1
+    return 0 if report.deviation == 0.0 else 1
+
+
 def cmd_scenes(args) -> int:
     import yaml
 
@@ -363,6 +439,9 @@ COMMANDS = {
     "status": cmd_status,
     "scenes": cmd_scenes,
     "demo": cmd_demo,
+    "info": cmd_info,
+    "recover": cmd_recover,
+    "resim": cmd_resim,
 }
 
 if __name__ == "__main__":

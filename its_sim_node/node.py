@@ -488,15 +488,16 @@ class SimNode(Node):
                 self._interaction(Interaction.KIND_DRAG_END, vertex=vertex)
                 return _reply(response, True, f"released vertex {vertex}")
             target = (request.target.x, request.target.y, request.target.z)
-            experiment = request.experiment or 0
+            experiment = request.experiment or sim.experiments[0].name  # empty: the first
             kind = control.grab_or_move(
                 sim, request.vertex, target, experiment, request.stiffness or None
             )
+            # the resolved experiment, so that a re-simulation applies exactly this
             self._interaction(
                 kind,
                 vertex=request.vertex,
                 point=target,
-                experiment=request.experiment,
+                experiment=experiment,
                 stiffness=sim.drag[1],
             )
             return _reply(
@@ -520,7 +521,9 @@ class SimNode(Node):
             Interaction.KIND_DRAG_MOVE,
             vertex=self._sim.drag[0],
             point=target,
-            experiment=msg.header.frame_id,
+            experiment=self._sim.experiments[self._sim.drag_experiment].name
+            if not msg.header.frame_id
+            else msg.header.frame_id,
         )
 
     def _srv_load_scene(self, request, response):

@@ -210,6 +210,11 @@ class Simulation:
         self._drag = None
 
     @property
+    def drag_experiment(self) -> int | None:
+        """The experiment whose frame the drag target is given in (None: no drag)."""
+        return None if self._drag is None else self._drag_frame
+
+    @property
     def drag(self):
         """(vertex, stiffness) of the drag spring or None."""
         return None if self._drag is None else (self._drag.vertex, self._drag.stiffness)
