@@ -49,13 +49,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--headless", action="store_true", help="start no viewer")
     p.add_argument("--duration", type=float, help="stop after this much simulated time [s]")
     p.add_argument("--fast", action="store_true", help="step as fast as possible, not in real time")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per wall-clock second (default 1; 0.25 slow motion)",
+    )
     p.add_argument("--paused", action="store_true", help="start paused")
     p.add_argument("--record", metavar="FILE.mcap", help="record the session to an MCAP file")
+    p.add_argument(
+        "--rerun",
+        nargs="+",
+        metavar="MODE",
+        help="Rerun view: spawn (a viewer; the default without --headless), save FILE.rrd, "
+        "or serve (gRPC)",
+    )
 
     for name, text in (
         ("sim", "run the simulation node alone"),
         ("record", "record every ITS topic to an MCAP file"),
         ("replay", "republish a recording with its timing"),
+        ("analysis", "run the analysis node (histograms, cache) alone"),
+        ("view", "show a session in Rerun (spawn, save an .rrd, or serve)"),
     ):
         p = sub.add_parser(name, help=text, add_help=False)
         p.add_argument("args", nargs=argparse.REMAINDER)
@@ -181,6 +196,14 @@ def main(argv=None) -> int:
         from .replayer import main as replay_main
 
         return replay_main(argv[1:])
+    if argv[:1] == ["analysis"]:
+        from its_analysis_node.node import main as analysis_main
+
+        return analysis_main(argv[1:])
+    if argv[:1] == ["view"]:
+        from its_analysis_node.viewer import main as view_main
+
+        return view_main(argv[1:])
     args = _parser().parse_args(argv)
     from .client import ClientError
 
@@ -194,6 +217,8 @@ def main(argv=None) -> int:
 
 
 def _launch_specs(args) -> list:
+    """The processes of a session: the simulation and the analysis node, the recorder and
+    the Rerun bridge when asked for."""
     from .launcher import ProcessSpec
     from .scene import SceneError, resolve_path
 
@@ -201,23 +226,36 @@ def _launch_specs(args) -> list:
         scene = str(resolve_path(args.scene))
     except SceneError as error:
         raise UsageError(str(error)) from None
-    sim = [sys.executable, "-m", "its_sim_node", scene]
+    rerun = getattr(args, "rerun", None) or ([] if args.headless else ["spawn"])
+    if rerun:
+        if (
+            rerun[0] not in ("spawn", "save", "serve")
+            or (rerun[0] == "save") != (len(rerun) == 2)
+            or len(rerun) > 2
+        ):
+            raise UsageError(f"--rerun {' '.join(rerun)}: use spawn, save FILE.rrd or serve")
+        if rerun[0] == "spawn" and args.headless:
+            raise UsageError("--rerun spawn starts a viewer; --headless allows save or serve")
+    module = [sys.executable, "-m", "its_sim_node.cli"]
+    sim = [*module, "sim", scene, "--wait-for-subscribers"]  # no frame before all listen
     if args.duration is not None:
         sim += ["--duration", str(args.duration), "--exit-at-end"]
     if args.fast:
         sim.append("--fast")
+    if getattr(args, "speed", 1.0) != 1.0:
+        sim += ["--speed", str(args.speed)]
     if args.paused:
         sim.append("--paused")
+    specs = [ProcessSpec("analysis", [*module, "analysis"])]
+    nodes = ["its_analysis"]
     if getattr(args, "record", None):
-        sim.append("--wait-for-subscribers")  # no frame before the recorder listens
-    specs = [ProcessSpec("sim", sim)]
-    if getattr(args, "record", None):
-        specs.insert(
-            0,
-            ProcessSpec(
-                "recorder", [sys.executable, "-m", "its_sim_node.cli", "record", args.record]
-            ),
-        )
+        specs.append(ProcessSpec("recorder", [*module, "record", args.record]))
+        nodes.append("its_recorder")
+    if rerun:
+        view = [*module, "view", f"--{rerun[0]}", *rerun[1:]]
+        specs.append(ProcessSpec("viewer", view))
+        nodes.append("its_viewer")
+    specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes]))
     return specs
 
 
@@ -411,18 +449,46 @@ def cmd_scenes(args) -> int:
 
 def cmd_demo(args) -> int:
     from .launcher import Launcher
-
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    launch = argparse.Namespace(
-        scene=args.scene, duration=None, fast=True, paused=False, headless=True
-    )
     from .scene import load_scene, resolve_path
 
-    spec = load_scene(resolve_path(args.scene))
-    launch.duration = spec.duration or 3.0
-    print(f"its demo: {spec.name}: {spec.description}; {launch.duration:g} s simulated, headless")
-    return Launcher(_launch_specs(launch)).run()
+    try:
+        spec = load_scene(resolve_path(args.scene))
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    mcap, rrd = out / f"{spec.name}.mcap", out / f"{spec.name}.rrd"
+    for stale in (mcap, rrd):
+        stale.unlink(missing_ok=True)
+    duration = spec.duration or 3.0
+    launch = argparse.Namespace(
+        scene=args.scene,
+        duration=duration,
+        fast=True,
+        paused=False,
+        headless=True,
+        record=str(mcap),
+        rerun=["save", str(rrd)],
+    )
+    print(
+        f"its demo: {spec.name}: {spec.description}; {duration:g} s simulated at a quarter "
+        "of real time, headless"
+    )
+    code = Launcher(_launch_specs(launch)).run()
+    if code != 0:
+        return code
+    print(
+        f"\nits demo: recorded {mcap} ({mcap.stat().st_size / 1e6:.1f} MB) and "
+        f"{rrd} ({rrd.stat().st_size / 1e6:.1f} MB)"
+    )
+    print(f"  open the Rerun view:      .venv/bin/rerun {rrd}")
+    print(f"  what the recording holds: .venv/bin/its info {mcap}")
+    print(
+        f"  replay it:                .venv/bin/its replay {mcap}   (with its launch-free nodes:"
+        " its analysis, its view --spawn)"
+    )
+    print(f"  re-simulate and compare:  .venv/bin/its resim {mcap}")
+    return 0
 
 
 COMMANDS = {

@@ -11,7 +11,6 @@ from .physics import ControlError, ParameterError, Settings, Simulation, load_me
 from .physics.mesh import MESH_SUFFIXES, rotation_from_degrees
 from .scene import SceneSpec, build_simulation, load_scene
 
-NODE_PARAMETERS = {"real_time", "duration", "forces"}
 FORCE_MODES = ("auto", "always", "never")
 
 
@@ -49,9 +48,9 @@ def plan_parameters(sim: Simulation, values: dict) -> ParameterPlan:
             if value not in FORCE_MODES:
                 raise ValueError(f"forces = {value!r}; allowed: {', '.join(FORCE_MODES)}")
             node_changes[name] = value
-        elif name in ("real_time", "duration"):
-            if name == "duration" and (not math.isfinite(value) or value < 0):
-                raise ValueError(f"duration = {value} s; must be finite and >= 0")
+        elif name in ("real_time", "duration", "real_time_factor"):
+            if name != "real_time" and (not math.isfinite(value) or value < 0):
+                raise ValueError(f"{name} = {value}; must be finite and >= 0")
             node_changes[name] = value
         else:
             raise ValueError(f"parameter {name!r} cannot be set")

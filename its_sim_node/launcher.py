@@ -27,10 +27,13 @@ class ProcessSpec:
 
 
 class Launcher:
-    def __init__(self, specs: list[ProcessSpec], *, out=None, grace: float = 5.0):
+    def __init__(
+        self, specs: list[ProcessSpec], *, out=None, grace: float = 5.0, drain: float = 1.0
+    ):
         self.specs = specs
         self.out = out or sys.stdout
         self.grace = grace
+        self.drain = drain  # after a normal end, time for the others to handle what is queued
         self.processes: dict[str, subprocess.Popen] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -90,6 +93,8 @@ class Launcher:
                         break
                 else:
                     time.sleep(0.05)
+            if ended is not None and self.processes[ended].returncode == 0:
+                self._stop.wait(self.drain)
             self.stop_all()
             for pump in pumps:
                 pump.join(timeout=2.0)

@@ -108,8 +108,12 @@ class SimNode(Node):
         forces: str = "auto",
         history_frames: int = 120,
         wait_for_subscribers: float = 0.0,
+        real_time_factor: float = 1.0,
+        wait_for_nodes: tuple = (),
     ):
         super().__init__(NODE_NAME, context=context)
+        self._wait_for_nodes = set(wait_for_nodes)
+        self._ready_since = None
         # > 0: hold the first frame until every state topic has a subscriber (a recorder), at
         # most this long [s]
         self._wait_until = (
@@ -130,6 +134,7 @@ class SimNode(Node):
             exit_at_end,
             forces,
             history_frames,
+            real_time_factor,
         )
         self._declared: list[str] = []
         self._declare_scene_parameters()
@@ -169,12 +174,21 @@ class SimNode(Node):
 
     # -- parameters ------------------------------------------------------------------------
 
-    def _declare_node_parameters(self, scene, real_time, duration, exit_at_end, forces, history):
+    def _declare_node_parameters(
+        self, scene, real_time, duration, exit_at_end, forces, history, real_time_factor
+    ):
         self.declare_parameter(
             "scene",
             str(scene),
             ParameterDescriptor(
                 description="the scene file this node was started with", read_only=True
+            ),
+        )
+        self.declare_parameter(
+            "real_time_factor",
+            float(real_time_factor),
+            _double(
+                "simulated seconds per wall-clock second when real_time (0.25: slow motion)", 0.0
             ),
         )
         self.declare_parameter(
@@ -277,7 +291,9 @@ class SimNode(Node):
             self._colliders_pub.publish(
                 messages.colliders_message(self._sim.colliders, self._time())
             )
-        if "real_time" in plan.node or any(p.name == "time_step" for p in parameters):
+        if {"real_time", "real_time_factor"} & set(plan.node) or any(
+            p.name == "time_step" for p in parameters
+        ):
             self._restart_timer(real_time=plan.node.get("real_time"))
         return SetParametersResult(successful=True)
 
@@ -296,12 +312,19 @@ class SimNode(Node):
             self.destroy_timer(self._timer)
         if real_time is None:
             real_time = self.get_parameter("real_time").value
-        period = self._sim.settings.time_step if real_time else 1e-4
+        factor = self.get_parameter("real_time_factor").value or 1.0
+        period = self._sim.settings.time_step / factor if real_time else 1e-4
         self._timer = self.create_timer(period, self._tick)
 
     def _tick(self):
         if self._wait_until is not None:
-            if all(p.get_subscription_count() for p in self._state_pubs):
+            present = self._wait_for_nodes <= set(self.get_node_names())
+            if present and all(p.get_subscription_count() for p in self._state_pubs):
+                # the named nodes are up and the states are listened to; a moment more lets
+                # the rest of their subscriptions (views, histograms) be discovered
+                self._ready_since = self._ready_since or time.monotonic()
+                if time.monotonic() - self._ready_since < 0.5:
+                    return
                 self.get_logger().info("every state topic has a subscriber; starting")
                 self._wait_until = None
             elif time.monotonic() > self._wait_until:
@@ -648,6 +671,12 @@ def main(argv=None) -> int:
         "--fast", action="store_true", help="step as fast as possible instead of at simulated time"
     )
     parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per wall-clock second (default 1, real time)",
+    )
+    parser.add_argument(
         "--duration",
         type=float,
         default=None,
@@ -661,6 +690,13 @@ def main(argv=None) -> int:
         choices=FORCE_MODES,
         default="auto",
         help="force vectors in the state messages (default auto)",
+    )
+    parser.add_argument(
+        "--wait-for",
+        nargs="+",
+        default=(),
+        metavar="NODE",
+        help="with --wait-for-subscribers: also wait until these nodes are running",
     )
     parser.add_argument(
         "--wait-for-subscribers",
@@ -679,6 +715,8 @@ def main(argv=None) -> int:
             exit_at_end=args.exit_at_end,
             forces=args.forces,
             wait_for_subscribers=30.0 if args.wait_for_subscribers else 0.0,
+            real_time_factor=args.speed,
+            wait_for_nodes=tuple(args.wait_for),
         )
     except (SceneError, MeshError, ParameterError) as error:
         print(f"its sim: {error}", file=sys.stderr)

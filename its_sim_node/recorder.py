@@ -28,6 +28,8 @@ from .bag import BagWriter, RecordingError, qos_dict
 
 RECORDED_PREFIXES = ("/its/",)
 RECORDED_TOPICS = ("/parameter_events",)
+# the analysis node's views repeat the states (a replay through it recreates them)
+DERIVED_SUFFIXES = ("/view",)
 
 
 def message_class(type_name: str):
@@ -56,6 +58,8 @@ class RecorderNode(Node):
             if topic in self._recorded or not types:
                 continue
             if not (topic.startswith(RECORDED_PREFIXES) or topic in RECORDED_TOPICS):
+                continue
+            if topic.endswith(DERIVED_SUFFIXES):
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:

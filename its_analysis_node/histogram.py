@@ -1,0 +1,182 @@
+"""Force histograms (thesis 3.3.1, 4.3.1, 4.3.2): fixed segments, compression, equalization.
+
+Plain numpy, no ROS. Values are force magnitudes [N]. A histogram has `segment_count` segments
+from `minimum` to `maximum`; values at or below the minimum fall into the first segment, at or
+above the maximum into the last (Fig. 1). Segment k is drawn with the hue of `segment_colors`:
+blue for the weakest forces through green and yellow to red for the strongest.
+"""
+
+from __future__ import annotations
+
+import collections
+import colorsys
+import dataclasses
+
+import numpy as np
+
+MODES = ("fixed", "compressed", "equalized")
+
+
+@dataclasses.dataclass(frozen=True)
+class Histogram:
+    """boundaries: (segments + 1,) ascending [N]; counts: (segments,); segment: (values,) the
+    segment of each value."""
+
+    boundaries: np.ndarray
+    counts: np.ndarray
+    segment: np.ndarray
+
+    @property
+    def minimum(self) -> float:
+        return float(self.boundaries[0])
+
+    @property
+    def maximum(self) -> float:
+        return float(self.boundaries[-1])
+
+
+def fixed(values: np.ndarray, minimum: float, maximum: float, segment_count: int) -> Histogram:
+    """Equal-width segments between minimum and maximum, the ends catching what lies beyond."""
+    values = np.asarray(values, float)
+    if not maximum > minimum:
+        maximum = minimum + max(abs(minimum), 1.0) * 1e-9
+    width = (maximum - minimum) / segment_count
+    segment = np.clip(np.floor((values - minimum) / width), 0, segment_count - 1).astype(np.int64)
+    counts = np.bincount(segment, minlength=segment_count)
+    return Histogram(minimum + width * np.arange(segment_count + 1), counts, segment)
+
+
+def equalized(values: np.ndarray, segment_count: int) -> Histogram:
+    """The discrete cumulative mapping of Fig. 6: a value D_A goes to level
+    floor(D_M * n_k / N) (capped at D_M - 1), where n_k counts the values <= D_A and N all of
+    them; segments hold about N / D_M values each and their widths differ."""
+    values = np.asarray(values, float)
+    n = len(values)
+    if n == 0:
+        return fixed(values, 0.0, 1.0, segment_count)
+    ordered = np.sort(values)
+    at_or_below = np.searchsorted(ordered, values, side="right")  # n_k
+    segment = np.minimum((segment_count * at_or_below) // n, segment_count - 1).astype(np.int64)
+    counts = np.bincount(segment, minlength=segment_count)
+    # level k holds the values of rank k N / D_M .. (k + 1) N / D_M: its bounds are those quantiles
+    quantiles = np.quantile(ordered, np.linspace(0.0, 1.0, segment_count + 1))
+    return Histogram(quantiles, counts, segment)
+
+
+@dataclasses.dataclass
+class CompressionResult:
+    minimum: float
+    maximum: float
+    iterations: int
+    stopped_by_oscillation: bool
+
+
+def compress(
+    values: np.ndarray,
+    minimum: float,
+    maximum: float,
+    segment_count: int,
+    *,
+    window: int = 50,
+    max_iterations: int = 500,
+) -> CompressionResult:
+    """The thesis's boundary-adjusting compression (4.3.1), as it is meant.
+
+    Each pass: find the first and the last segment holding more than twice the average count.
+    An inner one moves its side's boundary inward by half a segment (compression); the end
+    segment itself moves the boundary to the mean value it holds (expansion when the values
+    beyond the range pile up there). Repeat while a boundary changed and the last `window`
+    adjustments do not average to nearly zero (under 5 % of a segment) on both sides
+    (oscillation). The values are sorted once; a pass costs O(segments log N).
+    """
+    ordered = np.sort(np.asarray(values, float))
+    if ordered.size == 0:
+        return CompressionResult(minimum, maximum, 0, False)
+    prefix = np.concatenate([[0.0], np.cumsum(ordered)])
+    history: collections.deque = collections.deque(maxlen=window)
+    size = segment_count
+    average = ordered.size / size
+
+    def end_mean(lo: float, hi: float, first: bool) -> float:
+        # the mean of the values in the first segment (all below hi) or the last (all >= lo)
+        a, b = (
+            (0, np.searchsorted(ordered, hi, "left"))
+            if first
+            else (np.searchsorted(ordered, lo, "left"), ordered.size)
+        )
+        return float((prefix[b] - prefix[a]) / (b - a)) if b > a else (lo if first else hi)
+
+    for iteration in range(1, max_iterations + 1):
+        width = (maximum - minimum) / size
+        bounds = minimum + width * np.arange(1, size)
+        edges = np.concatenate([[0], np.searchsorted(ordered, bounds, "left"), [ordered.size]])
+        counts = np.diff(edges)
+        crowded = np.flatnonzero(counts / average > 2.0)
+        lower = int(crowded[0]) if crowded.size else size
+        upper = int(crowded[-1]) if crowded.size else -1
+        # avoid compression to range size zero
+        if lower == upper:
+            if upper == size - 1:
+                lower = upper - 1  # FIX: the pseudo-code compares (==) where it assigns
+            else:
+                upper = lower + 1  # FIX: == again, and its `else` belongs to this inner if
+        new_min, new_max = minimum, maximum
+        if lower == size:
+            pass  # no crowded segment
+        elif lower != 0:
+            new_min = minimum + 0.5 * width  # crowded segment above the lower boundary
+        else:
+            new_min = end_mean(minimum, minimum + width, True)  # crowded at the lower boundary
+        if upper == -1:
+            pass
+        elif upper != size - 1:
+            new_max = maximum - 0.5 * width
+        else:
+            # FIX: the pseudo-code sets minBoundary here; the upper boundary is meant
+            new_max = end_mean(maximum - width, maximum, False)
+        if new_max <= new_min:  # would collapse the range: keep the last valid one
+            return CompressionResult(minimum, maximum, iteration, False)
+        # boundariesChanged: a move under a thousandth of a segment changes nothing visible
+        # (and a boundary converging geometrically would otherwise never stop)
+        if abs(new_min - minimum) <= 1e-3 * width and abs(new_max - maximum) <= 1e-3 * width:
+            return CompressionResult(new_min, new_max, iteration, False)
+        change = (new_min - minimum, new_max - maximum)
+        if len(history) == window:
+            old = history[0]
+            drift_low, drift_high = drift_low - old[0], drift_high - old[1]
+        elif not history:
+            drift_low = drift_high = 0.0
+        history.append(change)
+        drift_low, drift_high = drift_low + change[0], drift_high + change[1]
+        minimum, maximum = new_min, new_max
+        if len(history) == window:
+            limit = 0.05 * (maximum - minimum) / size * window
+            if abs(drift_low) < limit and abs(drift_high) < limit:
+                return CompressionResult(minimum, maximum, iteration, True)
+    return CompressionResult(minimum, maximum, max_iterations, False)
+
+
+def build(
+    values: np.ndarray, *, mode: str, segment_count: int, range_: tuple[float, float] | None = None
+) -> tuple[Histogram, tuple[float, float]]:
+    """The histogram of `values` in a mode; fixed and compressed use (and compressed updates)
+    the range (minimum, maximum) [N], starting from the values' extent when None."""
+    values = np.asarray(values, float)
+    if mode not in MODES:
+        raise ValueError(f"histogram mode {mode!r}; allowed: {', '.join(MODES)}")
+    if range_ is None:
+        range_ = (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
+    if mode == "equalized":
+        return equalized(values, segment_count), range_
+    if mode == "compressed":
+        result = compress(values, *range_, segment_count)
+        range_ = (result.minimum, result.maximum)
+    return fixed(values, *range_, segment_count), range_
+
+
+def segment_colors(segment_count: int) -> np.ndarray:
+    """(segments, 3) uint8 RGB: the hue ramp of Fig. 1, blue (weak) to red (strong)."""
+    hues = np.linspace(240.0, 0.0, segment_count) / 360.0
+    return np.array(
+        [[round(255 * c) for c in colorsys.hsv_to_rgb(h, 1.0, 1.0)] for h in hues], np.uint8
+    )

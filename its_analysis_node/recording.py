@@ -1,0 +1,58 @@
+"""The analysis node's use of recordings (thesis 7: buffering to disk): fill the cache from a
+file, and give cache-scope histograms every recorded frame, not only those the ring holds."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from rclpy.serialization import deserialize_message
+
+from its_msgs.msg import ExperimentState, MeshTopology
+from its_sim_node import bag
+
+FIELDS = {"membrane": "membrane_force", "bending": "bending_force", "total": "total_force"}
+
+
+def _states(path):
+    for record in bag.read_records(path):
+        if record.topic.startswith("/its/experiments/") and record.topic.endswith("/state"):
+            yield deserialize_message(record.data, ExperimentState)
+
+
+def fill_cache(node, path) -> int:
+    """Load the recording's topology and frames into the node's cache; the newest frames stay
+    when the file holds more than the ring. Returns the frames stored."""
+    topology = None
+    for record in bag.read_records(path):
+        if record.topic == "/its/topology":
+            topology = deserialize_message(record.data, MeshTopology)
+            break
+    if topology is None:
+        raise bag.RecordingError(f"{path} holds no /its/topology; not an ITS recording")
+    node._on_topology(topology)
+    from .node import frame_input
+
+    stored = 0
+    for state in _states(path):
+        if state.experiment in node.cache.experiments and (
+            len(state.positions) == 3 * node.cache.vertex_count
+        ):
+            stored += node.cache.add(state.experiment, frame_input(state))
+    return stored
+
+
+@functools.lru_cache(maxsize=8)
+def recorded_magnitudes(path, kind: str, names: tuple | None = None) -> np.ndarray:
+    """|force kind| of every recorded frame of the experiments (all when None) [N]."""
+    wanted = None if names is None else set(names)
+    chunks, seen = [], set()
+    for state in _states(path):
+        key = (state.experiment, state.interaction_count, state.frame)
+        if (wanted is not None and state.experiment not in wanted) or key in seen:
+            continue
+        seen.add(key)
+        field = getattr(state, FIELDS[kind])
+        if len(field):
+            chunks.append(np.linalg.norm(np.frombuffer(field, np.float32).reshape(-1, 3), axis=1))
+    return np.concatenate(chunks) if chunks else np.zeros(0)

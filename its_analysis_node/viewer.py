@@ -1,0 +1,194 @@
+"""`its view`: the bridge from ROS to Rerun (spawned viewer, gRPC server, or an .rrd file).
+
+Subscribes to the topology, the colliders and, per experiment, the analysis node's `view` and
+`histogram` topics, so a cached frame is shown exactly as a live one; logs through `RerunView`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import rclpy
+import rerun as rr
+from rclpy.node import Node
+
+from its_msgs.msg import Collider, ColliderArray, ExperimentState, ForceHistogram, MeshTopology
+
+from .node import LATCHED, LIVE
+from .rerun_view import RerunView, blueprint
+
+FORCE_FIELDS = {
+    ForceHistogram.FORCE_MEMBRANE: "membrane_force",
+    ForceHistogram.FORCE_BENDING: "bending_force",
+    ForceHistogram.FORCE_TOTAL: "total_force",
+}
+
+
+class ViewerNode(Node):
+    def __init__(self, view: RerunView, *, context=None, on_topology=None):
+        super().__init__("its_viewer", context=context)
+        self.view = view
+        self._on_new_topology = on_topology
+        self._subs = []
+        self._topology: MeshTopology | None = None
+        self._force = ForceHistogram.FORCE_TOTAL
+        self._colliders = None
+        self.frames_logged = 0
+        self.create_subscription(MeshTopology, "/its/topology", self._on_topology, LATCHED)
+        self.create_subscription(ColliderArray, "/its/colliders", self._on_colliders, LATCHED)
+
+    def _on_topology(self, msg: MeshTopology):
+        self._topology = msg
+        self.view.topology(
+            experiments=list(msg.experiments),
+            triangles=msg.triangles,
+            rest_positions=msg.rest_positions,
+            edges=msg.edges,
+            color=msg.color,
+            spacing=msg.experiment_offsets,
+        )
+        if self._on_new_topology is not None:
+            self._on_new_topology(list(msg.experiments))
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self._subs = []
+        for name in msg.experiments:
+            self._subs.append(
+                self.create_subscription(
+                    ExperimentState, f"/its/experiments/{name}/view", self._on_view, LIVE
+                )
+            )
+            self._subs.append(
+                self.create_subscription(
+                    ForceHistogram, f"/its/experiments/{name}/histogram", self._on_histogram, LIVE
+                )
+            )
+        if self._colliders is not None:
+            self._on_colliders(self._colliders)
+
+    def _on_colliders(self, msg: ColliderArray):
+        self._colliders = msg
+        if self._topology is None:
+            return
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.view.colliders(
+            [
+                (
+                    c.name,
+                    "sphere" if c.shape == Collider.SHAPE_SPHERE else "cube",
+                    list(c.center),
+                    c.size,
+                    c.enabled,
+                )
+                for c in msg.colliders
+            ],
+            sim_time=t,
+        )
+
+    def _on_view(self, msg: ExperimentState):
+        field = getattr(msg, FORCE_FIELDS[self._force])
+        forces = np.frombuffer(field, np.float32).reshape(-1, 3) if len(field) else None
+        positions = np.frombuffer(msg.positions, np.float32).reshape(-1, 3)
+        pins = dict(zip(msg.constrained_vertices, msg.constrained_dof_masks))
+        drag = None if msg.drag_vertex < 0 else (msg.drag_vertex, list(msg.drag_target))
+        p = msg.parameters
+        status = (
+            f"frame {msg.frame}, t = {msg.sim_time:.3f} s, step {msg.time_step:.3g} s; "
+            f"CG {msg.cg_iterations} iterations"
+            + ("; **DIVERGED**" if msg.diverged else "")
+            + ("; paused" if msg.paused else "")
+        )
+        self.view.frame(
+            msg.experiment,
+            frame=msg.frame,
+            sim_time=msg.sim_time,
+            positions=positions,
+            forces=forces,
+            pins=pins,
+            drag=drag,
+            time_step=msg.time_step,
+            requested_time_step=msg.requested_time_step,
+            parameters=dict(
+                membrane_stiffness=p.membrane_stiffness,
+                membrane_damping=p.membrane_damping,
+                bending_stiffness=p.bending_stiffness,
+                bending_damping=p.bending_damping,
+                bending_model=p.bending_model,
+                integrator=p.integrator,
+                requested_time_step=p.requested_time_step,
+                adaptive_time_step=p.adaptive_time_step,
+                total_mass=p.total_mass,
+                gravity=list(p.gravity),
+            ),
+            status=status,
+        )
+        self.frames_logged += 1
+
+    def _on_histogram(self, msg: ForceHistogram):
+        self._force = msg.force
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.view.histogram(
+            msg.experiment,
+            frame=msg.frame,
+            sim_time=t,
+            boundaries=list(msg.boundaries),
+            counts=list(msg.counts),
+            segments=np.frombuffer(msg.vertex_segments, np.uint16),
+            force=msg.force,
+            mode=msg.mode,
+            scope=msg.scope,
+            all_experiments=msg.all_experiments,
+        )
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="its view",
+        description=(
+            "Show a running (or replayed) session in Rerun: the experiments side by side, force "
+            "colours and arrows, histograms, time steps and parameters."
+        ),
+    )
+    mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--spawn", action="store_true", help="start a Rerun viewer")
+    mode.add_argument("--save", metavar="FILE.rrd", help="write a Rerun recording")
+    mode.add_argument("--serve", action="store_true", help="serve over gRPC for a viewer")
+    parser.add_argument("--wireframe", action="store_true", help="draw the edges")
+    parser.add_argument("--no-arrows", action="store_true", help="no force arrows")
+    parser.add_argument("--points", action="store_true", help="draw every control point")
+    args, ros_args = parser.parse_known_args(argv)
+    rec = rr.RecordingStream("its", recording_id=None)
+    view = RerunView(rec, wireframe=args.wireframe, arrows=not args.no_arrows, points=args.points)
+    try:
+        if args.save:
+            rec.save(args.save)
+        elif args.spawn:
+            rec.spawn()
+        else:
+            print(f"its view: serving at {rec.serve_grpc()}", flush=True)
+    except Exception as error:  # the viewer cannot start, or the file cannot be written
+        print(f"its view: {error}", file=sys.stderr)
+        return 2
+
+    def send_blueprint(experiments):
+        rec.send_blueprint(blueprint(experiments))
+
+    rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
+    node = ViewerNode(view, on_topology=send_blueprint)
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        rec.flush()
+        rec.disconnect()
+    print(f"its view: logged {node.frames_logged} frames", file=sys.stderr)
+    return 0
