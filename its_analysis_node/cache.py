@@ -100,7 +100,8 @@ class FrameCache:
         self._meta: list[list[dict | None]] = [[None] * e for _ in range(c)]
         self._start = 0  # slot of the oldest frame
         self.count = 0
-        self._pending: dict[int, FrameInput] = {}
+        self._pending: dict[tuple, dict[int, FrameInput]] = {}
+        self._last_key = None
 
     bytes_per_vertex_per_frame = 6 + 6 + 6
 
@@ -114,20 +115,30 @@ class FrameCache:
         """Add one experiment's frame; a frame enters the ring once every experiment has
         delivered it. Returns True when a whole frame was stored."""
         index = self.experiments.index(experiment)
-        key = (item.interaction_count, item.frame)
-        if self._pending and next(iter(self._pending.values()))[0] != key:
-            self._pending.clear()  # an experiment's frame went missing: start over
-        self._pending[index] = (key, item)
-        if len(self._pending) < len(self.experiments):
+        key = (item.interaction_count, item.frame)  # grows along the simulation's timeline
+        if key == self._last_key:
+            return False  # a repeat (the paused frame is published again, latched)
+        parts = self._pending.setdefault(key, {})
+        parts[index] = item
+        if len(parts) < len(self.experiments):
             return False
-        slot = (self._start + self.count) % self.capacity
-        if self.count == self.capacity:
-            self._start = (self._start + 1) % self.capacity
+        # experiments arrive on separate topics, so a later frame of one may come first;
+        # frames older than a complete one will not complete any more
+        for older in [k for k in self._pending if k <= key]:
+            del self._pending[older]
+        if self._last_key is not None and key[1] == self._last_key[1]:
+            # the same frame again after an interaction (a pause, a pin): it updates that
+            # frame rather than adding one
+            slot = (self._start + self.count - 1) % self.capacity
         else:
-            self.count += 1
-        for e, (_, frame) in self._pending.items():
+            slot = (self._start + self.count) % self.capacity
+            if self.count == self.capacity:
+                self._start = (self._start + 1) % self.capacity
+            else:
+                self.count += 1
+        for e, frame in parts.items():
             self._store(slot, e, frame)
-        self._pending.clear()
+        self._last_key = key
         return True
 
     def _store(self, slot: int, e: int, f: FrameInput):

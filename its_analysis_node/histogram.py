@@ -94,6 +94,7 @@ def compress(
         return CompressionResult(minimum, maximum, 0, False)
     prefix = np.concatenate([[0.0], np.cumsum(ordered)])
     history: collections.deque = collections.deque(maxlen=window)
+    drift_low = drift_high = 0.0  # sums of the adjustments in the window
     size = segment_count
     average = ordered.size / size
 
@@ -144,8 +145,6 @@ def compress(
         if len(history) == window:
             old = history[0]
             drift_low, drift_high = drift_low - old[0], drift_high - old[1]
-        elif not history:
-            drift_low = drift_high = 0.0
         history.append(change)
         drift_low, drift_high = drift_low + change[0], drift_high + change[1]
         minimum, maximum = new_min, new_max

@@ -16,6 +16,7 @@ import numpy as np
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Empty
 
 from its_msgs.msg import ExperimentState, ForceHistogram, MeshTopology
 from its_msgs.srv import NavigateCache, SetHistogram
@@ -164,6 +165,7 @@ class AnalysisNode(Node):
         self.create_service(SetHistogram, "/its/histogram/set", self._srv_histogram)
         self.create_service(NavigateCache, "/its/cache/navigate", self._srv_navigate)
         self._play_timer = None
+        self._ready = None
         self._last_play = time.monotonic()
 
     # -- input ------------------------------------------------------------------------------
@@ -207,6 +209,8 @@ class AnalysisNode(Node):
             )
             for e in msg.experiments
         ]
+        if self._ready is None:  # inputs connected: tell a waiting simulation
+            self._ready = self.create_subscription(Empty, "/its/ready", lambda _: None, 1)
         self.get_logger().info(
             f"scene {msg.scene!r}: {msg.vertex_count} vertices, {len(msg.experiments)} "
             f"experiments; cache {self.cache.capacity} frames, "
@@ -377,24 +381,24 @@ class AnalysisNode(Node):
             return self._navigated(response, False, "the cache is empty; no frame received yet")
         last = cache.count - 1
         current = last if self.viewing is None else self.viewing
-        if command == NavigateCache.LIVE:
+        if command == NavigateCache.Request.LIVE:
             self.viewing, self.playing = None, False
             return self._navigated(response, True, "following the simulation")
-        if command == NavigateCache.PAUSE:
+        if command == NavigateCache.Request.PAUSE:
             self.playing = False
             self.viewing = current
-        elif command == NavigateCache.PLAY:
+        elif command == NavigateCache.Request.PLAY:
             self.viewing, self.playing = current, True
             self._start_playback()
-        elif command == NavigateCache.FIRST:
+        elif command == NavigateCache.Request.FIRST:
             self.viewing = 0
-        elif command == NavigateCache.LAST:
+        elif command == NavigateCache.Request.LAST:
             self.viewing = last
-        elif command == NavigateCache.NEXT:
+        elif command == NavigateCache.Request.NEXT:
             self.viewing = min(current + 1, last)
-        elif command == NavigateCache.PREVIOUS:
+        elif command == NavigateCache.Request.PREVIOUS:
             self.viewing = max(current - 1, 0)
-        elif command == NavigateCache.PERCENT:
+        elif command == NavigateCache.Request.PERCENT:
             try:
                 self.viewing = cache.position_at_percent(request.percent)
             except ValueError as error:

@@ -10,13 +10,14 @@ from rclpy.serialization import deserialize_message
 
 from its_msgs.msg import ExperimentState, MeshTopology
 from its_sim_node import bag
+from its_sim_node.playback import is_state_topic
 
 FIELDS = {"membrane": "membrane_force", "bending": "bending_force", "total": "total_force"}
 
 
 def _states(path):
     for record in bag.read_records(path):
-        if record.topic.startswith("/its/experiments/") and record.topic.endswith("/state"):
+        if is_state_topic(record.topic):
             yield deserialize_message(record.data, ExperimentState)
 
 

@@ -9,7 +9,7 @@ Takes an explicit `rr.RecordingStream` (testable in memory) and plain numpy data
     world/<exp>/drag            the drag spring while dragging
     world/<exp>/colliders/<c>   Ellipsoids3D / Boxes3D while enabled
     histogram/<exp>             BarChart over the segment boundaries [N]
-    time_step/<exp>/{current,requested}   Scalars [s] (thesis Fig. 7, region I)
+    time_step/<exp>/{current,requested}   Scalars [ms] (thesis Fig. 7, region I)
     parameters/<exp>            TextDocument: parameters in force, histogram range, status
 Timelines: `sim_time` (seconds) and `frame`.
 """
@@ -31,10 +31,20 @@ MODE_NAMES = {0: "fixed", 1: "compressed", 2: "equalized"}
 SCOPE_NAMES = {0: "this frame", 1: "all cached frames"}
 
 
-def blueprint(experiments: list[str]) -> rrb.Blueprint:
+def blueprint(
+    experiments: list[str], *, center=(0.0, 0.0, 0.0), extent: float = 1.0
+) -> rrb.Blueprint:
     """The experiments side by side (thesis Figs. 7, 9, 11, 14); histograms, the time-step plot
-    and the parameter panels beneath."""
-    views = [rrb.Spatial3DView(origin=f"world/{e}", name=e) for e in experiments]
+    and the parameter panels beneath. Each 3D view looks at the rest mesh (centre [m], largest
+    extent [m]) from the front, a little from the side and above, z up."""
+    c = np.asarray(center, float)
+    eye = rrb.EyeControls3D(
+        kind=rrb.Eye3DKind.Orbital,
+        position=c + extent * np.array([0.7, -1.9, 1.1]),
+        look_target=c,
+        eye_up=(0.0, 0.0, 1.0),
+    )
+    views = [rrb.Spatial3DView(origin=f"world/{e}", name=e, eye_controls=eye) for e in experiments]
     histograms = [
         rrb.BarChartView(origin=f"histogram/{e}", name=f"{e}: force histogram") for e in experiments
     ]
@@ -46,7 +56,7 @@ def blueprint(experiments: list[str]) -> rrb.Blueprint:
             rrb.Horizontal(*views),
             rrb.Horizontal(
                 rrb.Tabs(*histograms, name="histograms"),
-                rrb.TimeSeriesView(origin="time_step", name="time step: current vs requested [s]"),
+                rrb.TimeSeriesView(origin="time_step", name="time step: current vs requested [ms]"),
                 rrb.Tabs(*texts, name="parameters"),
                 column_shares=[2, 2, 1],
             ),
@@ -74,8 +84,9 @@ class RerunView:
         self.rec = recording
         self.wireframe, self.arrows, self.points = wireframe, arrows, points
         self.experiments: list[str] = []
+        self.center = np.zeros(3)
         self._edges = None
-        self._extent = 1.0
+        self.extent = 1.0
         self._forces: dict[str, np.ndarray] = {}
         self._positions: dict[str, np.ndarray] = {}
         self._parameters: dict[str, str] = {}
@@ -92,8 +103,10 @@ class RerunView:
         triangles = np.asarray(triangles, np.uint32).reshape(-1, 3)
         rest = np.asarray(rest_positions, np.float32).reshape(-1, 3)
         self._edges = np.asarray(edges, np.int64).reshape(-1, 2)
-        self._extent = float(np.ptp(rest, axis=0).max()) or 1.0
+        self.extent = float(np.ptp(rest, axis=0).max()) or 1.0
+        self.center = (rest.min(axis=0) + rest.max(axis=0)) / 2
         rgb = tuple(int(round(255 * c)) for c in color)
+        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for index, name in enumerate(self.experiments):
             self.rec.log(
                 f"world/{name}",
@@ -158,8 +171,8 @@ class RerunView:
         else:
             self.rec.log(f"world/{name}/drag", rr.Clear(recursive=False))
         self._forces[name] = None if forces is None else np.asarray(forces, np.float32)
-        self.rec.log(f"time_step/{name}/current", rr.Scalars(time_step))
-        self.rec.log(f"time_step/{name}/requested", rr.Scalars(requested_time_step))
+        self.rec.log(f"time_step/{name}/current", rr.Scalars(1e3 * time_step))
+        self.rec.log(f"time_step/{name}/requested", rr.Scalars(1e3 * requested_time_step))
         if parameters is not None:
             self._parameters[name] = _parameter_table(parameters, status)
         self._log_text(name)
@@ -195,7 +208,7 @@ class RerunView:
         x = self._positions.get(name)
         if self.arrows and forces is not None and x is not None and len(forces) == len(x):
             longest = float(np.linalg.norm(forces, axis=1).max()) or 1.0
-            scale = 0.12 * self._extent / longest
+            scale = 0.12 * self.extent / longest
             self.rec.log(
                 f"world/{name}/forces",
                 rr.Arrows3D(origins=x, vectors=forces * scale, colors=colors, radii=0.002),

@@ -12,6 +12,7 @@ import numpy as np
 import rclpy
 import rerun as rr
 from rclpy.node import Node
+from std_msgs.msg import Empty
 
 from its_msgs.msg import Collider, ColliderArray, ExperimentState, ForceHistogram, MeshTopology
 
@@ -35,7 +36,9 @@ class ViewerNode(Node):
         self._force = ForceHistogram.FORCE_TOTAL
         self._colliders = None
         self.frames_logged = 0
+        self._ready = None
         self.create_subscription(MeshTopology, "/its/topology", self._on_topology, LATCHED)
+        self.create_timer(0.05, self._check_ready)
         self.create_subscription(ColliderArray, "/its/colliders", self._on_colliders, LATCHED)
 
     def _on_topology(self, msg: MeshTopology):
@@ -49,7 +52,7 @@ class ViewerNode(Node):
             spacing=msg.experiment_offsets,
         )
         if self._on_new_topology is not None:
-            self._on_new_topology(list(msg.experiments))
+            self._on_new_topology(list(msg.experiments), self.view.center, self.view.extent)
         for sub in self._subs:
             self.destroy_subscription(sub)
         self._subs = []
@@ -66,6 +69,11 @@ class ViewerNode(Node):
             )
         if self._colliders is not None:
             self._on_colliders(self._colliders)
+
+    def _check_ready(self):
+        """Report ready on /its/ready once every view and histogram topic is connected."""
+        if self._ready is None and self._subs and all(s.get_publisher_count() for s in self._subs):
+            self._ready = self.create_subscription(Empty, "/its/ready", lambda _: None, 1)
 
     def _on_colliders(self, msg: ColliderArray):
         self._colliders = msg
@@ -173,8 +181,8 @@ def main(argv=None) -> int:
         print(f"its view: {error}", file=sys.stderr)
         return 2
 
-    def send_blueprint(experiments):
-        rec.send_blueprint(blueprint(experiments))
+    def send_blueprint(experiments, center, extent):
+        rec.send_blueprint(blueprint(experiments, center=center, extent=extent))
 
     rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
     node = ViewerNode(view, on_topology=send_blueprint)

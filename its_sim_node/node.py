@@ -24,6 +24,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 
 from its_msgs.msg import ColliderArray, ExperimentState, Interaction, MeshTopology
@@ -34,6 +35,7 @@ from .physics import ControlError, Material, MeshError, ParameterError, Settings
 from .scene import SceneError, build_simulation, format_dof, load_scene
 
 NODE_NAME = "its_sim"
+READY_TOPIC = "/its/ready"
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
@@ -113,7 +115,6 @@ class SimNode(Node):
     ):
         super().__init__(NODE_NAME, context=context)
         self._wait_for_nodes = set(wait_for_nodes)
-        self._ready_since = None
         # > 0: hold the first frame until every state topic has a subscriber (a recorder), at
         # most this long [s]
         self._wait_until = (
@@ -146,6 +147,8 @@ class SimNode(Node):
             Interaction, "/its/interactions", INTERACTIONS
         )
         self._interaction_count = 0
+        # a readiness barrier: no message is ever sent, the subscriber count is what counts
+        self._ready_pub = self.create_publisher(Empty, READY_TOPIC, 1)
         self._state_pubs: list = []
         self._make_state_publishers()
         self.create_subscription(PointStamped, "/its/drag_target", self._on_drag_target, 10)
@@ -318,14 +321,10 @@ class SimNode(Node):
 
     def _tick(self):
         if self._wait_until is not None:
-            present = self._wait_for_nodes <= set(self.get_node_names())
-            if present and all(p.get_subscription_count() for p in self._state_pubs):
-                # the named nodes are up and the states are listened to; a moment more lets
-                # the rest of their subscriptions (views, histograms) be discovered
-                self._ready_since = self._ready_since or time.monotonic()
-                if time.monotonic() - self._ready_since < 0.5:
-                    return
-                self.get_logger().info("every state topic has a subscriber; starting")
+            # each node subscribes to /its/ready once its own inputs are connected
+            ready = self._ready_pub.get_subscription_count() >= len(self._wait_for_nodes)
+            if ready and all(p.get_subscription_count() for p in self._state_pubs):
+                self.get_logger().info("every node is ready; starting")
                 self._wait_until = None
             elif time.monotonic() > self._wait_until:
                 self.get_logger().warn("no subscriber on some state topics; starting anyway")
@@ -696,7 +695,7 @@ def main(argv=None) -> int:
         nargs="+",
         default=(),
         metavar="NODE",
-        help="with --wait-for-subscribers: also wait until these nodes are running",
+        help="with --wait-for-subscribers: also wait until these nodes report ready on /its/ready",
     )
     parser.add_argument(
         "--wait-for-subscribers",

@@ -16,7 +16,10 @@ from its_msgs.msg import ExperimentState, Interaction, MeshTopology
 from . import bag, control, messages
 from .scene import build_simulation, parse_scene
 
-STATE_TOPIC = "/its/experiments/"
+
+def is_state_topic(topic: str) -> bool:
+    """/its/experiments/<name>/state (not the histograms or views beside it)."""
+    return topic.startswith("/its/experiments/") and topic.endswith("/state")
 
 
 def _decode(record: bag.Record, cls):
@@ -38,7 +41,7 @@ def info(path) -> str:
     for record in bag.read_records(path):
         if record.topic == "/its/topology" and topology is None:
             topology = _decode(record, MeshTopology)
-        elif record.topic.startswith(STATE_TOPIC):
+        elif is_state_topic(record.topic):
             state = _decode(record, ExperimentState)
             first_states.setdefault(state.experiment, state)
             frames.setdefault(state.experiment, []).append(state.frame)
@@ -109,7 +112,7 @@ def resim(path, *, progress=None) -> ResimReport:
         if record.topic == "/its/interactions":
             i = _decode(record, Interaction)
             interactions[i.sequence] = i
-        elif record.topic.startswith(STATE_TOPIC):
+        elif is_state_topic(record.topic):
             states.append(_decode(record, ExperimentState))
     names = [e.name for e in sim.experiments]
     # The node's timeline: within one interaction count frames only grow, and every reset,

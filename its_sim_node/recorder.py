@@ -16,6 +16,7 @@ import time
 import rclpy
 from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
+from std_msgs.msg import Empty
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -28,8 +29,9 @@ from .bag import BagWriter, RecordingError, qos_dict
 
 RECORDED_PREFIXES = ("/its/",)
 RECORDED_TOPICS = ("/parameter_events",)
-# the analysis node's views repeat the states (a replay through it recreates them)
-DERIVED_SUFFIXES = ("/view",)
+# the analysis node's views repeat the states (a replay through it recreates them);
+# /its/ready carries no message, only subscriptions
+DERIVED_SUFFIXES = ("/view", "/its/ready")
 
 
 def message_class(type_name: str):
@@ -48,6 +50,7 @@ class RecorderNode(Node):
         self.failed: str | None = None
         self._recorded: dict[str, object] = {}
         self._scene_attached = False
+        self._ready = None
         self._parameter_client = self.create_client(GetParameters, "/its_sim/get_parameters")
         self.create_timer(discovery_period, self._discover)
         self.create_timer(0.25, self._flush)
@@ -96,10 +99,24 @@ class RecorderNode(Node):
                 cls, topic, self._writer_for(channel), qos, raw=True
             )
             self.get_logger().info(f"recording {topic} [{type_name}]")
+        self._report_ready()
         if not self._scene_attached and self._parameter_client.service_is_ready():
             self._scene_attached = True
             future = self._parameter_client.call_async(GetParameters.Request(names=["scene"]))
             future.add_done_callback(self._attach_scene)
+
+    def _report_ready(self):
+        """Subscribe to /its/ready once the topology, every state topic and, when the analysis
+        node runs, every histogram topic are recorded."""
+        if self._ready is not None or "/its/topology" not in self._recorded:
+            return
+        topics = dict(self.get_topic_names_and_types())
+        states = [t for t in topics if t.startswith("/its/experiments/") and t.endswith("/state")]
+        wanted = list(states)
+        if "its_analysis" in self.get_node_names():
+            wanted += [t[: -len("/state")] + "/histogram" for t in states]
+        if states and all(t in self._recorded for t in wanted):
+            self._ready = self.create_subscription(Empty, "/its/ready", lambda _: None, 1)
 
     def _attach_scene(self, future):
         try:

@@ -37,8 +37,9 @@ def test_killing_a_node_makes_the_launcher_exit_nonzero_and_name_it(scene_file):
     launcher = _launch(scene_file)
     with Client("its_test_launch_probe", timeout=15.0) as client:
         client.topology()  # the sim is up
-    (child,) = _children(launcher)
-    child.send_signal(signal.SIGKILL)
+    children = _children(launcher)
+    (sim,) = [c for c in children if " sim " in " ".join(c.cmdline()) + " "]
+    sim.send_signal(signal.SIGKILL)
     output, _ = launcher.communicate(timeout=20)
     assert launcher.returncode == 1
     assert "its launch: sim died (signal 9)" in output

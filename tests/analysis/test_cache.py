@@ -1,0 +1,141 @@
+"""The frame cache: wrap-around, the percentage mapping, the packing's accuracy and size."""
+
+import numpy as np
+import pytest
+
+from its_analysis_node.cache import FrameCache, FrameInput
+
+PARAMETERS = dict(
+    membrane_stiffness=1e4,
+    membrane_damping=1.0,
+    bending_stiffness=1.0,
+    bending_damping=0.1,
+    bending_model="spring",
+    integrator="implicit",
+    requested_time_step=0.01,
+    adaptive_time_step=True,
+    total_mass=2.0,
+    gravity=(0.0, 0.0, -9.81),
+)
+
+
+def _frame(frame, n=50, *, rng, drag=-1):
+    positions = rng.normal(size=(n, 3)).astype(np.float32)
+    membrane = rng.normal(size=(n, 3)).astype(np.float32)
+    bending = (0.01 * rng.normal(size=(n, 3))).astype(np.float32)
+    fraction = np.full(n, 1.0 / n)
+    total = membrane + bending + (2.0 * fraction)[:, None] * np.array([0, 0, -9.81])
+    if drag >= 0:
+        total[drag] += [0.0, 3.0, 1.0]
+    return FrameInput(
+        frame=frame,
+        sim_time=frame * 0.01,
+        time_step=0.01,
+        requested_time_step=0.01,
+        interaction_count=0,
+        positions=positions,
+        membrane=membrane,
+        bending=bending,
+        total=total.astype(np.float32),
+        parameters=PARAMETERS,
+        pins={3: 7},
+        drag_vertex=drag,
+        drag_target=(0, 1, 2),
+    )
+
+
+def _cache(capacity=5, n=50):
+    return FrameCache(n, ["a", "b"], np.full(n, 1.0 / n), capacity=capacity)
+
+
+def test_ring_overwrites_the_oldest_frame_when_full():
+    rng = np.random.default_rng(0)
+    cache = _cache()
+    for f in range(8):
+        for e in ("a", "b"):
+            cache.add(e, _frame(f, rng=rng))
+    assert cache.count == 5 and cache.frame_numbers() == [3, 4, 5, 6, 7]
+
+
+def test_percentage_maps_onto_the_circular_buffer_at_both_ends():
+    rng = np.random.default_rng(0)
+    cache = _cache()
+    for f in range(8):  # wrapped: the oldest is in the middle of the ring
+        for e in ("a", "b"):
+            cache.add(e, _frame(f, rng=rng))
+    assert cache.get(cache.position_at_percent(0.0), "a").frame == 3
+    assert cache.get(cache.position_at_percent(100.0), "a").frame == 7
+    assert cache.get(cache.position_at_percent(50.0), "b").frame == 5
+    assert cache.percent_of(0) == 0.0 and cache.percent_of(4) == 100.0
+    with pytest.raises(ValueError, match="percent = 101"):
+        cache.position_at_percent(101.0)
+
+
+def test_a_frame_enters_only_when_every_experiment_delivered_it():
+    rng = np.random.default_rng(0)
+    cache = _cache()
+    assert not cache.add("a", _frame(0, rng=rng))
+    assert cache.count == 0
+    assert not cache.add("a", _frame(1, rng=rng))  # a's next frame overtakes b's frame 0
+    assert cache.add("b", _frame(0, rng=rng))
+    assert cache.add("b", _frame(1, rng=rng))
+    assert cache.frame_numbers() == [0, 1]
+    assert not cache.add("a", _frame(2, rng=rng))  # b's frame 2 never comes
+    assert not cache.add("a", _frame(3, rng=rng))
+    assert cache.add("b", _frame(3, rng=rng))
+    assert cache.frame_numbers() == [0, 1, 3] and not cache._pending
+    assert not cache.add("a", _frame(3, rng=rng)) and not cache.add("b", _frame(3, rng=rng))
+    assert cache.frame_numbers() == [0, 1, 3]  # a repeated frame is kept once
+    update = _frame(3, rng=rng)
+    update.interaction_count, update.pins = 1, {9: 1}  # the same frame after a pin
+    cache.add("a", update)
+    cache.add("b", update)
+    assert cache.frame_numbers() == [0, 1, 3] and cache.get(2, "a").pins == {9: 1}
+
+
+def test_unpacked_frame_reproduces_every_view():
+    rng = np.random.default_rng(4)
+    cache = _cache()
+    original = _frame(0, rng=rng, drag=7)
+    cache.add("a", original)
+    cache.add("b", _frame(0, rng=rng))
+    got = cache.get(0, "a")
+    extent = np.ptp(original.positions, axis=0)
+    assert np.all(np.abs(got.positions - original.positions) <= extent / 131070 + 1e-7)
+    for name in ("membrane", "bending", "total"):
+        want = getattr(original, name).astype(float)
+        scale = np.abs(want).max()
+        np.testing.assert_allclose(getattr(got, name), want, atol=2e-3 * scale)
+    np.testing.assert_allclose(got.total[7], original.total[7], atol=2e-3)  # the dragged vertex
+    assert got.pins == {3: 7} and got.drag_vertex == 7 and got.parameters == PARAMETERS
+
+
+def test_bytes_per_vertex_and_frame_are_measured():
+    n, capacity = 1000, 20
+    cache = FrameCache(n, ["a", "b", "c"], np.full(n, 1.0 / n), capacity=capacity)
+    assert cache.nbytes / (capacity * 3 * n) == cache.bytes_per_vertex_per_frame == 18
+
+
+def test_memory_bound_lowers_the_capacity():
+    cache = FrameCache(10_000, ["a"], np.full(10_000, 1e-4), capacity=1300, max_bytes=10 * 2**20)
+    assert cache.capacity == 10 * 2**20 // (18 * 10_000)
+    assert cache.nbytes <= 10 * 2**20
+
+
+def test_histograms_and_cache_import_nothing_from_ros_mcap_or_rerun():
+    import subprocess
+    import sys
+
+    code = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('rclpy', 'rerun', 'mcap', 'its_msgs'):
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+import numpy as np
+from its_analysis_node import cache, histogram
+histogram.compress(np.arange(10.0), 0.0, 9.0, 4)
+cache.FrameCache(3, ['a'], np.full(3, 1 / 3), capacity=2)
+"""
+    subprocess.run([sys.executable, "-c", code], check=True)
