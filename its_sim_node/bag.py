@@ -382,10 +382,11 @@ def read_records(source, *, truncated_ok: bool = False):
             stream.close()
 
 
-def recover(source, output) -> dict:
+def recover(source, output, *, progress=None) -> dict:
     """Rewrite the complete records of a (truncated) recording into a valid file.
 
-    Returns counts: messages, attachments, and the log time span [ns]."""
+    progress(messages_so_far) is called every 10,000 messages. Returns counts: messages,
+    attachments, and the log time span [ns]."""
     stream, own, name = _open(source)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}

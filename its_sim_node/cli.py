@@ -412,7 +412,11 @@ def cmd_info(args) -> int:
 def cmd_recover(args) -> int:
     from .bag import recover
 
-    counts = recover(args.input, args.output)
+    counts = recover(
+        args.input,
+        args.output,
+        progress=lambda n: print(f"its recover: {n} messages", file=sys.stderr),
+    )
     span = 0.0 if counts["first"] is None else (counts["last"] - counts["first"]) / 1e9
     print(
         f"its recover: {counts['messages']} messages ({span:.2f} s) and "

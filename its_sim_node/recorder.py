@@ -136,12 +136,15 @@ class RecorderNode(Node):
             self._fail(error)
 
     def _writer_for(self, channel: int):
-        def write(data: bytes):
+        def write(data: bytes, info):
+            # log time: when received (rosbag2 does the same); publish time: the publisher's
+            # source timestamp from the middleware
             if self.failed:
                 return
             now = time.time_ns()
+            published = info.get("source_timestamp", now) if isinstance(info, dict) else now
             try:
-                self.writer.write(channel, data, log_time=now, publish_time=now)
+                self.writer.write(channel, data, log_time=now, publish_time=published or now)
             except RecordingError as error:
                 self._fail(error)
 

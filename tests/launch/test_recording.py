@@ -179,3 +179,135 @@ def test_replay_and_info_refuse_bad_files(tmp_path):
     for command in (["replay", str(bad)], ["info", str(bad)], ["resim", str(bad)]):
         result = subprocess.run([ITS, *command], capture_output=True, text=True)
         assert result.returncode == 2 and "is not an MCAP file" in result.stderr, result.stderr
+
+
+def _synthetic_recording(path, *, frames: int, experiments=("a", "b"), period_ns=10_000_000):
+    """A recording of a 4-vertex mesh: topology, then `frames` states of each experiment with
+    forces whose magnitude is frame + 1 N at every vertex."""
+    import array
+
+    topology = its_msgs.msg.MeshTopology(
+        scene="synthetic", vertex_count=4, experiments=list(experiments)
+    )
+    topology.triangles = array.array("I", [0, 1, 2, 0, 2, 3])
+    topology.rest_positions = array.array("f", [0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0])
+    topology.vertex_masses = array.array("f", [0.25] * 4)
+    with bag.BagWriter(path) as writer:
+        t = writer.channel(
+            "/its/topology",
+            "its_msgs/msg/MeshTopology",
+            [bag.qos_dict(durability="transient_local")],
+        )
+        writer.write(t, serialize_message(topology), log_time=10**18, publish_time=10**18)
+        channels = {
+            e: writer.channel(
+                f"/its/experiments/{e}/state", "its_msgs/msg/ExperimentState", [bag.qos_dict()]
+            )
+            for e in experiments
+        }
+        for f in range(frames):
+            for e in experiments:
+                s = its_msgs.msg.ExperimentState(
+                    experiment=e,
+                    frame=f,
+                    sim_time=f * 0.01,
+                    time_step=0.01,
+                    requested_time_step=0.01,
+                )
+                s.positions = array.array("f", topology.rest_positions)
+                s.velocities = array.array("f", [0.0] * 12)
+                s.membrane_force = array.array("f", [f + 1.0, 0, 0] * 4)
+                s.bending_force = array.array("f", [0.0] * 12)
+                s.total_force = array.array("f", [f + 1.0, 0, -2.4525] * 4)
+                s.parameters.total_mass, s.parameters.gravity = 1.0, [0.0, 0.0, -9.81]
+                writer.write(
+                    channels[e],
+                    serialize_message(s),
+                    log_time=10**18 + (f + 1) * period_ns,
+                    publish_time=10**18,
+                )
+
+
+def test_analysis_from_a_recording_covers_more_than_the_ring(tmp_path):
+    from its_msgs.msg import ForceHistogram
+    from its_msgs.srv import NavigateCache, SetHistogram
+
+    path = tmp_path / "long.mcap"
+    _synthetic_recording(path, frames=30)
+    node = subprocess.Popen(
+        [ITS, "analysis", "--from", str(path), "--cache-frames", "10"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        with Client("its_test_from", timeout=15.0) as c:
+            first = c.call(
+                NavigateCache,
+                "/its/cache/navigate",
+                NavigateCache.Request(command=NavigateCache.Request.FIRST),
+            )
+            assert (first.frame, first.frame_count) == (20, 10)  # the newest ten stay
+            got = []
+            c.node.create_subscription(
+                ForceHistogram, "/its/experiments/a/histogram", got.append, QoSProfile(depth=10)
+            )
+            time.sleep(0.3)
+            c.call(
+                SetHistogram,
+                "/its/histogram/set",
+                SetHistogram.Request(
+                    force=ForceHistogram.FORCE_MEMBRANE,
+                    mode=ForceHistogram.MODE_FIXED,
+                    scope=ForceHistogram.SCOPE_CACHE,
+                    segment_count=30,
+                    reset_range=True,
+                ),
+            )
+            assert c.spin_until(lambda: got)
+            h = got[-1]
+            assert sum(h.counts) == 30 * 4  # every recorded frame, not only the ring's ten
+            assert h.minimum == 1.0 and h.maximum == 30.0
+    finally:
+        node.send_signal(signal.SIGINT)
+        output, _ = node.communicate(timeout=10)
+    assert node.returncode == 0, output
+    assert "filled the cache from" in output
+
+
+def test_replay_pauses_and_seeks(tmp_path):
+    from its_msgs.srv import Seek
+
+    path = tmp_path / "seek.mcap"
+    _synthetic_recording(path, frames=300, experiments=("a",))
+    replay = subprocess.Popen(
+        [ITS, "replay", str(path), "--delay", "0.5"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        with Client("its_test_seek", timeout=15.0) as c:
+            frames = []
+            c.node.create_subscription(
+                its_msgs.msg.ExperimentState,
+                "/its/experiments/a/state",
+                lambda m: frames.append(m.frame),
+                QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE),
+            )
+            assert c.spin_until(lambda: len(frames) > 5)
+            c.call(Trigger, "/its/replay/pause")
+            c.spin_until(lambda: False, timeout=0.2)
+            held = len(frames)
+            c.spin_until(lambda: False, timeout=0.4)
+            assert len(frames) == held  # paused: nothing more
+            reply = c.call(Seek, "/its/replay/seek", Seek.Request(time=2.0))
+            assert reply.success
+            c.call(Trigger, "/its/replay/play")
+            assert c.spin_until(lambda: len(frames) > held)
+            assert 195 <= frames[held] <= 205  # 2 s in, at 10 ms per frame
+            bad = c.call(Seek, "/its/replay/seek", Seek.Request(time=99.0), check=False)
+            assert not bad.success and "outside the recording" in bad.message
+    finally:
+        replay.send_signal(signal.SIGINT)
+        replay.communicate(timeout=10)
