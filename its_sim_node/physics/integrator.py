@@ -15,9 +15,10 @@ import numpy as np
 import scipy.sparse
 
 from . import contacts as contact
+from . import kernels
 from .forces import discrete_shell_terms, spring_terms
 from .model import Bounds, Material, Model, Settings
-from .system import ConstraintFilter, Scatter, modified_pcg, pair_block_values
+from .system import BlockPattern, CgResult, ConstraintFilter, Scatter
 
 AXES = np.eye(3)
 
@@ -28,7 +29,8 @@ class State:
 
     positions, velocities: (n, 3) [m], [m/s]; time: simulation time [s];
     time_step: the current adaptive step [s]; contacts: vertices held by a surface;
-    acceleration: (n, 3) dv/h of the last implicit step [m/s^2], the next solve's first guess;
+    acceleration, previous_acceleration: (n, 3) dv/h of the last two implicit steps [m/s^2],
+    from which the next solve's first guess is extrapolated;
     frame: frames advanced since the start.
     """
 
@@ -38,6 +40,7 @@ class State:
     time_step: float
     contacts: contact.Contacts = dataclasses.field(default_factory=contact.Contacts.empty)
     acceleration: np.ndarray | None = None
+    previous_acceleration: np.ndarray | None = None
     frame: int = 0
 
     @classmethod
@@ -51,6 +54,9 @@ class State:
             positions=self.positions.copy(),
             velocities=self.velocities.copy(),
             acceleration=None if self.acceleration is None else self.acceleration.copy(),
+            previous_acceleration=None
+            if self.previous_acceleration is None
+            else self.previous_acceleration.copy(),
         )
 
 
@@ -220,30 +226,25 @@ class _Evaluation:
             )
 
     def system(self, h: float):
-        """A = M - h df/dv - h^2 df/dx as a BSR matrix and b = h (f0 + h df/dx v0)
-        (Baraff & Witkin 1998, eq. 15)."""
+        """The block values of A = M - h df/dv - h^2 df/dx and b = h (f0 + h df/dx v0)
+        (Baraff & Witkin 1998, eq. 15), assembled in place by the compiled kernels."""
         s, v = self.scatter, self.v
-        n = self.model.vertex_count
-        values = np.bincount(
-            s.diagonal,
-            np.repeat(self.masses, 9) * np.tile(AXES.ravel(), n),
-            minlength=self.model.pattern.block_count * 9,
-        )
+        values = s.values_buffer  # reused: a fresh 10 MB array costs its page faults each step
+        values.fill(0.0)
+        kernels.add_diagonal(values, self.model.pattern.diagonal, self.masses)
         kv = np.zeros_like(v)
-        for terms, index, pairs, incidence in self._spring_sets():
+        for terms, slots, pairs, incidence in self._spring_sets():
             combined = h * terms.damping + h * h * terms.stiffness
-            values += np.bincount(index, pair_block_values(-combined), minlength=values.size)
+            kernels.add_pair_blocks(values, slots, combined, -1.0)
             kv += incidence @ np.einsum(
                 "sij,sj->si", terms.stiffness, v[pairs[:, 0]] - v[pairs[:, 1]]
             )
         if self.hinge_bending is not None:
             t = self.hinge_bending
             g = t.gradient
-            coefficient = h * t.damping + h * h * t.stiffness
-            blocks = coefficient[:, None, None, None, None] * (
-                g[:, :, None, :, None] * g[:, None, :, None, :]
+            kernels.add_rank_one_blocks(
+                values, s.hinge_slots, g, h * t.damping + h * h * t.stiffness
             )
-            values += np.bincount(s.hinges, blocks.reshape(-1), minlength=values.size)
             rate = np.einsum("hkc,hkc->h", g, v[self.model.hinges])
             kv += _helpers(self.model)[1].hinges @ (
                 -(t.stiffness * rate)[:, None, None] * g
@@ -254,18 +255,47 @@ class _Evaluation:
             values[d + np.array([0, 4, 8])] += h * h * k
             kv[self.drag_vertex] -= k * v[self.drag_vertex]
         b = h * (self.force + h * kv)
-        return self.model.pattern.matrix(values), b.reshape(-1), values
+        return values, b.reshape(-1)
 
     def _spring_sets(self):
         _, incidence = _helpers(self.model)
-        yield self.membrane, self.scatter.edges, self.model.edges, incidence.edges
+        yield self.membrane, self.scatter.edge_slots, self.model.edges, incidence.edges
         if self.spring_bending is not None:
             yield (
                 self.spring_bending,
-                self.scatter.bending_springs,
+                self.scatter.bending_spring_slots,
                 self.model.hinges[:, 2:],
                 incidence.bending_springs,
             )
+
+
+def solve(
+    pattern: BlockPattern,
+    values: np.ndarray,
+    b: np.ndarray,
+    constraints: ConstraintFilter,
+    prescribed: np.ndarray,
+    guess,
+    settings: Settings,
+) -> CgResult:
+    """A dv = b by the compiled modified PCG (kernels.py; system.modified_pcg is its twin),
+    Jacobi preconditioned, warm-started from `guess` (n, 3) or zero."""
+    diagonal = values.reshape(-1, 9)[pattern.diagonal][:, [0, 4, 8]].reshape(-1)
+    x0 = np.zeros_like(b) if guess is None else np.ascontiguousarray(guess, float).reshape(-1)
+    x, iterations, residual, converged = kernels.modified_pcg_bsr(
+        pattern.indptr,
+        pattern.indices,
+        values,
+        b,
+        constraints.index,
+        np.ascontiguousarray(constraints.projector),
+        np.ascontiguousarray(prescribed),
+        x0,
+        1.0 / diagonal,
+        settings.cg_tolerance,
+        settings.cg_max_iterations,
+    )
+    return CgResult(x, int(iterations), float(residual), bool(converged))
 
 
 def _constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
@@ -337,18 +367,15 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
             h = min(state.time_step, remaining)
             smallest = min(smallest, h)
             if implicit:
-                matrix, b, values = evaluation.system(h)
-                diagonal = values.reshape(-1, 9)[model.pattern.diagonal][:, [0, 4, 8]].reshape(-1)
-                guess = None if state.acceleration is None else (state.acceleration * h).reshape(-1)
-                result = modified_pcg(
-                    matrix,
+                values, b = evaluation.system(h)
+                result = solve(
+                    model.pattern,
+                    values,
                     b,
-                    constraints=constraints,
-                    prescribed=prescribed,
-                    x0=guess,
-                    inverse_diagonal=1.0 / diagonal,
-                    tolerance=settings.cg_tolerance,
-                    max_iterations=settings.cg_max_iterations,
+                    constraints,
+                    prescribed,
+                    _first_guess(state, h),
+                    settings,
                 )
                 dv = result.x.reshape(-1, 3)
                 v1 = v0 + dv
@@ -381,6 +408,7 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
         state.positions, state.velocities = x1, v1
         state.contacts = held
         if implicit:
+            state.previous_acceleration = state.acceleration
             state.acceleration = dv / h
         state.time += h
         remaining -= h
@@ -389,6 +417,16 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
             state.time_step = min(settings.time_step, state.time_step * settings.step_growth)
     state.frame += 1
     return StepReport(steps, rejected, smallest, diverged, *cg)
+
+
+def _first_guess(state: State, h: float):
+    """CG's first guess for dv: the acceleration extrapolated linearly from the last two
+    implicit steps, times h (a quarter fewer iterations than the last one alone on the
+    swinging sheet); any guess is safe, CG converges from anywhere."""
+    a, before = state.acceleration, state.previous_acceleration
+    if a is None:
+        return None
+    return h * (a if before is None else 2.0 * a - before)
 
 
 def _max_norm(a: np.ndarray) -> float:

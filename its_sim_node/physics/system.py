@@ -92,6 +92,36 @@ class Scatter:
     def diagonal(self) -> np.ndarray:
         return (self.pattern.diagonal[:, None] * 9 + np.arange(9)).reshape(-1)
 
+    @functools.cached_property
+    def values_buffer(self) -> np.ndarray:
+        """The system matrix's block values, filled anew by every implicit step."""
+        return np.zeros(self.pattern.block_count * 9)
+
+    # block slots for the compiled kernels (kernels.py)
+    @functools.cached_property
+    def edge_slots(self) -> np.ndarray:
+        """(e, 4) slots of the blocks pp, qq, pq, qp of every edge."""
+        return _pair_slots(self.pattern, self._edges)
+
+    @functools.cached_property
+    def bending_spring_slots(self) -> np.ndarray:
+        return _pair_slots(self.pattern, self._hinges[:, 2:])
+
+    @functools.cached_property
+    def hinge_slots(self) -> np.ndarray:
+        """(h, 16) slot of the block of vertex pair (k, l) of every hinge at 4k + l."""
+        h = self._hinges
+        rows = np.repeat(h[:, :, None], 4, axis=2)
+        cols = np.repeat(h[:, None, :], 4, axis=1)
+        return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 16))
+
+
+def _pair_slots(pattern: BlockPattern, pairs: np.ndarray) -> np.ndarray:
+    p, q = pairs[:, 0], pairs[:, 1]
+    return np.ascontiguousarray(
+        pattern.slots(np.stack([p, q, p, q], 1), np.stack([p, q, q, p], 1)).reshape(-1, 4)
+    )
+
 
 def pair_block_values(block: np.ndarray) -> np.ndarray:
     """Values for pair_scatter from (s, 3, 3) blocks B: +B on pp and qq, -B on pq and qp."""

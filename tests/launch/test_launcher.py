@@ -7,6 +7,7 @@ import sys
 import time
 
 import psutil
+import pytest
 
 from its_sim_node.client import Client
 from its_sim_node.launcher import Launcher, ProcessSpec
@@ -14,13 +15,37 @@ from its_sim_node.launcher import Launcher, ProcessSpec
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 
 
-def _launch(scene_file, *extra):
-    return subprocess.Popen(
-        [ITS, "launch", str(scene_file), "--headless", *extra],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+@pytest.fixture
+def launched():
+    """Start `its launch`; whatever a test leaves running is stopped afterwards."""
+    started = []
+
+    def launch(scene_file, *extra):
+        process = subprocess.Popen(
+            [ITS, "launch", str(scene_file), "--headless", *extra],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        started.append(process)
+        return process
+
+    yield launch
+    for process in started:
+        _kill_tree(process)
+
+
+def _kill_tree(process):
+    try:
+        tree = [psutil.Process(process.pid), *psutil.Process(process.pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return
+    for p in tree:
+        try:
+            p.kill()
+        except psutil.NoSuchProcess:
+            pass
+    process.wait(timeout=10)
 
 
 def _children(process, timeout=10.0):
@@ -33,8 +58,8 @@ def _children(process, timeout=10.0):
     raise AssertionError("the launcher started no process")
 
 
-def test_killing_a_node_makes_the_launcher_exit_nonzero_and_name_it(scene_file):
-    launcher = _launch(scene_file)
+def test_killing_a_node_makes_the_launcher_exit_nonzero_and_name_it(scene_file, launched):
+    launcher = launched(scene_file)
     with Client("its_test_launch_probe", timeout=15.0) as client:
         client.topology()  # the sim is up
     children = _children(launcher)
@@ -46,8 +71,8 @@ def test_killing_a_node_makes_the_launcher_exit_nonzero_and_name_it(scene_file):
     assert "[sim]" in output  # its output was prefixed with its name
 
 
-def test_ctrl_c_stops_every_node_cleanly(scene_file):
-    launcher = _launch(scene_file)
+def test_ctrl_c_stops_every_node_cleanly(scene_file, launched):
+    launcher = launched(scene_file)
     with Client("its_test_launch_probe2", timeout=15.0) as client:
         client.topology()
     children = _children(launcher)
@@ -57,8 +82,8 @@ def test_ctrl_c_stops_every_node_cleanly(scene_file):
     assert not any(c.is_running() and c.status() != psutil.STATUS_ZOMBIE for c in children)
 
 
-def test_a_scripted_run_ends_when_its_duration_is_reached(scene_file):
-    launcher = _launch(scene_file, "--duration", "0.3", "--fast")
+def test_a_scripted_run_ends_when_its_duration_is_reached(scene_file, launched):
+    launcher = launched(scene_file, "--duration", "0.3", "--fast")
     output, _ = launcher.communicate(timeout=30)
     assert launcher.returncode == 0, output
     assert "duration 0.3 s reached at frame 30" in output

@@ -8,6 +8,7 @@ import sys
 import time
 
 import psutil
+import pytest
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -20,6 +21,19 @@ from its_sim_node.client import Client
 from its_sim_node.playback import resim
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
+
+
+@pytest.fixture(autouse=True)
+def _stop_leftovers():
+    """Stop every process a test started and left running (a failed assertion midway)."""
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
+    yield
+    for p in psutil.Process().children(recursive=True):
+        if p.pid not in before:
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass
 
 
 def _launch_recorded(scene_file, out, *extra):

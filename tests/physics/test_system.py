@@ -17,8 +17,8 @@ def _system(model, material, x, v, h, *, clamp=True, control=None):
     evaluation = _Evaluation(
         model, material, settings, control, x, v, jacobian=True, decompose=False
     )
-    matrix, b, _ = evaluation.system(h)
-    return matrix.toarray(), b
+    values, b = evaluation.system(h)
+    return model.pattern.matrix(values).toarray(), b
 
 
 @pytest.fixture
@@ -109,3 +109,75 @@ def test_modified_cg_reports_iterations_residual_and_nonconvergence(crushed):
     assert np.linalg.norm(b - A @ full.x) <= 1e-10 * np.linalg.norm(b) * 1.0001
     warm = modified_pcg(A, b, constraints=S, x0=full.x, tolerance=1e-10, max_iterations=1000)
     assert warm.iteration_count == 0
+
+
+@pytest.mark.parametrize("prescribed", [False, True])
+def test_compiled_pcg_equals_the_dense_constrained_solve(crushed, prescribed):
+    from its_sim_node.physics import Settings
+    from its_sim_node.physics.integrator import solve
+
+    model, x, v = crushed
+    rng = np.random.default_rng(12)
+    control = Control(np.array([0, 4, 12]), np.array([7, 1, 6], np.uint8))
+    contacts = Contacts(
+        np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]), np.array([0, 0])
+    )
+    S = _constraint_filter(control, contacts)
+    settings = Settings(cg_tolerance=1e-12, cg_max_iterations=1000)
+    evaluation = _Evaluation(
+        model,
+        Material(1e4, 1.0, 50.0, 0.1),
+        settings,
+        control,
+        x,
+        v,
+        jacobian=True,
+        decompose=False,
+    )
+    values, b = evaluation.system(0.02)
+    A = model.pattern.matrix(values).toarray()
+    z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
+    result = solve(model.pattern, values, b, S, z, rng.normal(size=(len(x), 3)), settings)
+    assert result.converged and result.residual_norm <= 1e-12
+    expected = _dense_constrained_solve(A, b, S, z)
+    np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
+def test_compiled_assembly_equals_its_numpy_twin(crushed, bending):
+    """The kernels' block values equal the scatter of every element block with bincount."""
+    from its_sim_node.physics.integrator import _helpers
+    from its_sim_node.physics.system import pair_block_values
+
+    model, x, v = crushed
+    material = Material(1e4, 1.0, 50.0, 0.1, bending)
+    evaluation = _Evaluation(
+        model, material, Settings(), Control(), x, v, jacobian=True, decompose=False
+    )
+    h = 0.02
+    values, _ = evaluation.system(h)
+    scatter, _ = _helpers(model)
+    size = model.pattern.block_count * 9
+    masses = model.masses(1.0)
+    expected = np.bincount(
+        scatter.diagonal,
+        np.repeat(masses, 9) * np.tile(np.eye(3).ravel(), len(masses)),
+        minlength=size,
+    )
+    m = evaluation.membrane
+    expected += np.bincount(
+        scatter.edges, pair_block_values(-(h * m.damping + h * h * m.stiffness)), minlength=size
+    )
+    if bending == "spring":
+        t = evaluation.spring_bending
+        expected += np.bincount(
+            scatter.bending_springs,
+            pair_block_values(-(h * t.damping + h * h * t.stiffness)),
+            minlength=size,
+        )
+    else:
+        t = evaluation.hinge_bending
+        g, c = t.gradient, h * t.damping + h * h * t.stiffness
+        blocks = c[:, None, None, None, None] * (g[:, :, None, :, None] * g[:, None, :, None, :])
+        expected += np.bincount(scatter.hinges, blocks.reshape(-1), minlength=size)
+    np.testing.assert_allclose(values, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
