@@ -25,30 +25,10 @@ FLOAT16_MAX = float(np.finfo(np.float16).max)
 
 
 @dataclasses.dataclass
-class CachedFrame:
-    """One experiment at one cached frame, unpacked. Vectors (n, 3) float64 [m], [N]; forces
-    None when the frame was received without them."""
-
-    frame: int
-    sim_time: float
-    time_step: float
-    requested_time_step: float
-    interaction_count: int
-    positions: np.ndarray
-    membrane: np.ndarray | None
-    bending: np.ndarray | None
-    total: np.ndarray | None
-    parameters: dict
-    pins: dict[int, int]
-    drag_vertex: int
-    drag_target: tuple
-    diverged: bool
-    cg_iterations: int
-
-
-@dataclasses.dataclass
-class FrameInput:
-    """What the cache takes for one experiment of one frame (float32 arrays as received)."""
+class Frame:
+    """One experiment at one frame: what the cache takes (float32 arrays as received) and what
+    it gives back unpacked (float64). Vectors (n, 3) [m], [N]; forces None when the frame came
+    without them."""
 
     frame: int
     sim_time: float
@@ -100,7 +80,7 @@ class FrameCache:
         self._meta: list[list[dict | None]] = [[None] * e for _ in range(c)]
         self._start = 0  # slot of the oldest frame
         self.count = 0
-        self._pending: dict[tuple, dict[int, FrameInput]] = {}
+        self._pending: dict[tuple, dict[int, Frame]] = {}
         self._last_key = None
 
     bytes_per_vertex_per_frame = 6 + 6 + 6
@@ -111,7 +91,7 @@ class FrameCache:
 
     # -- filling ----------------------------------------------------------------------------
 
-    def add(self, experiment: str, item: FrameInput) -> bool:
+    def add(self, experiment: str, item: Frame) -> bool:
         """Add one experiment's frame; a frame enters the ring once every experiment has
         delivered it. Returns True when a whole frame was stored."""
         index = self.experiments.index(experiment)
@@ -141,7 +121,7 @@ class FrameCache:
         self._last_key = key
         return True
 
-    def _store(self, slot: int, e: int, f: FrameInput):
+    def _store(self, slot: int, e: int, f: Frame):
         x = np.asarray(f.positions, float).reshape(-1, 3)
         lower, upper = x.min(axis=0), x.max(axis=0)
         step = np.maximum(upper - lower, 1e-12) / 65535.0
@@ -202,7 +182,7 @@ class FrameCache:
     def percent_of(self, position: int) -> float:
         return 100.0 if self.count <= 1 else 100.0 * position / (self.count - 1)
 
-    def get(self, position: int, experiment: str) -> CachedFrame:
+    def get(self, position: int, experiment: str) -> Frame:
         """One experiment of a cached frame, unpacked."""
         s = self.slot(position)
         e = self.experiments.index(experiment)
@@ -216,7 +196,7 @@ class FrameCache:
             total = membrane + bending + self._weight(meta["parameters"])
             if meta["drag_vertex"] >= 0:
                 total[meta["drag_vertex"]] += self._residual[s, e]
-        return CachedFrame(positions=x, membrane=membrane, bending=bending, total=total, **meta)
+        return Frame(positions=x, membrane=membrane, bending=bending, total=total, **meta)
 
     def frame_numbers(self) -> list[int]:
         return [self._meta[self.slot(p)][0]["frame"] for p in range(self.count)]

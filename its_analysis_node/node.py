@@ -15,28 +15,16 @@ import time
 import numpy as np
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty
 
 from its_msgs.msg import ExperimentState, ForceHistogram, MeshTopology
 from its_msgs.srv import NavigateCache, SetHistogram
-from its_sim_node import messages
+from its_sim_node import messages, ros
+from its_sim_node.ros import LATCHED, LIVE
 
 from . import histogram as hist
-from .cache import CachedFrame, FrameCache, FrameInput
+from .cache import Frame, FrameCache
 
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-LIVE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=50,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 KINDS = {
     ForceHistogram.FORCE_MEMBRANE: "membrane",
     ForceHistogram.FORCE_BENDING: "bending",
@@ -51,13 +39,13 @@ SCOPES = {ForceHistogram.SCOPE_FRAME: "frame", ForceHistogram.SCOPE_CACHE: "cach
 LIVE_PASSES = 50  # compression passes per frame once a range exists
 
 
-def frame_input(msg: ExperimentState) -> FrameInput:
+def frame_input(msg: ExperimentState) -> Frame:
     """What the cache keeps of a received state."""
     p = msg.parameters
     as_vectors = lambda field: (
         np.frombuffer(field, np.float32).reshape(-1, 3) if len(field) else None
     )
-    return FrameInput(
+    return Frame(
         frame=msg.frame,
         sim_time=msg.sim_time,
         time_step=msg.time_step,
@@ -67,18 +55,7 @@ def frame_input(msg: ExperimentState) -> FrameInput:
         membrane=as_vectors(msg.membrane_force),
         bending=as_vectors(msg.bending_force),
         total=as_vectors(msg.total_force),
-        parameters=dict(
-            membrane_stiffness=p.membrane_stiffness,
-            membrane_damping=p.membrane_damping,
-            bending_stiffness=p.bending_stiffness,
-            bending_damping=p.bending_damping,
-            bending_model=p.bending_model,
-            integrator=p.integrator,
-            requested_time_step=p.requested_time_step,
-            adaptive_time_step=p.adaptive_time_step,
-            total_mass=p.total_mass,
-            gravity=tuple(p.gravity),
-        ),
+        parameters=messages.parameters_dict(p),
         pins=dict(zip(msg.constrained_vertices, msg.constrained_dof_masks)),
         drag_vertex=msg.drag_vertex,
         drag_target=tuple(msg.drag_target),
@@ -87,7 +64,7 @@ def frame_input(msg: ExperimentState) -> FrameInput:
     )
 
 
-def view_message(name: str, index: int, f: CachedFrame, *, paused: bool) -> ExperimentState:
+def view_message(name: str, index: int, f: Frame, *, paused: bool) -> ExperimentState:
     """An ExperimentState for a cached frame, as the simulation would have sent it."""
     msg = ExperimentState(
         experiment=name,
@@ -113,17 +90,7 @@ def view_message(name: str, index: int, f: CachedFrame, *, paused: bool) -> Expe
     msg.constrained_vertices = messages.uints(pins)
     msg.constrained_dof_masks = messages.uints([f.pins[v] for v in pins], "B")
     msg.drag_vertex, msg.drag_target = f.drag_vertex, list(f.drag_target)
-    p = f.parameters
-    msg.parameters.membrane_stiffness = p["membrane_stiffness"]
-    msg.parameters.membrane_damping = p["membrane_damping"]
-    msg.parameters.bending_stiffness = p["bending_stiffness"]
-    msg.parameters.bending_damping = p["bending_damping"]
-    msg.parameters.bending_model = p["bending_model"]
-    msg.parameters.integrator = p["integrator"]
-    msg.parameters.requested_time_step = p["requested_time_step"]
-    msg.parameters.adaptive_time_step = p["adaptive_time_step"]
-    msg.parameters.total_mass = p["total_mass"]
-    msg.parameters.gravity = list(p["gravity"])
+    msg.parameters = messages.parameters_from_dict(f.parameters)
     return msg
 
 
@@ -506,14 +473,5 @@ def main(argv=None) -> int:
             rclpy.try_shutdown()
             return 2
         node.get_logger().info(f"filled the cache from {args.source}: {count} frames")
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    ros.spin(node)
     return 0

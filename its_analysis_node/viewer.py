@@ -16,7 +16,8 @@ from std_msgs.msg import Empty
 
 from its_msgs.msg import Collider, ColliderArray, ExperimentState, ForceHistogram, MeshTopology
 
-from .node import LATCHED, LIVE
+from its_sim_node import messages, ros
+from its_sim_node.ros import LATCHED, LIVE
 from .rerun_view import RerunView, blueprint
 
 FORCE_FIELDS = {
@@ -117,18 +118,7 @@ class ViewerNode(Node):
             drag=drag,
             time_step=msg.time_step,
             requested_time_step=msg.requested_time_step,
-            parameters=dict(
-                membrane_stiffness=p.membrane_stiffness,
-                membrane_damping=p.membrane_damping,
-                bending_stiffness=p.bending_stiffness,
-                bending_damping=p.bending_damping,
-                bending_model=p.bending_model,
-                integrator=p.integrator,
-                requested_time_step=p.requested_time_step,
-                adaptive_time_step=p.adaptive_time_step,
-                total_mass=p.total_mass,
-                gravity=list(p.gravity),
-            ),
+            parameters=messages.parameters_dict(p),
             status=status,
         )
         self.frames_logged += 1
@@ -186,16 +176,9 @@ def main(argv=None) -> int:
 
     rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
     node = ViewerNode(view, on_topology=send_blueprint)
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        executor.spin()
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
+        ros.spin(node)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
         rec.flush()
         rec.disconnect()
     print(f"its view: logged {node.frames_logged} frames", file=sys.stderr)

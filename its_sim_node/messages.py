@@ -59,6 +59,27 @@ def parameters_message(material: Material, settings: Settings) -> ExperimentPara
     )
 
 
+def parameters_from_dict(values: dict) -> ExperimentParameters:
+    """The inverse of parameters_dict."""
+    return ExperimentParameters(**{**values, "gravity": list(values["gravity"])})
+
+
+def parameters_dict(p: ExperimentParameters) -> dict:
+    """An ExperimentParameters message as a plain dict (the cache and the Rerun panel)."""
+    return dict(
+        membrane_stiffness=p.membrane_stiffness,
+        membrane_damping=p.membrane_damping,
+        bending_stiffness=p.bending_stiffness,
+        bending_damping=p.bending_damping,
+        bending_model=p.bending_model,
+        integrator=p.integrator,
+        requested_time_step=p.requested_time_step,
+        adaptive_time_step=p.adaptive_time_step,
+        total_mass=p.total_mass,
+        gravity=tuple(p.gravity),
+    )
+
+
 def state_message(
     *,
     name: str,

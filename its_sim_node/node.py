@@ -23,46 +23,19 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 
 from its_msgs.msg import ColliderArray, ExperimentState, Interaction, MeshTopology
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 
-from . import control, messages
+from . import control, messages, ros
+from .ros import INTERACTIONS, LATCHED, STATES
 from .physics import ControlError, Material, MeshError, ParameterError, Settings, Sphere
 from .scene import SceneError, build_simulation, format_dof, load_scene
 
 NODE_NAME = "its_sim"
 READY_TOPIC = "/its/ready"
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-STREAM = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=50,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-# Interactions: latched deep enough that a recorder joining late still gets the session's.
-INTERACTIONS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-# States: the last frames stay available to late subscribers that ask for transient_local
-# (`its status` while paused); those that want only new frames subscribe volatile.
-STATES = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 FORCE_MODES = control.FORCE_MODES
 _BIG = sys.float_info.max
 
@@ -721,15 +694,5 @@ def main(argv=None) -> int:
         print(f"its sim: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not node.finished:
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    ros.spin(node, done=lambda: node.finished)
     return 0

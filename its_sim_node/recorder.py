@@ -25,6 +25,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
+from . import ros
 from .bag import BagWriter, RecordingError, qos_dict
 
 RECORDED_PREFIXES = ("/its/",)
@@ -195,17 +196,9 @@ def main(argv=None) -> int:
         return 2
     rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
     node = RecorderNode(writer)
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        while rclpy.ok() and not node.failed:
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
+        ros.spin(node, done=lambda: node.failed)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
         try:
             writer.close()
         except RecordingError as error:

@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 
 from its_msgs.srv import Seek
 
-from . import bag
+from . import bag, ros
 from .recorder import message_class
 
 
@@ -188,18 +188,7 @@ def main(argv=None) -> int:
         print(f"its replay: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        node.hold(args.delay)
-        while rclpy.ok() and not node.finished:
-            executor.spin_once(timeout_sec=0.01)
-        time.sleep(0.2)  # let reliable deliveries of the last messages complete
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    node.hold(args.delay)
+    ros.spin(node, done=lambda: node.finished, period=0.01, linger=0.2)
     print(f"its replay: published {node.published} messages", file=sys.stderr)
     return 0

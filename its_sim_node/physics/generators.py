@@ -39,6 +39,21 @@ def _grid_triangles(rows: int, columns: int, diagonal: str) -> np.ndarray:
     return np.where(use_right[:, None, None], right, left).reshape(-1, 3)
 
 
+def _staggered_rings(rings: int, per_ring: int) -> np.ndarray:
+    """Triangles between consecutive closed rings of `per_ring` vertices (vertex ring*per_ring
+    + m), odd rings turned half a step forward."""
+    triangles = []
+    for ring in range(rings - 1):
+        a = ring * per_ring + np.arange(per_ring)
+        a1 = ring * per_ring + (np.arange(per_ring) + 1) % per_ring
+        b, b1 = a + per_ring, a1 + per_ring
+        if ring % 2 == 0:  # the next ring is shifted forward by half a step
+            triangles += [np.column_stack([a, a1, b]), np.column_stack([b, a1, b1])]
+        else:
+            triangles += [np.column_stack([a, b1, b]), np.column_stack([a, a1, b1])]
+    return np.concatenate(triangles)
+
+
 def _checked(mesh: Mesh) -> Mesh:
     validate(mesh)
     return mesh
@@ -106,19 +121,11 @@ def cylinder(
             (radius * np.sin(phi)).ravel(),
         ]
     )
-    triangles = []
-    for ring in range(along - 1):
-        a = ring * around + np.arange(around)
-        a1 = ring * around + (np.arange(around) + 1) % around
-        b, b1 = a + around, a1 + around
-        if ring % 2 == 0:  # next ring shifted forward by half a step
-            triangles += [np.column_stack([a, a1, b]), np.column_stack([b, a1, b1])]
-        else:
-            triangles += [np.column_stack([a, b1, b]), np.column_stack([a, a1, b1])]
+    triangles = _staggered_rings(along, around)
     return _checked(
         Mesh(
             positions,
-            np.concatenate(triangles),
+            triangles,
             source=f"cylinder(radius={radius}, length={length}, around={around}, along={along})",
         )
     )
@@ -237,19 +244,11 @@ def half_torus(
     positions = np.column_stack(
         [(rho * np.cos(phi)).ravel(), (r * np.sin(psi)).ravel(), (rho * np.sin(phi)).ravel()]
     )
-    triangles = []
-    for ring in range(nu - 1):
-        a = ring * nv + np.arange(nv)
-        a1 = ring * nv + (np.arange(nv) + 1) % nv
-        b, b1 = a + nv, a1 + nv
-        if ring % 2 == 0:
-            triangles += [np.column_stack([a, a1, b]), np.column_stack([b, a1, b1])]
-        else:
-            triangles += [np.column_stack([a, b1, b]), np.column_stack([a, a1, b1])]
+    triangles = _staggered_rings(nu, nv)
     return _checked(
         Mesh(
             positions,
-            np.concatenate(triangles),
+            triangles,
             source=f"half_torus(major_radius={R}, minor_radius={r}, "
             f"around_major={nu}, around_minor={nv})",
         )

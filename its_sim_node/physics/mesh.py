@@ -308,7 +308,7 @@ class Topology:
         first, second = order[pair], order[pair + 1]
         hinge_edges = edges[edge_of_side[first]]
         hinges = np.column_stack([hinge_edges, corner[first], corner[second]])
-        return cls(_frozen(edges.astype(np.int64)), _frozen(hinges.astype(np.int64)))
+        return cls(frozen(edges.astype(np.int64)), frozen(hinges.astype(np.int64)))
 
     @property
     def edge_count(self) -> int:
@@ -319,7 +319,8 @@ class Topology:
         return len(self.hinges)
 
 
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
+def frozen(a) -> np.ndarray:
+    """A read-only copy of a (static model data)."""
+    a = np.array(a)
     a.flags.writeable = False
     return a

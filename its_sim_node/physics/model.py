@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .forces import hinge_geometry
-from .mesh import Mesh, Topology, triangle_areas, validate
+from .mesh import Mesh, Topology, frozen, triangle_areas, validate
 from .system import BlockPattern
 
 BENDING_MODELS = ("spring", "discrete_shells")
@@ -189,12 +189,6 @@ class Bounds:
         object.__setattr__(self, "upper", upper)
 
 
-def _frozen(a) -> np.ndarray:
-    a = np.array(a)
-    a.flags.writeable = False
-    return a
-
-
 @dataclasses.dataclass(frozen=True, eq=False)  # identity equality: holds arrays
 class Model:
     """Everything about a mesh that does not change while it is simulated.
@@ -240,17 +234,17 @@ class Model:
         rest_angle = hinge_geometry(x, hinges).angle if len(hinges) else np.zeros(0)
         pattern = BlockPattern(len(x), np.concatenate([edges, hinges[:, 2:]]))
         return cls(
-            _frozen(x),
-            _frozen(t),
+            frozen(x),
+            frozen(t),
             tuple(mesh.color),
             mesh.source,
-            _frozen(vertex_area / vertex_area.sum()),
+            frozen(vertex_area / vertex_area.sum()),
             edges,
-            _frozen(edge_rest),
+            frozen(edge_rest),
             hinges,
-            _frozen(rest_angle),
-            _frozen(weight),
-            _frozen(np.linalg.norm(x[a] - x[b], axis=1)),
+            frozen(rest_angle),
+            frozen(weight),
+            frozen(np.linalg.norm(x[a] - x[b], axis=1)),
             pattern,
         )
 

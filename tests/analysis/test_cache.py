@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from its_analysis_node.cache import FrameCache, FrameInput
+from its_analysis_node.cache import Frame, FrameCache
 
 PARAMETERS = dict(
     membrane_stiffness=1e4,
@@ -27,7 +27,7 @@ def _frame(frame, n=50, *, rng, drag=-1):
     total = membrane + bending + (2.0 * fraction)[:, None] * np.array([0, 0, -9.81])
     if drag >= 0:
         total[drag] += [0.0, 3.0, 1.0]
-    return FrameInput(
+    return Frame(
         frame=frame,
         sim_time=frame * 0.01,
         time_step=0.01,
