@@ -4,19 +4,7 @@ import numpy as np
 import pytest
 
 from its_analysis_node.cache import Frame, FrameCache
-
-PARAMETERS = dict(
-    membrane_stiffness=1e4,
-    membrane_damping=1.0,
-    bending_stiffness=1.0,
-    bending_damping=0.1,
-    bending_model="spring",
-    integrator="implicit",
-    requested_time_step=0.01,
-    adaptive_time_step=True,
-    total_mass=2.0,
-    gravity=(0.0, 0.0, -9.81),
-)
+from layering import PARAMETERS, run_without_ros
 
 
 def _frame(frame, n=50, *, rng, drag=-1):
@@ -123,19 +111,9 @@ def test_memory_bound_lowers_the_capacity():
 
 
 def test_histograms_and_cache_import_nothing_from_ros_mcap_or_rerun():
-    import subprocess
-    import sys
-
-    code = """
-import sys
-class Block:
-    def find_spec(self, name, path=None, target=None):
-        if name.split('.')[0] in ('rclpy', 'rerun', 'mcap', 'its_msgs'):
-            raise ImportError('blocked: ' + name)
-sys.meta_path.insert(0, Block())
-import numpy as np
-from its_analysis_node import cache, histogram
-histogram.compress(np.arange(10.0), 0.0, 9.0, 4)
-cache.FrameCache(3, ['a'], np.full(3, 1 / 3), capacity=2)
-"""
-    subprocess.run([sys.executable, "-c", code], check=True)
+    run_without_ros(
+        "import numpy as np\n"
+        "from its_analysis_node import cache, histogram\n"
+        "histogram.compress(np.arange(10.0), 0.0, 9.0, 4)\n"
+        "cache.FrameCache(3, ['a'], np.full(3, 1 / 3), capacity=2)\n"
+    )

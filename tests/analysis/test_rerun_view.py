@@ -7,19 +7,7 @@ from rerun.chunk import RrdReader
 from its_analysis_node.rerun_view import RerunView, blueprint
 from its_sim_node.physics import generators
 from its_sim_node.physics.mesh import Topology
-
-PARAMETERS = dict(
-    membrane_stiffness=1e4,
-    membrane_damping=1.0,
-    bending_stiffness=1.0,
-    bending_damping=0.1,
-    bending_model="spring",
-    integrator="implicit",
-    requested_time_step=0.01,
-    adaptive_time_step=True,
-    total_mass=2.0,
-    gravity=(0.0, 0.0, -9.81),
-)
+from layering import PARAMETERS
 
 
 def test_view_logs_meshes_colours_arrows_histograms_time_steps_and_parameters(tmp_path):

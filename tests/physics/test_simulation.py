@@ -1,9 +1,6 @@
 """Experiments stepped together: contacts, drag, pins, adaptive steps, parameter changes,
 determinism, the work skipped when a scene does not need it, and errors for bad requests."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -22,6 +19,7 @@ from its_sim_node.physics import contacts as contact_module
 from its_sim_node.physics import forces as forces_module
 from its_sim_node.physics import integrator as integrator_module
 from its_sim_node.physics.contacts import penetration_depth
+from layering import run_without_ros
 
 SOFT = Material(
     membrane_stiffness=2e3, membrane_damping=1.0, bending_stiffness=0.05, bending_damping=0.01
@@ -305,16 +303,9 @@ def test_bad_requests_raise_clear_errors_and_change_nothing(call, error, message
 
 
 def test_physics_core_imports_nothing_from_ros_mcap_or_rerun():
-    code = """
-import sys
-class Block:
-    def find_spec(self, name, path=None, target=None):
-        if name.split('.')[0] in ('rclpy', 'rerun', 'mcap', 'its_msgs'):
-            raise ImportError('blocked: ' + name)
-sys.meta_path.insert(0, Block())
-import its_sim_node.physics
-from its_sim_node.physics import generators, Simulation, Material
-sim = Simulation(generators.sheet(columns=4), {'a': Material()})
-sim.step()
-"""
-    subprocess.run([sys.executable, "-c", code], check=True)
+    run_without_ros(
+        "import its_sim_node.physics\n"
+        "from its_sim_node.physics import generators, Simulation, Material\n"
+        "sim = Simulation(generators.sheet(columns=4), {'a': Material()})\n"
+        "sim.step()\n"
+    )
