@@ -168,3 +168,19 @@ def spring_energy(x, pairs, rest_length, stiffness) -> float:
     """Total elastic energy sum k/2 (l - L)^2 of springs [J]."""
     length = _norm(x[pairs[:, 0]] - x[pairs[:, 1]])
     return float(np.sum(0.5 * stiffness * (length - rest_length) ** 2))
+
+
+def shell_stiffness_equivalent_to_springs(x, hinges, spring_stiffness: float) -> np.ndarray:
+    """Per hinge, the Discrete Shells k_b [N m] whose energy near the present angle equals the
+    thesis's bending spring of constant k_s [N/m] (both scaled by the same |e|/h_e):
+    1/2 k_s (dl/dtheta)^2 dtheta^2 = k_b dtheta^2, so k_b = 1/2 k_s (dl/dtheta)^2, with l the
+    distance of the opposite vertices. Near flat dl/dtheta -> 0: the springs' weakness (thesis
+    Fig. 4) in numbers."""
+    i, j, a, b = hinges.T
+    e = x[j] - x[i]
+    e = e / _norm(e)[:, None]
+    turn = np.cross(e, x[b] - x[i])  # moving b about the edge changes theta alone
+    ab = x[b] - x[a]
+    dl = _dot(ab / _norm(ab)[:, None], turn)
+    dtheta = _dot(hinge_geometry(x, hinges).gradient[:, 3], turn)
+    return 0.5 * spring_stiffness * (dl / dtheta) ** 2
