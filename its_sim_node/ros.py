@@ -23,9 +23,11 @@ LATCHED = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
 INTERACTIONS = _reliable(1000, DurabilityPolicy.TRANSIENT_LOCAL)
 # States: the last frames stay available to late subscribers that ask for transient_local
 # (`its status` while paused); those that want only new frames subscribe volatile (LIVE).
-STATES = _reliable(10, DurabilityPolicy.TRANSIENT_LOCAL)
+# 50 deep: a reader that stalls for up to 50 frames (a recorder compressing a chunk on a busy
+# machine) catches up instead of losing them.
+STATES = _reliable(50, DurabilityPolicy.TRANSIENT_LOCAL)
 # New frames only: the analysis node's inputs and outputs, and the viewer's.
-LIVE = _reliable(50, DurabilityPolicy.VOLATILE)
+LIVE = _reliable(100, DurabilityPolicy.VOLATILE)
 
 
 def spin(node, *, done=lambda: False, period: float = 0.1, linger: float = 0.0) -> None:
