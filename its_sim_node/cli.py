@@ -7,6 +7,7 @@ Every subcommand has --help. Errors are one line on stderr and a non-zero exit c
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import sys
 
@@ -226,7 +227,17 @@ def _launch_specs(args) -> list:
         scene = str(resolve_path(args.scene))
     except SceneError as error:
         raise UsageError(str(error)) from None
-    rerun = getattr(args, "rerun", None) or ([] if args.headless else ["spawn"])
+    rerun = getattr(args, "rerun", None)
+    if rerun is None and not args.headless:
+        if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+            rerun = ["spawn"]
+        else:
+            print(
+                "its launch: no display, so no Rerun viewer; --rerun save FILE.rrd or "
+                "--rerun serve show the session elsewhere",
+                file=sys.stderr,
+            )
+    rerun = rerun or []
     if rerun:
         if (
             rerun[0] not in ("spawn", "save", "serve")
