@@ -15,7 +15,7 @@ MSGS_SOURCES := its_msgs/CMakeLists.txt its_msgs/package.xml \
 DEMO_OUT := out/demo
 PY_SOURCES := its_sim_node its_analysis_node tests benchmarks
 
-.PHONY: setup test demo clean FORCE
+.PHONY: setup test demo bench clean FORCE
 .DEFAULT_GOAL := test
 
 # Rewritten only when the dependency lists change; its date then triggers the reinstall.
@@ -42,6 +42,11 @@ test: setup
 
 demo: setup
 	$(VENV)/bin/its demo --out $(DEMO_OUT)
+
+# Performance measurements, pinned to one core; tables and plots go to docs/benchmarks/.
+bench: setup
+	@$(PY) -m pip install -q -c constraints.txt '.[bench]'
+	cd benchmarks && taskset -c 0 ../$(PY) run.py
 
 clean:
 	rm -rf $(VENV) build out

@@ -1,0 +1,236 @@
+"""`make bench`: the performance measurements, written to docs/benchmarks/ (tables and a plot).
+
+1. Scaling: implicit and explicit step time of the swinging sheet against vertex count, split
+   into forces and Jacobians, assembly, CG, and contacts, with CG iterations per step.
+2. Features: the step time with colliders, bending, force decomposition and adaptive stepping
+   each on and off (41 x 41).
+3. Several experiments: four experiments of a 41 x 41 sheet against one.
+Run pinned to one core (the Makefile uses taskset -c 0): unpinned runs vary by 15-25 % here.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import platform
+import sys
+import time
+
+import numpy as np
+
+from its_sim_node.physics import Bounds, Sphere
+from its_sim_node.physics import contacts as contact
+from its_sim_node.physics.integrator import (
+    Environment,
+    _constraint_filter,
+    _Evaluation,
+    _first_guess,
+    solve,
+)
+from scenes import swinging_sheet
+
+OUT = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
+
+
+def progress(text: str):
+    print(text, file=sys.stderr, flush=True)
+
+
+def phases(n: int, steps: int) -> dict:
+    """Mean time per implicit step of each phase [ms], measured by running the step's parts
+    in the step's order (the integrator's advance does exactly these)."""
+    sim = swinging_sheet(n)
+    for _ in range(5):
+        sim.step()
+    e = sim.experiments[0]
+    totals = dict(forces=0.0, assembly=0.0, cg=0.0, contacts=0.0)
+    iterations = 0
+    environment = Environment(
+        (Sphere("s", (0.5, 0.5, -5.0), 0.1),), Bounds((-9, -9, -9), (9, 9, 9))
+    )
+    h = sim.settings.time_step
+    for _ in range(steps):
+        state, control = e.state, sim.control(0)
+        t0 = time.perf_counter()
+        evaluation = _Evaluation(
+            sim.model,
+            e.material,
+            sim.settings,
+            control,
+            state.positions,
+            state.velocities,
+            jacobian=True,
+            decompose=False,
+        )
+        t1 = time.perf_counter()
+        values, b = evaluation.system(h)
+        t2 = time.perf_counter()
+        constraints = _constraint_filter(control, state.contacts)
+        prescribed = constraints.removed(-state.velocities).reshape(-1)
+        guess = _first_guess(state, h)
+        result = solve(sim.model.pattern, values, b, constraints, prescribed, guess, sim.settings)
+        t3 = time.perf_counter()
+        x1 = state.positions + h * (state.velocities + result.x.reshape(-1, 3))
+        contact.resolve(
+            x1.copy(),
+            state.velocities.copy(),
+            state.contacts,
+            environment.colliders,
+            environment.bounds,
+        )
+        t4 = time.perf_counter()
+        sim.step()  # the real step, to move on
+        totals["forces"] += t1 - t0
+        totals["assembly"] += t2 - t1
+        totals["cg"] += t3 - t2
+        totals["contacts"] += t4 - t3
+        iterations += result.iteration_count
+    out = {k: 1e3 * v / steps for k, v in totals.items()}
+    out["iterations"] = iterations / steps
+    return out
+
+
+def step_time(make, steps: int) -> float:
+    """Mean wall time of Simulation.step() [ms] after a warm-up."""
+    sim = make()
+    for _ in range(5):
+        sim.step()
+    start = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    return 1e3 * (time.perf_counter() - start) / steps
+
+
+def main() -> int:
+    OUT.mkdir(parents=True, exist_ok=True)
+    python = platform.python_version()
+    machine = f"{platform.processor() or platform.machine()}, {_cpu()}, python {python}"
+    lines = [
+        "# Benchmarks",
+        "",
+        f"Machine: {machine}; one core (`taskset -c 0`).",
+        "",
+        "Scene: 1 m x 1 m sheet, N x N vertices, corners pinned, 1 kg, g = 9.81 m/s^2, "
+        "no damping, dt = 1 ms, membrane 6.7e3 N/m per edge, Discrete Shells "
+        "k_b = D/6 with D = 8.3e-4 N m, CG tolerance 1e-6.",
+        "",
+    ]
+    sizes = [11, 21, 41, 81, 101]
+    rows = []
+    lines += [
+        "## Scaling (implicit)",
+        "",
+        "| N x N | vertices | step [ms] | forces+Jacobians | assembly | CG | contacts "
+        "| CG iterations | explicit step [ms] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for n in sizes:
+        progress(f"bench: scaling {n} x {n}")
+        steps = max(10, 3000 // n)
+        total = step_time(lambda n=n: swinging_sheet(n), steps)
+        part = phases(n, max(5, steps // 2))
+        explicit = step_time(
+            lambda n=n: swinging_sheet(n, integrator="explicit", time_step=1e-5), steps
+        )
+        rows.append((n * n, total, explicit))
+        lines.append(
+            f"| {n} x {n} | {n * n} | {total:.2f} | {part['forces']:.2f} | "
+            f"{part['assembly']:.2f} | {part['cg']:.2f} | {part['contacts']:.2f} | "
+            f"{part['iterations']:.1f} | {explicit:.3f} |"
+        )
+    lines += [
+        "",
+        "Contacts: one sphere collider and world bounds resolved on the step's result "
+        "(the scene itself has none, so its steps skip them).",
+        "",
+    ]
+
+    progress("bench: features at 41 x 41")
+    base = step_time(lambda: swinging_sheet(41), 150)
+    lines += [
+        "## What each feature costs (41 x 41)",
+        "",
+        "| configuration | step [ms] | vs the plain scene |",
+        "|---|---|---|",
+        f"| plain scene (no colliders, bending on, no decomposition, fixed step) | {base:.2f} | |",
+    ]
+
+    def with_colliders():
+        sim = swinging_sheet(41)
+        sim.colliders = (Sphere("far", (0.5, 0.5, -5.0), 0.1),)
+        return sim
+
+    def decomposing():
+        sim = swinging_sheet(41)
+        original = sim.step
+
+        def step():
+            reports = original()
+            sim.forces(0)
+            return reports
+
+        sim.step = step
+        return sim
+
+    for name, make in [
+        ("a sphere collider (never touched)", with_colliders),
+        ("no bending", lambda: swinging_sheet(41, bending=False)),
+        ("force decomposition every step", decomposing),
+        ("adaptive step on", lambda: swinging_sheet(41, adaptive=True)),
+    ]:
+        t = step_time(make, 150)
+        lines.append(f"| {name} | {t:.2f} | {100 * (t - base) / base:+.1f} % |")
+
+    progress("bench: four experiments at 41 x 41")
+    four = step_time(lambda: swinging_sheet(41, experiments=4), 60)
+    lines += [
+        "",
+        "## Several experiments (41 x 41)",
+        "",
+        f"One experiment: {base:.2f} ms per frame; four: {four:.2f} ms ({four / base:.2f} x).",
+        "",
+    ]
+    _plot(rows)
+    lines += ["![step time against vertex count](scaling.png)", ""]
+    (OUT / "README.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+def _cpu() -> str:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
+def _plot(rows):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    vertices, implicit, explicit = (np.array(c, float) for c in zip(*rows))
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    ax.loglog(vertices, implicit, "o-", label="implicit step (dt = 1 ms)")
+    ax.loglog(vertices, explicit, "s-", label="explicit step (dt = 10 us)")
+    ax.loglog(
+        vertices,
+        implicit[0] * vertices / vertices[0],
+        ":",
+        color="gray",
+        label="linear in vertices",
+    )
+    ax.set_xlabel("vertices")
+    ax.set_ylabel("wall time per step [ms]")
+    ax.set_title("Swinging sheet, one core")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(OUT / "scaling.png")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
