@@ -45,7 +45,7 @@ demo: setup
 
 # Performance measurements, pinned to one core; tables and plots go to docs/benchmarks/.
 bench: setup
-	@$(PY) -m pip install -q -c constraints.txt '.[bench]'
+	@$(PY) -m pip install -q -c constraints.txt -e '.[bench]'  # editable, like setup
 	cd benchmarks && taskset -c 0 ../$(PY) run.py
 
 clean:

@@ -22,7 +22,14 @@ def main(n: int = 101):
     for _ in range(3):
         sim.step()
     step, _ = timed(sim.step, 10)
-    forces_time, forces = timed(lambda: sim.forces(0), 20)
+
+    def step_and_forces():
+        sim.step()
+        return sim.forces(0)
+
+    # the decomposition's evaluation is kept for the next step, so what it adds is this:
+    both, forces = timed(step_and_forces, 10)
+    forces_time = both - step
     e = sim.experiments[0]
 
     def build():
@@ -45,7 +52,7 @@ def main(n: int = 101):
     print(
         f"| {n * n} vertices | step {1e3 * step:.1f} ms | message build {1e3 * build_time:.2f} ms "
         f"| serialize {1e3 * serialize_time:.2f} ms ({len(data) / 1e3:.0f} kB) "
-        f"| publish/step {100 * publish / step:.1f} % | force decomposition "
+        f"| publish/step {100 * publish / step:.1f} % | force decomposition adds "
         f"{1e3 * forces_time:.1f} ms ({100 * forces_time / step:.1f} % of the step) |"
     )
 

@@ -42,6 +42,8 @@ class State:
     acceleration: np.ndarray | None = None
     previous_acceleration: np.ndarray | None = None
     frame: int = 0
+    # the evaluation force_breakdown made at this state, for the next step (never copied)
+    kept_evaluation: tuple | None = dataclasses.field(default=None, repr=False, compare=False)
 
     @classmethod
     def at_rest(cls, model: Model, settings: Settings) -> "State":
@@ -57,6 +59,7 @@ class State:
             previous_acceleration=None
             if self.previous_acceleration is None
             else self.previous_acceleration.copy(),
+            kept_evaluation=None,
         )
 
 
@@ -309,17 +312,26 @@ def _constraint_filter(control: Control, contacts: contact.Contacts) -> Constrai
 def force_breakdown(
     model: Model, material: Material, settings: Settings, control: Control, state: State
 ) -> ForceBreakdown:
-    """Membrane, bending and total force on every vertex at the state (no Jacobians)."""
-    return _Evaluation(
+    """Membrane, bending and total force on every vertex at the state.
+
+    For the implicit integrator the evaluation includes the Jacobians and is kept with the
+    state: the next step starts from exactly this state and these inputs and takes it instead
+    of evaluating them again (what a published frame's forces would otherwise cost twice)."""
+    implicit = settings.integrator == "implicit"
+    evaluation = _Evaluation(
         model,
         material,
         settings,
         control,
         state.positions,
         state.velocities,
-        jacobian=False,
+        jacobian=implicit,
         decompose=True,
-    ).breakdown
+    )
+    if implicit:
+        key = (state.positions, state.velocities, model, material, settings, control)
+        state.kept_evaluation = (key, evaluation)
+    return evaluation.breakdown
 
 
 def advance(
@@ -357,7 +369,7 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
     while remaining > 1e-12 * settings.time_step:
         x0, v0 = state.positions, state.velocities
         implicit = settings.integrator == "implicit"
-        evaluation = _Evaluation(
+        evaluation = _reuse(state, model, material, settings, control) or _Evaluation(
             model, material, settings, control, x0, v0, jacobian=implicit, decompose=False
         )
         held = contact.release(state.contacts, evaluation.force, settings.contact_release_force)
@@ -417,6 +429,33 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
             state.time_step = min(settings.time_step, state.time_step * settings.step_growth)
     state.frame += 1
     return StepReport(steps, rejected, smallest, diverged, *cg)
+
+
+def _reuse(state: State, model, material, settings, control) -> "_Evaluation | None":
+    """The evaluation force_breakdown kept, if it was made of exactly these inputs."""
+    kept, state.kept_evaluation = state.kept_evaluation, None
+    if kept is None:
+        return None
+    key, evaluation = kept
+    same = (
+        key[0] is state.positions
+        and key[1] is state.velocities
+        and key[2] is model
+        and key[3] == material
+        and key[4] == settings
+        and _same_control(key[5], control)
+    )
+    return evaluation if same and evaluation.jacobian else None
+
+
+def _same_control(a: Control, b: Control) -> bool:
+    return (
+        np.array_equal(a.constrained, b.constrained)
+        and np.array_equal(a.masks, b.masks)
+        and a.drag_vertex == b.drag_vertex
+        and tuple(a.drag_target) == tuple(b.drag_target)
+        and a.drag_stiffness == b.drag_stiffness
+    )
 
 
 def _first_guess(state: State, h: float):

@@ -309,3 +309,23 @@ def test_physics_core_imports_nothing_from_ros_mcap_or_rerun():
         "sim = Simulation(generators.sheet(columns=4), {'a': Material()})\n"
         "sim.step()\n"
     )
+
+
+def test_asking_for_forces_changes_nothing_bit_for_bit():
+    """forces() keeps its evaluation for the next step; that step must equal one that
+    evaluated anew, also when a parameter or a pin changed in between."""
+    plain, observed = _sheet(), _sheet()
+    for frame in range(30):
+        if frame == 10:
+            for sim in (plain, observed):
+                sim.set_material("shells", membrane_stiffness=3e3)
+        if frame == 20:
+            for sim in (plain, observed):
+                sim.pin(7)
+        plain.step()
+        observed.step()
+        observed.forces(0)  # kept for the next step, which may see a change first
+        observed.forces("springs")
+    for a, b in zip(plain.experiments, observed.experiments):
+        np.testing.assert_array_equal(a.state.positions, b.state.positions)
+        np.testing.assert_array_equal(a.state.velocities, b.state.velocities)
