@@ -46,21 +46,28 @@ def fixed(values: np.ndarray, minimum: float, maximum: float, segment_count: int
     return Histogram(minimum + width * np.arange(segment_count + 1), counts, segment)
 
 
-def equalized(values: np.ndarray, segment_count: int) -> Histogram:
+def equalized(values: np.ndarray, segment_count: int, *, of: np.ndarray | None = None) -> Histogram:
     """The discrete cumulative mapping of Fig. 6: a value D_A goes to level
     floor(D_M * n_k / N) (capped at D_M - 1), where n_k counts the values <= D_A and N all of
-    them; segments hold about N / D_M values each and their widths differ."""
+    them; segments hold about N / D_M values each and their widths differ.
+
+    of: map these values instead (the vertices of one frame against the values of the whole
+    scope); the boundaries and counts stay those of `values`."""
     values = np.asarray(values, float)
     n = len(values)
     if n == 0:
-        return fixed(values, 0.0, 1.0, segment_count)
+        return fixed(values if of is None else of, 0.0, 1.0, segment_count)
     ordered = np.sort(values)
-    at_or_below = np.searchsorted(ordered, values, side="right")  # n_k
-    segment = np.minimum((segment_count * at_or_below) // n, segment_count - 1).astype(np.int64)
+
+    def level(v):
+        at_or_below = np.searchsorted(ordered, v, side="right")  # n_k
+        return np.minimum((segment_count * at_or_below) // n, segment_count - 1).astype(np.int64)
+
+    segment = level(values)
     counts = np.bincount(segment, minlength=segment_count)
     # level k holds the values of rank k N / D_M .. (k + 1) N / D_M: its bounds are those quantiles
     quantiles = np.quantile(ordered, np.linspace(0.0, 1.0, segment_count + 1))
-    return Histogram(quantiles, counts, segment)
+    return Histogram(quantiles, counts, segment if of is None else level(np.asarray(of, float)))
 
 
 @dataclasses.dataclass

@@ -243,17 +243,11 @@ class AnalysisNode(Node):
         if s.scope == ForceHistogram.SCOPE_CACHE:
             reference = self._cache_values(key)
         elif s.all_experiments:
-            reference = self._frame_values_all(values, name)
+            reference = self._frame_values_all(values)
         else:
             reference = values
         if mode == "equalized":
-            sorted_reference = np.sort(reference)
-            full = hist.equalized(reference, s.segment_count)
-            n_k = np.searchsorted(sorted_reference, values, side="right")
-            segment = np.minimum(
-                (s.segment_count * n_k) // max(len(reference), 1), s.segment_count - 1
-            )
-            return hist.Histogram(full.boundaries, full.counts, segment)
+            return hist.equalized(reference, s.segment_count, of=values)
         if mode == "compressed" or s.ranges.get(key) is None:
             range_ = s.ranges.get(key)
             if range_ is None:
@@ -273,7 +267,7 @@ class AnalysisNode(Node):
         mine = hist.fixed(values, *s.ranges[key], s.segment_count)
         return hist.Histogram(full.boundaries, full.counts, mine.segment)
 
-    def _frame_values_all(self, values, name):
+    def _frame_values_all(self, values):
         """This frame's values of every experiment (the newest cached frame for the others)."""
         if self.cache.count == 0:
             return values
@@ -290,9 +284,9 @@ class AnalysisNode(Node):
         """All cached (or recorded, with --from) values of the force kind; recomputed at most
         once a second as the cache grows."""
         kind = KINDS[self.settings.force]
-        token = (kind, key, self.cache.count)
+        count = self.cache.count
         held = self._cache_scope.get((kind, key))
-        if held is not None and (held[0] == self.cache.count or time.monotonic() - held[1] < 1.0):
+        if held is not None and (held[0] == count or time.monotonic() - held[1] < 1.0):
             return held[2]
         names = None if key == "*" else [key]
         if self.source is not None:
@@ -301,7 +295,7 @@ class AnalysisNode(Node):
             values = recorded_magnitudes(self.source, kind, None if names is None else tuple(names))
         else:
             values = self.cache.magnitudes(kind, names)
-        self._cache_scope[(kind, key)] = (token[2], time.monotonic(), values)
+        self._cache_scope[(kind, key)] = (count, time.monotonic(), values)
         return values
 
     # -- services ---------------------------------------------------------------------------

@@ -169,7 +169,12 @@ class _Evaluation:
 
     def __init__(self, model, material, settings, control, x, v, *, jacobian, decompose):
         scatter, incidence = _helpers(model)
-        self.model, self.scatter, self.jacobian = model, scatter, jacobian
+        self.model, self.scatter, self.incidence, self.jacobian = (
+            model,
+            scatter,
+            incidence,
+            jacobian,
+        )
         self.masses = model.masses(settings.total_mass)
         self.v = v
         clamp = settings.clamp_compression
@@ -249,9 +254,7 @@ class _Evaluation:
                 values, s.hinge_slots, g, h * t.damping + h * h * t.stiffness
             )
             rate = np.einsum("hkc,hkc->h", g, v[self.model.hinges])
-            kv += _helpers(self.model)[1].hinges @ (
-                -(t.stiffness * rate)[:, None, None] * g
-            ).reshape(-1, 3)
+            kv += self.incidence.hinges @ (-(t.stiffness * rate)[:, None, None] * g).reshape(-1, 3)
         if self.drag_vertex >= 0:
             k = self.drag_stiffness
             d = self.model.pattern.diagonal[self.drag_vertex] * 9
@@ -261,7 +264,7 @@ class _Evaluation:
         return values, b.reshape(-1)
 
     def _spring_sets(self):
-        _, incidence = _helpers(self.model)
+        incidence = self.incidence
         yield self.membrane, self.scatter.edge_slots, self.model.edges, incidence.edges
         if self.spring_bending is not None:
             yield (

@@ -120,16 +120,12 @@ class Simulation:
         target = tuple(drag.anchors[index] + drag.offset)
         return Control(vertices, masks, drag.vertex, target, drag.stiffness)
 
-    def forces(self, index: int) -> ForceBreakdown:
-        """Membrane, bending and total forces of experiment `index` at its current state."""
-        experiment = self.experiments[self.experiment_index(index)]
-        return force_breakdown(
-            self.model,
-            experiment.material,
-            self.settings,
-            self.control(self.experiment_index(index)),
-            experiment.state,
-        )
+    def forces(self, experiment: int | str) -> ForceBreakdown:
+        """Membrane, bending and total forces of an experiment (position or name) at its
+        current state."""
+        index = self.experiment_index(experiment)
+        e = self.experiments[index]
+        return force_breakdown(self.model, e.material, self.settings, self.control(index), e.state)
 
     # -- controls ----------------------------------------------------------------------------
 

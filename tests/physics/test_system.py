@@ -58,6 +58,15 @@ def test_filter_projects_out_removed_directions():
     np.testing.assert_allclose(S.projector[1], np.diag([0, 0, 1]), atol=1e-12)
 
 
+def _mixed_constraints():
+    """Pins of 3, 1 and 2 removed directions and two contacts, one on a pinned vertex."""
+    control = Control(np.array([0, 4, 12]), np.array([7, 1, 6], np.uint8))
+    contacts = Contacts(
+        np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]), np.array([0, 0])
+    )
+    return control, _constraint_filter(control, contacts)
+
+
 def _dense_constrained_solve(A, b, S, z):
     """x with S(A x - b) = 0 and (I - S) x = (I - S) z, from a basis of the free space."""
     n = len(b)
@@ -75,11 +84,7 @@ def _dense_constrained_solve(A, b, S, z):
 def test_modified_cg_equals_dense_constrained_solve(crushed, prescribed):
     model, x, v = crushed
     rng = np.random.default_rng(11)
-    control = Control(np.array([0, 4, 12]), np.array([7, 1, 6], np.uint8))
-    contacts = Contacts(
-        np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]), np.array([0, 0])
-    )
-    S = _constraint_filter(control, contacts)
+    _, S = _mixed_constraints()
     A, b = _system(model, Material(1e4, 1.0, 50.0, 0.1), x, v, 0.02)
     z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
     result = modified_pcg(
@@ -118,11 +123,7 @@ def test_compiled_pcg_equals_the_dense_constrained_solve(crushed, prescribed):
 
     model, x, v = crushed
     rng = np.random.default_rng(12)
-    control = Control(np.array([0, 4, 12]), np.array([7, 1, 6], np.uint8))
-    contacts = Contacts(
-        np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]), np.array([0, 0])
-    )
-    S = _constraint_filter(control, contacts)
+    control, S = _mixed_constraints()
     settings = Settings(cg_tolerance=1e-12, cg_max_iterations=1000)
     evaluation = _Evaluation(
         model,
