@@ -46,7 +46,7 @@ demo: setup
 # Performance measurements, pinned to one core; tables and plots go to docs/benchmarks/.
 bench: setup
 	@$(PY) -m pip install -q -c constraints.txt -e '.[bench]'  # editable, like setup
-	cd benchmarks && taskset -c 0 ../$(PY) run.py
+	cd benchmarks && taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py
 
 clean:
 	rm -rf $(VENV) build out

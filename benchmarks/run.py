@@ -100,14 +100,17 @@ def step_time(make, steps: int) -> float:
     return 1e3 * (time.perf_counter() - start) / steps
 
 
+def machine() -> str:
+    python = platform.python_version()
+    return f"{platform.processor() or platform.machine()}, {_cpu()}, python {python}"
+
+
 def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
-    python = platform.python_version()
-    machine = f"{platform.processor() or platform.machine()}, {_cpu()}, python {python}"
     lines = [
         "# Benchmarks",
         "",
-        f"Machine: {machine}; one core (`taskset -c 0`).",
+        f"Machine: {machine()}; one core (`taskset -c 0`).",
         "",
         "Scene: 1 m x 1 m sheet, N x N vertices, corners pinned, 1 kg, g = 9.81 m/s^2, "
         "no damping, dt = 1 ms, membrane 6.7e3 N/m per edge, Discrete Shells "

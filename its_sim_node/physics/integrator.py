@@ -16,11 +16,14 @@ import scipy.sparse
 
 from . import contacts as contact
 from . import kernels
-from .forces import discrete_shell_terms, spring_terms
+from .forces import discrete_shell_energy, discrete_shell_terms, spring_energy, spring_terms
 from .model import Bounds, Material, Model, Settings
 from .system import BlockPattern, CgResult, ConstraintFilter, Scatter
 
 AXES = np.eye(3)
+# Explicit frames report divergence once the energy exceeds its reference by this many times the
+# scene's energy scale (see advance)
+ENERGY_GROWTH_LIMIT = 1.0
 
 
 @dataclasses.dataclass
@@ -31,7 +34,9 @@ class State:
     time_step: the current adaptive step [s]; contacts: vertices held by a surface;
     acceleration, previous_acceleration: (n, 3) dv/h of the last two implicit steps [m/s^2],
     from which the next solve's first guess is extrapolated;
-    frame: frames advanced since the start.
+    frame: frames advanced since the start;
+    energy_reference: (inputs, energy [J], scale [J]) the explicit integrator's divergence watch
+    measures energy growth from, renewed whenever the inputs change.
     """
 
     positions: np.ndarray
@@ -42,6 +47,7 @@ class State:
     acceleration: np.ndarray | None = None
     previous_acceleration: np.ndarray | None = None
     frame: int = 0
+    energy_reference: tuple | None = dataclasses.field(default=None, repr=False, compare=False)
     # the evaluation force_breakdown made at this state, for the next step (never copied)
     kept_evaluation: tuple | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -102,9 +108,13 @@ class StepReport:
     """What advancing one frame did.
 
     step_count: steps taken; rejected_step_count: steps retried with half the step;
-    smallest_step: the smallest step tried [s]; diverged: a step at the floor still exceeded
-    the bounds, or produced non-finite values (then it was not applied);
-    cg_*: the last implicit solve (0, 0.0, True for explicit).
+    smallest_step: the smallest adaptive step tried [s] (a step shortened only to land on
+    the frame time does not count); diverged: a step at the floor still exceeded the bounds,
+    or produced non-finite values (then it was not applied), or an explicit frame gained
+    energy (forward Euler's instability: see `advance`);
+    cg_*: the last implicit solve (0, 0.0, True for explicit);
+    clamped_step_count: steps whose unclamped system was indefinite and were solved again with
+    the compression clamp (only with clamp_compression off).
     """
 
     step_count: int
@@ -114,6 +124,7 @@ class StepReport:
     cg_iterations: int
     cg_residual: float
     cg_converged: bool
+    clamped_step_count: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,7 +187,13 @@ class _Evaluation:
             jacobian,
         )
         self.masses = model.masses(settings.total_mass)
-        self.v = v
+        self.material, self.settings, self.control, self.x, self.v = (
+            material,
+            settings,
+            control,
+            x,
+            v,
+        )
         clamp = settings.clamp_compression
         membrane = spring_terms(
             x,
@@ -233,6 +250,19 @@ class _Evaluation:
                 f_membrane, zero if f_bending is None else f_bending, total
             )
 
+    def clamped(self) -> "_Evaluation":
+        """The same evaluation with the compression clamp on (a positive definite system)."""
+        return _Evaluation(
+            self.model,
+            self.material,
+            dataclasses.replace(self.settings, clamp_compression=True),
+            self.control,
+            self.x,
+            self.v,
+            jacobian=True,
+            decompose=self.breakdown is not None,
+        )
+
     def system(self, h: float):
         """The block values of A = M - h df/dv - h^2 df/dx and b = h (f0 + h df/dx v0)
         (Baraff & Witkin 1998, eq. 15), assembled in place by the compiled kernels."""
@@ -288,7 +318,7 @@ def solve(
     Jacobi preconditioned, warm-started from `guess` (n, 3) or zero."""
     diagonal = values.reshape(-1, 9)[pattern.diagonal][:, [0, 4, 8]].reshape(-1)
     x0 = np.zeros_like(b) if guess is None else np.ascontiguousarray(guess, float).reshape(-1)
-    x, iterations, residual, converged = kernels.modified_pcg_bsr(
+    x, iterations, residual, converged, indefinite = kernels.modified_pcg_bsr(
         pattern.indptr,
         pattern.indices,
         values,
@@ -301,7 +331,7 @@ def solve(
         settings.cg_tolerance,
         settings.cg_max_iterations,
     )
-    return CgResult(x, int(iterations), float(residual), bool(converged))
+    return CgResult(x, int(iterations), float(residual), bool(converged), bool(indefinite))
 
 
 def _constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
@@ -352,6 +382,13 @@ def advance(
     retried with half the step down to settings.min_time_step; at the floor it is taken and
     reported as diverged. After an accepted step the current step grows by step_growth toward
     the requested one. A step that produces non-finite values is never applied.
+
+    Forward Euler adds energy to every undamped oscillation whatever the step, and can do so
+    slowly enough that no single step exceeds the bounds. So explicit frames also watch the
+    mechanical energy: it is measured from a reference taken when the explicit integrator
+    starts or any input (material, settings, pins, drag) changes, and a frame that ends more
+    than ENERGY_GROWTH_LIMIT energy scales above it (the scale: kinetic, elastic and drag
+    energy at the reference plus the weight times the mesh's size) reports divergence.
     """
     # A diverging run overflows; that is detected below and reported, not printed by numpy.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -365,10 +402,21 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
     pinned = control.fully_pinned(model.vertex_count)
     collide = environment.active
     remaining = settings.time_step
-    steps = rejected = 0
+    steps = rejected = clamped = 0
     smallest = state.time_step
     diverged = False
     cg = (0, 0.0, True)
+    watch_energy = settings.integrator == "explicit"
+    if watch_energy:
+        reference = state.energy_reference
+        if reference is None or not _same_inputs(reference[0], model, material, settings, control):
+            energy = mechanical_energy(
+                model, material, settings, control, state.positions, state.velocities
+            )
+            scale = _energy_scale(model, material, settings, control, state)
+            state.energy_reference = ((model, material, settings, control), energy, scale)
+    else:
+        state.energy_reference = None
     while remaining > 1e-12 * settings.time_step:
         x0, v0 = state.positions, state.velocities
         implicit = settings.integrator == "implicit"
@@ -380,18 +428,21 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
         prescribed = constraints.removed(-v0).reshape(-1)  # stop removed directions
         while True:
             h = min(state.time_step, remaining)
-            smallest = min(smallest, h)
+            if h == state.time_step:
+                smallest = min(smallest, h)
             if implicit:
                 values, b = evaluation.system(h)
-                result = solve(
-                    model.pattern,
-                    values,
-                    b,
-                    constraints,
-                    prescribed,
-                    _first_guess(state, h),
-                    settings,
-                )
+                guess = _first_guess(state, h)
+                result = solve(model.pattern, values, b, constraints, prescribed, guess, settings)
+                if result.indefinite and not settings.clamp_compression:
+                    # Compression turned the exact Jacobian indefinite: backward Euler's
+                    # linearisation has no meaning there; solve this step with the clamp.
+                    evaluation = evaluation.clamped()
+                    values, b = evaluation.system(h)
+                    result = solve(
+                        model.pattern, values, b, constraints, prescribed, guess, settings
+                    )
+                    clamped += 1
                 dv = result.x.reshape(-1, 3)
                 v1 = v0 + dv
                 x1 = x0 + h * v1
@@ -430,8 +481,15 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
         steps += 1
         if settings.adaptive and not too_large:
             state.time_step = min(settings.time_step, state.time_step * settings.step_growth)
+    if watch_energy and not diverged:
+        _, reference_energy, scale = state.energy_reference
+        gained = (
+            mechanical_energy(model, material, settings, control, state.positions, state.velocities)
+            - reference_energy
+        )
+        diverged = not gained <= ENERGY_GROWTH_LIMIT * scale
     state.frame += 1
-    return StepReport(steps, rejected, smallest, diverged, *cg)
+    return StepReport(steps, rejected, smallest, diverged, *cg, clamped)
 
 
 def _reuse(state: State, model, material, settings, control) -> "_Evaluation | None":
@@ -443,12 +501,18 @@ def _reuse(state: State, model, material, settings, control) -> "_Evaluation | N
     same = (
         key[0] is state.positions
         and key[1] is state.velocities
-        and key[2] is model
-        and key[3] == material
-        and key[4] == settings
-        and _same_control(key[5], control)
+        and _same_inputs(key[2:], model, material, settings, control)
     )
     return evaluation if same and evaluation.jacobian else None
+
+
+def _same_inputs(inputs: tuple, model, material, settings, control) -> bool:
+    return (
+        inputs[0] is model
+        and inputs[1] == material
+        and inputs[2] == settings
+        and _same_control(inputs[3], control)
+    )
 
 
 def _same_control(a: Control, b: Control) -> bool:
@@ -469,6 +533,61 @@ def _first_guess(state: State, h: float):
     if a is None:
         return None
     return h * (a if before is None else 2.0 * a - before)
+
+
+def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:
+    """Membrane and bending energy at positions x [J] (damping stores none)."""
+    energy = spring_energy(x, model.edges, model.edge_rest_length, material.membrane_stiffness)
+    if material.bending_stiffness > 0 and model.hinge_count:
+        if material.bending_model == "spring":
+            energy += spring_energy(
+                x,
+                model.hinges[:, 2:],
+                model.hinge_rest_length,
+                material.bending_stiffness * model.hinge_weight,
+            )
+        else:
+            energy += discrete_shell_energy(
+                x,
+                model.hinges,
+                model.hinge_rest_angle,
+                model.hinge_weight,
+                material.bending_stiffness,
+            )
+    return energy
+
+
+def mechanical_energy(
+    model: Model,
+    material: Material,
+    settings: Settings,
+    control: Control,
+    x,
+    v,
+    *,
+    gravity: bool = True,
+) -> float:
+    """Kinetic, elastic, gravitational (zero at the origin) and drag spring energy [J]: what an
+    undamped step without contacts keeps constant."""
+    masses = model.masses(settings.total_mass)
+    energy = 0.5 * float(np.einsum("i,ij,ij->", masses, v, v))
+    energy += elastic_energy(model, material, x)
+    if gravity:
+        energy -= float(np.einsum("i,ij,j->", masses, x, np.asarray(settings.gravity)))
+    if control.drag_vertex >= 0:
+        d = x[control.drag_vertex] - np.asarray(control.drag_target)
+        energy += 0.5 * control.drag_stiffness * float(d @ d)
+    return energy
+
+
+def _energy_scale(model, material, settings, control, state) -> float:
+    """Kinetic, elastic and drag energy now plus the weight times the mesh's size [J]."""
+    size = float(np.linalg.norm(np.ptp(model.rest_positions, axis=0)))
+    weight = settings.total_mass * float(np.linalg.norm(settings.gravity))
+    held = mechanical_energy(
+        model, material, settings, control, state.positions, state.velocities, gravity=False
+    )
+    return held + weight * size + float(np.finfo(float).tiny)
 
 
 def _max_norm(a: np.ndarray) -> float:

@@ -94,7 +94,8 @@ def modified_pcg_bsr(
     indptr, indices, data, b, index, projector, z, x0, inverse_diagonal, tolerance, max_iterations
 ):
     """The modified PCG of system.modified_pcg on a BSR matrix, fused loops, same arithmetic
-    order per vector operation. Returns (x, iterations, relative residual, converged)."""
+    order per vector operation. Returns (x, iterations, relative residual, converged,
+    indefinite: stopped at a direction of non-positive curvature)."""
     n3 = b.shape[0]
     work = np.empty(n3)
     # x = S x0 + (I - S) z
@@ -117,7 +118,7 @@ def modified_pcg_bsr(
     _filter(ref_vec, index, projector)
     reference = np.sqrt(np.dot(ref_vec, ref_vec))
     if reference == 0.0:
-        return z.copy(), 0, 0.0, True
+        return z.copy(), 0, 0.0, True, False
     threshold = tolerance * reference
     r_norm = np.sqrt(np.dot(r, r))
     d = inverse_diagonal * r
@@ -125,11 +126,13 @@ def modified_pcg_bsr(
     delta = np.dot(r, d)
     q = np.empty(n3)
     iterations = 0
+    indefinite = False
     while r_norm > threshold and iterations < max_iterations:
         _bsr_matvec(indptr, indices, data, d, q)
         _filter(q, index, projector)
         curvature = np.dot(d, q)
         if curvature <= 0.0:
+            indefinite = True
             break
         alpha = delta / curvature
         delta_new = 0.0
@@ -148,4 +151,4 @@ def modified_pcg_bsr(
             d[k] = work[k] + beta * d[k]
         _filter(d, index, projector)
         iterations += 1
-    return x, iterations, r_norm / reference, r_norm <= threshold
+    return x, iterations, r_norm / reference, r_norm <= threshold, indefinite

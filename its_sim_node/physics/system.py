@@ -197,12 +197,14 @@ class ConstraintFilter:
 
 @dataclasses.dataclass(frozen=True)
 class CgResult:
-    """x: the solution; residual_norm: |S(b - A x)| / |S(b - A z)|; converged: below tolerance."""
+    """x: the solution; residual_norm: |S(b - A x)| / |S(b - A z)|; converged: below tolerance;
+    indefinite: stopped at a direction of non-positive curvature (A not positive definite)."""
 
     x: np.ndarray
     iteration_count: int
     residual_norm: float
     converged: bool
+    indefinite: bool = False
 
 
 def modified_pcg(
@@ -240,10 +242,12 @@ def modified_pcg(
     d = S.apply_in_place(p_inv * r)
     delta = r @ d
     iterations = 0
+    indefinite = False
     while r_norm > threshold and iterations < max_iterations:
         q = S.apply_in_place(matrix @ d)
         curvature = d @ q
         if curvature <= 0.0:  # A is not positive definite on the free space: stop, report
+            indefinite = True
             break
         alpha = delta / curvature
         x += alpha * d
@@ -253,4 +257,4 @@ def modified_pcg(
         delta_old, delta = delta, r @ s
         d = S.apply_in_place(s + (delta / delta_old) * d)
         iterations += 1
-    return CgResult(x, iterations, float(r_norm / reference), bool(r_norm <= threshold))
+    return CgResult(x, iterations, float(r_norm / reference), bool(r_norm <= threshold), indefinite)

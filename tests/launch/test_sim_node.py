@@ -200,7 +200,9 @@ def test_bad_requests_are_answered_and_the_node_lives_on(probe, tmp_path):
 def test_restore_a_past_frame_and_continue(probe):
     got = collect(probe, frames=10)
     probe.call(Trigger, "/its/pause")
-    past = {e: got[e][3] for e in EXPERIMENTS}
+    # the experiments' subscriptions may have connected a frame apart: take one frame of both
+    frame = max(got[e][0].frame for e in EXPERIMENTS) + 2
+    past = {e: next(m for m in got[e] if m.frame == frame) for e in EXPERIMENTS}
     restored = {e: [] for e in EXPERIMENTS}
     subs = [
         probe.node.create_subscription(
@@ -209,7 +211,6 @@ def test_restore_a_past_frame_and_continue(probe):
         for e in EXPERIMENTS
     ]
     assert probe.spin_until(lambda: all(s.get_publisher_count() for s in subs))
-    frame = past["springs"].frame
     assert probe.call(RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=frame)).success
     assert probe.spin_until(lambda: all(restored.values()))
     for e in EXPERIMENTS:

@@ -1,0 +1,199 @@
+"""Static equilibrium of a model, and the plate bending stiffness its triangulation implies.
+
+What the accuracy benchmarks validate the physics with (docs/physics.md, "Calibration"):
+
+- `equilibrium` finds x with f(x) + loads = 0 for the fixed vertices held in place, by Newton's
+  method on the total potential energy with the model's own stiffness matrix K = -df/dx
+  (Levenberg-damped where K is singular, a backtracking line search on the energy).
+- `curvature_tensor` is the discrete bending energy of a flat mesh under a small uniform
+  curvature: sum_e w_e theta_e^2 = k^T S k for the height field z = 1/2 (k_xx x^2 + k_yy y^2)
+  + k_xy x y, so a plate of stiffness D needs k_b such that k_b k^T S k equals the plate's
+  D/2 [k_xx^2 + k_yy^2 + 2 nu k_xx k_yy + 2 (1 - nu) k_xy^2] A. On equilateral meshes S / A =
+  3 [[1, -1/3, 0], [-1/3, 1, 0], [0, 0, 8/3]]: k_b = D/6 with an implied nu = -1/3; on other
+  triangulations S is anisotropic and the k_b differs (`beam_bending_coefficient`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+from .forces import hinge_geometry
+from .integrator import Control, _Evaluation, mechanical_energy
+from .model import Material, Model, Settings
+
+
+class EquilibriumError(RuntimeError):
+    """Newton's method did not reach the requested residual."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Equilibrium:
+    """positions: (n, 3) [m]; residual: largest free force left [N]; iterations: Newton steps."""
+
+    positions: np.ndarray
+    residual: float
+    iterations: int
+
+
+def _static(material: Material) -> Material:
+    return dataclasses.replace(material, membrane_damping=0.0, bending_damping=0.0)
+
+
+def _evaluate(model, material, settings, x, *, jacobian: bool):
+    return _Evaluation(
+        model,
+        material,
+        settings,
+        Control(),
+        x,
+        np.zeros_like(x),
+        jacobian=jacobian,
+        decompose=False,
+    )
+
+
+def stiffness_matrix(
+    model: Model, material: Material, settings: Settings, x
+) -> scipy.sparse.csr_matrix:
+    """K = -df/dx at positions x (3n x 3n, the integrator's blocks: spring Jacobians clamped
+    under compression if settings say so, Discrete Shells' Gauss-Newton part)."""
+    evaluation = _evaluate(model, _static(material), settings, x, jacobian=True)
+    values, _ = evaluation.system(1.0)  # A = M + K at h = 1 without damping
+    values = values.copy()
+    d = model.pattern.diagonal * 9
+    masses = evaluation.masses
+    for k in (0, 4, 8):
+        values[d + k] -= masses
+    return model.pattern.matrix(values).tocsr()
+
+
+def potential_energy(model: Model, material: Material, settings: Settings, x, loads) -> float:
+    """Elastic energy plus the potential of gravity and of the constant loads (n, 3) [J]."""
+    zero = np.zeros_like(x)
+    return mechanical_energy(model, material, settings, Control(), x, zero) - float(
+        np.sum(loads * x)
+    )
+
+
+def equilibrium(
+    model: Model,
+    material: Material,
+    settings: Settings,
+    fixed: np.ndarray,
+    *,
+    loads: np.ndarray | None = None,
+    start: np.ndarray | None = None,
+    tolerance: float = 1e-9,
+    max_iterations: int = 200,
+) -> Equilibrium:
+    """The static shape under gravity and `loads` (n, 3) [N] with the `fixed` vertices held
+    where `start` (default: the rest shape) has them.
+
+    Converged when the largest free vertex force is below tolerance times the largest applied
+    force (loads and weights), or when a full Newton step moves no vertex by more than 1e-13 of
+    the mesh's size (the residual is then rounding: stiff springs times the positions'
+    last digits). Raises EquilibriumError otherwise."""
+    material = _static(material)
+    n = model.vertex_count
+    x = np.array(model.rest_positions if start is None else start, float)
+    loads = np.zeros((n, 3)) if loads is None else np.asarray(loads, float)
+    free = np.ones((n, 3), bool)
+    free[np.asarray(fixed, np.int64)] = False
+    free = free.ravel()
+    weights = model.masses(settings.total_mass)[:, None] * np.asarray(settings.gravity)
+    scale = max(float(np.abs(loads).max()), float(np.abs(weights).max()), 1e-300)
+    size_floor = 1e-13 * float(np.ptp(x, axis=0).max())
+    damping = 0.0
+    for iteration in range(max_iterations + 1):
+        residual = _evaluate(model, material, settings, x, jacobian=False).force + loads
+        r = residual.ravel()[free]
+        size = float(np.abs(r).max()) if r.size else 0.0
+        if size <= tolerance * scale:
+            return Equilibrium(x, size, iteration)
+        if iteration == max_iterations:
+            break
+        k = stiffness_matrix(model, material, settings, x)[free][:, free]
+        energy = potential_energy(model, material, settings, x, loads)
+        while True:
+            step = _solve(k, r, damping)
+            dx = np.zeros(3 * n)
+            dx[free] = step
+            dx = dx.reshape(n, 3)
+            if damping == 0 and float(np.abs(step).max()) <= size_floor:
+                return Equilibrium(x, size, iteration)
+            accepted = False
+            for alpha in (1.0, 0.5, 0.25, 0.125, 1 / 16, 1 / 32):
+                trial = x + alpha * dx
+                trial_energy = potential_energy(model, material, settings, trial, loads)
+                if trial_energy <= energy + 1e-4 * alpha * float(-r @ step) or (
+                    abs(trial_energy - energy) <= 1e-15 * max(abs(energy), 1.0)
+                ):
+                    accepted = True
+                    break
+            if accepted:
+                x = trial
+                damping = damping / 10 if damping > 1e-12 else 0.0
+                break
+            damping = max(10 * damping, 1e-8)
+            if damping > 1e8:
+                raise EquilibriumError(f"no descent step at iteration {iteration}")
+    raise EquilibriumError(
+        f"residual {size:.3g} N after {max_iterations} Newton steps "
+        f"(asked for {tolerance * scale:.3g} N)"
+    )
+
+
+def _solve(k: scipy.sparse.csr_matrix, r: np.ndarray, damping: float) -> np.ndarray:
+    """(K + lambda diag K) dx = r; lambda grows where K is singular."""
+    if damping > 0:
+        k = k + damping * scipy.sparse.diags(np.maximum(k.diagonal(), 1e-12 * abs(k).max()))
+    while True:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.sparse.linalg.MatrixRankWarning)
+            try:
+                step = scipy.sparse.linalg.spsolve(k.tocsc(), r)
+            except RuntimeError:  # exactly singular
+                step = np.full_like(r, np.nan)
+        if np.isfinite(step).all():
+            return step
+        damping = max(10 * damping, 1e-8)
+        k = k + damping * scipy.sparse.diags(np.maximum(k.diagonal(), 1e-12 * abs(k).max()))
+
+
+def curvature_tensor(model: Model) -> np.ndarray:
+    """S (3 x 3): sum over hinges of w_e theta_e^2 = k^T S k for a small uniform curvature
+    k = (k_xx, k_yy, k_xy) [1/m] of the flat rest mesh (which must lie in z = 0).
+
+    theta_e is linear in k to first order, theta_e = G_e . k, found from three height fields;
+    S = sum_e w_e G_e G_e^T. Multiply by k_b for the energy [J]."""
+    x0 = np.array(model.rest_positions, float)
+    if np.abs(x0[:, 2]).max() > 1e-12 * np.abs(x0).max():
+        raise ValueError("curvature_tensor needs a flat mesh in the z = 0 plane")
+    centre = x0.mean(axis=0)
+    px, py = x0[:, 0] - centre[0], x0[:, 1] - centre[1]
+    size = float(np.abs(np.stack([px, py])).max())
+    epsilon = 1e-6 / size**2
+    fields = (0.5 * px * px, 0.5 * py * py, px * py)
+    g = np.empty((model.hinge_count, 3))
+    for column, field in enumerate(fields):
+        x = x0.copy()
+        x[:, 2] = epsilon * field
+        g[:, column] = (hinge_geometry(x, model.hinges).angle - model.hinge_rest_angle) / epsilon
+    return np.einsum("h,hi,hj->ij", model.hinge_weight, g, g)
+
+
+def beam_bending_coefficient(tensor: np.ndarray, length: float) -> float:
+    """EI / k_b [m] of a strip along x of this length: the energy per length of curvature k_xx
+    with the other two curvatures free to relax (the anticlastic and twist modes a narrow
+    strip takes), from the strip's curvature tensor: EI = 2 k_b (S_xx - S_xr S_rr^+ S_rx) / L.
+    A strip one cell wide cannot represent k_yy; its column of S is zero and drops out."""
+    s = np.asarray(tensor, float)
+    rest = s[1:, 1:]
+    coupling = s[0, 1:]
+    schur = s[0, 0] - coupling @ np.linalg.pinv(rest, rcond=1e-10) @ coupling
+    return 2.0 * float(schur) / length
