@@ -85,20 +85,25 @@ def reference(
 
 def _reference_key(n, duration, frames, tolerance) -> str:
     """What the reference depends on: the ODE's values (its right-hand side and Jacobian at the
-    start and at a disturbed state, to single precision, so that a refactoring that changes no
-    number keeps the cache), the scene and scipy's version."""
+    start and at a disturbed state, rounded to 7 digits of their largest entry, so that a
+    refactoring that changes only rounding keeps the cache), the scene and scipy's version."""
     sim = tilted_sheet(n)
     x = sim.experiments[0].state.positions
     ode = FirstOrderSystem(sim.model, sim.experiments[0].material, sim.settings, [0, n - 1], x)
     y0 = ode.state(x, np.zeros_like(x))
     y1 = y0 + 1e-2 * np.random.default_rng(0).standard_normal(y0.size)
     digest = hashlib.sha256()
+
+    def add(values):
+        largest = float(np.abs(values).max()) or 1.0
+        digest.update(np.round(values / largest * 1e7).astype(np.int64).tobytes())
+
     for y in (y0, y1):
-        digest.update(ode(0.0, y).astype(np.float32).tobytes())
+        add(ode(0.0, y))
         jacobian = ode.jacobian(0.0, y).tocsr()
         jacobian.sort_indices()
-        for part in (jacobian.data.astype(np.float32), jacobian.indices, jacobian.indptr):
-            digest.update(part.tobytes())
+        add(jacobian.data)
+        digest.update(jacobian.indices.tobytes() + jacobian.indptr.tobytes())
     digest.update(repr((n, duration, frames, tolerance, TILT, scipy.__version__)).encode())
     return digest.hexdigest()[:16]
 

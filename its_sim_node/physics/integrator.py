@@ -12,11 +12,10 @@ import dataclasses
 import functools
 
 import numpy as np
-import scipy.sparse
 
 from . import contacts as contact
 from . import kernels
-from .forces import discrete_shell_energy, discrete_shell_terms, spring_energy, spring_terms
+from .forces import discrete_shell_energy, spring_energy
 from .model import Bounds, Material, Model, Settings
 from .system import BlockPattern, CgResult, ConstraintFilter, Scatter
 
@@ -137,56 +136,47 @@ class ForceBreakdown:
     total: np.ndarray
 
 
-class _Incidence:
-    """Sparse matrices that sum element forces onto vertices (built once per model)."""
+class _Elements:
+    """Per-model arrays the force kernels read, contiguous and built once."""
 
     def __init__(self, model: Model):
-        self._model = model
-
-    @functools.cached_property
-    def edges(self):
-        return _pair_incidence(self._model.vertex_count, self._model.edges)
-
-    @functools.cached_property
-    def bending_springs(self):
-        return _pair_incidence(self._model.vertex_count, self._model.hinges[:, 2:])
-
-    @functools.cached_property
-    def hinges(self):
-        h = self._model.hinges
-        rows = h.ravel()
-        return scipy.sparse.csr_matrix(
-            (np.ones(rows.size), (rows, np.arange(rows.size))),
-            shape=(self._model.vertex_count, rows.size),
-        )
-
-
-def _pair_incidence(n: int, pairs: np.ndarray):
-    s = len(pairs)
-    rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    cols = np.concatenate([np.arange(s), np.arange(s)])
-    data = np.concatenate([np.ones(s), -np.ones(s)])
-    return scipy.sparse.csr_matrix((data, (rows, cols)), shape=(n, s))
+        self.edge_weight = np.ones(model.edge_count)
+        self.opposite = np.ascontiguousarray(model.hinges[:, 2:])
+        self.hinges = np.ascontiguousarray(model.hinges)
 
 
 @functools.lru_cache(maxsize=8)
 def _helpers(model: Model):
-    """Scatter and incidence structures of a model, built on first use and kept with it."""
-    return (Scatter(model.pattern, model.edges, model.hinges), _Incidence(model))
+    """Scatter and element structures of a model, built on first use and kept with it."""
+    return (Scatter(model.pattern, model.edges, model.hinges), _Elements(model))
+
+
+@dataclasses.dataclass
+class _SpringSet:
+    """One kind of spring in an evaluation: k = k_scale * weight, c = c_scale * weight, and
+    with the Jacobian the direction u and the coefficient b of every spring's block."""
+
+    pairs: np.ndarray
+    weight: np.ndarray
+    k_scale: float
+    c_scale: float
+    slots: np.ndarray
+    u: np.ndarray
+    b: np.ndarray
 
 
 class _Evaluation:
-    """Forces and Jacobian blocks at one (x, v), reused by the retries of a rejected step."""
+    """Forces and Jacobian terms at one (x, v), reused by the retries of a rejected step.
+
+    The compiled kernels (kernels.py) evaluate each element and sum its forces onto the
+    vertices in one pass; forces.py holds their numpy twins, which the tests compare them with."""
 
     def __init__(self, model, material, settings, control, x, v, *, jacobian, decompose):
-        scatter, incidence = _helpers(model)
-        self.model, self.scatter, self.incidence, self.jacobian = (
-            model,
-            scatter,
-            incidence,
-            jacobian,
-        )
+        scatter, elements = _helpers(model)
+        self.model, self.scatter, self.jacobian = model, scatter, jacobian
         self.masses = model.masses(settings.total_mass)
+        x = np.ascontiguousarray(x, float)
+        v = np.ascontiguousarray(v, float)
         self.material, self.settings, self.control, self.x, self.v = (
             material,
             settings,
@@ -194,46 +184,62 @@ class _Evaluation:
             x,
             v,
         )
+        n = model.vertex_count
         clamp = settings.clamp_compression
-        membrane = spring_terms(
-            x,
-            v,
-            model.edges,
-            model.edge_rest_length,
-            material.membrane_stiffness,
-            material.membrane_damping,
-            jacobian=jacobian,
-            clamp=clamp,
-        )
-        self.membrane = membrane
-        f_membrane = incidence.edges @ membrane.force
-        self.spring_bending = self.hinge_bending = None
+        f_membrane = np.zeros((n, 3))
+        self.springs = [
+            self._springs(
+                x,
+                v,
+                model.edges,
+                model.edge_rest_length,
+                elements.edge_weight,
+                material.membrane_stiffness,
+                material.membrane_damping,
+                scatter.edge_slots if jacobian else None,
+                clamp,
+                f_membrane,
+            )
+        ]
+        self.hinge_terms = None
         f_bending = None
         if material.has_bending and model.hinge_count:
+            f_bending = np.zeros((n, 3))
             if material.bending_model == "spring":
-                self.spring_bending = spring_terms(
-                    x,
-                    v,
-                    model.hinges[:, 2:],
-                    model.hinge_rest_length,
-                    material.bending_stiffness * model.hinge_weight,
-                    material.bending_damping * model.hinge_weight,
-                    jacobian=jacobian,
-                    clamp=clamp,
+                self.springs.append(
+                    self._springs(
+                        x,
+                        v,
+                        elements.opposite,
+                        model.hinge_rest_length,
+                        model.hinge_weight,
+                        material.bending_stiffness,
+                        material.bending_damping,
+                        scatter.bending_spring_slots if jacobian else None,
+                        clamp,
+                        f_bending,
+                    )
                 )
-                f_bending = incidence.bending_springs @ self.spring_bending.force
             else:
-                self.hinge_bending = discrete_shell_terms(
+                count = model.hinge_count
+                shape = (count, 4, 3) if jacobian else (0, 4, 3)
+                gradient, s_k, s_c = np.empty(shape), np.empty(shape[0]), np.empty(shape[0])
+                kernels.hinge_forces(
                     x,
                     v,
-                    model.hinges,
+                    elements.hinges,
                     model.hinge_rest_angle,
                     model.hinge_weight,
                     material.bending_stiffness,
                     material.bending_damping,
-                    jacobian=jacobian,
+                    jacobian,
+                    f_bending,
+                    gradient,
+                    s_k,
+                    s_c,
                 )
-                f_bending = incidence.hinges @ self.hinge_bending.force.reshape(-1, 3)
+                if jacobian:
+                    self.hinge_terms = (elements.hinges, gradient, s_k, s_c)
         total = f_membrane + self.masses[:, None] * np.asarray(settings.gravity)
         if f_bending is not None:
             total += f_bending
@@ -249,6 +255,15 @@ class _Evaluation:
             self.breakdown = ForceBreakdown(
                 f_membrane, zero if f_bending is None else f_bending, total
             )
+
+    def _springs(self, x, v, pairs, rest, weight, k_scale, c_scale, slots, clamp, force):
+        jacobian = slots is not None
+        count = len(pairs) if jacobian else 0
+        u, b = np.empty((count, 3)), np.empty(count)
+        kernels.spring_forces(
+            x, v, pairs, rest, weight, k_scale, c_scale, clamp, jacobian, force, u, b
+        )
+        return _SpringSet(pairs, weight, k_scale, c_scale, slots, u, b)
 
     def clamped(self) -> "_Evaluation":
         """The same evaluation with the compression clamp on (a positive definite system)."""
@@ -271,20 +286,13 @@ class _Evaluation:
         values.fill(0.0)
         kernels.add_diagonal(values, self.model.pattern.diagonal, self.masses)
         kv = np.zeros_like(v)
-        for terms, slots, pairs, incidence in self._spring_sets():
-            combined = h * terms.damping + h * h * terms.stiffness
-            kernels.add_pair_blocks(values, slots, combined, -1.0)
-            kv += incidence @ np.einsum(
-                "sij,sj->si", terms.stiffness, v[pairs[:, 0]] - v[pairs[:, 1]]
+        for t in self.springs:
+            kernels.add_spring_system(
+                values, t.slots, t.pairs, t.u, t.b, t.weight, t.k_scale, t.c_scale, h, v, kv
             )
-        if self.hinge_bending is not None:
-            t = self.hinge_bending
-            g = t.gradient
-            kernels.add_rank_one_blocks(
-                values, s.hinge_slots, g, h * t.damping + h * h * t.stiffness
-            )
-            rate = np.einsum("hkc,hkc->h", g, v[self.model.hinges])
-            kv += self.incidence.hinges @ (-(t.stiffness * rate)[:, None, None] * g).reshape(-1, 3)
+        if self.hinge_terms is not None:
+            hinges, gradient, s_k, s_c = self.hinge_terms
+            kernels.add_hinge_system(values, s.hinge_slots, hinges, gradient, s_k, s_c, h, v, kv)
         if self.drag_vertex >= 0:
             k = self.drag_stiffness
             d = self.model.pattern.diagonal[self.drag_vertex] * 9
@@ -292,17 +300,6 @@ class _Evaluation:
             kv[self.drag_vertex] -= k * v[self.drag_vertex]
         b = h * (self.force + h * kv)
         return values, b.reshape(-1)
-
-    def _spring_sets(self):
-        incidence = self.incidence
-        yield self.membrane, self.scatter.edge_slots, self.model.edges, incidence.edges
-        if self.spring_bending is not None:
-            yield (
-                self.spring_bending,
-                self.scatter.bending_spring_slots,
-                self.model.hinges[:, 2:],
-                incidence.bending_springs,
-            )
 
 
 def solve(

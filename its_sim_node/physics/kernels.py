@@ -152,3 +152,155 @@ def modified_pcg_bsr(
         _filter(d, index, projector)
         iterations += 1
     return x, iterations, r_norm / reference, r_norm <= threshold, indefinite
+
+
+# -- force evaluation: the springs and hinges of forces.py, fused with their vertex sums ------
+
+_TINY = 1e-9  # as forces._TINY
+_FLOAT_TINY = np.finfo(np.float64).tiny
+
+
+@numba.jit(**_OPTIONS)
+def spring_forces(x, v, pairs, rest, weight, k_scale, c_scale, clamp, jacobian, force, u, b):
+    """forces.spring_terms with k = k_scale * weight and c = c_scale * weight per spring, its
+    forces summed into force (n, 3) in spring order. With jacobian, the direction u (s, 3) and
+    the coefficient b (s,) of every spring's block -k (b I + (1 - b) u u^T) (clamped at 0 under
+    compression if clamp)."""
+    for e in range(pairs.shape[0]):
+        p, q = pairs[e, 0], pairs[e, 1]
+        d0, d1, d2 = x[p, 0] - x[q, 0], x[p, 1] - x[q, 1], x[p, 2] - x[q, 2]
+        rest_length = rest[e]
+        length = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), _TINY * rest_length)
+        u0, u1, u2 = d0 / length, d1 / length, d2 / length
+        rate = (v[p, 0] - v[q, 0]) * u0 + (v[p, 1] - v[q, 1]) * u1 + (v[p, 2] - v[q, 2]) * u2
+        magnitude = -(k_scale * weight[e] * (length - rest_length) + c_scale * weight[e] * rate)
+        f0, f1, f2 = magnitude * u0, magnitude * u1, magnitude * u2
+        force[p, 0] += f0
+        force[p, 1] += f1
+        force[p, 2] += f2
+        force[q, 0] -= f0
+        force[q, 1] -= f1
+        force[q, 2] -= f2
+        if jacobian:
+            u[e, 0], u[e, 1], u[e, 2] = u0, u1, u2
+            coefficient = 1.0 - rest_length / length
+            b[e] = max(coefficient, 0.0) if clamp else coefficient
+
+
+@numba.jit(**_OPTIONS)
+def add_spring_system(values, slots, pairs, u, b, weight, k_scale, c_scale, h, v, kv):
+    """For every spring: values += h D + h^2 K on pq and qp and minus that on pp and qq (the
+    A = M - h df/dv - h^2 df/dx of the springs), with K = -k (b I + (1 - b) u u^T) and
+    D = -c u u^T; kv += K (v_p - v_q) on p and minus that on q."""
+    for e in range(pairs.shape[0]):
+        p, q = pairs[e, 0], pairs[e, 1]
+        k = k_scale * weight[e]
+        c = c_scale * weight[e]
+        be = b[e]
+        dv0, dv1, dv2 = v[p, 0] - v[q, 0], v[p, 1] - v[q, 1], v[p, 2] - v[q, 2]
+        for r in range(3):
+            kdv = 0.0
+            for col in range(3):
+                uu = u[e, r] * u[e, col]
+                identity = 1.0 if r == col else 0.0
+                stiffness = -k * (be * identity + (1.0 - be) * uu)
+                combined = h * (-c * uu) + h * h * stiffness
+                m = 3 * r + col
+                values[slots[e, 0] * 9 + m] -= combined
+                values[slots[e, 1] * 9 + m] -= combined
+                values[slots[e, 2] * 9 + m] += combined
+                values[slots[e, 3] * 9 + m] += combined
+                kdv += stiffness * (dv0 if col == 0 else (dv1 if col == 1 else dv2))
+            kv[p, r] += kdv
+            kv[q, r] -= kdv
+
+
+@numba.jit(**_OPTIONS)
+def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gradient, s_k, s_c):
+    """forces.discrete_shell_terms, its forces summed into force (n, 3) in hinge order; with
+    jacobian the gradient (h, 4, 3) and the coefficients s_k, s_c (h,) of the rank-one blocks."""
+    g = np.empty((4, 3))
+    for h in range(hinges.shape[0]):
+        i, j, a, bb = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
+        e0, e1, e2 = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+        ai0, ai1, ai2 = x[a, 0] - x[i, 0], x[a, 1] - x[i, 1], x[a, 2] - x[i, 2]
+        aj0, aj1, aj2 = x[a, 0] - x[j, 0], x[a, 1] - x[j, 1], x[a, 2] - x[j, 2]
+        bi0, bi1, bi2 = x[bb, 0] - x[i, 0], x[bb, 1] - x[i, 1], x[bb, 2] - x[i, 2]
+        bj0, bj1, bj2 = x[bb, 0] - x[j, 0], x[bb, 1] - x[j, 1], x[bb, 2] - x[j, 2]
+        e_norm = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        scale = (
+            np.sqrt(ai0 * ai0 + ai1 * ai1 + ai2 * ai2)
+            + np.sqrt(bi0 * bi0 + bi1 * bi1 + bi2 * bi2)
+            + e_norm
+        )
+        e_length = max(e_norm, max(_TINY * scale, _FLOAT_TINY))
+        # n1 = (x_a - x_i) x (x_a - x_j), n2 = (x_b - x_j) x (x_b - x_i)
+        n10 = ai1 * aj2 - ai2 * aj1
+        n11 = ai2 * aj0 - ai0 * aj2
+        n12 = ai0 * aj1 - ai1 * aj0
+        n20 = bj1 * bi2 - bj2 * bi1
+        n21 = bj2 * bi0 - bj0 * bi2
+        n22 = bj0 * bi1 - bj1 * bi0
+        floor = max((_TINY * scale) ** 4, _FLOAT_TINY)
+        n1_sq = max(n10 * n10 + n11 * n11 + n12 * n12, floor)
+        n2_sq = max(n20 * n20 + n21 * n21 + n22 * n22, floor)
+        n_norm = np.sqrt(n1_sq) * np.sqrt(n2_sq)
+        cos = (n10 * n20 + n11 * n21 + n12 * n22) / n_norm
+        inv_e = 1.0 / e_length
+        c0 = n11 * n22 - n12 * n21
+        c1 = n12 * n20 - n10 * n22
+        c2 = n10 * n21 - n11 * n20
+        sin = (c0 * (e0 * inv_e) + c1 * (e1 * inv_e) + c2 * (e2 * inv_e)) / n_norm
+        angle = np.arctan2(sin, cos)
+        m10, m11, m12 = n10 / n1_sq, n11 / n1_sq, n12 / n1_sq
+        m20, m21, m22 = n20 / n2_sq, n21 / n2_sq, n22 / n2_sq
+        ta = (aj0 * e0 + aj1 * e1 + aj2 * e2) * inv_e
+        tb = (bj0 * e0 + bj1 * e1 + bj2 * e2) * inv_e
+        g[2, 0], g[2, 1], g[2, 2] = -e_length * m10, -e_length * m11, -e_length * m12
+        g[3, 0], g[3, 1], g[3, 2] = -e_length * m20, -e_length * m21, -e_length * m22
+        g[0, 0] = -(ta * m10 + tb * m20)
+        g[0, 1] = -(ta * m11 + tb * m21)
+        g[0, 2] = -(ta * m12 + tb * m22)
+        for col in range(3):
+            g[1, col] = -(g[0, col] + g[2, col] + g[3, col])
+        rate = 0.0
+        vertices = (i, j, a, bb)
+        for k in range(4):
+            vk = vertices[k]
+            rate += g[k, 0] * v[vk, 0] + g[k, 1] * v[vk, 1] + g[k, 2] * v[vk, 2]
+        turn = angle - rest_angle[h]
+        delta = np.arctan2(np.sin(turn), np.cos(turn))  # wrapped to (-pi, pi]
+        stiffness = 2.0 * k_b * weight[h]
+        damping = c_b * weight[h]
+        magnitude = -(stiffness * delta + damping * rate)
+        for k in range(4):
+            vk = vertices[k]
+            for col in range(3):
+                force[vk, col] += magnitude * g[k, col]
+        if jacobian:
+            for k in range(4):
+                for col in range(3):
+                    gradient[h, k, col] = g[k, col]
+            s_k[h] = stiffness
+            s_c[h] = damping
+
+
+@numba.jit(**_OPTIONS)
+def add_hinge_system(values, slots, hinges, gradient, s_k, s_c, h, v, kv):
+    """values += (h s_c + h^2 s_k) g g^T block by block; kv -= s_k (g . v) g."""
+    for e in range(hinges.shape[0]):
+        coefficient = h * s_c[e] + h * h * s_k[e]
+        rate = 0.0
+        for k in range(4):
+            vk = hinges[e, k]
+            for col in range(3):
+                rate += gradient[e, k, col] * v[vk, col]
+        for k in range(4):
+            vk = hinges[e, k]
+            for p in range(3):
+                gk = coefficient * gradient[e, k, p]
+                kv[vk, p] += -(s_k[e] * rate) * gradient[e, k, p]
+                for m in range(4):
+                    base = slots[e, 4 * k + m] * 9 + 3 * p
+                    for q in range(3):
+                        values[base + q] += gk * gradient[e, m, q]

@@ -16,7 +16,6 @@ from its_sim_node.physics import (
     generators,
 )
 from its_sim_node.physics import contacts as contact_module
-from its_sim_node.physics import forces as forces_module
 from its_sim_node.physics import integrator as integrator_module
 from its_sim_node.physics.contacts import penetration_depth
 from layering import run_without_ros
@@ -245,11 +244,11 @@ def test_work_a_scene_does_not_need_is_skipped(monkeypatch):
         Settings(integrator="explicit", time_step=0.001),
     )
     monkeypatch.setattr(contact_module, "resolve", forbidden)
-    monkeypatch.setattr(integrator_module, "discrete_shell_terms", forbidden)
+    monkeypatch.setattr(integrator_module.kernels, "hinge_forces", forbidden)
+    monkeypatch.setattr(integrator_module.kernels, "add_spring_system", forbidden)
     monkeypatch.setattr(integrator_module._Evaluation, "system", forbidden)
     monkeypatch.setattr(integrator_module.ForceBreakdown, "__init__", forbidden)
     sim.step()
-    assert forces_module.discrete_shell_terms is not forbidden
 
 
 def test_force_breakdown_sums_to_total_without_gravity_and_drag():

@@ -145,40 +145,82 @@ def test_compiled_pcg_equals_the_dense_constrained_solve(crushed, prescribed):
 
 
 @pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
-def test_compiled_assembly_equals_its_numpy_twin(crushed, bending):
-    """The kernels' block values equal the scatter of every element block with bincount."""
+@pytest.mark.parametrize("clamp", [True, False])
+def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
+    """The kernels' forces, block values and right-hand side equal forces.py's element terms
+    summed with the incidence matrices and scattered with bincount."""
+    from its_sim_node.physics.forces import discrete_shell_terms, spring_terms
     from its_sim_node.physics.integrator import _helpers
     from its_sim_node.physics.system import pair_block_values
 
     model, x, v = crushed
     material = Material(1e4, 1.0, 50.0, 0.1, bending)
+    settings = Settings(clamp_compression=clamp)
     evaluation = _Evaluation(
-        model, material, Settings(), Control(), x, v, jacobian=True, decompose=False
+        model, material, settings, Control(), x, v, jacobian=True, decompose=True
     )
     h = 0.02
-    values, _ = evaluation.system(h)
+    values, b = evaluation.system(h)
     scatter, _ = _helpers(model)
-    size = model.pattern.block_count * 9
+    n, size = model.vertex_count, model.pattern.block_count * 9
     masses = model.masses(1.0)
     expected = np.bincount(
         scatter.diagonal,
         np.repeat(masses, 9) * np.tile(np.eye(3).ravel(), len(masses)),
         minlength=size,
     )
-    m = evaluation.membrane
+
+    def pair_sum(pairs, force):
+        out = np.zeros((n, 3))
+        np.add.at(out, pairs[:, 0], force)
+        np.add.at(out, pairs[:, 1], -force)
+        return out
+
+    m = spring_terms(x, v, model.edges, model.edge_rest_length, 1e4, 1.0, clamp=clamp)
     expected += np.bincount(
         scatter.edges, pair_block_values(-(h * m.damping + h * h * m.stiffness)), minlength=size
     )
+    f_membrane = pair_sum(model.edges, m.force)
+    kv = pair_sum(
+        model.edges,
+        np.einsum("sij,sj->si", m.stiffness, v[model.edges[:, 0]] - v[model.edges[:, 1]]),
+    )
     if bending == "spring":
-        t = evaluation.spring_bending
+        pairs = model.hinges[:, 2:]
+        t = spring_terms(
+            x,
+            v,
+            pairs,
+            model.hinge_rest_length,
+            50.0 * model.hinge_weight,
+            0.1 * model.hinge_weight,
+            clamp=clamp,
+        )
         expected += np.bincount(
             scatter.bending_springs,
             pair_block_values(-(h * t.damping + h * h * t.stiffness)),
             minlength=size,
         )
+        f_bending = pair_sum(pairs, t.force)
+        kv += pair_sum(pairs, np.einsum("sij,sj->si", t.stiffness, v[pairs[:, 0]] - v[pairs[:, 1]]))
     else:
-        t = evaluation.hinge_bending
+        t = discrete_shell_terms(
+            x, v, model.hinges, model.hinge_rest_angle, model.hinge_weight, 50.0, 0.1
+        )
         g, c = t.gradient, h * t.damping + h * h * t.stiffness
         blocks = c[:, None, None, None, None] * (g[:, :, None, :, None] * g[:, None, :, None, :])
         expected += np.bincount(scatter.hinges, blocks.reshape(-1), minlength=size)
+        f_bending = np.zeros((n, 3))
+        np.add.at(f_bending, model.hinges.ravel(), t.force.reshape(-1, 3))
+        rate = np.einsum("hkc,hkc->h", g, v[model.hinges])
+        np.add.at(
+            kv, model.hinges.ravel(), (-(t.stiffness * rate)[:, None, None] * g).reshape(-1, 3)
+        )
     np.testing.assert_allclose(values, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+    parts = evaluation.breakdown
+    scale = np.abs(f_membrane).max()
+    np.testing.assert_allclose(parts.membrane, f_membrane, rtol=1e-12, atol=1e-12 * scale)
+    np.testing.assert_allclose(parts.bending, f_bending, rtol=1e-10, atol=1e-12 * scale)
+    total = f_membrane + f_bending + masses[:, None] * np.asarray(settings.gravity)
+    expected_b = (h * (total + h * kv)).reshape(-1)
+    np.testing.assert_allclose(b, expected_b, rtol=1e-10, atol=1e-12 * np.abs(expected_b).max())
