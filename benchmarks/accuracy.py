@@ -18,7 +18,7 @@ import work_precision as wp
 from run import OUT, machine, progress
 
 PRECISION_SWEEPS = {
-    "implicit": [1 / 30 / 2**k for k in range(1, 8)],  # dt [s]: 1/60 .. 1/3840
+    "implicit": [1 / 30 / 2**k for k in range(1, 10)],  # dt [s]: 1/60 .. 1/15360
     "implicit-cg": [1e-1, 1e-2, 1e-3, 1e-4, 1e-6],  # CG tolerance at dt = 1/960 s
     "adaptive": [3e-2, 1e-2, 3e-3, 1e-3, 3e-4],  # max position change per step [m]
     "explicit": [1 / 30 / 2**k for k in (9, 10, 11)],  # dt [s]
@@ -39,7 +39,8 @@ def precision_section() -> list[str]:
         "The performance benchmark's sheet, hanging from its two pinned corners and released "
         "30 degrees off the vertical, 2 s without damping. Reference: scipy's Radau, "
         "rtol = atol = 1e-10, with the model's own sparse Jacobian. Error: RMS vertex distance at "
-        "2 s, and over 60 frames 1/30 s apart. Wall time: the 2 s of simulation, one core.",
+        "2 s, over the 60 frames 1/30 s apart, and over the first 12 frames (0.4 s). Wall time: "
+        "the 2 s of simulation, one core.",
         "",
     ]
     curves = {}
@@ -49,9 +50,9 @@ def precision_section() -> list[str]:
         lines += [
             f"### {n} x {n}",
             "",
-            "| method | dt / tolerance / bound | wall [s] | error at 2 s [m] | over frames [m] "
-            "| diverged |",
-            "|---|---|---|---|---|---|",
+            "| method | dt / tolerance / bound | wall [s] | error at 2 s [m] | over 60 frames [m] "
+            "| over the first 0.4 s [m] | diverged |",
+            "|---|---|---|---|---|---|---|",
         ]
         for method, knobs in PRECISION_SWEEPS.items():
             runs = []
@@ -63,41 +64,59 @@ def precision_section() -> list[str]:
                 runs.append(run)
                 lines.append(
                     f"| {LABELS[method]} | {knob:.3g} | {run.wall:.2f} | "
-                    f"{run.final_error:.3g} | {run.frame_error:.3g} | "
+                    f"{run.final_error:.3g} | {run.frame_error:.3g} | {run.early_error:.3g} | "
                     f"{'yes' if run.diverged else 'no'} |"
                 )
             curves[(n, method)] = runs
         lines += [""]
         lines += _orders(n, curves)
     _plot_precision(curves)
-    lines += ["![error against wall time](work-precision.png)", ""]
+    lines += [
+        "![error against wall time, and error against simulated time](work-precision.png)",
+        "",
+        "The undamped sheet is sensitive to small differences: two runs of one integrator at "
+        "dt and dt/4 separate as far from each other as from the reference after about a "
+        "second (right panel: the error of every step size grows to the same few millimetres). "
+        "Over the first 0.4 s the errors are the integrators' own and fall at first order; over "
+        "the whole 2 s they are mostly this separation, which no step size removes (Radau "
+        "itself at rtol 1e-8 is 0.5 mm from rtol 1e-10 there).",
+        "",
+    ]
     return lines
 
 
 def _orders(n: int, curves) -> list[str]:
     lines = []
     implicit = [r for r in curves[(n, "implicit")] if r.frame_error > 0]
-    order = wp.slope([r.knob for r in implicit[-4:]], [r.frame_error for r in implicit[-4:]])
-    cost = wp.slope([r.wall for r in implicit[-4:]], [r.frame_error for r in implicit[-4:]])
-    lines.append(
-        f"Order of implicit Euler over the four smallest steps: error ~ dt^{order:.2f}, "
-        f"~ wall^{cost:.2f} (first order: 1 and -1)."
-    )
-    best = []
-    for method in PRECISION_SWEEPS:
-        reached = wp.time_to_reach(curves[(n, method)], TARGET)
-        best.append((math.inf if reached is None else reached, method))
+    tail = implicit[-4:]
+    for label, key in (("the first 0.4 s", "early_error"), ("the 60 frames", "frame_error")):
+        errors = [getattr(r, key) for r in tail]
+        order = wp.slope([r.knob for r in tail], errors)
+        cost = wp.slope([r.wall for r in tail], errors)
         lines.append(
-            f"- {LABELS[method]}: "
-            + (
-                "never reaches 1 mm in the sweep"
-                if reached is None
-                else f"1 mm after {reached:.2f} s"
-            )
+            f"Implicit Euler over {label}, four smallest steps: error ~ dt^{order:.2f}, "
+            f"~ wall^{cost:.2f} (first order: 1 and -1)."
         )
-    fastest = min(best)
-    if math.isfinite(fastest[0]):
-        lines.append(f"\nFastest to 1 mm RMS over the frames at {n} x {n}: {LABELS[fastest[1]]}.")
+    lines.append("")
+    for early, window in ((True, "the first 0.4 s"), (False, "the 60 frames")):
+        best = []
+        for method in PRECISION_SWEEPS:
+            reached = wp.time_to_reach(curves[(n, method)], TARGET, early=early)
+            best.append((math.inf if reached is None else reached, method))
+            lines.append(
+                f"- {window}, {LABELS[method]}: "
+                + (
+                    "never reaches 1 mm in the sweep"
+                    if reached is None
+                    else f"1 mm in {reached:.2f} s"
+                )
+            )
+        fastest = min(best)
+        lines.append(
+            f"- **fastest to 1 mm RMS over {window}: {LABELS[fastest[1]]}**"
+            if math.isfinite(fastest[0])
+            else f"- **no method reaches 1 mm RMS over {window}**"
+        )
     return lines + [""]
 
 
@@ -107,19 +126,44 @@ def _plot_precision(curves):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), dpi=110, sharey=True)
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), dpi=110)
     for ax, n in zip(axes, (11, 21)):
-        for method in PRECISION_SWEEPS:
+        for index, method in enumerate(PRECISION_SWEEPS):
             runs = [r for r in curves.get((n, method), []) if math.isfinite(r.frame_error)]
-            if runs:
-                errors = [min(r.frame_error, 1e3) for r in runs]
-                ax.loglog([r.wall for r in runs], errors, "o-", label=LABELS[method])
+            if not runs:
+                continue
+            color = f"C{index}"
+            walls = [r.wall for r in runs]
+            ax.loglog(
+                walls,
+                [min(r.frame_error, 1e3) for r in runs],
+                "o-",
+                color=color,
+                label=f"{LABELS[method]}: 60 frames",
+            )
+            ax.loglog(
+                walls,
+                [min(r.early_error, 1e3) for r in runs],
+                "s--",
+                color=color,
+                alpha=0.6,
+                label="  first 0.4 s",
+            )
         ax.axhline(TARGET, color="gray", ls=":", label="1 mm")
         ax.set_title(f"{n} x {n} sheet, 2 s")
         ax.set_xlabel("wall time [s]")
+        ax.set_ylabel("RMS vertex error [m]")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_ylabel("RMS vertex error over 60 frames [m]")
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=6)
+    ax = axes[2]
+    times = wp.sample_times()
+    for r in curves.get((11, "implicit"), []):
+        ax.semilogy(times[1:], np.maximum(r.history[1:], 1e-12), label=f"dt = {r.knob:.2g} s")
+    ax.set_title("11 x 11, implicit Euler: error against simulated time")
+    ax.set_xlabel("simulated time [s]")
+    ax.set_ylabel("RMS vertex error [m]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(OUT / "work-precision.png")
 

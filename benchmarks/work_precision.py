@@ -30,6 +30,7 @@ DURATION = 2.0  # [s]
 FRAMES = 60
 TILT = math.radians(-60.0)  # from the horizontal: 30 degrees off hanging straight down
 REFERENCE_TOLERANCE = 1e-10
+EARLY_FRAMES = 12  # the first 0.4 s, before nearby trajectories of the undamped sheet separate
 
 
 def tilted_sheet(n: int, **settings):
@@ -115,7 +116,9 @@ class Run:
     wall: float  # [s] for the 2 s
     final_error: float  # RMS vertex distance at the final time [m]
     frame_error: float  # RMS over the 60 frames [m]
+    early_error: float  # RMS over the first EARLY_FRAMES frames [m]
     diverged: bool  # the integrator reported divergence on some frame
+    history: tuple = ()  # RMS vertex distance at every frame [m]
 
 
 def simulate(n: int, method: str, knob: float, *, duration: float = DURATION, frames: int = FRAMES):
@@ -154,10 +157,17 @@ def errors(positions: np.ndarray, reference_positions: np.ndarray) -> tuple[floa
     return final, over
 
 
+def error_history(positions: np.ndarray, reference_positions: np.ndarray) -> np.ndarray:
+    """RMS vertex distance at every sample [m]."""
+    return np.sqrt(np.mean(np.sum((positions - reference_positions) ** 2, axis=2), axis=1))
+
+
 def measure(n: int, method: str, knob: float, reference_positions) -> Run:
     positions, wall, diverged = simulate(n, method, knob)
     final, over = errors(positions, reference_positions)
-    return Run(method, knob, wall, final, over, diverged)
+    early = errors(positions[: EARLY_FRAMES + 1], reference_positions[: EARLY_FRAMES + 1])[1]
+    history = tuple(error_history(positions, reference_positions))
+    return Run(method, knob, wall, final, over, early, diverged, history)
 
 
 def slope(x, y) -> float:
@@ -165,10 +175,14 @@ def slope(x, y) -> float:
     return float(np.polyfit(np.log(x), np.log(y), 1)[0])
 
 
-def time_to_reach(runs: list[Run], target: float) -> float | None:
-    """Wall time [s] at which the error over frames falls to target, interpolated in log-log
-    between the runs that bracket it; None if no run reaches it."""
-    points = sorted((r.wall, r.frame_error) for r in runs if math.isfinite(r.frame_error))
+def time_to_reach(runs: list[Run], target: float, *, early: bool = False) -> float | None:
+    """Wall time [s] at which the error over frames (or over the early frames) falls to
+    target, interpolated in log-log between the runs that bracket it; None if none reaches it."""
+    points = sorted(
+        (r.wall, r.early_error if early else r.frame_error)
+        for r in runs
+        if math.isfinite(r.early_error if early else r.frame_error)
+    )
     for (t0, e0), (t1, e1) in zip(points, points[1:]):
         if e0 > target >= e1:
             f = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))

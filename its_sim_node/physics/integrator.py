@@ -332,10 +332,29 @@ def solve(
 
 
 def _constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
+    if not contacts.count:  # pins alone change rarely: build their filter once
+        return _pin_filter(
+            np.asarray(control.constrained, np.int64).tobytes(),
+            np.asarray(control.masks, np.uint8).tobytes(),
+        )
+    return _filter_of(control.constrained, control.masks, contacts.vertex, contacts.normal)
+
+
+@functools.lru_cache(maxsize=16)
+def _pin_filter(constrained: bytes, masks: bytes) -> ConstraintFilter:
+    return _filter_of(
+        np.frombuffer(constrained, np.int64),
+        np.frombuffer(masks, np.uint8),
+        np.zeros(0, np.int64),
+        np.zeros((0, 3)),
+    )
+
+
+def _filter_of(constrained, masks, contact_vertices, normals) -> ConstraintFilter:
     bits = np.array([1, 2, 4], np.uint8)
-    rows, axes = np.nonzero(control.masks[:, None] & bits)
-    vertices = np.concatenate([control.constrained[rows], contacts.vertex])
-    directions = np.concatenate([AXES[axes], contacts.normal])
+    rows, axes = np.nonzero(masks[:, None] & bits)
+    vertices = np.concatenate([constrained[rows], contact_vertices])
+    directions = np.concatenate([AXES[axes], normals])
     return ConstraintFilter.from_directions(vertices, directions)
 
 

@@ -268,8 +268,11 @@ def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gr
         for k in range(4):
             vk = vertices[k]
             rate += g[k, 0] * v[vk, 0] + g[k, 1] * v[vk, 1] + g[k, 2] * v[vk, 2]
-        turn = angle - rest_angle[h]
-        delta = np.arctan2(np.sin(turn), np.cos(turn))  # wrapped to (-pi, pi]
+        delta = angle - rest_angle[h]  # wrapped to (-pi, pi]
+        if delta > np.pi:
+            delta -= 2.0 * np.pi
+        elif delta <= -np.pi:
+            delta += 2.0 * np.pi
         stiffness = 2.0 * k_b * weight[h]
         damping = c_b * weight[h]
         magnitude = -(stiffness * delta + damping * rate)
@@ -287,7 +290,8 @@ def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gr
 
 @numba.jit(**_OPTIONS)
 def add_hinge_system(values, slots, hinges, gradient, s_k, s_c, h, v, kv):
-    """values += (h s_c + h^2 s_k) g g^T block by block; kv -= s_k (g . v) g."""
+    """values += (h s_c + h^2 s_k) g g^T block by block (each product once: block (m, k) is
+    block (k, m) transposed); kv -= s_k (g . v) g."""
     for e in range(hinges.shape[0]):
         coefficient = h * s_c[e] + h * h * s_k[e]
         rate = 0.0
@@ -298,9 +302,14 @@ def add_hinge_system(values, slots, hinges, gradient, s_k, s_c, h, v, kv):
         for k in range(4):
             vk = hinges[e, k]
             for p in range(3):
-                gk = coefficient * gradient[e, k, p]
                 kv[vk, p] += -(s_k[e] * rate) * gradient[e, k, p]
-                for m in range(4):
-                    base = slots[e, 4 * k + m] * 9 + 3 * p
+            for m in range(k, 4):
+                base = slots[e, 4 * k + m] * 9
+                mirror = slots[e, 4 * m + k] * 9
+                for p in range(3):
+                    gk = coefficient * gradient[e, k, p]
                     for q in range(3):
-                        values[base + q] += gk * gradient[e, m, q]
+                        value = gk * gradient[e, m, q]
+                        values[base + 3 * p + q] += value
+                        if m != k:
+                            values[mirror + 3 * q + p] += value

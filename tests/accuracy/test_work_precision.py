@@ -45,6 +45,6 @@ def test_forward_euler_on_the_undamped_sheet_reports_divergence(reference):
 
 
 def test_time_to_reach_interpolates_in_log_log():
-    runs = [wp.Run("m", 0, 1.0, 0, 1e-2, False), wp.Run("m", 0, 10.0, 0, 1e-4, False)]
+    runs = [wp.Run("m", 0, 1.0, 0, 1e-2, 0, False), wp.Run("m", 0, 10.0, 0, 1e-4, 0, False)]
     assert wp.time_to_reach(runs, 1e-3) == pytest.approx(10**0.5)
     assert wp.time_to_reach(runs, 1e-5) is None
