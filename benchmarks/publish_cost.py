@@ -17,7 +17,8 @@ def timed(function, repeat):
     return (time.perf_counter() - start) / repeat, result
 
 
-def main(n: int = 101):
+def measure(n: int = 101) -> str:
+    """A table row: step, message build, serialization, their share, the decomposition."""
     sim = swinging_sheet(n)
     for _ in range(3):
         sim.step()
@@ -49,7 +50,7 @@ def main(n: int = 101):
     build_time, message = timed(build, 50)
     serialize_time, data = timed(lambda: serialize_message(message), 50)
     publish = build_time + serialize_time
-    print(
+    return (
         f"| {n * n} vertices | step {1e3 * step:.1f} ms | message build {1e3 * build_time:.2f} ms "
         f"| serialize {1e3 * serialize_time:.2f} ms ({len(data) / 1e3:.0f} kB) "
         f"| publish/step {100 * publish / step:.1f} % | force decomposition adds "
@@ -58,4 +59,4 @@ def main(n: int = 101):
 
 
 if __name__ == "__main__":
-    main()
+    print(measure())

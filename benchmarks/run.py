@@ -5,6 +5,9 @@
 2. Features: the step time with colliders, bending, force decomposition and adaptive stepping
    each on and off (41 x 41).
 3. Several experiments: four experiments of a 41 x 41 sheet against one.
+4. The node and the wire: publish cost at 10k vertices, the end-to-end rate of `its launch`
+   with the simulation, analysis and recorder, the analysis cache's bytes per vertex and frame.
+5. The peers side by side (peers.py): MuJoCo 4 and Newton 1.8, in their own environment.
 Run pinned to one core (the Makefile uses taskset -c 0): unpinned runs vary by 15-25 % here.
 """
 
@@ -26,6 +29,10 @@ from its_sim_node.physics.integrator import (
     _first_guess,
     solve,
 )
+import end_to_end
+import peers
+import publish_cost
+from its_analysis_node.cache import FrameCache
 from scenes import swinging_sheet
 
 OUT = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
@@ -114,7 +121,8 @@ def main() -> int:
         "",
         "Scene: 1 m x 1 m sheet, N x N vertices, corners pinned, 1 kg, g = 9.81 m/s^2, "
         "no damping, dt = 1 ms, membrane 6.7e3 N/m per edge, Discrete Shells "
-        "k_b = D/6 with D = 8.3e-4 N m, CG tolerance 1e-6.",
+        "k_b = D/6 with D = 8.3e-4 N m, CG tolerance 1e-3 (the default; accuracy.md: any "
+        "tolerance from 1e-1 to 1e-6 gives the same error at this step).",
         "",
     ]
     sizes = [11, 21, 41, 81, 101]
@@ -140,7 +148,12 @@ def main() -> int:
             f"{part['assembly']:.2f} | {part['cg']:.2f} | {part['contacts']:.2f} | "
             f"{part['iterations']:.1f} | {explicit:.3f} |"
         )
+    steps_per_second = {int(round(v**0.5)): 1e3 / t for v, t, _ in rows}
     lines += [
+        "",
+        f"Targets (implicit, dt = 1 ms, one core): 41 x 41 at least 400 steps/s: "
+        f"**{steps_per_second[41]:.0f}**; 101 x 101 at least 50 steps/s: "
+        f"**{steps_per_second[101]:.0f}**.",
         "",
         "Contacts: one sphere collider and world bounds resolved on the step's result "
         "(the scene itself has none, so its steps skip them).",
@@ -194,9 +207,46 @@ def main() -> int:
     ]
     _plot(rows)
     lines += ["![step time against vertex count](scaling.png)", ""]
+    lines += _node_and_wire()
+    lines += peers.report(progress)
     (OUT / "README.md").write_text("\n".join(lines))
     print("\n".join(lines))
     return 0
+
+
+def _node_and_wire() -> list[str]:
+    progress("bench: publish cost at 101 x 101")
+    lines = [
+        "## The node and the wire",
+        "",
+        "Publishing one frame (building the ExperimentState with all force fields and "
+        "serializing it as rclpy does):",
+        "",
+        publish_cost.measure(101),
+        "",
+        "End-to-end: `its launch --headless --fast --record` with the simulation, analysis and "
+        "recorder processes (on both cores, as a user runs them), 2 s simulated at dt = 1 ms:",
+        "",
+        "| N x N | frames | frames per second | step alone [steps/s] | recording [MB] |",
+        "|---|---|---|---|---|",
+    ]
+    for n in (41, 101):
+        progress(f"bench: its launch at {n} x {n}")
+        result = end_to_end.launch_rate(n, duration=2.0 if n == 41 else 0.5, cg_tolerance=1e-3)
+        alone = 1e3 / step_time(lambda n=n: swinging_sheet(n), 100 if n == 41 else 20)
+        lines.append(
+            f"| {n} x {n} | {result['frames']} | {result['rate']:.0f} | {alone:.0f} | "
+            f"{result['bytes'] / 1e6:.0f} |"
+        )
+    cache = FrameCache(41 * 41, ["e"], np.full(41 * 41, 1 / 41**2), capacity=100)
+    per = cache.nbytes / (cache.capacity * cache.vertex_count)
+    lines += [
+        "",
+        f"The analysis cache holds {per:.0f} B per vertex and frame (uint16 positions in the "
+        "frame's box, float16 membrane and bending forces; the total is rebuilt).",
+        "",
+    ]
+    return lines
 
 
 def _cpu() -> str:

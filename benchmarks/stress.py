@@ -189,13 +189,19 @@ def energy(sim: Simulation) -> float:
 
 
 def penetration(sim: Simulation) -> float:
+    """The deepest point inside a collider [m] among the vertices (which contacts project onto
+    the surface), the edge midpoints and the triangle centroids (which nothing projects)."""
     x = sim.experiments[0].state.positions
+    m = sim.model
+    points = np.concatenate(
+        [x, 0.5 * (x[m.edges[:, 0]] + x[m.edges[:, 1]]), x[m.triangles].mean(axis=1)]
+    )
     depth = 0.0
     for c in sim.colliders:
         if isinstance(c, Sphere):
-            inside = c.radius - np.linalg.norm(x - np.asarray(c.center), axis=1)
+            inside = c.radius - np.linalg.norm(points - np.asarray(c.center), axis=1)
         else:
-            inside = np.min(c.half_size - np.abs(x - np.asarray(c.center)), axis=1)
+            inside = np.min(c.half_size - np.abs(points - np.asarray(c.center)), axis=1)
         depth = max(depth, float(np.max(inside, initial=0.0)))
     return depth
 

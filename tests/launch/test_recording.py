@@ -84,7 +84,8 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
         c.call(Drag, "/its/drag", Drag.Request(grab=False))
         c.call(PinVertex, "/its/pin", PinVertex.Request(vertex=5, pin=False))
         frame = c.latest_states(["springs"])["springs"].frame
-        c.call(RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=frame - 10))
+        back = max(frame - 10, 1)  # a slow start may have run fewer than ten frames
+        c.call(RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=back))
         c.call(Trigger, "/its/play")
         time.sleep(0.3)
         c.call(Trigger, "/its/reset")

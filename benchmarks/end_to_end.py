@@ -1,0 +1,74 @@
+"""The node and the wire: the frame rate of `its launch` with the simulation, analysis and
+recorder running (headless, --fast), on the benchmark sheet.
+
+The rate is the recorded states per second of log time between the first and the last state
+(start-up excluded). The processes share the machine's two cores, as they do for a user.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+import sys
+import time
+
+from its_sim_node import bag
+from scenes import MEMBRANE_STIFFNESS, PLATE_BENDING
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+WORK = ROOT / "build" / "bench"
+
+
+def scene_file(n: int, cg_tolerance: float) -> pathlib.Path:
+    """The benchmark sheet as a scene file (the same scene as scenes.swinging_sheet)."""
+    WORK.mkdir(parents=True, exist_ok=True)
+    path = WORK / f"sheet{n}.yaml"
+    path.write_text(
+        f"""name: bench_sheet_{n}
+description: the performance benchmark's sheet, {n} x {n}
+mesh: {{generator: sheet, width: 1.0, height: 1.0, columns: {n}, rows: {n}}}
+globals: {{gravity: [0.0, 0.0, -9.81], time_step: 0.001, total_mass: 1.0, integrator: implicit,
+  adaptive: false, cg_tolerance: {cg_tolerance}}}
+experiments:
+  - {{name: sheet, membrane_stiffness: {MEMBRANE_STIFFNESS}, membrane_damping: 0.0,
+      bending_stiffness: {PLATE_BENDING / 6.0}, bending_damping: 0.0,
+      bending_model: discrete_shells}}
+pins:
+  - {{vertex: 0}}
+  - {{vertex: {n - 1}}}
+"""
+    )
+    return path
+
+
+def launch_rate(n: int, *, duration: float, cg_tolerance: float) -> dict:
+    """Run `its launch` to `duration` simulated seconds; frames per second of the recording."""
+    record = WORK / f"sheet{n}.mcap"
+    record.unlink(missing_ok=True)
+    its = pathlib.Path(sys.executable).with_name("its")
+    command = [
+        str(its),
+        "launch",
+        str(scene_file(n, cg_tolerance)),
+        "--headless",
+        "--fast",
+        "--duration",
+        str(duration),
+        "--record",
+        str(record),
+    ]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, timeout=1800)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"its launch failed ({done.returncode}): {done.stderr[-2000:]}")
+    times = [
+        r.log_time for r in bag.read_records(record) if r.topic == "/its/experiments/sheet/state"
+    ]
+    span = (times[-1] - times[0]) / 1e9
+    return {
+        "frames": len(times),
+        "rate": (len(times) - 1) / span if span > 0 else float("nan"),
+        "wall": wall,
+        "bytes": record.stat().st_size,
+    }
