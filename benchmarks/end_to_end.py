@@ -7,6 +7,7 @@ The rate is the recorded states per second of log time between the first and the
 
 from __future__ import annotations
 
+import os
 import pathlib
 import subprocess
 import sys
@@ -46,7 +47,11 @@ def launch_rate(n: int, *, duration: float, cg_tolerance: float) -> dict:
     record = WORK / f"sheet{n}.mcap"
     record.unlink(missing_ok=True)
     its = pathlib.Path(sys.executable).with_name("its")
+    every_core = f"0-{(os.cpu_count() or 1) - 1}"  # make bench pins itself to one core
     command = [
+        "taskset",
+        "-c",
+        every_core,
         str(its),
         "launch",
         str(scene_file(n, cg_tolerance)),

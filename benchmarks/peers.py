@@ -73,23 +73,26 @@ def scene_arrays(sim, path: pathlib.Path):
     )
 
 
-def run_peer(python, engine, substeps, iterations, scene, *, duration, sample=0.0):
+def run_peer(python, engine, substeps, iterations, scene, *, duration, sample=0.0, dt=1e-3):
     with tempfile.TemporaryDirectory() as folder:
         out = pathlib.Path(folder) / "out.npy"
         command = ["taskset", "-c", CORE, str(python), str(RUNNER), str(scene), str(out)]
         command += ["--engine", engine, "--duration", str(duration), "--sample", str(sample)]
+        command += ["--dt", repr(dt)]
         command += ["--substeps", str(substeps), "--iterations", str(iterations)]
         subprocess.run(command, check=True, capture_output=True, timeout=3600)
         info = json.loads(pathlib.Path(str(out) + ".json").read_text())
         return np.load(out), info["wall"] / duration
 
 
-def ours(n: int, *, duration: float, cg_tolerance: float, tilted: bool = False, sample=0.0):
-    """(samples, wall per simulated second) of our implicit Euler at dt = 1 ms."""
+def ours(
+    n: int, *, duration: float, cg_tolerance: float, tilted: bool = False, sample=0.0, dt=1e-3
+):
+    """(samples, wall per simulated second) of our implicit Euler at step dt."""
     make = wp.tilted_sheet if tilted else swinging_sheet
-    sim = make(n, cg_tolerance=cg_tolerance)
-    steps = round(duration / 1e-3)
-    every = max(1, round(sample / 1e-3)) if sample else steps
+    sim = make(n, cg_tolerance=cg_tolerance, time_step=dt)
+    steps = round(duration / dt)
+    every = max(1, round(sample / dt)) if sample else steps
     samples = [sim.experiments[0].state.positions.copy()]
     sim.step()  # the first step compiles nothing here, but count it like the peers' warm-up
     if every == 1:
@@ -114,13 +117,14 @@ def report(progress) -> list[str]:
         "kernel compilation) is not timed.",
         "",
         "### Accuracy: RMS vertex error over the first 0.4 s against the Radau reference "
-        "(tilted hanging sheet)",
+        "(tilted hanging sheet, dt = 1/960 s so that the reference's samples fall on steps)",
         "",
         "| engine | 11 x 11 [m] | 21 x 21 [m] |",
         "|---|---|---|",
     ]
     interval = wp.DURATION / wp.FRAMES
     early = wp.EARLY_FRAMES * interval
+    step = interval / 32  # 1/960 s: the reference's samples fall on steps
     accuracy = {}
     with tempfile.TemporaryDirectory() as folder:
         for n in (11, 21):
@@ -129,13 +133,25 @@ def report(progress) -> list[str]:
             scene_arrays(wp.tilted_sheet(n), scene)
             for tolerance in (1e-3, 1e-6):
                 samples, _ = ours(
-                    n, duration=early, cg_tolerance=tolerance, tilted=True, sample=interval
+                    n,
+                    duration=early,
+                    cg_tolerance=tolerance,
+                    tilted=True,
+                    sample=interval,
+                    dt=step,
                 )
                 accuracy[(f"ours, CG {tolerance:g}", n)] = wp.errors(samples, reference)[1]
             for name, (engine, substeps, iterations) in PEERS.items():
                 progress(f"bench: peers accuracy {n} x {n} {name}")
                 samples, _ = run_peer(
-                    python, engine, substeps, iterations, scene, duration=early, sample=interval
+                    python,
+                    engine,
+                    substeps,
+                    iterations,
+                    scene,
+                    duration=early,
+                    sample=interval,
+                    dt=step,
                 )
                 accuracy[(name, n)] = wp.errors(samples, reference)[1]
     names = ["ours, CG 0.001", "ours, CG 1e-06", *PEERS]
