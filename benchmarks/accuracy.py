@@ -69,6 +69,7 @@ def precision_section() -> list[str]:
                 )
             curves[(n, method)] = runs
         lines += [""]
+        lines += _order_check(n, reference)
         lines += _orders(n, curves)
     _plot_precision(curves)
     lines += [
@@ -77,11 +78,47 @@ def precision_section() -> list[str]:
         "The undamped sheet is sensitive to small differences: two runs of one integrator at "
         "dt and dt/4 separate as far from each other as from the reference after about a "
         "second (right panel: the error of every step size grows to the same few millimetres). "
-        "Over the first 0.4 s the errors are the integrators' own and fall at first order; over "
+        "Over the first 0.4 s the errors are the integrators' own; implicit Euler's approach "
+        "first order once the step resolves the membrane's vibrations (the order checks: "
+        "above about 1e-4 s it damps vibrations the reference keeps, an error that shrinks "
+        "more slowly than the step). Over "
         "the whole 2 s they are mostly this separation, which no step size removes (Radau "
         "itself at rtol 1e-8 is 0.5 mm from rtol 1e-10 there).",
         "",
     ]
+    return lines
+
+
+ORDER_STEPS = [1 / 30 / 2**k for k in range(5, 13)]  # 1/960 .. 1/122880 s
+
+
+def _order_check(n: int, reference) -> list[str]:
+    """Implicit Euler over the first 0.4 s down to dt = 8 us: the ratio of successive errors
+    tends to 2 (first order) once dt resolves the membrane's vibrations (w dt << 1)."""
+    lines = [
+        f"Order of implicit Euler at {n} x {n} over the first 0.4 s, down to small steps:",
+        "",
+        "| dt [s] | error [m] | ratio to the next larger step |",
+        "|---|---|---|",
+    ]
+    previous = None
+    errors = []
+    for dt in ORDER_STEPS:
+        progress(f"bench: {n} x {n} order check dt = {dt:.3g}")
+        positions, _, _ = wp.simulate(
+            n,
+            "implicit",
+            dt,
+            duration=wp.EARLY_FRAMES * wp.DURATION / wp.FRAMES,
+            frames=wp.EARLY_FRAMES,
+        )
+        error = wp.errors(positions, reference[: wp.EARLY_FRAMES + 1])[1]
+        errors.append(error)
+        ratio = "" if previous is None else f"{previous / error:.2f}"
+        lines.append(f"| {dt:.3g} | {error:.3g} | {ratio} |")
+        previous = error
+    order = wp.slope(ORDER_STEPS[-3:], errors[-3:])
+    lines += ["", f"Slope over the three smallest steps: error ~ dt^{order:.2f}.", ""]
     return lines
 
 
@@ -275,9 +312,35 @@ def main(argv) -> int:
                 file=sys.stderr,
             )
             return 2
-    (OUT / "accuracy.md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    page = OUT / "accuracy.md"
+    text = "\n".join(lines)
+    if set(sections) != {"validation", "precision", "stress"} and page.exists():
+        text = _merged(page.read_text(), text)
+    page.write_text(text)
+    print(text)
     return 0
+
+
+def _merged(old: str, new: str) -> str:
+    """The old page with the sections present in the new one replaced (a partial run)."""
+
+    def parts(text):
+        head, *rest = text.split("\n## ")
+        return head, {p.split("\n", 1)[0]: "## " + p for p in rest}
+
+    head, old_parts = parts(old)
+    _, new_parts = parts(new)
+    old_parts.update(new_parts)
+    order = [SECTION_TITLES[s] for s in ("validation", "precision", "stress")]
+    body = [old_parts[t] for t in order if t in old_parts]
+    return "\n".join([head.rstrip("\n"), ""] + [b.rstrip("\n") + "\n" for b in body])
+
+
+SECTION_TITLES = {
+    "validation": "Physics validation: cantilever strip",
+    "precision": "Run time against error",
+    "stress": "Stress matrix",
+}
 
 
 if __name__ == "__main__":

@@ -96,15 +96,19 @@ def phases(n: int, steps: int) -> dict:
     return out
 
 
-def step_time(make, steps: int) -> float:
-    """Mean wall time of Simulation.step() [ms] after a warm-up."""
-    sim = make()
-    for _ in range(5):
-        sim.step()
-    start = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    return 1e3 * (time.perf_counter() - start) / steps
+def step_time(make, steps: int, repeats: int = 1) -> float:
+    """Mean wall time of Simulation.step() [ms] after a warm-up, each repeat on a fresh
+    simulation over the same simulated interval; the fastest repeat (the least disturbed)."""
+    best = float("inf")
+    for _ in range(repeats):
+        sim = make()
+        for _ in range(5):
+            sim.step()
+        start = time.perf_counter()
+        for _ in range(steps):
+            sim.step()
+        best = min(best, 1e3 * (time.perf_counter() - start) / steps)
+    return best
 
 
 def machine() -> str:
@@ -137,7 +141,7 @@ def main() -> int:
     for n in sizes:
         progress(f"bench: scaling {n} x {n}")
         steps = max(10, 3000 // n)
-        total = step_time(lambda n=n: swinging_sheet(n), steps)
+        total = step_time(lambda n=n: swinging_sheet(n), steps, repeats=3)
         part = phases(n, max(5, steps // 2))
         explicit = step_time(
             lambda n=n: swinging_sheet(n, integrator="explicit", time_step=1e-5), steps
@@ -161,7 +165,7 @@ def main() -> int:
     ]
 
     progress("bench: features at 41 x 41")
-    base = step_time(lambda: swinging_sheet(41), 150)
+    base = step_time(lambda: swinging_sheet(41), 150, repeats=5)
     lines += [
         "## What each feature costs (41 x 41)",
         "",
@@ -193,11 +197,11 @@ def main() -> int:
         ("force decomposition every step", decomposing),
         ("adaptive step on", lambda: swinging_sheet(41, adaptive=True)),
     ]:
-        t = step_time(make, 150)
+        t = step_time(make, 150, repeats=5)
         lines.append(f"| {name} | {t:.2f} | {100 * (t - base) / base:+.1f} % |")
 
     progress("bench: four experiments at 41 x 41")
-    four = step_time(lambda: swinging_sheet(41, experiments=4), 60)
+    four = step_time(lambda: swinging_sheet(41, experiments=4), 60, repeats=3)
     lines += [
         "",
         "## Several experiments (41 x 41)",
