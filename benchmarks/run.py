@@ -165,14 +165,6 @@ def main() -> int:
     ]
 
     progress("bench: features at 41 x 41")
-    base = step_time(lambda: swinging_sheet(41), 150, repeats=5)
-    lines += [
-        "## What each feature costs (41 x 41)",
-        "",
-        "| configuration | step [ms] | vs the plain scene |",
-        "|---|---|---|",
-        f"| plain scene (no colliders, bending on, no decomposition, fixed step) | {base:.2f} | |",
-    ]
 
     def with_colliders():
         sim = swinging_sheet(41)
@@ -191,13 +183,28 @@ def main() -> int:
         sim.step = step
         return sim
 
-    for name, make in [
+    configurations = [
+        ("plain scene (no colliders, bending on, no decomposition, fixed step)", None),
         ("a sphere collider (never touched)", with_colliders),
         ("no bending", lambda: swinging_sheet(41, bending=False)),
         ("force decomposition every step", decomposing),
         ("adaptive step on", lambda: swinging_sheet(41, adaptive=True)),
-    ]:
-        t = step_time(make, 150, repeats=5)
+    ]
+    # round robin, the fastest of seven rounds each: this VM's speed drifts by 10 % over
+    # minutes, which one configuration after another would read as a cost
+    best = [float("inf")] * len(configurations)
+    for _ in range(7):
+        for k, (_, make) in enumerate(configurations):
+            best[k] = min(best[k], step_time(make or (lambda: swinging_sheet(41)), 150))
+    base = best[0]
+    lines += [
+        "## What each feature costs (41 x 41)",
+        "",
+        "| configuration | step [ms] | vs the plain scene |",
+        "|---|---|---|",
+        f"| {configurations[0][0]} | {base:.2f} | |",
+    ]
+    for (name, _), t in zip(configurations[1:], best[1:]):
         lines.append(f"| {name} | {t:.2f} | {100 * (t - base) / base:+.1f} % |")
 
     progress("bench: four experiments at 41 x 41")
