@@ -89,11 +89,18 @@ def resolve(
     vertices, normals, obstacles = [], [], []
     n = len(x)
     movable = np.ones(n, bool) if free is None else free
+    # the mesh's box: a collider or bound it does not reach, holding no contact, is skipped
+    lower, upper = x.min(axis=0), x.max(axis=0)
     for number, collider in enumerate(colliders):
         if not collider.enabled:
             continue
-        held = np.zeros(n, bool)
         mine = contacts.obstacle == number
+        reach = collider.radius if isinstance(collider, Sphere) else collider.half_size
+        centre = np.asarray(collider.center)
+        apart = bool(np.any(centre + reach < lower) or np.any(centre - reach > upper))
+        if apart and not mine.any():
+            continue
+        held = np.zeros(n, bool)
         held[contacts.vertex[mine]] = True
         previous = np.zeros((n, 3))
         previous[contacts.vertex[mine]] = contacts.normal[mine]
@@ -107,13 +114,19 @@ def resolve(
         vertices.append(index), normals.append(normal)
         obstacles.append(np.full(len(index), number))
     if bounds is not None:
+        if vertices:  # projections onto colliders moved vertices
+            lower, upper = x.min(axis=0), x.max(axis=0)
         base = len(colliders)
         for axis in range(3):
             for side, limit in ((0, bounds.lower[axis]), (1, bounds.upper[axis])):
-                outside = x[:, axis] < limit if side == 0 else x[:, axis] > limit
                 number = base + 2 * axis + side
+                mine = contacts.obstacle == number
+                within = lower[axis] >= limit if side == 0 else upper[axis] <= limit
+                if within and not mine.any():
+                    continue
+                outside = x[:, axis] < limit if side == 0 else x[:, axis] > limit
                 held = np.zeros(n, bool)
-                held[contacts.vertex[contacts.obstacle == number]] = True
+                held[contacts.vertex[mine]] = True
                 index = np.flatnonzero((outside | held) & movable)
                 x[index, axis] = limit
                 normal = np.zeros((len(index), 3))
