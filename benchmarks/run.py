@@ -1,7 +1,8 @@
 """`make bench`: the performance measurements, written to docs/benchmarks/ (tables and a plot).
 
 1. Scaling: implicit and explicit step time of the swinging sheet against vertex count, split
-   into forces and Jacobians, assembly, CG, and contacts, with CG iterations per step.
+   into forces and Jacobians, the right-hand side (no matrix is assembled), CG (matrix-free),
+   and contacts, with CG iterations per step.
 2. Features: the step time with colliders, bending, force decomposition and adaptive stepping
    each on and off (41 x 41).
 3. Several experiments: four experiments of a 41 x 41 sheet against one.
@@ -49,7 +50,7 @@ def phases(n: int, steps: int) -> dict:
     for _ in range(5):
         sim.step()
     e = sim.experiments[0]
-    totals = dict(forces=0.0, assembly=0.0, cg=0.0, contacts=0.0)
+    totals = dict(forces=0.0, system=0.0, cg=0.0, contacts=0.0)
     iterations = 0
     environment = Environment(
         (Sphere("s", (0.5, 0.5, -5.0), 0.1),), Bounds((-9, -9, -9), (9, 9, 9))
@@ -69,12 +70,15 @@ def phases(n: int, steps: int) -> dict:
             decompose=False,
         )
         t1 = time.perf_counter()
-        values, b = evaluation.system(h)
+        elements = evaluation.elements()
+        b = evaluation.rhs(h, elements)
         t2 = time.perf_counter()
         constraints = _constraint_filter(control, state.contacts)
         prescribed = constraints.removed(-state.velocities).reshape(-1)
         guess = _first_guess(state, h)
-        result = solve(sim.model.pattern, values, b, constraints, prescribed, guess, sim.settings)
+        result = solve(
+            None, None, b, constraints, prescribed, guess, sim.settings, elements=elements, h=h
+        )
         t3 = time.perf_counter()
         x1 = state.positions + h * (state.velocities + result.x.reshape(-1, 3))
         contact.resolve(
@@ -87,7 +91,7 @@ def phases(n: int, steps: int) -> dict:
         t4 = time.perf_counter()
         sim.step()  # the real step, to move on
         totals["forces"] += t1 - t0
-        totals["assembly"] += t2 - t1
+        totals["system"] += t2 - t1
         totals["cg"] += t3 - t2
         totals["contacts"] += t4 - t3
         iterations += result.iteration_count
@@ -134,7 +138,7 @@ def main() -> int:
     lines += [
         "## Scaling (implicit)",
         "",
-        "| N x N | vertices | step [ms] | forces+Jacobians | assembly | CG | contacts "
+        "| N x N | vertices | step [ms] | forces+Jacobians | right-hand side | CG | contacts "
         "| CG iterations | explicit step [ms] |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -149,7 +153,7 @@ def main() -> int:
         rows.append((n * n, total, explicit))
         lines.append(
             f"| {n} x {n} | {n * n} | {total:.2f} | {part['forces']:.2f} | "
-            f"{part['assembly']:.2f} | {part['cg']:.2f} | {part['contacts']:.2f} | "
+            f"{part['system']:.2f} | {part['cg']:.2f} | {part['contacts']:.2f} | "
             f"{part['iterations']:.1f} | {explicit:.3f} |"
         )
     steps_per_second = {int(round(v**0.5)): 1e3 / t for v, t, _ in rows}

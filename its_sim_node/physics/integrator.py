@@ -151,6 +151,18 @@ def _helpers(model: Model):
     return (Scatter(model.pattern, model.edges, model.hinges), _Elements(model))
 
 
+_NO_SPRINGS = (
+    np.zeros((0, 2), np.int64),
+    np.zeros((0, 3)),
+    np.zeros(0),
+    np.zeros(0),
+    0.0,
+    0.0,
+)
+_NO_HINGES = (np.zeros((0, 4), np.int64), np.zeros((0, 4, 3)), np.zeros(0), np.zeros(0))
+_NO_ELEMENTS = (np.zeros(0), _NO_SPRINGS, _NO_SPRINGS, _NO_HINGES, (-1, 0.0))
+
+
 @dataclasses.dataclass
 class _SpringSet:
     """One kind of spring in an evaluation: k = k_scale * weight, c = c_scale * weight, and
@@ -278,6 +290,23 @@ class _Evaluation:
             decompose=self.breakdown is not None,
         )
 
+    def elements(self) -> tuple:
+        """The element terms the matrix-free kernels read (kernels.element_product)."""
+        sets = [
+            (t.pairs, t.u, t.b, t.weight, float(t.k_scale), float(t.c_scale)) for t in self.springs
+        ]
+        while len(sets) < 2:
+            sets.append(_NO_SPRINGS)
+        hinges = _NO_HINGES if self.hinge_terms is None else self.hinge_terms
+        drag = (int(self.drag_vertex), float(self.drag_stiffness))
+        return (self.masses, sets[0], sets[1], hinges, drag)
+
+    def rhs(self, h: float, elements: tuple) -> np.ndarray:
+        """b = h (f0 + h df/dx v0) (3n,) without the matrix."""
+        kv = np.empty(self.v.size)
+        kernels.element_product(elements, 0.0, 0.0, -1.0, self.v.reshape(-1), kv)
+        return (h * (self.force.reshape(-1) + h * kv)).reshape(-1)
+
     def system(self, h: float):
         """The block values of A = M - h df/dv - h^2 df/dx and b = h (f0 + h df/dx v0)
         (Baraff & Witkin 1998, eq. 15), assembled in place by the compiled kernels."""
@@ -303,22 +332,45 @@ class _Evaluation:
 
 
 def solve(
-    pattern: BlockPattern,
-    values: np.ndarray,
+    pattern: BlockPattern | None,
+    values: np.ndarray | None,
     b: np.ndarray,
     constraints: ConstraintFilter,
     prescribed: np.ndarray,
     guess,
     settings: Settings,
+    *,
+    elements: tuple | None = None,
+    h: float = 0.0,
 ) -> CgResult:
     """A dv = b by the compiled modified PCG (kernels.py; system.modified_pcg is its twin),
-    Jacobi preconditioned, warm-started from `guess` (n, 3) or zero."""
-    diagonal = values.reshape(-1, 9)[pattern.diagonal][:, [0, 4, 8]].reshape(-1)
+    Jacobi preconditioned, warm-started from `guess` (n, 3) or zero.
+
+    On the assembled matrix (pattern, values), or matrix-free with `elements` (an
+    _Evaluation's elements() and the step h): A applied from the element terms
+    (kernels.element_product), which at 101 x 101 saves the quarter of the step that
+    assembling took; the tests compare the two."""
+    if elements is None:
+        diagonal = values.reshape(-1, 9)[pattern.diagonal][:, [0, 4, 8]].reshape(-1)
+        matrix = (pattern.indptr, pattern.indices, values, _NO_ELEMENTS, 0.0)
+    else:
+        diagonal = np.empty(b.size)
+        kernels.element_diagonal(elements, h, diagonal)
+        empty = np.zeros(0, np.int32)
+        matrix = (empty, empty, np.zeros(0), elements, h)
+    return _pcg(*matrix, diagonal, b, constraints, prescribed, guess, settings)
+
+
+def _pcg(
+    indptr, indices, values, elements, h, diagonal, b, constraints, prescribed, guess, settings
+) -> CgResult:
     x0 = np.zeros_like(b) if guess is None else np.ascontiguousarray(guess, float).reshape(-1)
     x, iterations, residual, converged, indefinite = kernels.modified_pcg_bsr(
-        pattern.indptr,
-        pattern.indices,
+        indptr,
+        indices,
         values,
+        elements,
+        h,
         b,
         constraints.index,
         np.ascontiguousarray(constraints.projector),
@@ -447,16 +499,28 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
             if h == state.time_step:
                 smallest = min(smallest, h)
             if implicit:
-                values, b = evaluation.system(h)
+                elements = evaluation.elements()
+                b = evaluation.rhs(h, elements)
                 guess = _first_guess(state, h)
-                result = solve(model.pattern, values, b, constraints, prescribed, guess, settings)
+                result = solve(
+                    None, None, b, constraints, prescribed, guess, settings, elements=elements, h=h
+                )
                 if result.indefinite and not settings.clamp_compression:
                     # Compression turned the exact Jacobian indefinite: backward Euler's
                     # linearisation has no meaning there; solve this step with the clamp.
                     evaluation = evaluation.clamped()
-                    values, b = evaluation.system(h)
+                    elements = evaluation.elements()
+                    b = evaluation.rhs(h, elements)
                     result = solve(
-                        model.pattern, values, b, constraints, prescribed, guess, settings
+                        None,
+                        None,
+                        b,
+                        constraints,
+                        prescribed,
+                        guess,
+                        settings,
+                        elements=elements,
+                        h=h,
                     )
                     clamped += 1
                 dv = result.x.reshape(-1, 3)

@@ -90,19 +90,42 @@ def _filter(v, index, projector):
 
 
 @numba.jit(**_OPTIONS)
+def _apply(indptr, indices, data, elements, h, x, out):
+    """out = A x: from the BSR matrix, or from the element terms when elements has vertices."""
+    if elements[0].shape[0] > 0:
+        element_product(elements, 1.0, h, h * h, x, out)
+    else:
+        _bsr_matvec(indptr, indices, data, x, out)
+
+
+@numba.jit(**_OPTIONS)
 def modified_pcg_bsr(
-    indptr, indices, data, b, index, projector, z, x0, inverse_diagonal, tolerance, max_iterations
+    indptr,
+    indices,
+    data,
+    elements,
+    h,
+    b,
+    index,
+    projector,
+    z,
+    x0,
+    inverse_diagonal,
+    tolerance,
+    max_iterations,
 ):
-    """The modified PCG of system.modified_pcg on a BSR matrix, fused loops, same arithmetic
-    order per vector operation. Returns (x, iterations, relative residual, converged,
-    indefinite: stopped at a direction of non-positive curvature)."""
+    """The modified PCG of system.modified_pcg, fused loops, same arithmetic order per vector
+    operation, on a BSR matrix or, matrix-free, on A = M - h df/dv - h^2 df/dx applied from the
+    element terms (when `elements` is not empty; then the matrix arguments are not read).
+    Returns (x, iterations, relative residual, converged, indefinite: stopped at a direction
+    of non-positive curvature)."""
     n3 = b.shape[0]
     work = np.empty(n3)
     # x = S x0 + (I - S) z
     x = x0 - z
     _filter(x, index, projector)
     x += z
-    _bsr_matvec(indptr, indices, data, x, work)
+    _apply(indptr, indices, data, elements, h, x, work)
     r = b - work
     _filter(r, index, projector)
     has_z = False
@@ -111,7 +134,7 @@ def modified_pcg_bsr(
             has_z = True
             break
     if has_z:
-        _bsr_matvec(indptr, indices, data, z, work)
+        _apply(indptr, indices, data, elements, h, z, work)
         ref_vec = b - work
     else:
         ref_vec = b.copy()
@@ -128,7 +151,7 @@ def modified_pcg_bsr(
     iterations = 0
     indefinite = False
     while r_norm > threshold and iterations < max_iterations:
-        _bsr_matvec(indptr, indices, data, d, q)
+        _apply(indptr, indices, data, elements, h, d, q)
         _filter(q, index, projector)
         curvature = np.dot(d, q)
         if curvature <= 0.0:
@@ -313,3 +336,105 @@ def add_hinge_system(values, slots, hinges, gradient, s_k, s_c, h, v, kv):
                         values[base + 3 * p + q] += value
                         if m != k:
                             values[mirror + 3 * q + p] += value
+
+
+# -- the implicit system without assembling it: A d from the elements --------------------------
+
+
+@numba.jit(**_OPTIONS)
+def _spring_product(pairs, u, b, weight, k_scale, c_scale, damping, stiffness, d, out):
+    """out -= (damping D + stiffness K) d over one spring set, D = df/dv and K = df/dx: per
+    spring, with Delta = d_p - d_q, damping c u (u . Delta) + stiffness k (b Delta + (1 - b)
+    u (u . Delta)) to p and its negative to q (the blocks add_spring_system writes, applied)."""
+    for e in range(pairs.shape[0]):
+        p, q = pairs[e, 0], pairs[e, 1]
+        k = k_scale * weight[e]
+        c = c_scale * weight[e]
+        d0, d1, d2 = d[3 * p] - d[3 * q], d[3 * p + 1] - d[3 * q + 1], d[3 * p + 2] - d[3 * q + 2]
+        u0, u1, u2 = u[e, 0], u[e, 1], u[e, 2]
+        along = u0 * d0 + u1 * d1 + u2 * d2
+        be = b[e]
+        s = damping * c * along + stiffness * k * (1.0 - be) * along
+        t = stiffness * k * be
+        c0, c1, c2 = s * u0 + t * d0, s * u1 + t * d1, s * u2 + t * d2
+        out[3 * p] += c0
+        out[3 * p + 1] += c1
+        out[3 * p + 2] += c2
+        out[3 * q] -= c0
+        out[3 * q + 1] -= c1
+        out[3 * q + 2] -= c2
+
+
+@numba.jit(**_OPTIONS)
+def element_product(elements, mass, damping, stiffness, d, out):
+    """out = (mass M - damping df/dv - stiffness df/dx) d straight from the element terms, no
+    matrix: (1, h, h^2) gives A d, (0, 0, -1) gives df/dx d. elements = (masses, spring set,
+    spring set, hinge set, drag) as _Evaluation.elements()."""
+    masses, springs_a, springs_b, hinge_set, drag = elements
+    for i in range(masses.shape[0]):
+        m = mass * masses[i]
+        out[3 * i] = m * d[3 * i]
+        out[3 * i + 1] = m * d[3 * i + 1]
+        out[3 * i + 2] = m * d[3 * i + 2]
+    pairs, u, b, weight, k_scale, c_scale = springs_a
+    _spring_product(pairs, u, b, weight, k_scale, c_scale, damping, stiffness, d, out)
+    pairs, u, b, weight, k_scale, c_scale = springs_b
+    _spring_product(pairs, u, b, weight, k_scale, c_scale, damping, stiffness, d, out)
+    hinges, gradient, s_k, s_c = hinge_set
+    for e in range(hinges.shape[0]):
+        rate = 0.0
+        for k in range(4):
+            v = hinges[e, k]
+            rate += (
+                gradient[e, k, 0] * d[3 * v]
+                + gradient[e, k, 1] * d[3 * v + 1]
+                + gradient[e, k, 2] * d[3 * v + 2]
+            )
+        rate *= damping * s_c[e] + stiffness * s_k[e]
+        for k in range(4):
+            v = hinges[e, k]
+            out[3 * v] += rate * gradient[e, k, 0]
+            out[3 * v + 1] += rate * gradient[e, k, 1]
+            out[3 * v + 2] += rate * gradient[e, k, 2]
+    vertex, drag_stiffness = drag
+    if vertex >= 0:
+        for r in range(3):
+            out[3 * vertex + r] += stiffness * drag_stiffness * d[3 * vertex + r]
+
+
+@numba.jit(**_OPTIONS)
+def _spring_diagonal(pairs, u, b, weight, k_scale, c_scale, h, out):
+    hh = h * h
+    for e in range(pairs.shape[0]):
+        k = k_scale * weight[e]
+        c = c_scale * weight[e]
+        for r in range(3):
+            uu = u[e, r] * u[e, r]
+            value = h * c * uu + hh * k * (b[e] + (1.0 - b[e]) * uu)
+            out[3 * pairs[e, 0] + r] += value
+            out[3 * pairs[e, 1] + r] += value
+
+
+@numba.jit(**_OPTIONS)
+def element_diagonal(elements, h, out):
+    """out = the diagonal of A (3n,), for the Jacobi preconditioner."""
+    masses, springs_a, springs_b, hinge_set, drag = elements
+    for i in range(masses.shape[0]):
+        out[3 * i] = masses[i]
+        out[3 * i + 1] = masses[i]
+        out[3 * i + 2] = masses[i]
+    hh = h * h
+    pairs, u, b, weight, k_scale, c_scale = springs_a
+    _spring_diagonal(pairs, u, b, weight, k_scale, c_scale, h, out)
+    pairs, u, b, weight, k_scale, c_scale = springs_b
+    _spring_diagonal(pairs, u, b, weight, k_scale, c_scale, h, out)
+    hinges, gradient, s_k, s_c = hinge_set
+    for e in range(hinges.shape[0]):
+        coefficient = h * s_c[e] + hh * s_k[e]
+        for k in range(4):
+            for r in range(3):
+                out[3 * hinges[e, k] + r] += coefficient * gradient[e, k, r] * gradient[e, k, r]
+    vertex, drag_stiffness = drag
+    if vertex >= 0:
+        for r in range(3):
+            out[3 * vertex + r] += hh * drag_stiffness

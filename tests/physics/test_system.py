@@ -224,3 +224,45 @@ def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
     total = f_membrane + f_bending + masses[:, None] * np.asarray(settings.gravity)
     expected_b = (h * (total + h * kv)).reshape(-1)
     np.testing.assert_allclose(b, expected_b, rtol=1e-10, atol=1e-12 * np.abs(expected_b).max())
+
+
+@pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
+def test_matrix_free_product_and_solve_equal_the_assembled_ones(crushed, bending):
+    """kernels.element_product, element_diagonal and _Evaluation.rhs against the assembled
+    matrix, and the matrix-free solve against the assembled one, with pins, a drag and damping."""
+    from its_sim_node.physics import kernels
+    from its_sim_node.physics.integrator import solve
+
+    model, x, v = crushed
+    control = Control(np.array([0, 3]), np.array([7, 5], np.uint8), 12, (0.1, 0.2, 0.3), 40.0)
+    settings = Settings(cg_tolerance=1e-12, cg_max_iterations=1000)
+    evaluation = _Evaluation(
+        model,
+        Material(1e4, 1.0, 50.0, 0.1, bending),
+        settings,
+        control,
+        x,
+        v,
+        jacobian=True,
+        decompose=False,
+    )
+    h = 0.02
+    values, b = evaluation.system(h)
+    A = model.pattern.matrix(values).toarray()
+    elements = evaluation.elements()
+    d = np.random.default_rng(4).normal(size=b.size)
+    product = np.empty_like(d)
+    kernels.element_product(elements, 1.0, h, h * h, d, product)
+    np.testing.assert_allclose(product, A @ d, rtol=1e-12, atol=1e-12 * np.abs(A @ d).max())
+    diagonal = np.empty_like(d)
+    kernels.element_diagonal(elements, h, diagonal)
+    np.testing.assert_allclose(diagonal, np.diag(A), rtol=1e-12)
+    np.testing.assert_allclose(
+        evaluation.rhs(h, elements), b, rtol=1e-12, atol=1e-12 * abs(b).max()
+    )
+    S = _constraint_filter(control, Contacts.empty())
+    z = S.removed(-v.reshape(-1))
+    assembled = solve(model.pattern, values.copy(), b, S, z, None, settings)
+    free = solve(None, None, b, S, z, None, settings, elements=elements, h=h)
+    assert assembled.converged and free.converged
+    np.testing.assert_allclose(free.x, assembled.x, rtol=1e-8, atol=1e-10 * abs(assembled.x).max())
