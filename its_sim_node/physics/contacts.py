@@ -12,6 +12,7 @@ import dataclasses
 
 import numpy as np
 
+from . import kernels
 from .model import Bounds, Cube, Sphere
 
 
@@ -90,7 +91,7 @@ def resolve(
     n = len(x)
     movable = np.ones(n, bool) if free is None else free
     # the mesh's box: a collider or bound it does not reach, holding no contact, is skipped
-    lower, upper = x.min(axis=0), x.max(axis=0)
+    lower, upper = kernels.bounding_box(x)
     for number, collider in enumerate(colliders):
         if not collider.enabled:
             continue
@@ -115,7 +116,7 @@ def resolve(
         obstacles.append(np.full(len(index), number))
     if bounds is not None:
         if vertices:  # projections onto colliders moved vertices
-            lower, upper = x.min(axis=0), x.max(axis=0)
+            lower, upper = kernels.bounding_box(x)
         base = len(colliders)
         for axis in range(3):
             for side, limit in ((0, bounds.lower[axis]), (1, bounds.upper[axis])):

@@ -438,3 +438,19 @@ def element_diagonal(elements, h, out):
     if vertex >= 0:
         for r in range(3):
             out[3 * vertex + r] += hh * drag_stiffness
+
+
+@numba.jit(**_OPTIONS)
+def bounding_box(x):
+    """(lower, upper) corners of the points x (n, 3), n >= 1 (numpy's axis-0 min and max take
+    twenty times longer on an (n, 3) array)."""
+    lower = x[0].copy()
+    upper = x[0].copy()
+    for i in range(1, x.shape[0]):
+        for r in range(3):
+            value = x[i, r]
+            if value < lower[r]:
+                lower[r] = value
+            elif value > upper[r]:
+                upper[r] = value
+    return lower, upper
