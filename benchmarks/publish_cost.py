@@ -19,17 +19,28 @@ def timed(function, repeat):
 
 def measure(n: int = 101) -> str:
     """A table row: step, message build, serialization, their share, the decomposition."""
-    sim = swinging_sheet(n)
+    # the same ten steps from the same state, with and without the decomposition each frame
+    # (its evaluation is kept for the next step, so what it adds is the difference), fastest
+    # of three rounds each, alternating: the motion and the machine both change the step time
+    start = swinging_sheet(n)
     for _ in range(3):
-        sim.step()
-    step, _ = timed(sim.step, 10)
+        start.step()
+    snapshot = start.save()
+    step = both = float("inf")
+    for _ in range(3):
+        for decompose in (False, True):
+            sim = swinging_sheet(n)
+            sim.restore(snapshot)
 
-    def step_and_forces():
-        sim.step()
-        return sim.forces(0)
+            def advance(sim=sim, decompose=decompose):
+                sim.step()
+                return sim.forces(0) if decompose else None
 
-    # the decomposition's evaluation is kept for the next step, so what it adds is this:
-    both, forces = timed(step_and_forces, 10)
+            t, forces = timed(advance, 10)
+            if decompose:
+                both = min(both, t)
+            else:
+                step = min(step, t)
     forces_time = both - step
     e = sim.experiments[0]
 
