@@ -43,6 +43,9 @@ PEERS = {
 }
 
 
+WARNINGS: dict[str, set] = {}  # engine -> the first warning of each run that had one
+
+
 def ensure_environment(progress) -> pathlib.Path:
     python = VENV / "bin" / "python"
     stamp = VENV / ".requirements"
@@ -80,8 +83,12 @@ def run_peer(python, engine, substeps, iterations, scene, *, duration, sample=0.
         command += ["--engine", engine, "--duration", str(duration), "--sample", str(sample)]
         command += ["--dt", repr(dt)]
         command += ["--substeps", str(substeps), "--iterations", str(iterations)]
-        subprocess.run(command, check=True, capture_output=True, timeout=3600)
+        subprocess.run(command, check=True, capture_output=True, timeout=3600, cwd=folder)
         info = json.loads(pathlib.Path(str(out) + ".json").read_text())
+        log = pathlib.Path(folder) / "MUJOCO_LOG.TXT"  # MuJoCo's warnings, if it had any
+        if log.exists():
+            warning = next((w for w in log.read_text().splitlines() if "WARNING" in w), "")
+            WARNINGS.setdefault(engine, set()).add(warning.split(": ", 1)[-1][:300])
         return np.load(out), info["wall"] / duration
 
 
@@ -186,4 +193,7 @@ def report(progress) -> list[str]:
             cells = " | ".join(f"{row[name]:.3g} s" for name in names)
             lines.append(f"| {n} x {n} | {cells} | {best / row['ours, CG 0.001']:.2f} |")
     lines += [""]
+    for engine, warnings in sorted(WARNINGS.items()):
+        for warning in sorted(warnings):
+            lines += [f"{engine} warned: {warning}", ""]
     return lines

@@ -212,12 +212,16 @@ def main() -> int:
         lines.append(f"| {name} | {t:.2f} | {100 * (t - base) / base:+.1f} % |")
 
     progress("bench: four experiments at 41 x 41")
-    four = step_time(lambda: swinging_sheet(41, experiments=4), 60, repeats=3)
+    one = four = float("inf")  # the same 60 steps, alternating rounds
+    for _ in range(3):
+        one = min(one, step_time(lambda: swinging_sheet(41), 60))
+        four = min(four, step_time(lambda: swinging_sheet(41, experiments=4), 60))
     lines += [
         "",
         "## Several experiments (41 x 41)",
         "",
-        f"One experiment: {base:.2f} ms per frame; four: {four:.2f} ms ({four / base:.2f} x).",
+        f"One experiment: {one:.2f} ms per frame; four: {four:.2f} ms ({four / one:.2f} x), "
+        "over the same 60 frames.",
         "",
     ]
     _plot(rows)
