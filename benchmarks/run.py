@@ -14,6 +14,7 @@ Run pinned to one core (the Makefile uses taskset -c 0): unpinned runs vary by 1
 
 from __future__ import annotations
 
+import os
 import pathlib
 import platform
 import sys
@@ -22,6 +23,7 @@ import time
 import numpy as np
 
 from its_sim_node.physics import Bounds, Sphere
+from its_sim_node.physics import simulation as simulation_module
 from its_sim_node.physics import contacts as contact
 from its_sim_node.physics.integrator import (
     Environment,
@@ -211,19 +213,7 @@ def main() -> int:
     for (name, _), t in zip(configurations[1:], best[1:]):
         lines.append(f"| {name} | {t:.2f} | {100 * (t - base) / base:+.1f} % |")
 
-    progress("bench: four experiments at 41 x 41")
-    one = four = float("inf")  # the same 60 steps, alternating rounds
-    for _ in range(3):
-        one = min(one, step_time(lambda: swinging_sheet(41), 60))
-        four = min(four, step_time(lambda: swinging_sheet(41, experiments=4), 60))
-    lines += [
-        "",
-        "## Several experiments (41 x 41)",
-        "",
-        f"One experiment: {one:.2f} ms per frame; four: {four:.2f} ms ({four / one:.2f} x), "
-        "over the same 60 frames.",
-        "",
-    ]
+    lines += _several_experiments()
     _plot(rows)
     lines += ["![step time against vertex count](scaling.png)", ""]
     lines += _node_and_wire()
@@ -231,6 +221,26 @@ def main() -> int:
     (OUT / "README.md").write_text("\n".join(lines))
     print("\n".join(lines))
     return 0
+
+
+def _several_experiments() -> list[str]:
+    """Four experiments against one over the same 60 frames, alternating rounds: on the one
+    core the other measurements use, and on every core (the experiments step in threads)."""
+    progress("bench: four experiments at 41 x 41")
+    pinned = os.sched_getaffinity(0)
+    lines = ["## Several experiments (41 x 41)", "", "| cores | one [ms/frame] | four | ratio |"]
+    lines.append("|---|---|---|---|")
+    for cores in (pinned, set(range(os.cpu_count() or 1))):
+        os.sched_setaffinity(0, cores)
+        simulation_module._pool.cache_clear()  # sized by the cores this process may use
+        one = four = float("inf")
+        for _ in range(3):
+            one = min(one, step_time(lambda: swinging_sheet(41), 60))
+            four = min(four, step_time(lambda: swinging_sheet(41, experiments=4), 60))
+        lines.append(f"| {len(cores)} | {one:.2f} | {four:.2f} | {four / one:.2f} x |")
+    os.sched_setaffinity(0, pinned)
+    simulation_module._pool.cache_clear()
+    return lines + [""]
 
 
 def _node_and_wire() -> list[str]:

@@ -8,7 +8,10 @@ grabbed vertex.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
+import functools
+import os
 
 import numpy as np
 
@@ -23,6 +26,16 @@ from .integrator import (
 )
 from .mesh import Mesh
 from .model import Bounds, Cube, Material, Model, ParameterError, Settings, Sphere
+
+
+@functools.lru_cache(maxsize=1)
+def _pool() -> concurrent.futures.ThreadPoolExecutor | None:
+    """Threads for stepping experiments side by side: one per core this process may use
+    (none when that is one core, e.g. under `taskset -c 0`)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    if not cores or cores < 2:
+        return None
+    return concurrent.futures.ThreadPoolExecutor(cores, thread_name_prefix="its-experiment")
 
 
 class ControlError(ValueError):
@@ -95,20 +108,31 @@ class Simulation:
     # -- stepping --------------------------------------------------------------------------
 
     def step(self) -> list[StepReport]:
-        """Advance every experiment by one frame (settings.time_step simulated seconds)."""
+        """Advance every experiment by one frame (settings.time_step simulated seconds).
+
+        The experiments are independent within a frame, so with several of them and more than
+        one core available they step in threads (the compiled kernels release the GIL); each
+        experiment's arithmetic is the same either way, so runs repeat bit for bit."""
         environment = Environment(self.colliders, self.bounds)
-        reports = []
-        for index, experiment in enumerate(self.experiments):
+        controls = [self.control(index) for index in range(len(self.experiments))]
+
+        def one(index: int) -> StepReport:
+            experiment = self.experiments[index]
             experiment.report = advance(
                 self.model,
                 experiment.material,
                 self.settings,
                 environment,
-                self.control(index),
+                controls[index],
                 experiment.state,
             )
-            reports.append(experiment.report)
-        return reports
+            return experiment.report
+
+        indices = range(len(self.experiments))
+        pool = _pool() if len(self.experiments) > 1 else None
+        if pool is None:
+            return [one(index) for index in indices]
+        return list(pool.map(one, indices))
 
     def control(self, index: int) -> Control:
         """The controls as experiment `index` sees them."""
