@@ -121,7 +121,7 @@ def report(progress) -> list[str]:
         "Same mesh, masses and pins; each engine's own membrane and bending model for "
         "E t = 1e4 N/m and D = 8.3e-4 N m; dt = 1 ms; one core each (`taskset -c 0`). "
         "Ours: implicit Euler with the CG tolerance shown. The peers' first step (Warp's "
-        "kernel compilation) is not timed.",
+        "kernel compilation) is not timed; each time is the fastest of two alternating rounds.",
         "",
         "### Accuracy: RMS vertex error over the first 0.4 s against the Radau reference "
         "(tilted hanging sheet, dt = 1/960 s so that the reference's samples fall on steps)",
@@ -176,19 +176,21 @@ def report(progress) -> list[str]:
             duration = 1.0 if n <= 41 else 0.2
             scene = pathlib.Path(folder) / f"sheet{n}.npz"
             scene_arrays(swinging_sheet(n), scene)
-            row = {}
-            for tolerance in (1e-3, 1e-6):
-                progress(f"bench: peers timing {n} x {n} ours CG {tolerance:g}")
-                row[f"ours, CG {tolerance:g}"] = ours(n, duration=duration, cg_tolerance=tolerance)[
-                    1
-                ]
-            for name, (engine, substeps, iterations) in PEERS.items():
-                progress(f"bench: peers timing {n} x {n} {name}")
-                peer_duration = duration if engine == "mujoco" or n <= 21 else 0.05
-                samples, wall = run_peer(
-                    python, engine, substeps, iterations, scene, duration=peer_duration
-                )
-                row[name] = wall if np.isfinite(samples).all() else float("nan")
+            # the fastest of two alternating rounds of every engine (this VM's speed drifts)
+            row = {name: float("inf") for name in names}
+            for _ in range(2):
+                for tolerance in (1e-3, 1e-6):
+                    progress(f"bench: peers timing {n} x {n} ours CG {tolerance:g}")
+                    name = f"ours, CG {tolerance:g}"
+                    wall = ours(n, duration=duration, cg_tolerance=tolerance)[1]
+                    row[name] = min(row[name], wall)
+                for name, (engine, substeps, iterations) in PEERS.items():
+                    progress(f"bench: peers timing {n} x {n} {name}")
+                    peer_duration = duration if engine == "mujoco" or n <= 21 else 0.05
+                    samples, wall = run_peer(
+                        python, engine, substeps, iterations, scene, duration=peer_duration
+                    )
+                    row[name] = min(row[name], wall if np.isfinite(samples).all() else np.inf)
             best = min(row[name] for name in PEERS)
             cells = " | ".join(f"{row[name]:.3g} s" for name in names)
             lines.append(f"| {n} x {n} | {cells} | {best / row['ours, CG 0.001']:.2f} |")
