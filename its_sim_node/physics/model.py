@@ -98,8 +98,8 @@ class Settings:
     with half the step, down to min_time_step [s]; after a success the step grows by
     step_growth toward time_step.
     cg_tolerance: relative residual at which CG stops [1] (1e-3: on the accuracy benchmark
-    any tolerance from 1e-1 to 1e-6 gives the same error at dt = 1 ms, and 1e-3 takes 2.9 x
-    fewer iterations than 1e-6); cg_max_iterations.
+    any tolerance from 1e-1 to 1e-6 gives the same error at dt = 1 ms, and 1e-3 takes 4-5 x
+    fewer iterations than 1e-6: 17 against 73 at 101 x 101); cg_max_iterations.
     clamp_compression: clamp spring Jacobians under compression (keeps A positive definite).
     contact_release_force: a contact is released when the force pulling the vertex off the
     surface exceeds this [N] (thesis 4.1.3).
