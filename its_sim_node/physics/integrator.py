@@ -309,26 +309,21 @@ class _Evaluation:
 
     def system(self, h: float):
         """The block values of A = M - h df/dv - h^2 df/dx and b = h (f0 + h df/dx v0)
-        (Baraff & Witkin 1998, eq. 15), assembled in place by the compiled kernels."""
-        s, v = self.scatter, self.v
-        values = s.values_buffer  # reused: a fresh 10 MB array costs its page faults each step
+        (Baraff & Witkin 1998, eq. 15), assembled by the compiled kernels: for the static
+        solver, the reference ODE's Jacobian and the tests (a step never assembles A)."""
+        s = self.scatter
+        values = s.values_buffer  # reused: a fresh 10 MB array costs its page faults each time
         values.fill(0.0)
         kernels.add_diagonal(values, self.model.pattern.diagonal, self.masses)
-        kv = np.zeros_like(v)
         for t in self.springs:
-            kernels.add_spring_system(
-                values, t.slots, t.pairs, t.u, t.b, t.weight, t.k_scale, t.c_scale, h, v, kv
-            )
+            kernels.add_spring_system(values, t.slots, t.u, t.b, t.weight, t.k_scale, t.c_scale, h)
         if self.hinge_terms is not None:
-            hinges, gradient, s_k, s_c = self.hinge_terms
-            kernels.add_hinge_system(values, s.hinge_slots, hinges, gradient, s_k, s_c, h, v, kv)
+            _, gradient, s_k, s_c = self.hinge_terms
+            kernels.add_hinge_system(values, s.hinge_slots, gradient, s_k, s_c, h)
         if self.drag_vertex >= 0:
-            k = self.drag_stiffness
             d = self.model.pattern.diagonal[self.drag_vertex] * 9
-            values[d + np.array([0, 4, 8])] += h * h * k
-            kv[self.drag_vertex] -= k * v[self.drag_vertex]
-        b = h * (self.force + h * kv)
-        return values, b.reshape(-1)
+            values[d + np.array([0, 4, 8])] += h * h * self.drag_stiffness
+        return values, self.rhs(h, self.elements())
 
 
 def solve(
@@ -352,20 +347,14 @@ def solve(
     assembling took; the tests compare the two."""
     if elements is None:
         diagonal = values.reshape(-1, 9)[pattern.diagonal][:, [0, 4, 8]].reshape(-1)
-        matrix = (pattern.indptr, pattern.indices, values, _NO_ELEMENTS, 0.0)
+        indptr, indices, elements = pattern.indptr, pattern.indices, _NO_ELEMENTS
     else:
         diagonal = np.empty(b.size)
         kernels.element_diagonal(elements, h, diagonal)
-        empty = np.zeros(0, np.int32)
-        matrix = (empty, empty, np.zeros(0), elements, h)
-    return _pcg(*matrix, diagonal, b, constraints, prescribed, guess, settings)
-
-
-def _pcg(
-    indptr, indices, values, elements, h, diagonal, b, constraints, prescribed, guess, settings
-) -> CgResult:
+        indptr = indices = np.zeros(0, np.int32)
+        values = np.zeros(0)
     x0 = np.zeros_like(b) if guess is None else np.ascontiguousarray(guess, float).reshape(-1)
-    x, iterations, residual, converged, indefinite = kernels.modified_pcg_bsr(
+    x, iterations, residual, converged, indefinite = kernels.modified_pcg(
         indptr,
         indices,
         values,
@@ -381,6 +370,13 @@ def _pcg(
         settings.cg_max_iterations,
     )
     return CgResult(x, int(iterations), float(residual), bool(converged), bool(indefinite))
+
+
+def _solve_step(evaluation, h, constraints, prescribed, guess, settings) -> CgResult:
+    """The implicit step's solve, matrix-free, from an evaluation."""
+    elements = evaluation.elements()
+    b = evaluation.rhs(h, elements)
+    return solve(None, None, b, constraints, prescribed, guess, settings, elements=elements, h=h)
 
 
 def _constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
@@ -499,29 +495,13 @@ def _advance(model, material, settings, environment, control, state) -> StepRepo
             if h == state.time_step:
                 smallest = min(smallest, h)
             if implicit:
-                elements = evaluation.elements()
-                b = evaluation.rhs(h, elements)
                 guess = _first_guess(state, h)
-                result = solve(
-                    None, None, b, constraints, prescribed, guess, settings, elements=elements, h=h
-                )
+                result = _solve_step(evaluation, h, constraints, prescribed, guess, settings)
                 if result.indefinite and not settings.clamp_compression:
                     # Compression turned the exact Jacobian indefinite: backward Euler's
                     # linearisation has no meaning there; solve this step with the clamp.
                     evaluation = evaluation.clamped()
-                    elements = evaluation.elements()
-                    b = evaluation.rhs(h, elements)
-                    result = solve(
-                        None,
-                        None,
-                        b,
-                        constraints,
-                        prescribed,
-                        guess,
-                        settings,
-                        elements=elements,
-                        h=h,
-                    )
+                    result = _solve_step(evaluation, h, constraints, prescribed, guess, settings)
                     clamped += 1
                 dv = result.x.reshape(-1, 3)
                 v1 = v0 + dv

@@ -1,5 +1,7 @@
-"""Compiled inner loops (numba) for the implicit step, where numpy pays for temporaries and
-interpreter overhead: filling the system matrix's block values and the modified PCG.
+"""Compiled inner loops (numba) for the step, where numpy pays for temporaries and interpreter
+overhead: the element forces and Jacobian terms, the system applied matrix-free (and, for the
+static solver, the reference Jacobian and the tests, its assembled block values), the modified
+PCG.
 
 Measured on the benchmark sheet (benchmarks/step_time.py): the numpy scatter of the hinge
 blocks alone built 4.3 million weights per step at 101 x 101, and at 41 x 41 the CG loop's
@@ -13,41 +15,6 @@ import numba
 import numpy as np
 
 _OPTIONS = dict(nopython=True, cache=True, nogil=True, fastmath=False)  # IEEE, deterministic
-
-
-@numba.jit(**_OPTIONS)
-def add_pair_blocks(values, slots, blocks, sign):
-    """values[(slot*9):(slot*9+9)] += sign * (+B on pp and qq, -B on pq and qp).
-
-    values: (blocks*9,) BSR values; slots: (s, 4) block slots pp, qq, pq, qp; blocks: (s, 3, 3).
-    """
-    for e in range(slots.shape[0]):
-        for r in range(3):
-            for c in range(3):
-                v = sign * blocks[e, r, c]
-                k = 3 * r + c
-                values[slots[e, 0] * 9 + k] += v
-                values[slots[e, 1] * 9 + k] += v
-                values[slots[e, 2] * 9 + k] -= v
-                values[slots[e, 3] * 9 + k] -= v
-
-
-@numba.jit(**_OPTIONS)
-def add_rank_one_blocks(values, slots, gradient, coefficient):
-    """values += coefficient_h * g_h g_h^T for every hinge h, block by block.
-
-    slots: (h, 16) block slot of vertex pair (k, l) at 4k + l; gradient: (h, 4, 3);
-    coefficient: (h,).
-    """
-    for h in range(slots.shape[0]):
-        ch = coefficient[h]
-        for k in range(4):
-            for m in range(4):
-                base = slots[h, 4 * k + m] * 9
-                for p in range(3):
-                    gk = ch * gradient[h, k, p]
-                    for q in range(3):
-                        values[base + 3 * p + q] += gk * gradient[h, m, q]
 
 
 @numba.jit(**_OPTIONS)
@@ -99,7 +66,7 @@ def _apply(indptr, indices, data, elements, h, x, out):
 
 
 @numba.jit(**_OPTIONS)
-def modified_pcg_bsr(
+def modified_pcg(
     indptr,
     indices,
     data,
@@ -211,18 +178,15 @@ def spring_forces(x, v, pairs, rest, weight, k_scale, c_scale, clamp, jacobian, 
 
 
 @numba.jit(**_OPTIONS)
-def add_spring_system(values, slots, pairs, u, b, weight, k_scale, c_scale, h, v, kv):
+def add_spring_system(values, slots, u, b, weight, k_scale, c_scale, h):
     """For every spring: values += h D + h^2 K on pq and qp and minus that on pp and qq (the
     A = M - h df/dv - h^2 df/dx of the springs), with K = -k (b I + (1 - b) u u^T) and
-    D = -c u u^T; kv += K (v_p - v_q) on p and minus that on q."""
-    for e in range(pairs.shape[0]):
-        p, q = pairs[e, 0], pairs[e, 1]
+    D = -c u u^T."""
+    for e in range(slots.shape[0]):
         k = k_scale * weight[e]
         c = c_scale * weight[e]
         be = b[e]
-        dv0, dv1, dv2 = v[p, 0] - v[q, 0], v[p, 1] - v[q, 1], v[p, 2] - v[q, 2]
         for r in range(3):
-            kdv = 0.0
             for col in range(3):
                 uu = u[e, r] * u[e, col]
                 identity = 1.0 if r == col else 0.0
@@ -233,9 +197,6 @@ def add_spring_system(values, slots, pairs, u, b, weight, k_scale, c_scale, h, v
                 values[slots[e, 1] * 9 + m] -= combined
                 values[slots[e, 2] * 9 + m] += combined
                 values[slots[e, 3] * 9 + m] += combined
-                kdv += stiffness * (dv0 if col == 0 else (dv1 if col == 1 else dv2))
-            kv[p, r] += kdv
-            kv[q, r] -= kdv
 
 
 @numba.jit(**_OPTIONS)
@@ -312,20 +273,12 @@ def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gr
 
 
 @numba.jit(**_OPTIONS)
-def add_hinge_system(values, slots, hinges, gradient, s_k, s_c, h, v, kv):
+def add_hinge_system(values, slots, gradient, s_k, s_c, h):
     """values += (h s_c + h^2 s_k) g g^T block by block (each product once: block (m, k) is
-    block (k, m) transposed); kv -= s_k (g . v) g."""
-    for e in range(hinges.shape[0]):
+    block (k, m) transposed)."""
+    for e in range(slots.shape[0]):
         coefficient = h * s_c[e] + h * h * s_k[e]
-        rate = 0.0
         for k in range(4):
-            vk = hinges[e, k]
-            for col in range(3):
-                rate += gradient[e, k, col] * v[vk, col]
-        for k in range(4):
-            vk = hinges[e, k]
-            for p in range(3):
-                kv[vk, p] += -(s_k[e] * rate) * gradient[e, k, p]
             for m in range(k, 4):
                 base = slots[e, 4 * k + m] * 9
                 mirror = slots[e, 4 * m + k] * 9
