@@ -15,7 +15,6 @@ import numpy as np
 
 from . import contacts as contact
 from . import kernels
-from .forces import discrete_shell_energy, spring_energy
 from .model import Bounds, Material, Model, Settings
 from .system import BlockPattern, CgResult, ConstraintFilter, Scatter
 
@@ -596,20 +595,27 @@ def _first_guess(state: State, h: float):
 
 
 def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:
-    """Membrane and bending energy at positions x [J] (damping stores none)."""
-    energy = spring_energy(x, model.edges, model.edge_rest_length, material.membrane_stiffness)
+    """Membrane and bending energy at positions x [J] (damping stores none); compiled, since the
+    explicit integrator's divergence watch evaluates it every frame (the numpy twins are
+    forces.spring_energy and forces.discrete_shell_energy)."""
+    _, elements = _helpers(model)
+    x = np.ascontiguousarray(x, float)
+    energy = kernels.spring_energy(
+        x, model.edges, model.edge_rest_length, elements.edge_weight, material.membrane_stiffness
+    )
     if material.bending_stiffness > 0 and model.hinge_count:
         if material.bending_model == "spring":
-            energy += spring_energy(
+            energy += kernels.spring_energy(
                 x,
-                model.hinges[:, 2:],
+                elements.opposite,
                 model.hinge_rest_length,
-                material.bending_stiffness * model.hinge_weight,
+                model.hinge_weight,
+                material.bending_stiffness,
             )
         else:
-            energy += discrete_shell_energy(
+            energy += kernels.hinge_energy(
                 x,
-                model.hinges,
+                elements.hinges,
                 model.hinge_rest_angle,
                 model.hinge_weight,
                 material.bending_stiffness,

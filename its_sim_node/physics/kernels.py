@@ -200,42 +200,39 @@ def add_spring_system(values, slots, u, b, weight, k_scale, c_scale, h):
 
 
 @numba.jit(**_OPTIONS)
-def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gradient, s_k, s_c):
-    """forces.discrete_shell_terms, its forces summed into force (n, 3) in hinge order; with
-    jacobian the gradient (h, 4, 3) and the coefficients s_k, s_c (h,) of the rank-one blocks."""
-    g = np.empty((4, 3))
-    for h in range(hinges.shape[0]):
-        i, j, a, bb = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
-        e0, e1, e2 = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-        ai0, ai1, ai2 = x[a, 0] - x[i, 0], x[a, 1] - x[i, 1], x[a, 2] - x[i, 2]
-        aj0, aj1, aj2 = x[a, 0] - x[j, 0], x[a, 1] - x[j, 1], x[a, 2] - x[j, 2]
-        bi0, bi1, bi2 = x[bb, 0] - x[i, 0], x[bb, 1] - x[i, 1], x[bb, 2] - x[i, 2]
-        bj0, bj1, bj2 = x[bb, 0] - x[j, 0], x[bb, 1] - x[j, 1], x[bb, 2] - x[j, 2]
-        e_norm = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        scale = (
-            np.sqrt(ai0 * ai0 + ai1 * ai1 + ai2 * ai2)
-            + np.sqrt(bi0 * bi0 + bi1 * bi1 + bi2 * bi2)
-            + e_norm
-        )
-        e_length = max(e_norm, max(_TINY * scale, _FLOAT_TINY))
-        # n1 = (x_a - x_i) x (x_a - x_j), n2 = (x_b - x_j) x (x_b - x_i)
-        n10 = ai1 * aj2 - ai2 * aj1
-        n11 = ai2 * aj0 - ai0 * aj2
-        n12 = ai0 * aj1 - ai1 * aj0
-        n20 = bj1 * bi2 - bj2 * bi1
-        n21 = bj2 * bi0 - bj0 * bi2
-        n22 = bj0 * bi1 - bj1 * bi0
-        floor = max((_TINY * scale) ** 4, _FLOAT_TINY)
-        n1_sq = max(n10 * n10 + n11 * n11 + n12 * n12, floor)
-        n2_sq = max(n20 * n20 + n21 * n21 + n22 * n22, floor)
-        n_norm = np.sqrt(n1_sq) * np.sqrt(n2_sq)
-        cos = (n10 * n20 + n11 * n21 + n12 * n22) / n_norm
-        inv_e = 1.0 / e_length
-        c0 = n11 * n22 - n12 * n21
-        c1 = n12 * n20 - n10 * n22
-        c2 = n10 * n21 - n11 * n20
-        sin = (c0 * (e0 * inv_e) + c1 * (e1 * inv_e) + c2 * (e2 * inv_e)) / n_norm
-        angle = np.arctan2(sin, cos)
+def _dihedral(x, i, j, a, bb, g, with_gradient):
+    """forces.hinge_geometry of one hinge: the signed dihedral angle over the edge x_j - x_i
+    (returned) and, with_gradient, its gradient for x_i, x_j, x_a, x_b written into g (4, 3)."""
+    e0, e1, e2 = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+    ai0, ai1, ai2 = x[a, 0] - x[i, 0], x[a, 1] - x[i, 1], x[a, 2] - x[i, 2]
+    aj0, aj1, aj2 = x[a, 0] - x[j, 0], x[a, 1] - x[j, 1], x[a, 2] - x[j, 2]
+    bi0, bi1, bi2 = x[bb, 0] - x[i, 0], x[bb, 1] - x[i, 1], x[bb, 2] - x[i, 2]
+    bj0, bj1, bj2 = x[bb, 0] - x[j, 0], x[bb, 1] - x[j, 1], x[bb, 2] - x[j, 2]
+    e_norm = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    scale = (
+        np.sqrt(ai0 * ai0 + ai1 * ai1 + ai2 * ai2)
+        + np.sqrt(bi0 * bi0 + bi1 * bi1 + bi2 * bi2)
+        + e_norm
+    )
+    e_length = max(e_norm, max(_TINY * scale, _FLOAT_TINY))
+    # n1 = (x_a - x_i) x (x_a - x_j), n2 = (x_b - x_j) x (x_b - x_i)
+    n10 = ai1 * aj2 - ai2 * aj1
+    n11 = ai2 * aj0 - ai0 * aj2
+    n12 = ai0 * aj1 - ai1 * aj0
+    n20 = bj1 * bi2 - bj2 * bi1
+    n21 = bj2 * bi0 - bj0 * bi2
+    n22 = bj0 * bi1 - bj1 * bi0
+    floor = max((_TINY * scale) ** 4, _FLOAT_TINY)
+    n1_sq = max(n10 * n10 + n11 * n11 + n12 * n12, floor)
+    n2_sq = max(n20 * n20 + n21 * n21 + n22 * n22, floor)
+    n_norm = np.sqrt(n1_sq) * np.sqrt(n2_sq)
+    cos = (n10 * n20 + n11 * n21 + n12 * n22) / n_norm
+    inv_e = 1.0 / e_length
+    c0 = n11 * n22 - n12 * n21
+    c1 = n12 * n20 - n10 * n22
+    c2 = n10 * n21 - n11 * n20
+    sin = (c0 * (e0 * inv_e) + c1 * (e1 * inv_e) + c2 * (e2 * inv_e)) / n_norm
+    if with_gradient:
         m10, m11, m12 = n10 / n1_sq, n11 / n1_sq, n12 / n1_sq
         m20, m21, m22 = n20 / n2_sq, n21 / n2_sq, n22 / n2_sq
         ta = (aj0 * e0 + aj1 * e1 + aj2 * e2) * inv_e
@@ -247,16 +244,33 @@ def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gr
         g[0, 2] = -(ta * m12 + tb * m22)
         for col in range(3):
             g[1, col] = -(g[0, col] + g[2, col] + g[3, col])
+    return np.arctan2(sin, cos)
+
+
+@numba.jit(**_OPTIONS)
+def _turn(angle, rest_angle):
+    """angle - rest_angle wrapped to (-pi, pi]."""
+    delta = angle - rest_angle
+    if delta > np.pi:
+        delta -= 2.0 * np.pi
+    elif delta <= -np.pi:
+        delta += 2.0 * np.pi
+    return delta
+
+
+@numba.jit(**_OPTIONS)
+def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gradient, s_k, s_c):
+    """forces.discrete_shell_terms, its forces summed into force (n, 3) in hinge order; with
+    jacobian the gradient (h, 4, 3) and the coefficients s_k, s_c (h,) of the rank-one blocks."""
+    g = np.empty((4, 3))
+    for h in range(hinges.shape[0]):
+        i, j, a, bb = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
+        delta = _turn(_dihedral(x, i, j, a, bb, g, True), rest_angle[h])
         rate = 0.0
         vertices = (i, j, a, bb)
         for k in range(4):
             vk = vertices[k]
             rate += g[k, 0] * v[vk, 0] + g[k, 1] * v[vk, 1] + g[k, 2] * v[vk, 2]
-        delta = angle - rest_angle[h]  # wrapped to (-pi, pi]
-        if delta > np.pi:
-            delta -= 2.0 * np.pi
-        elif delta <= -np.pi:
-            delta += 2.0 * np.pi
         stiffness = 2.0 * k_b * weight[h]
         damping = c_b * weight[h]
         magnitude = -(stiffness * delta + damping * rate)
@@ -270,6 +284,30 @@ def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gr
                     gradient[h, k, col] = g[k, col]
             s_k[h] = stiffness
             s_c[h] = damping
+
+
+@numba.jit(**_OPTIONS)
+def hinge_energy(x, hinges, rest_angle, weight, k_b):
+    """forces.discrete_shell_energy: sum of k_b w (theta - theta0)^2 [J]."""
+    g = np.empty((4, 3))
+    energy = 0.0
+    for h in range(hinges.shape[0]):
+        i, j, a, bb = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
+        delta = _turn(_dihedral(x, i, j, a, bb, g, False), rest_angle[h])
+        energy += k_b * weight[h] * delta * delta
+    return energy
+
+
+@numba.jit(**_OPTIONS)
+def spring_energy(x, pairs, rest, weight, k_scale):
+    """forces.spring_energy with k = k_scale * weight: sum of k/2 (l - L)^2 [J]."""
+    energy = 0.0
+    for e in range(pairs.shape[0]):
+        p, q = pairs[e, 0], pairs[e, 1]
+        d0, d1, d2 = x[p, 0] - x[q, 0], x[p, 1] - x[q, 1], x[p, 2] - x[q, 2]
+        stretch = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest[e]
+        energy += 0.5 * k_scale * weight[e] * stretch * stretch
+    return energy
 
 
 @numba.jit(**_OPTIONS)

@@ -266,3 +266,22 @@ def test_matrix_free_product_and_solve_equal_the_assembled_ones(crushed, bending
     free = solve(None, None, b, S, z, None, settings, elements=elements, h=h)
     assert assembled.converged and free.converged
     np.testing.assert_allclose(free.x, assembled.x, rtol=1e-8, atol=1e-10 * abs(assembled.x).max())
+
+
+@pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
+def test_compiled_elastic_energy_equals_its_numpy_twin(crushed, bending):
+    from its_sim_node.physics.forces import discrete_shell_energy, spring_energy
+    from its_sim_node.physics.integrator import elastic_energy
+
+    model, x, _ = crushed
+    material = Material(1e4, 1.0, 50.0, 0.1, bending)
+    expected = spring_energy(x, model.edges, model.edge_rest_length, 1e4)
+    if bending == "spring":
+        expected += spring_energy(
+            x, model.hinges[:, 2:], model.hinge_rest_length, 50.0 * model.hinge_weight
+        )
+    else:
+        expected += discrete_shell_energy(
+            x, model.hinges, model.hinge_rest_angle, model.hinge_weight, 50.0
+        )
+    assert elastic_energy(model, material, x) == pytest.approx(expected, rel=1e-12)
