@@ -62,14 +62,16 @@ def stiffness_matrix(
 ) -> scipy.sparse.csr_matrix:
     """K = -df/dx at positions x (3n x 3n, the integrator's blocks: spring Jacobians clamped
     under compression if settings say so, Discrete Shells' Gauss-Newton part)."""
-    evaluation = _evaluate(model, _static(material), settings, x, jacobian=True)
+    return _stiffness(_evaluate(model, _static(material), settings, x, jacobian=True))
+
+
+def _stiffness(evaluation) -> scipy.sparse.csr_matrix:
     values, _ = evaluation.system(1.0)  # A = M + K at h = 1 without damping
     values = values.copy()
-    d = model.pattern.diagonal * 9
-    masses = evaluation.masses
+    d = evaluation.model.pattern.diagonal * 9
     for k in (0, 4, 8):
-        values[d + k] -= masses
-    return model.pattern.matrix(values).tocsr()
+        values[d + k] -= evaluation.masses
+    return evaluation.model.pattern.matrix(values).tocsr()
 
 
 def potential_energy(model: Model, material: Material, settings: Settings, x, loads) -> float:
@@ -110,14 +112,14 @@ def equilibrium(
     size_floor = 1e-13 * float(np.ptp(x, axis=0).max())
     damping = 0.0
     for iteration in range(max_iterations + 1):
-        residual = _evaluate(model, material, settings, x, jacobian=False).force + loads
-        r = residual.ravel()[free]
+        evaluation = _evaluate(model, material, settings, x, jacobian=True)
+        r = (evaluation.force + loads).ravel()[free]
         size = float(np.abs(r).max()) if r.size else 0.0
         if size <= tolerance * scale:
             return Equilibrium(x, size, iteration)
         if iteration == max_iterations:
             break
-        k = stiffness_matrix(model, material, settings, x)[free][:, free]
+        k = _stiffness(evaluation)[free][:, free]
         energy = potential_energy(model, material, settings, x, loads)
         while True:
             step = _solve(k, r, damping)
