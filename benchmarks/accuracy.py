@@ -15,7 +15,7 @@ import numpy as np
 import cantilever
 import stress
 import work_precision as wp
-from run import OUT, machine, progress
+from run import OUT, machine, progress, pyplot
 
 PRECISION_SWEEPS = {
     "implicit": [1 / 30 / 2**k for k in range(1, 10)],  # dt [s]: 1/60 .. 1/15360
@@ -158,10 +158,7 @@ def _orders(n: int, curves) -> list[str]:
 
 
 def _plot_precision(curves):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), dpi=110)
     for ax, n in zip(axes, (11, 21)):
@@ -246,10 +243,7 @@ VERDICTS = ("stable", "stable, divergence reported", "diverged (reported)", "FAI
 
 
 def _plot_stress(outcomes):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.colors import ListedColormap
 
     colors = ListedColormap(["#4caf50", "#ffc107", "#ff7043", "#b71c1c"])

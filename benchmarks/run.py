@@ -288,11 +288,18 @@ def _cpu() -> str:
     return "unknown CPU"
 
 
-def _plot(rows):
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (make bench runs without a display)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _plot(rows):
+    plt = pyplot()
 
     vertices, implicit, explicit = (np.array(c, float) for c in zip(*rows))
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)

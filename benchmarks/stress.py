@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from its_sim_node.physics import Cube, Material, Settings, Simulation, Sphere, generators
+from its_sim_node.physics.contacts import penetration_depth
 from its_sim_node.physics.integrator import mechanical_energy
 
 UNIT = 1.0 * 9.81 / 1.0  # m g / L [N/m]
@@ -196,14 +197,7 @@ def penetration(sim: Simulation) -> float:
     points = np.concatenate(
         [x, 0.5 * (x[m.edges[:, 0]] + x[m.edges[:, 1]]), x[m.triangles].mean(axis=1)]
     )
-    depth = 0.0
-    for c in sim.colliders:
-        if isinstance(c, Sphere):
-            inside = c.radius - np.linalg.norm(points - np.asarray(c.center), axis=1)
-        else:
-            inside = np.min(c.half_size - np.abs(points - np.asarray(c.center)), axis=1)
-        depth = max(depth, float(np.max(inside, initial=0.0)))
-    return depth
+    return penetration_depth(points, sim.colliders, None)
 
 
 def run(case: Case, wall_limit: float = WALL_LIMIT) -> Outcome:
