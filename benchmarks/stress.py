@@ -53,7 +53,7 @@ class Outcome:
     rejected: int = 0
     smallest_step: float = math.inf
     diverged: bool = False  # the integrator reported it
-    penetration: float = 0.0  # deepest vertex inside a collider after a frame [m]
+    penetration: float = 0.0  # deepest vertex, edge midpoint or centroid in a collider [m]
     clamped_steps: int = 0  # unclamped systems found indefinite and solved with the clamp
     wall: float = 0.0
     last_integrator: str = ""  # the one running when the case ended (cases switch)
@@ -135,7 +135,7 @@ def build(case: Case) -> tuple[Simulation, list]:
         rng = np.random.default_rng(7)
         if setup["shape"] == "random":
             state.positions = x + rng.uniform(-0.3, 0.3, x.shape)
-        else:  # crushed flat: the sheet folded into a quarter of its width, z = 0
+        else:  # crushed flat: the sheet squeezed to a quarter of its size in its plane
             crushed = x.copy()
             crushed[:, 0] *= 0.25
             crushed[:, 1] *= 0.25

@@ -58,13 +58,10 @@ def reference(
     cache: bool = True,
 ) -> np.ndarray:
     """(frames + 1, n*n, 3) reference positions at sample_times(frames, duration)."""
-    key = _reference_key(n, duration, frames, tolerance)
-    path = CACHE / f"sheet{n}-{key}.npy"
+    ode, x = _tilted_ode(n)
+    path = CACHE / f"sheet{n}-{_reference_key(ode, x, n, duration, frames, tolerance)}.npy"
     if cache and path.exists():
         return np.load(path)
-    sim = tilted_sheet(n)
-    x = sim.experiments[0].state.positions
-    ode = FirstOrderSystem(sim.model, sim.experiments[0].material, sim.settings, [0, n - 1], x)
     solution = scipy.integrate.solve_ivp(
         ode,
         (0.0, duration),
@@ -84,13 +81,18 @@ def reference(
     return positions
 
 
-def _reference_key(n, duration, frames, tolerance) -> str:
-    """What the reference depends on: the ODE's values (its right-hand side and Jacobian at the
-    start and at a disturbed state, rounded to 7 digits of their largest entry, so that a
-    refactoring that changes only rounding keeps the cache), the scene and scipy's version."""
+def _tilted_ode(n: int):
+    """The tilted sheet's ODE and its start positions."""
     sim = tilted_sheet(n)
     x = sim.experiments[0].state.positions
     ode = FirstOrderSystem(sim.model, sim.experiments[0].material, sim.settings, [0, n - 1], x)
+    return ode, x
+
+
+def _reference_key(ode, x, n, duration, frames, tolerance) -> str:
+    """What the reference depends on: the ODE's values (its right-hand side and Jacobian at the
+    start and at a disturbed state, rounded to 7 digits of their largest entry, so that a
+    refactoring that changes only rounding keeps the cache), the scene and scipy's version."""
     y0 = ode.state(x, np.zeros_like(x))
     y1 = y0 + 1e-2 * np.random.default_rng(0).standard_normal(y0.size)
     digest = hashlib.sha256()
