@@ -338,20 +338,26 @@ def solve(
     h: float = 0.0,
 ) -> CgResult:
     """A dv = b by the compiled modified PCG (kernels.py; system.modified_pcg is its twin),
-    Jacobi preconditioned, warm-started from `guess` (n, 3) or zero.
+    block Jacobi preconditioned, warm-started from `guess` (n, 3) or zero.
 
     On the assembled matrix (pattern, values), or matrix-free with `elements` (an
     _Evaluation's elements() and the step h): A applied from the element terms
     (kernels.element_product), which at 101 x 101 saves the quarter of the step that
-    assembling took; the tests compare the two."""
+    assembling took; the tests compare the two.
+
+    The preconditioner inverts each vertex's 3 x 3 diagonal block rather than only its
+    diagonal: a stiff spring couples a vertex's axes unless it lies along one of them, so once
+    the benchmark sheet hangs and swings the block takes a third fewer iterations than the
+    diagonal (58 -> 39 at 101 x 101; docs/physics.md)."""
     if elements is None:
-        diagonal = values.reshape(-1, 9)[pattern.diagonal][:, [0, 4, 8]].reshape(-1)
+        blocks = values.reshape(-1, 3, 3)[pattern.diagonal].copy()
         indptr, indices, elements = pattern.indptr, pattern.indices, _NO_ELEMENTS
     else:
-        diagonal = np.empty(b.size)
-        kernels.element_diagonal(elements, h, diagonal)
+        blocks = np.empty((b.size // 3, 3, 3))
+        kernels.element_blocks(elements, h, blocks)
         indptr = indices = np.zeros(0, np.int32)
         values = np.zeros(0)
+    kernels.invert_blocks(blocks)
     x0 = np.zeros_like(b) if guess is None else np.ascontiguousarray(guess, float).reshape(-1)
     x, iterations, residual, converged, indefinite = kernels.modified_pcg(
         indptr,
@@ -364,7 +370,7 @@ def solve(
         np.ascontiguousarray(constraints.projector),
         np.ascontiguousarray(prescribed),
         x0,
-        1.0 / diagonal,
+        blocks,
         settings.cg_tolerance,
         settings.cg_max_iterations,
     )

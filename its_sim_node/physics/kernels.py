@@ -57,6 +57,18 @@ def _filter(v, index, projector):
 
 
 @numba.jit(**_OPTIONS)
+def _precondition(inverse_blocks, r, out):
+    """out = P^-1 r for the block diagonal P^-1 (n, 3, 3)."""
+    for i in range(inverse_blocks.shape[0]):
+        j = 3 * i
+        r0, r1, r2 = r[j], r[j + 1], r[j + 2]
+        m = inverse_blocks[i]
+        out[j] = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
+        out[j + 1] = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
+        out[j + 2] = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
+
+
+@numba.jit(**_OPTIONS)
 def _apply(indptr, indices, data, elements, h, x, out):
     """out = A x: from the BSR matrix, or from the element terms when elements has vertices."""
     if elements[0].shape[0] > 0:
@@ -77,13 +89,14 @@ def modified_pcg(
     projector,
     z,
     x0,
-    inverse_diagonal,
+    inverse_blocks,
     tolerance,
     max_iterations,
 ):
-    """The modified PCG of system.modified_pcg, fused loops, same arithmetic order per vector
-    operation, on a BSR matrix or, matrix-free, on A = M - h df/dv - h^2 df/dx applied from the
-    element terms (when `elements` is not empty; then the matrix arguments are not read).
+    """The modified PCG of system.modified_pcg, its vector operations fused into two passes per
+    iteration besides the product, on a BSR matrix or, matrix-free, on A = M - h df/dv - h^2 df/dx
+    applied from the element terms (when `elements` is not empty; then the matrix arguments are
+    not read).
     Returns (x, iterations, relative residual, converged, indefinite: stopped at a direction
     of non-positive curvature)."""
     n3 = b.shape[0]
@@ -111,7 +124,8 @@ def modified_pcg(
         return z.copy(), 0, 0.0, True, False
     threshold = tolerance * reference
     r_norm = np.sqrt(np.dot(r, r))
-    d = inverse_diagonal * r
+    d = np.empty(n3)
+    _precondition(inverse_blocks, r, d)
     _filter(d, index, projector)
     delta = np.dot(r, d)
     q = np.empty(n3)
@@ -127,14 +141,23 @@ def modified_pcg(
         alpha = delta / curvature
         delta_new = 0.0
         r_sq = 0.0
-        for k in range(n3):
-            x[k] += alpha * d[k]
-            r[k] -= alpha * q[k]
-            r_sq += r[k] * r[k]
+        for i in range(inverse_blocks.shape[0]):  # one pass: x, r, |r|^2, P^-1 r, r.P^-1 r
+            j = 3 * i
+            x[j] += alpha * d[j]
+            x[j + 1] += alpha * d[j + 1]
+            x[j + 2] += alpha * d[j + 2]
+            r0 = r[j] - alpha * q[j]
+            r1 = r[j + 1] - alpha * q[j + 1]
+            r2 = r[j + 2] - alpha * q[j + 2]
+            r[j], r[j + 1], r[j + 2] = r0, r1, r2
+            r_sq += r0 * r0 + r1 * r1 + r2 * r2
+            m = inverse_blocks[i]
+            w0 = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
+            w1 = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
+            w2 = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
+            work[j], work[j + 1], work[j + 2] = w0, w1, w2
+            delta_new += r0 * w0 + r1 * w1 + r2 * w2
         r_norm = np.sqrt(r_sq)
-        for k in range(n3):
-            work[k] = inverse_diagonal[k] * r[k]
-            delta_new += r[k] * work[k]
         beta = delta_new / delta
         delta = delta_new
         for k in range(n3):
@@ -394,41 +417,94 @@ def element_product(elements, mass, damping, stiffness, d, out):
 
 
 @numba.jit(**_OPTIONS)
-def _spring_diagonal(pairs, u, b, weight, k_scale, c_scale, h, out):
+def _spring_blocks(pairs, u, b, weight, k_scale, c_scale, h, out):
     hh = h * h
     for e in range(pairs.shape[0]):
         k = k_scale * weight[e]
         c = c_scale * weight[e]
+        along = h * c + hh * k * (1.0 - b[e])
+        across = hh * k * b[e]
+        p, q = pairs[e, 0], pairs[e, 1]
         for r in range(3):
-            uu = u[e, r] * u[e, r]
-            value = h * c * uu + hh * k * (b[e] + (1.0 - b[e]) * uu)
-            out[3 * pairs[e, 0] + r] += value
-            out[3 * pairs[e, 1] + r] += value
+            for s in range(3):
+                value = along * u[e, r] * u[e, s]
+                if r == s:
+                    value += across
+                out[p, r, s] += value
+                out[q, r, s] += value
 
 
 @numba.jit(**_OPTIONS)
-def element_diagonal(elements, h, out):
-    """out = the diagonal of A (3n,), for the Jacobi preconditioner."""
+def element_blocks(elements, h, out):
+    """out = the 3 x 3 diagonal blocks of A (n, 3, 3), for the block Jacobi preconditioner."""
     masses, springs_a, springs_b, hinge_set, drag = elements
+    out[:] = 0.0
     for i in range(masses.shape[0]):
-        out[3 * i] = masses[i]
-        out[3 * i + 1] = masses[i]
-        out[3 * i + 2] = masses[i]
+        for r in range(3):
+            out[i, r, r] = masses[i]
     hh = h * h
     pairs, u, b, weight, k_scale, c_scale = springs_a
-    _spring_diagonal(pairs, u, b, weight, k_scale, c_scale, h, out)
+    _spring_blocks(pairs, u, b, weight, k_scale, c_scale, h, out)
     pairs, u, b, weight, k_scale, c_scale = springs_b
-    _spring_diagonal(pairs, u, b, weight, k_scale, c_scale, h, out)
+    _spring_blocks(pairs, u, b, weight, k_scale, c_scale, h, out)
     hinges, gradient, s_k, s_c = hinge_set
     for e in range(hinges.shape[0]):
         coefficient = h * s_c[e] + hh * s_k[e]
         for k in range(4):
+            v = hinges[e, k]
             for r in range(3):
-                out[3 * hinges[e, k] + r] += coefficient * gradient[e, k, r] * gradient[e, k, r]
+                g = coefficient * gradient[e, k, r]
+                for s in range(3):
+                    out[v, r, s] += g * gradient[e, k, s]
     vertex, drag_stiffness = drag
     if vertex >= 0:
         for r in range(3):
-            out[3 * vertex + r] += hh * drag_stiffness
+            out[vertex, r, r] += hh * drag_stiffness
+
+
+@numba.jit(**_OPTIONS)
+def invert_blocks(blocks):
+    """The inverses of symmetric 3 x 3 blocks (n, 3, 3) in place, by their Cholesky factors. A
+    block that is not positive definite (an unclamped compressed spring can make one indefinite)
+    is replaced by the inverse of its diagonal's positive part (the identity where that is
+    empty), so that the preconditioner stays positive definite and CG's curvature test, not
+    the preconditioner, reports an indefinite system."""
+    for i in range(blocks.shape[0]):
+        a = blocks[i]
+        l00 = a[0, 0]
+        ok = l00 > 0.0
+        if ok:
+            l00 = np.sqrt(l00)
+            l10 = a[1, 0] / l00
+            l20 = a[2, 0] / l00
+            s11 = a[1, 1] - l10 * l10
+            ok = s11 > 0.0
+        if ok:
+            l11 = np.sqrt(s11)
+            l21 = (a[2, 1] - l20 * l10) / l11
+            s22 = a[2, 2] - l20 * l20 - l21 * l21
+            ok = s22 > 0.0
+        if not ok:
+            for r in range(3):
+                value = a[r, r]
+                for s in range(3):
+                    a[r, s] = 0.0
+                a[r, r] = 1.0 / value if value > 0.0 else 1.0
+            continue
+        l22 = np.sqrt(s22)
+        # L^-1 (lower triangular), then A^-1 = L^-T L^-1
+        m00 = 1.0 / l00
+        m11 = 1.0 / l11
+        m22 = 1.0 / l22
+        m10 = -l10 * m00 * m11
+        m21 = -l21 * m11 * m22
+        m20 = -(l20 * m00 + l21 * m10) * m22
+        a[0, 0] = m00 * m00 + m10 * m10 + m20 * m20
+        a[1, 1] = m11 * m11 + m21 * m21
+        a[2, 2] = m22 * m22
+        a[0, 1] = a[1, 0] = m10 * m11 + m20 * m21
+        a[0, 2] = a[2, 0] = m20 * m22
+        a[1, 2] = a[2, 1] = m21 * m22
 
 
 @numba.jit(**_OPTIONS)

@@ -214,13 +214,14 @@ def modified_pcg(
     constraints: ConstraintFilter,
     prescribed: np.ndarray | None = None,
     x0: np.ndarray | None = None,
-    inverse_diagonal: np.ndarray | None = None,
+    inverse_blocks: np.ndarray | None = None,
     tolerance: float = 1e-6,
     max_iterations: int = 500,
 ) -> CgResult:
     """Solve A x = b on the free directions with x fixed to `prescribed` on the removed ones.
 
-    The modified preconditioned CG of Baraff & Witkin (1998, sec. 5.3), Jacobi preconditioned,
+    The modified preconditioned CG of Baraff & Witkin (1998, sec. 5.3), preconditioned by
+    inverse_blocks (n, 3, 3), the inverses of A's diagonal blocks (None: unpreconditioned),
     with the correction of Ascher & Boxerman (2003): the iteration starts from
     x = S x0 + (I - S) z and the residual is measured against S(b - A z), so that a prescribed
     velocity change z (a contact stopping a vertex) enters the right-hand side instead of
@@ -238,8 +239,13 @@ def modified_pcg(
         return CgResult(z, 0, 0.0, True)
     threshold = tolerance * reference
     r_norm = np.linalg.norm(r)
-    p_inv = np.ones_like(b) if inverse_diagonal is None else inverse_diagonal
-    d = S.apply_in_place(p_inv * r)
+    if inverse_blocks is None:
+        inverse_blocks = np.broadcast_to(np.eye(3), (b.size // 3, 3, 3))
+
+    def p_inv(r):
+        return np.einsum("irs,is->ir", inverse_blocks, r.reshape(-1, 3)).reshape(-1)
+
+    d = S.apply_in_place(p_inv(r))
     delta = r @ d
     iterations = 0
     indefinite = False
@@ -253,7 +259,7 @@ def modified_pcg(
         x += alpha * d
         r -= alpha * q
         r_norm = np.linalg.norm(r)
-        s = p_inv * r
+        s = p_inv(r)
         delta_old, delta = delta, r @ s
         d = S.apply_in_place(s + (delta / delta_old) * d)
         iterations += 1

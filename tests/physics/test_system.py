@@ -80,6 +80,11 @@ def _dense_constrained_solve(A, b, S, z):
     return Q @ y + zr
 
 
+def _inverse_diagonal_blocks(A):
+    n = len(A) // 3
+    return np.linalg.inv(np.array([A[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(n)]))
+
+
 @pytest.mark.parametrize("prescribed", [False, True])
 def test_modified_cg_equals_dense_constrained_solve(crushed, prescribed):
     model, x, v = crushed
@@ -92,7 +97,7 @@ def test_modified_cg_equals_dense_constrained_solve(crushed, prescribed):
         b,
         constraints=S,
         prescribed=z,
-        inverse_diagonal=1.0 / np.diag(A),
+        inverse_blocks=_inverse_diagonal_blocks(A),
         tolerance=1e-12,
         max_iterations=1000,
     )
@@ -228,7 +233,7 @@ def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
 
 @pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
 def test_matrix_free_product_and_solve_equal_the_assembled_ones(crushed, bending):
-    """kernels.element_product, element_diagonal and _Evaluation.rhs against the assembled
+    """kernels.element_product, element_blocks and _Evaluation.rhs against the assembled
     matrix, and the matrix-free solve against the assembled one, with pins, a drag and damping."""
     from its_sim_node.physics import kernels
     from its_sim_node.physics.integrator import solve
@@ -254,9 +259,10 @@ def test_matrix_free_product_and_solve_equal_the_assembled_ones(crushed, bending
     product = np.empty_like(d)
     kernels.element_product(elements, 1.0, h, h * h, d, product)
     np.testing.assert_allclose(product, A @ d, rtol=1e-12, atol=1e-12 * np.abs(A @ d).max())
-    diagonal = np.empty_like(d)
-    kernels.element_diagonal(elements, h, diagonal)
-    np.testing.assert_allclose(diagonal, np.diag(A), rtol=1e-12)
+    blocks = np.empty((len(x), 3, 3))
+    kernels.element_blocks(elements, h, blocks)
+    expected = np.array([A[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(len(x))])
+    np.testing.assert_allclose(blocks, expected, rtol=1e-12, atol=1e-14 * abs(expected).max())
     np.testing.assert_allclose(
         evaluation.rhs(h, elements), b, rtol=1e-12, atol=1e-12 * abs(b).max()
     )
@@ -285,3 +291,23 @@ def test_compiled_elastic_energy_equals_its_numpy_twin(crushed, bending):
             x, model.hinges, model.hinge_rest_angle, model.hinge_weight, 50.0
         )
     assert elastic_energy(model, material, x) == pytest.approx(expected, rel=1e-12)
+
+
+def test_block_preconditioner_inverts_positive_blocks_and_stays_positive_on_the_others():
+    """kernels.invert_blocks: the exact inverse of a positive definite block; an indefinite
+    block (an unclamped compressed spring) becomes the inverse of its diagonal's positive part,
+    so the preconditioner stays positive definite."""
+    from its_sim_node.physics import kernels
+
+    rng = np.random.default_rng(5)
+    g = rng.normal(size=(50, 3, 3))
+    positive = g @ g.transpose(0, 2, 1) + 1e-3 * np.eye(3)
+    indefinite = np.array([[[2.0, 3.0, 0.0], [3.0, 2.0, 0.0], [0.0, 0.0, -1.0]]])
+    blocks = np.concatenate([positive, indefinite])
+    inverse = blocks.copy()
+    kernels.invert_blocks(inverse)
+    np.testing.assert_allclose(
+        inverse[:-1] @ positive, np.broadcast_to(np.eye(3), (50, 3, 3)), atol=1e-8
+    )
+    np.testing.assert_array_equal(inverse[-1], np.diag([0.5, 0.5, 1.0]))
+    assert (np.linalg.eigvalsh(inverse) > 0).all()
