@@ -1,8 +1,8 @@
-"""`make bench` (accuracy part): validation, run time against error, the stress matrix.
+"""`make bench` (accuracy part): validation, run time against error, CG's tolerance, stress.
 
 Writes docs/benchmarks/accuracy.md, work-precision.png and stress.png. Progress goes to
-stderr. `python accuracy.py validation|precision|stress` runs one section (the others keep
-their last output in the page only when run together).
+stderr. `python accuracy.py validation|precision|tolerance|stress` runs those sections and
+keeps the page's others as they were.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import sys
 import numpy as np
 
 import cantilever
+import cg_tolerance
 import stress
 import work_precision as wp
 from run import OUT, machine, progress, pyplot
@@ -285,7 +286,14 @@ def _plot_stress(outcomes):
 
 
 def main(argv) -> int:
-    sections = argv[1:] or ["validation", "precision", "stress"]
+    sections = argv[1:] or list(SECTIONS)
+    unknown = [s for s in sections if s not in SECTIONS]
+    if unknown:
+        print(
+            f"unknown section {unknown[0]!r}; allowed: {', '.join(SECTIONS)}",
+            file=sys.stderr,
+        )
+        return 2
     OUT.mkdir(parents=True, exist_ok=True)
     lines = [
         "# Accuracy and stability",
@@ -294,21 +302,10 @@ def main(argv) -> int:
         "",
     ]
     for section in sections:
-        if section == "validation":
-            lines += cantilever.report(progress)
-        elif section == "precision":
-            lines += precision_section()
-        elif section == "stress":
-            lines += stress_section()
-        else:
-            print(
-                f"unknown section {section!r}; allowed: validation, precision, stress",
-                file=sys.stderr,
-            )
-            return 2
+        lines += SECTIONS[section][1]()
     page = OUT / "accuracy.md"
     text = "\n".join(lines)
-    if set(sections) != {"validation", "precision", "stress"} and page.exists():
+    if set(sections) != set(SECTIONS) and page.exists():
         text = _merged(page.read_text(), text)
     page.write_text(text)
     print(text)
@@ -325,15 +322,15 @@ def _merged(old: str, new: str) -> str:
     head, old_parts = parts(old)
     _, new_parts = parts(new)
     old_parts.update(new_parts)
-    order = [SECTION_TITLES[s] for s in ("validation", "precision", "stress")]
-    body = [old_parts[t] for t in order if t in old_parts]
+    body = [old_parts[title] for title, _ in SECTIONS.values() if title in old_parts]
     return "\n".join([head.rstrip("\n"), ""] + [b.rstrip("\n") + "\n" for b in body])
 
 
-SECTION_TITLES = {
-    "validation": "Physics validation: cantilever strip",
-    "precision": "Run time against error",
-    "stress": "Stress matrix",
+SECTIONS = {  # name on the command line: (the page's heading, what writes it)
+    "validation": ("Physics validation: cantilever strip", lambda: cantilever.report(progress)),
+    "precision": ("Run time against error", precision_section),
+    "tolerance": ("CG's tolerance at the benchmark sizes", cg_tolerance.section),
+    "stress": ("Stress matrix", stress_section),
 }
 
 

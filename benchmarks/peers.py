@@ -8,9 +8,11 @@ subprocess (peers/run_peer.py) given the scene as arrays: our vertices, triangle
 masses and pins, so every engine simulates the same mesh and mass distribution with its own
 membrane and bending model (E = 1e7 Pa, t = 1 mm, nu = 0: E t = 1e4 N/m, D = 8.3e-4 N m).
 
-Timing: the benchmark sheet released horizontal, wall time per simulated second at dt = 1 ms.
 Accuracy: the accuracy benchmark's tilted hanging sheet at 11 x 11 and 21 x 21 against its
-Radau reference over the first 0.4 s (before nearby trajectories separate).
+Radau reference over the first 0.4 s (before nearby trajectories separate), each engine at
+several steps. Timing: the benchmark sheet released horizontal, wall time per simulated second,
+at dt = 1 ms for every engine, and at equal accuracy: the most accurate peer at each of its
+steps against our largest step that is at least as accurate.
 """
 
 from __future__ import annotations
@@ -92,12 +94,12 @@ def run_peer(python, engine, substeps, iterations, scene, *, duration, sample=0.
         return np.load(out), info["wall"] / duration
 
 
-def ours(
-    n: int, *, duration: float, cg_tolerance: float, tilted: bool = False, sample=0.0, dt=1e-3
-):
-    """(samples, wall per simulated second) of our implicit Euler at step dt."""
+def ours(n: int, *, duration: float, cg_tolerance=None, tilted: bool = False, sample=0.0, dt=1e-3):
+    """(samples, wall per simulated second) of our implicit Euler at step dt (CG at the given
+    tolerance, or the default)."""
     make = wp.tilted_sheet if tilted else swinging_sheet
-    sim = make(n, cg_tolerance=cg_tolerance, time_step=dt)
+    options = {} if cg_tolerance is None else dict(cg_tolerance=cg_tolerance)
+    sim = make(n, time_step=dt, **options)
     steps = round(duration / dt)
     every = max(1, round(sample / dt)) if sample else steps
     samples = [sim.experiments[0].state.positions.copy()]
@@ -113,89 +115,185 @@ def ours(
     return np.stack(samples), wall / duration
 
 
-def report(progress) -> list[str]:
-    python = ensure_environment(progress)
-    lines = [
-        "## Peers side by side",
-        "",
-        "Same mesh, masses and pins; each engine's own membrane and bending model for "
-        "E t = 1e4 N/m and D = 8.3e-4 N m; dt = 1 ms; one core each (`taskset -c 0`). "
-        "Ours: implicit Euler with the CG tolerance shown. The peers' first step (Warp's "
-        "kernel compilation) is not timed; each time is the fastest of two alternating rounds.",
-        "",
-        "### Accuracy: RMS vertex error over the first 0.4 s against the Radau reference "
-        "(tilted hanging sheet, dt = 1/960 s so that the reference's samples fall on steps)",
-        "",
-        "| engine | 11 x 11 [m] | 21 x 21 [m] |",
-        "|---|---|---|",
-    ]
+OURS, TIGHT = "ours", "ours, CG 1e-6"
+# the steps each engine's accuracy is measured at: the Radau reference's samples (1/30 s
+# apart) fall on them; ours also at 1/120 s, where it may still match the peers' best
+STEPS = {OURS: (960, 480, 240, 120), TIGHT: (960,), **{name: (960, 480, 240) for name in PEERS}}
+
+
+def _step_label(per_second: int) -> str:
+    return f"1/{per_second} s"
+
+
+def _accuracy(python, progress) -> dict:
+    """{(engine, steps per second): (error at 11 x 11, at 21 x 21)} [m], RMS over the first
+    0.4 s against the Radau reference."""
     interval = wp.DURATION / wp.FRAMES
     early = wp.EARLY_FRAMES * interval
-    step = interval / 32  # 1/960 s: the reference's samples fall on steps
-    accuracy = {}
+    errors: dict = {}
     with tempfile.TemporaryDirectory() as folder:
         for n in (11, 21):
             reference = wp.reference(n)[: wp.EARLY_FRAMES + 1]
             scene = pathlib.Path(folder) / f"tilted{n}.npz"
             scene_arrays(wp.tilted_sheet(n), scene)
-            for tolerance in (1e-3, 1e-6):
-                samples, _ = ours(
-                    n,
-                    duration=early,
-                    cg_tolerance=tolerance,
-                    tilted=True,
-                    sample=interval,
-                    dt=step,
-                )
-                accuracy[(f"ours, CG {tolerance:g}", n)] = wp.errors(samples, reference)[1]
-            for name, (engine, substeps, iterations) in PEERS.items():
-                progress(f"bench: peers accuracy {n} x {n} {name}")
-                samples, _ = run_peer(
-                    python,
-                    engine,
-                    substeps,
-                    iterations,
-                    scene,
-                    duration=early,
-                    sample=interval,
-                    dt=step,
-                )
-                accuracy[(name, n)] = wp.errors(samples, reference)[1]
-    names = ["ours, CG 0.001", "ours, CG 1e-06", *PEERS]
-    for name in names:
-        lines.append(f"| {name} | {accuracy[(name, 11)]:.3g} | {accuracy[(name, 21)]:.3g} |")
+            for name, rates in STEPS.items():
+                for rate in rates:
+                    progress(f"bench: peers accuracy {n} x {n} {name} dt {_step_label(rate)}")
+                    if name in (OURS, TIGHT):
+                        tolerance = 1e-6 if name == TIGHT else None
+                        samples, _ = ours(
+                            n,
+                            duration=early,
+                            cg_tolerance=tolerance,
+                            tilted=True,
+                            sample=interval,
+                            dt=1.0 / rate,
+                        )
+                    else:
+                        engine, substeps, iterations = PEERS[name]
+                        samples, _ = run_peer(
+                            python,
+                            engine,
+                            substeps,
+                            iterations,
+                            scene,
+                            duration=early,
+                            sample=interval,
+                            dt=1.0 / rate,
+                        )
+                    errors.setdefault((name, rate), []).append(wp.errors(samples, reference)[1])
+    return {key: tuple(value) for key, value in errors.items()}
+
+
+def _wall(python, name, n, scene, dt, duration) -> float:
+    """Wall time per simulated second of one run (inf if a peer's run went non-finite)."""
+    if name == OURS:
+        return ours(n, duration=duration, dt=dt)[1]
+    engine, substeps, iterations = PEERS[name]
+    samples, wall = run_peer(python, engine, substeps, iterations, scene, duration=duration, dt=dt)
+    return wall if np.isfinite(samples).all() else float("inf")
+
+
+def _fastest(python, progress, runs, scene_of) -> dict:
+    """{run: fastest wall per simulated second of two alternating rounds} for runs given as
+    (name, n, dt, duration): this VM's speed drifts by 10-20 % over minutes."""
+    best = {run: float("inf") for run in runs}
+    for round_ in (1, 2):
+        for run in runs:
+            name, n, dt, duration = run
+            progress(f"bench: peers timing {n} x {n} {name} dt {dt:.3g} s (round {round_})")
+            best[run] = min(best[run], _wall(python, name, n, scene_of(n), dt, duration))
+    return best
+
+
+def report(progress) -> list[str]:
+    python = ensure_environment(progress)
+    accuracy = _accuracy(python, progress)
+    lines = [
+        "## Peers side by side",
+        "",
+        "Same mesh, masses and pins; each engine's own membrane and bending model for "
+        "E t = 1e4 N/m and D = 8.3e-4 N m; one core each (`taskset -c 0`). Ours: implicit "
+        "Euler, CG at its default tolerance unless shown. The peers' first step (Warp's "
+        "kernel compilation) is not timed; every time is the fastest of two alternating "
+        "rounds.",
+        "",
+        "### Accuracy: RMS vertex error over the first 0.4 s against the Radau reference",
+        "",
+        "The accuracy benchmark's tilted hanging sheet (accuracy.md), at steps on which the "
+        "reference's samples fall.",
+        "",
+        "| engine | dt | 11 x 11 [m] | 21 x 21 [m] |",
+        "|---|---|---|---|",
+    ]
+    for name, rates in STEPS.items():
+        for rate in rates:
+            small, large = accuracy[(name, rate)]
+            lines.append(f"| {name} | {_step_label(rate)} | {small:.3g} | {large:.3g} |")
+    names = [OURS, *PEERS]
     lines += [
         "",
-        "### Wall time per simulated second (the benchmark sheet released horizontal)",
+        "### Wall time per simulated second at dt = 1 ms",
         "",
-        "| N x N | " + " | ".join(names) + " | best peer / ours (CG 1e-3) |",
+        "The benchmark sheet released horizontal, 1 s simulated (Newton's solvers, whose cost "
+        "per step is fixed, 0.05 s at 41 x 41 and above).",
+        "",
+        "| N x N | " + " | ".join(names) + " | best peer / ours |",
         "|---|" + "---|" * (len(names) + 1),
     ]
+    sizes = (11, 21, 41, 101)
     with tempfile.TemporaryDirectory() as folder:
-        for n in (11, 21, 41, 101):
-            duration = 1.0 if n <= 41 else 0.2
+
+        def scene_of(n):
             scene = pathlib.Path(folder) / f"sheet{n}.npz"
-            scene_arrays(swinging_sheet(n), scene)
-            # the fastest of two alternating rounds of every engine (this VM's speed drifts)
-            row = {name: float("inf") for name in names}
-            for _ in range(2):
-                for tolerance in (1e-3, 1e-6):
-                    progress(f"bench: peers timing {n} x {n} ours CG {tolerance:g}")
-                    name = f"ours, CG {tolerance:g}"
-                    wall = ours(n, duration=duration, cg_tolerance=tolerance)[1]
-                    row[name] = min(row[name], wall)
-                for name, (engine, substeps, iterations) in PEERS.items():
-                    progress(f"bench: peers timing {n} x {n} {name}")
-                    peer_duration = duration if engine == "mujoco" or n <= 21 else 0.05
-                    samples, wall = run_peer(
-                        python, engine, substeps, iterations, scene, duration=peer_duration
-                    )
-                    row[name] = min(row[name], wall if np.isfinite(samples).all() else np.inf)
+            if not scene.exists():
+                scene_arrays(swinging_sheet(n), scene)
+            return scene
+
+        def duration(name, n):
+            return 1.0 if name == OURS or PEERS[name][0] == "mujoco" or n <= 21 else 0.05
+
+        runs = [(name, n, 1e-3, duration(name, n)) for n in sizes for name in names]
+        wall = _fastest(python, progress, runs, scene_of)
+        for n in sizes:
+            row = {name: wall[(name, n, 1e-3, duration(name, n))] for name in names}
             best = min(row[name] for name in PEERS)
             cells = " | ".join(f"{row[name]:.3g} s" for name in names)
-            lines.append(f"| {n} x {n} | {cells} | {best / row['ours, CG 0.001']:.2f} |")
-    lines += [""]
+            lines.append(f"| {n} x {n} | {cells} | {best / row[OURS]:.2f} |")
+        lines += _equal_accuracy(python, progress, accuracy, scene_of)
     for engine, warnings in sorted(WARNINGS.items()):
         for warning in sorted(warnings):
             lines += [f"{engine} warned: {warning}", ""]
     return lines
+
+
+def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
+    """The best peer at each of its steps against our largest step that is at least as
+    accurate at both sizes, timed at 41 x 41 and 101 x 101."""
+    best = min(PEERS, key=lambda name: max(accuracy[(name, STEPS[name][0])]))
+    pairs = []
+    for rate in STEPS[best]:
+        level = accuracy[(best, rate)]
+        ours_rates = [
+            r for r in STEPS[OURS] if all(a <= b for a, b in zip(accuracy[(OURS, r)], level))
+        ]
+        pairs.append((rate, min(ours_rates) if ours_rates else None))
+    lines = [
+        "",
+        "### At equal accuracy",
+        "",
+        f"The best peer ({best}) at each step it was measured at, against our largest step "
+        "whose error is at most the peer's at both 11 x 11 and 21 x 21 (the table above); "
+        "wall time per simulated second on the benchmark sheet, 1 s simulated. The accuracy "
+        "comes from the smaller sheets because the reference does: the sheet's motion hardly "
+        "depends on its resolution (accuracy.md, CG's tolerance: a step's own error is "
+        "18-19 mm at 0.6 s at both 41 x 41 and 101 x 101).",
+        "",
+        "| N x N | peer's dt | peer's error 11 / 21 [mm] | peer [s] | our dt | our error "
+        "11 / 21 [mm] | ours [s] | peer / ours |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    runs = []
+    for n in (41, 101):
+        for rate, ours_rate in pairs:
+            runs.append((best, n, 1.0 / rate, 1.0))
+            if ours_rate is not None:
+                runs.append((OURS, n, 1.0 / ours_rate, 1.0))
+    wall = _fastest(python, progress, list(dict.fromkeys(runs)), scene_of)
+    for n in (41, 101):
+        for rate, ours_rate in pairs:
+            peer = wall[(best, n, 1.0 / rate, 1.0)]
+            theirs = "/".join(f"{1e3 * e:.2f}" for e in accuracy[(best, rate)])
+            if ours_rate is None:
+                lines.append(
+                    f"| {n} x {n} | {_step_label(rate)} | {theirs} | {peer:.3g} | none of ours "
+                    "is as accurate | | | |"
+                )
+                continue
+            mine = wall[(OURS, n, 1.0 / ours_rate, 1.0)]
+            error = "/".join(f"{1e3 * e:.2f}" for e in accuracy[(OURS, ours_rate)])
+            lines.append(
+                f"| {n} x {n} | {_step_label(rate)} | {theirs} | {peer:.3g} | "
+                f"{_step_label(ours_rate)} | {error} | {mine:.3g} | {peer / mine:.1f} |"
+            )
+    return lines + [""]

@@ -15,7 +15,7 @@ def swinging_sheet(
     integrator: str = "implicit",
     adaptive: bool = False,
     bending: bool = True,
-    cg_tolerance: float = 1e-3,
+    cg_tolerance: float = Settings.cg_tolerance,
     experiments: int = 1,
 ) -> Simulation:
     """A 1 m x 1 m sheet, n x n vertices, horizontal at rest, corners 0 and n-1 pinned, 1 kg,

@@ -417,26 +417,35 @@ def element_product(elements, mass, damping, stiffness, d, out):
 
 
 @numba.jit(**_OPTIONS)
+def _add_outer(out, v, a, w0, w1, w2):
+    """The lower triangle of out[v] += a w w^T."""
+    b0, b1, b2 = a * w0, a * w1, a * w2
+    out[v, 0, 0] += b0 * w0
+    out[v, 1, 0] += b1 * w0
+    out[v, 1, 1] += b1 * w1
+    out[v, 2, 0] += b2 * w0
+    out[v, 2, 1] += b2 * w1
+    out[v, 2, 2] += b2 * w2
+
+
+@numba.jit(**_OPTIONS)
 def _spring_blocks(pairs, u, b, weight, k_scale, c_scale, h, out):
     hh = h * h
     for e in range(pairs.shape[0]):
         k = k_scale * weight[e]
-        c = c_scale * weight[e]
-        along = h * c + hh * k * (1.0 - b[e])
+        along = h * c_scale * weight[e] + hh * k * (1.0 - b[e])
         across = hh * k * b[e]
-        p, q = pairs[e, 0], pairs[e, 1]
-        for r in range(3):
-            for s in range(3):
-                value = along * u[e, r] * u[e, s]
-                if r == s:
-                    value += across
-                out[p, r, s] += value
-                out[q, r, s] += value
+        for v in (pairs[e, 0], pairs[e, 1]):
+            _add_outer(out, v, along, u[e, 0], u[e, 1], u[e, 2])
+            out[v, 0, 0] += across
+            out[v, 1, 1] += across
+            out[v, 2, 2] += across
 
 
 @numba.jit(**_OPTIONS)
 def element_blocks(elements, h, out):
-    """out = the 3 x 3 diagonal blocks of A (n, 3, 3), for the block Jacobi preconditioner."""
+    """out = the 3 x 3 diagonal blocks of A (n, 3, 3), for the block Jacobi preconditioner
+    (summed on the lower triangle, then mirrored)."""
     masses, springs_a, springs_b, hinge_set, drag = elements
     out[:] = 0.0
     for i in range(masses.shape[0]):
@@ -451,15 +460,16 @@ def element_blocks(elements, h, out):
     for e in range(hinges.shape[0]):
         coefficient = h * s_c[e] + hh * s_k[e]
         for k in range(4):
-            v = hinges[e, k]
-            for r in range(3):
-                g = coefficient * gradient[e, k, r]
-                for s in range(3):
-                    out[v, r, s] += g * gradient[e, k, s]
+            g = gradient[e, k]
+            _add_outer(out, hinges[e, k], coefficient, g[0], g[1], g[2])
     vertex, drag_stiffness = drag
     if vertex >= 0:
         for r in range(3):
             out[vertex, r, r] += hh * drag_stiffness
+    for i in range(out.shape[0]):
+        out[i, 0, 1] = out[i, 1, 0]
+        out[i, 0, 2] = out[i, 2, 0]
+        out[i, 1, 2] = out[i, 2, 1]
 
 
 @numba.jit(**_OPTIONS)

@@ -97,9 +97,10 @@ class Settings:
     max_position_change [m] or velocity change exceeds max_velocity_change [m/s] is retried
     with half the step, down to min_time_step [s]; after a success the step grows by
     step_growth toward time_step.
-    cg_tolerance: relative residual at which CG stops [1] (1e-3: on the accuracy benchmark
-    any tolerance from 1e-1 to 1e-6 gives the same error at dt = 1 ms, and 1e-3 takes 4-5 x
-    fewer iterations than 1e-6: 17 against 73 at 101 x 101); cg_max_iterations.
+    cg_tolerance: relative residual at which CG stops [1] (1e-2: on the benchmark sheet at
+    41 x 41 and 101 x 101 it moves the trajectory by a few per cent of the time step's own
+    error at dt = 1 ms, and takes a third fewer iterations than 1e-3; docs/physics.md);
+    cg_max_iterations.
     clamp_compression: clamp spring Jacobians under compression (keeps A positive definite).
     contact_release_force: a contact is released when the force pulling the vertex off the
     surface exceeds this [N] (thesis 4.1.3).
@@ -115,7 +116,7 @@ class Settings:
     max_position_change: float = 0.1
     max_velocity_change: float = 5.0
     step_growth: float = 1.05
-    cg_tolerance: float = 1.0e-3
+    cg_tolerance: float = 1.0e-2
     cg_max_iterations: int = 500
     clamp_compression: bool = True
     contact_release_force: float = 0.0

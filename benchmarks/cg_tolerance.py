@@ -1,0 +1,74 @@
+"""CG's tolerance at the performance benchmark's sizes: how far a loose tolerance moves the
+trajectory, against how far the time step itself is from converged.
+
+The benchmark sheet (scenes.swinging_sheet) released horizontal, 0.6 s sampled every 0.05 s at
+41 x 41 and 101 x 101. Per tolerance: the RMS vertex distance from the same step solved to
+1e-8 (what the tolerance costs in accuracy), divided by the distance of that 1e-8 run from one
+at a quarter of the step (the time step's own error); the largest ratio over the samples is
+what the table shows. The sheet's behaviour hardly depends on its resolution (the step's own
+error at 0.6 s is 18-19 mm at both sizes), so the ratio says whether CG's work is wasted.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from run import progress
+from scenes import swinging_sheet
+
+DURATION, INTERVAL, STEP = 0.6, 0.05, 1e-3
+TOLERANCES = (1e-1, 1e-2, 1e-3, 1e-4)
+TIGHT = 1e-8
+
+
+def trajectory(n: int, tolerance: float, dt: float):
+    """(positions every INTERVAL, wall [s], mean CG iterations per step)."""
+    sim = swinging_sheet(n, cg_tolerance=tolerance, time_step=dt)
+    steps, every = round(DURATION / dt), round(INTERVAL / dt)
+    samples, iterations = [], 0
+    start = time.perf_counter()
+    for k in range(1, steps + 1):
+        iterations += sim.step()[0].cg_iterations
+        if k % every == 0:
+            samples.append(sim.experiments[0].state.positions.copy())
+    return np.stack(samples), time.perf_counter() - start, iterations / steps
+
+
+def rms(a, b):
+    """RMS vertex distance per sample [m]."""
+    return np.sqrt(((a - b) ** 2).sum(-1).mean(-1))
+
+
+def section() -> list[str]:
+    lines = [
+        "## CG's tolerance at the benchmark sizes",
+        "",
+        f"The benchmark sheet released horizontal, {DURATION} s at dt = {STEP * 1e3:g} ms, "
+        f"sampled every {INTERVAL} s. Cost in accuracy: the RMS vertex distance from the same "
+        f"step solved to {TIGHT:g}, as a fraction of the step's own error (that run against "
+        f"one at dt/4), the largest fraction over the samples. Wall time on one core.",
+        "",
+        "| N x N | tolerance | CG iterations a step | wall [s] | distance from CG 1e-8 at "
+        f"{DURATION} s [m] | step's own error at {DURATION} s [m] | largest fraction |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for n in (41, 101):
+        progress(f"bench: CG tolerance {n} x {n}, the references (dt/4 and CG {TIGHT:g})")
+        quarter, _, _ = trajectory(n, TIGHT, STEP / 4)
+        tight, wall, iterations = trajectory(n, TIGHT, STEP)
+        own = rms(tight, quarter)
+        lines.append(
+            f"| {n} x {n} | {TIGHT:g} | {iterations:.1f} | {wall:.1f} | 0 | {own[-1]:.3g} | 0 |"
+        )
+        for tolerance in TOLERANCES:
+            progress(f"bench: CG tolerance {n} x {n}, {tolerance:g}")
+            samples, wall, iterations = trajectory(n, tolerance, STEP)
+            moved = rms(samples, tight)
+            lines.append(
+                f"| {n} x {n} | {tolerance:g} | {iterations:.1f} | {wall:.1f} | {moved[-1]:.3g} "
+                f"| {own[-1]:.3g} | {(moved / own).max():.3f} |"
+            )
+    lines += [""]
+    return lines
