@@ -97,17 +97,17 @@ def hinge_geometry(x: np.ndarray, hinges: np.ndarray) -> HingeGeometry:
     xi, xj, xa, xb = x[i], x[j], x[a], x[b]
     e = xj - xi
     # collapsed edges or triangles (see spring_terms) get a tiny finite size, not 0/0
-    scale = _norm(xa - xi) + _norm(xb - xi) + _norm(e)
-    e_length = np.maximum(_norm(e), np.maximum(_TINY * scale, np.finfo(float).tiny))
+    e_sq = _dot(e, e)
+    scale_sq = _dot(xa - xi, xa - xi) + _dot(xb - xi, xb - xi) + e_sq
+    e_length = np.sqrt(np.maximum(e_sq, np.maximum(_TINY**2 * scale_sq, np.finfo(float).tiny)))
     n1 = np.cross(xa - xi, xa - xj)
     n2 = np.cross(xb - xj, xb - xi)
-    floor = np.maximum((_TINY * scale) ** 4, np.finfo(float).tiny)  # four vertices in one point
+    # four vertices in one point
+    floor = np.maximum(_TINY**4 * scale_sq**2, np.finfo(float).tiny)
     n1_sq, n2_sq = np.maximum(_dot(n1, n1), floor), np.maximum(_dot(n2, n2), floor)
-    n_norm = np.sqrt(n1_sq) * np.sqrt(n2_sq)  # no underflow to 0 at the floor
-    cos = _dot(n1, n2) / n_norm
+    # atan2 needs no normalisation: |n1| |n2| |e| scales both of its arguments alike
+    angle = np.arctan2(_dot(np.cross(n1, n2), e), _dot(n1, n2) * e_length)
     inv_e = 1.0 / e_length
-    sin = _dot(np.cross(n1, n2), e * inv_e[:, None]) / n_norm
-    angle = np.arctan2(sin, cos)
     m1 = n1 / n1_sq[:, None]
     m2 = n2 / n2_sq[:, None]
     g = np.empty((len(hinges), 4, 3))

@@ -231,13 +231,9 @@ def _dihedral(x, i, j, a, bb, g, with_gradient):
     aj0, aj1, aj2 = x[a, 0] - x[j, 0], x[a, 1] - x[j, 1], x[a, 2] - x[j, 2]
     bi0, bi1, bi2 = x[bb, 0] - x[i, 0], x[bb, 1] - x[i, 1], x[bb, 2] - x[i, 2]
     bj0, bj1, bj2 = x[bb, 0] - x[j, 0], x[bb, 1] - x[j, 1], x[bb, 2] - x[j, 2]
-    e_norm = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-    scale = (
-        np.sqrt(ai0 * ai0 + ai1 * ai1 + ai2 * ai2)
-        + np.sqrt(bi0 * bi0 + bi1 * bi1 + bi2 * bi2)
-        + e_norm
-    )
-    e_length = max(e_norm, max(_TINY * scale, _FLOAT_TINY))
+    e_sq = e0 * e0 + e1 * e1 + e2 * e2
+    scale_sq = ai0 * ai0 + ai1 * ai1 + ai2 * ai2 + bi0 * bi0 + bi1 * bi1 + bi2 * bi2 + e_sq
+    e_length = np.sqrt(max(e_sq, max(_TINY * _TINY * scale_sq, _FLOAT_TINY)))
     # n1 = (x_a - x_i) x (x_a - x_j), n2 = (x_b - x_j) x (x_b - x_i)
     n10 = ai1 * aj2 - ai2 * aj1
     n11 = ai2 * aj0 - ai0 * aj2
@@ -245,19 +241,20 @@ def _dihedral(x, i, j, a, bb, g, with_gradient):
     n20 = bj1 * bi2 - bj2 * bi1
     n21 = bj2 * bi0 - bj0 * bi2
     n22 = bj0 * bi1 - bj1 * bi0
-    floor = max((_TINY * scale) ** 4, _FLOAT_TINY)
+    floor = max(_TINY**4 * scale_sq * scale_sq, _FLOAT_TINY)
     n1_sq = max(n10 * n10 + n11 * n11 + n12 * n12, floor)
     n2_sq = max(n20 * n20 + n21 * n21 + n22 * n22, floor)
-    n_norm = np.sqrt(n1_sq) * np.sqrt(n2_sq)
-    cos = (n10 * n20 + n11 * n21 + n12 * n22) / n_norm
-    inv_e = 1.0 / e_length
     c0 = n11 * n22 - n12 * n21
     c1 = n12 * n20 - n10 * n22
     c2 = n10 * n21 - n11 * n20
-    sin = (c0 * (e0 * inv_e) + c1 * (e1 * inv_e) + c2 * (e2 * inv_e)) / n_norm
+    # atan2 needs no normalisation: |n1| |n2| |e| scales both of its arguments alike
+    cos = (n10 * n20 + n11 * n21 + n12 * n22) * e_length
+    sin = c0 * e0 + c1 * e1 + c2 * e2
     if with_gradient:
-        m10, m11, m12 = n10 / n1_sq, n11 / n1_sq, n12 / n1_sq
-        m20, m21, m22 = n20 / n2_sq, n21 / n2_sq, n22 / n2_sq
+        inv_e = 1.0 / e_length
+        r1, r2 = 1.0 / n1_sq, 1.0 / n2_sq
+        m10, m11, m12 = n10 * r1, n11 * r1, n12 * r1
+        m20, m21, m22 = n20 * r2, n21 * r2, n22 * r2
         ta = (aj0 * e0 + aj1 * e1 + aj2 * e2) * inv_e
         tb = (bj0 * e0 + bj1 * e1 + bj2 * e2) * inv_e
         g[2, 0], g[2, 1], g[2, 2] = -e_length * m10, -e_length * m11, -e_length * m12
@@ -299,8 +296,9 @@ def hinge_forces(x, v, hinges, rest_angle, weight, k_b, c_b, jacobian, force, gr
         magnitude = -(stiffness * delta + damping * rate)
         for k in range(4):
             vk = vertices[k]
-            for col in range(3):
-                force[vk, col] += magnitude * g[k, col]
+            force[vk, 0] += magnitude * g[k, 0]
+            force[vk, 1] += magnitude * g[k, 1]
+            force[vk, 2] += magnitude * g[k, 2]
         if jacobian:
             for k in range(4):
                 for col in range(3):
