@@ -14,13 +14,14 @@ import sys
 import time
 
 from its_sim_node import bag
+from its_sim_node.physics import Settings
 from scenes import MEMBRANE_STIFFNESS, PLATE_BENDING
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WORK = ROOT / "build" / "bench"
 
 
-def scene_file(n: int, cg_tolerance: float) -> pathlib.Path:
+def scene_file(n: int, cg_tolerance: float = Settings.cg_tolerance) -> pathlib.Path:
     """The benchmark sheet as a scene file (the same scene as scenes.swinging_sheet)."""
     WORK.mkdir(parents=True, exist_ok=True)
     path = WORK / f"sheet{n}.yaml"
@@ -42,7 +43,7 @@ pins:
     return path
 
 
-def launch_rate(n: int, *, duration: float, cg_tolerance: float) -> dict:
+def launch_rate(n: int, *, duration: float, cg_tolerance: float = Settings.cg_tolerance) -> dict:
     """Run `its launch` to `duration` simulated seconds; frames per second of the recording."""
     record = WORK / f"sheet{n}.mcap"
     record.unlink(missing_ok=True)

@@ -116,6 +116,9 @@ def ours(n: int, *, duration: float, cg_tolerance=None, tilted: bool = False, sa
 
 
 OURS, TIGHT = "ours", "ours, CG 1e-6"
+TIMING_SIZES, EQUAL_ACCURACY_SIZES = (11, 21, 41, 101), (41, 101)  # N
+SIMULATED = 1.0  # [s] per timed run (Newton's solvers: SHORT from 41 x 41 on)
+SHORT = 0.05
 # the steps each engine's accuracy is measured at: the Radau reference's samples (1/30 s
 # apart) fall on them; ours also at 1/120 s, where it may still match the peers' best
 STEPS = {OURS: (960, 480, 240, 120), TIGHT: (960,), **{name: (960, 480, 240) for name in PEERS}}
@@ -215,13 +218,12 @@ def report(progress) -> list[str]:
         "",
         "### Wall time per simulated second at dt = 1 ms",
         "",
-        "The benchmark sheet released horizontal, 1 s simulated (Newton's solvers, whose cost "
-        "per step is fixed, 0.05 s at 41 x 41 and above).",
+        f"The benchmark sheet released horizontal, {SIMULATED:g} s simulated (Newton's solvers, "
+        f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on).",
         "",
         "| N x N | " + " | ".join(names) + " | best peer / ours |",
         "|---|" + "---|" * (len(names) + 1),
     ]
-    sizes = (11, 21, 41, 101)
     with tempfile.TemporaryDirectory() as folder:
 
         def scene_of(n):
@@ -231,11 +233,12 @@ def report(progress) -> list[str]:
             return scene
 
         def duration(name, n):
-            return 1.0 if name == OURS or PEERS[name][0] == "mujoco" or n <= 21 else 0.05
+            long = name == OURS or PEERS[name][0] == "mujoco" or n <= 21
+            return SIMULATED if long else SHORT
 
-        runs = [(name, n, 1e-3, duration(name, n)) for n in sizes for name in names]
+        runs = [(name, n, 1e-3, duration(name, n)) for n in TIMING_SIZES for name in names]
         wall = _fastest(python, progress, runs, scene_of)
-        for n in sizes:
+        for n in TIMING_SIZES:
             row = {name: wall[(name, n, 1e-3, duration(name, n))] for name in names}
             best = min(row[name] for name in PEERS)
             cells = " | ".join(f"{row[name]:.3g} s" for name in names)
@@ -264,7 +267,8 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
         "",
         f"The best peer ({best}) at each step it was measured at, against our largest step "
         "whose error is at most the peer's at both 11 x 11 and 21 x 21 (the table above); "
-        "wall time per simulated second on the benchmark sheet, 1 s simulated. The accuracy "
+        f"wall time per simulated second on the benchmark sheet, {SIMULATED:g} s simulated. The "
+        "accuracy "
         "comes from the smaller sheets because the reference does: the sheet's motion hardly "
         "depends on its resolution (accuracy.md, CG's tolerance: a step's own error is "
         "18-19 mm at 0.6 s at both 41 x 41 and 101 x 101).",
@@ -274,15 +278,15 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
     ]
     runs = []
-    for n in (41, 101):
+    for n in EQUAL_ACCURACY_SIZES:
         for rate, ours_rate in pairs:
-            runs.append((best, n, 1.0 / rate, 1.0))
+            runs.append((best, n, 1.0 / rate, SIMULATED))
             if ours_rate is not None:
-                runs.append((OURS, n, 1.0 / ours_rate, 1.0))
+                runs.append((OURS, n, 1.0 / ours_rate, SIMULATED))
     wall = _fastest(python, progress, list(dict.fromkeys(runs)), scene_of)
-    for n in (41, 101):
+    for n in EQUAL_ACCURACY_SIZES:
         for rate, ours_rate in pairs:
-            peer = wall[(best, n, 1.0 / rate, 1.0)]
+            peer = wall[(best, n, 1.0 / rate, SIMULATED)]
             theirs = "/".join(f"{1e3 * e:.2f}" for e in accuracy[(best, rate)])
             if ours_rate is None:
                 lines.append(
@@ -290,7 +294,7 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
                     "is as accurate | | | |"
                 )
                 continue
-            mine = wall[(OURS, n, 1.0 / ours_rate, 1.0)]
+            mine = wall[(OURS, n, 1.0 / ours_rate, SIMULATED)]
             error = "/".join(f"{1e3 * e:.2f}" for e in accuracy[(OURS, ours_rate)])
             lines.append(
                 f"| {n} x {n} | {_step_label(rate)} | {theirs} | {peer:.3g} | "

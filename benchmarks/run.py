@@ -1,14 +1,16 @@
 """`make bench`: the performance measurements, written to docs/benchmarks/ (tables and a plot).
 
 1. Scaling: implicit and explicit step time of the swinging sheet against vertex count, split
-   into forces and Jacobians, the right-hand side (no matrix is assembled), CG (matrix-free),
-   and contacts, with CG iterations per step.
+   into forces and Jacobians, the right-hand side (no matrix is assembled), the preconditioner
+   (block Jacobi), CG (matrix-free) and contacts, with CG iterations per step; the implicit
+   step over the scene's whole simulated second.
 2. Features: the step time with colliders, bending, force decomposition and adaptive stepping
    each on and off (41 x 41).
 3. Several experiments: four experiments of a 41 x 41 sheet against one.
 4. The node and the wire: publish cost at 10k vertices, the end-to-end rate of `its launch`
    with the simulation, analysis and recorder, the analysis cache's bytes per vertex and frame.
-5. The peers side by side (peers.py): MuJoCo 4 and Newton 1.8, in their own environment.
+5. The peers side by side (peers.py): MuJoCo 4 and Newton 1.8, in their own environment, at
+   equal step and at equal accuracy.
 Run pinned to one core (the Makefile uses taskset -c 0): unpinned runs vary by 15-25 % here.
 """
 
@@ -22,7 +24,7 @@ import time
 
 import numpy as np
 
-from its_sim_node.physics import Bounds, Sphere
+from its_sim_node.physics import Bounds, Settings, Sphere
 from its_sim_node.physics import simulation as simulation_module
 from its_sim_node.physics import contacts as contact
 from its_sim_node.physics.integrator import (
@@ -30,6 +32,7 @@ from its_sim_node.physics.integrator import (
     _constraint_filter,
     _Evaluation,
     _first_guess,
+    preconditioner,
     solve,
 )
 import end_to_end
@@ -39,6 +42,7 @@ from its_analysis_node.cache import FrameCache
 from scenes import swinging_sheet
 
 OUT = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
+SECOND = 1000  # steps: the benchmark scene's whole simulated second at dt = 1 ms
 
 
 def progress(text: str):
@@ -46,13 +50,13 @@ def progress(text: str):
 
 
 def phases(n: int, steps: int) -> dict:
-    """Mean time per implicit step of each phase [ms], measured by running the step's parts
-    in the step's order (the integrator's advance does exactly these)."""
+    """Mean time per implicit step of each phase [ms] over the first `steps` steps, measured by
+    running the step's parts in the step's order (the integrator's advance does exactly these)
+    before each real step."""
     sim = swinging_sheet(n)
-    for _ in range(5):
-        sim.step()
+    sim.step()  # loads the compiled kernels
     e = sim.experiments[0]
-    totals = dict(forces=0.0, system=0.0, cg=0.0, contacts=0.0)
+    totals = dict(forces=0.0, rhs=0.0, preconditioner=0.0, cg=0.0, contacts=0.0)
     iterations = 0
     environment = Environment(
         (Sphere("s", (0.5, 0.5, -5.0), 0.1),), Bounds((-9, -9, -9), (9, 9, 9))
@@ -75,13 +79,24 @@ def phases(n: int, steps: int) -> dict:
         elements = evaluation.elements()
         b = evaluation.rhs(h, elements)
         t2 = time.perf_counter()
+        inverse_blocks = preconditioner(None, None, elements, h)
+        t3 = time.perf_counter()
         constraints = _constraint_filter(control, state.contacts)
         prescribed = constraints.removed(-state.velocities).reshape(-1)
         guess = _first_guess(state, h)
         result = solve(
-            None, None, b, constraints, prescribed, guess, sim.settings, elements=elements, h=h
+            None,
+            None,
+            b,
+            constraints,
+            prescribed,
+            guess,
+            sim.settings,
+            elements=elements,
+            h=h,
+            inverse_blocks=inverse_blocks,
         )
-        t3 = time.perf_counter()
+        t4 = time.perf_counter()
         x1 = state.positions + h * (state.velocities + result.x.reshape(-1, 3))
         contact.resolve(
             x1.copy(),
@@ -90,12 +105,10 @@ def phases(n: int, steps: int) -> dict:
             environment.colliders,
             environment.bounds,
         )
-        t4 = time.perf_counter()
+        t5 = time.perf_counter()
         sim.step()  # the real step, to move on
-        totals["forces"] += t1 - t0
-        totals["system"] += t2 - t1
-        totals["cg"] += t3 - t2
-        totals["contacts"] += t4 - t3
+        for key, (a, b_) in zip(totals, ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5))):
+            totals[key] += b_ - a
         iterations += result.iteration_count
     out = {k: 1e3 * v / steps for k, v in totals.items()}
     out["iterations"] = iterations / steps
@@ -131,8 +144,9 @@ def main() -> int:
         "",
         "Scene: 1 m x 1 m sheet, N x N vertices, corners pinned, 1 kg, g = 9.81 m/s^2, "
         "no damping, dt = 1 ms, membrane 6.7e3 N/m per edge, Discrete Shells "
-        "k_b = D/6 with D = 8.3e-4 N m, CG tolerance 1e-3 (the default; accuracy.md: any "
-        "tolerance from 1e-1 to 1e-6 gives the same error at this step).",
+        f"k_b = D/6 with D = 8.3e-4 N m, CG tolerance {Settings.cg_tolerance:g} (the default; "
+        "accuracy.md, CG's tolerance: it moves the trajectory by 2.5 % of the time step's own "
+        "error at most).",
         "",
     ]
     sizes = [11, 21, 41, 81, 101]
@@ -140,23 +154,27 @@ def main() -> int:
     lines += [
         "## Scaling (implicit)",
         "",
-        "| N x N | vertices | step [ms] | forces+Jacobians | right-hand side | CG | contacts "
-        "| CG iterations | explicit step [ms] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"Means over the scene's whole simulated second ({SECOND} steps; CG's iterations grow "
+        "as the sheet falls, hangs and swings), the fastest of two runs. The parts are timed "
+        "in a separate run of the same second.",
+        "",
+        "| N x N | vertices | step [ms] | forces+Jacobians | right-hand side | "
+        "preconditioner | CG | contacts | CG iterations | explicit step [ms] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for n in sizes:
         progress(f"bench: scaling {n} x {n}")
-        steps = max(10, 3000 // n)
-        total = step_time(lambda n=n: swinging_sheet(n), steps, repeats=3)
-        part = phases(n, max(5, steps // 2))
+        total = step_time(lambda n=n: swinging_sheet(n), SECOND - 5, repeats=2)
+        part = phases(n, SECOND)
         explicit = step_time(
-            lambda n=n: swinging_sheet(n, integrator="explicit", time_step=1e-5), steps
+            lambda n=n: swinging_sheet(n, integrator="explicit", time_step=1e-5),
+            max(10, 3000 // n),
         )
         rows.append((n * n, total, explicit))
         lines.append(
             f"| {n} x {n} | {n * n} | {total:.2f} | {part['forces']:.2f} | "
-            f"{part['system']:.2f} | {part['cg']:.2f} | {part['contacts']:.2f} | "
-            f"{part['iterations']:.1f} | {explicit:.3f} |"
+            f"{part['rhs']:.2f} | {part['preconditioner']:.2f} | {part['cg']:.2f} | "
+            f"{part['contacts']:.2f} | {part['iterations']:.1f} | {explicit:.3f} |"
         )
     steps_per_second = {int(round(v**0.5)): 1e3 / t for v, t, _ in rows}
     lines += [
@@ -166,7 +184,8 @@ def main() -> int:
         f"**{steps_per_second[101]:.0f}**.",
         "",
         "Contacts: one sphere collider and world bounds resolved on the step's result "
-        "(the scene itself has none, so its steps skip them).",
+        "(the scene itself has none, so its steps skip them). Explicit: dt = 10 us, the first "
+        "steps.",
         "",
     ]
 
@@ -261,7 +280,7 @@ def _node_and_wire() -> list[str]:
     ]
     for n in (41, 101):
         progress(f"bench: its launch at {n} x {n}")
-        result = end_to_end.launch_rate(n, duration=2.0 if n == 41 else 0.5, cg_tolerance=1e-3)
+        result = end_to_end.launch_rate(n, duration=2.0 if n == 41 else 0.5)
         alone = 1e3 / step_time(lambda n=n: swinging_sheet(n), 100 if n == 41 else 20)
         lines.append(
             f"| {n} x {n} | {result['frames']} | {result['rate']:.0f} | {alone:.0f} | "

@@ -336,28 +336,23 @@ def solve(
     *,
     elements: tuple | None = None,
     h: float = 0.0,
+    inverse_blocks: np.ndarray | None = None,
 ) -> CgResult:
     """A dv = b by the compiled modified PCG (kernels.py; system.modified_pcg is its twin),
-    block Jacobi preconditioned, warm-started from `guess` (n, 3) or zero.
+    block Jacobi preconditioned (`inverse_blocks`, made by `preconditioner` if not given),
+    warm-started from `guess` (n, 3) or zero.
 
     On the assembled matrix (pattern, values), or matrix-free with `elements` (an
     _Evaluation's elements() and the step h): A applied from the element terms
     (kernels.element_product), which at 101 x 101 saves the quarter of the step that
-    assembling took; the tests compare the two.
-
-    The preconditioner inverts each vertex's 3 x 3 diagonal block rather than only its
-    diagonal: a stiff spring couples a vertex's axes unless it lies along one of them, so once
-    the benchmark sheet hangs and swings the block takes a third fewer iterations than the
-    diagonal (58 -> 39 at 101 x 101; docs/physics.md)."""
+    assembling took; the tests compare the two."""
+    if inverse_blocks is None:
+        inverse_blocks = preconditioner(pattern, values, elements, h)
     if elements is None:
-        blocks = values.reshape(-1, 3, 3)[pattern.diagonal].copy()
         indptr, indices, elements = pattern.indptr, pattern.indices, _NO_ELEMENTS
     else:
-        blocks = np.empty((b.size // 3, 3, 3))
-        kernels.element_blocks(elements, h, blocks)
         indptr = indices = np.zeros(0, np.int32)
         values = np.zeros(0)
-    kernels.invert_blocks(blocks)
     x0 = np.zeros_like(b) if guess is None else np.ascontiguousarray(guess, float).reshape(-1)
     x, iterations, residual, converged, indefinite = kernels.modified_pcg(
         indptr,
@@ -370,11 +365,27 @@ def solve(
         np.ascontiguousarray(constraints.projector),
         np.ascontiguousarray(prescribed),
         x0,
-        blocks,
+        inverse_blocks,
         settings.cg_tolerance,
         settings.cg_max_iterations,
     )
     return CgResult(x, int(iterations), float(residual), bool(converged), bool(indefinite))
+
+
+def preconditioner(pattern, values, elements, h) -> np.ndarray:
+    """CG's preconditioner: the inverses of A's 3 x 3 diagonal blocks (n, 3, 3), from the
+    assembled values or, matrix-free, from the element terms.
+
+    Blocks rather than the diagonal alone: a stiff spring couples a vertex's axes unless it
+    lies along one of them, so once the benchmark sheet hangs and swings the blocks take a
+    third fewer iterations than the diagonal (58 -> 39 at 101 x 101; docs/physics.md)."""
+    if elements is None:
+        blocks = values.reshape(-1, 3, 3)[pattern.diagonal].copy()
+    else:
+        blocks = np.empty((elements[0].shape[0], 3, 3))
+        kernels.element_blocks(elements, h, blocks)
+    kernels.invert_blocks(blocks)
+    return blocks
 
 
 def _solve_step(evaluation, h, constraints, prescribed, guess, settings) -> CgResult:
