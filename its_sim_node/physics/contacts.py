@@ -91,16 +91,19 @@ def resolve(
     n = len(x)
     movable = np.ones(n, bool) if free is None else free
     # the mesh's box: a collider or bound it does not reach, holding no contact, is skipped
-    lower, upper = kernels.bounding_box(x)
+    # (in plain floats: a scene's idle colliders cost microseconds, not numpy calls)
+    lower, upper = (tuple(corner.tolist()) for corner in kernels.bounding_box(x))
+    holding = set(contacts.obstacle.tolist()) if contacts.count else set()
     for number, collider in enumerate(colliders):
         if not collider.enabled:
             continue
-        mine = contacts.obstacle == number
         reach = collider.radius if isinstance(collider, Sphere) else collider.half_size
-        centre = np.asarray(collider.center)
-        apart = bool(np.any(centre + reach < lower) or np.any(centre - reach > upper))
-        if apart and not mine.any():
+        apart = any(
+            c + reach < lo or c - reach > hi for c, lo, hi in zip(collider.center, lower, upper)
+        )
+        if apart and number not in holding:
             continue
+        mine = contacts.obstacle == number
         held = np.zeros(n, bool)
         held[contacts.vertex[mine]] = True
         previous = np.zeros((n, 3))
@@ -116,15 +119,15 @@ def resolve(
         obstacles.append(np.full(len(index), number))
     if bounds is not None:
         if vertices:  # projections onto colliders moved vertices
-            lower, upper = kernels.bounding_box(x)
+            lower, upper = (tuple(corner.tolist()) for corner in kernels.bounding_box(x))
         base = len(colliders)
         for axis in range(3):
             for side, limit in ((0, bounds.lower[axis]), (1, bounds.upper[axis])):
                 number = base + 2 * axis + side
-                mine = contacts.obstacle == number
                 within = lower[axis] >= limit if side == 0 else upper[axis] <= limit
-                if within and not mine.any():
+                if within and number not in holding:
                     continue
+                mine = contacts.obstacle == number
                 outside = x[:, axis] < limit if side == 0 else x[:, axis] > limit
                 held = np.zeros(n, bool)
                 held[contacts.vertex[mine]] = True
