@@ -21,6 +21,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Empty
@@ -30,7 +31,7 @@ from its_msgs.msg import ColliderArray, ExperimentState, Interaction, MeshTopolo
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 
 from . import control, messages, ros
-from .ros import INTERACTIONS, LATCHED, STATES
+from .ros import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, INTERACTIONS, LATCHED, STATES
 from .physics import ControlError, Material, MeshError, ParameterError, Settings, Sphere
 from .scene import SceneError, build_simulation, format_dof, load_scene
 
@@ -123,6 +124,7 @@ class SimNode(Node):
         # a readiness barrier: no message is ever sent, the subscriber count is what counts
         self._ready_pub = self.create_publisher(Empty, READY_TOPIC, 1)
         self._state_pubs: list = []
+        self._unacknowledged = 0  # frames published since the readers last acknowledged all
         self._make_state_publishers()
         self.create_subscription(PointStamped, "/its/drag_target", self._on_drag_target, 10)
 
@@ -324,6 +326,8 @@ class SimNode(Node):
             if self.get_parameter("exit_at_end").value:
                 self.finished = True
         self._publish_states(latch=self._paused)
+        if self.finished:  # the last frame reaches the recorder before the node exits
+            self._wait_for_readers()
 
     def _frame(self) -> int:
         return self._sim.experiments[0].state.frame
@@ -360,6 +364,24 @@ class SimNode(Node):
                     interaction_count=self._interaction_count,
                 )
             )
+        self._unacknowledged += 1
+        if self._unacknowledged >= ACKNOWLEDGE_EVERY:
+            self._wait_for_readers()
+
+    def _wait_for_readers(self):
+        """Block until the state topics' reliable readers have acknowledged every frame sent,
+        or ACKNOWLEDGE_TIMEOUT passes (then say which topic lags: its readers may miss frames).
+        Returns at once when they keep up; only a run faster than its readers waits here."""
+        self._unacknowledged = 0
+        timeout = Duration(seconds=ACKNOWLEDGE_TIMEOUT)
+        for publisher in self._state_pubs:
+            if publisher.get_subscription_count() and not publisher.wait_for_all_acked(timeout):
+                self.get_logger().warn(
+                    f"a reader of {publisher.topic_name} has not acknowledged the last "
+                    f"{ACKNOWLEDGE_EVERY} frames within {ACKNOWLEDGE_TIMEOUT:g} s; it may miss "
+                    "frames",
+                    throttle_duration_sec=10.0,
+                )
 
     def _make_state_publishers(self):
         for publisher in self._state_pubs:

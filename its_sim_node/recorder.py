@@ -108,7 +108,9 @@ class RecorderNode(Node):
 
     def _report_ready(self):
         """Subscribe to /its/ready once the topology, every state topic and, when the analysis
-        node runs, every histogram topic are recorded."""
+        node runs, every histogram topic are recorded, each subscription matched with its
+        publisher (a subscription that exists but is not matched yet would miss the first
+        frames of a fast run)."""
         if self._ready is not None or "/its/topology" not in self._recorded:
             return
         topics = dict(self.get_topic_names_and_types())
@@ -116,7 +118,9 @@ class RecorderNode(Node):
         wanted = list(states)
         if "its_analysis" in self.get_node_names():
             wanted += [t[: -len("/state")] + "/histogram" for t in states]
-        if states and all(t in self._recorded for t in wanted):
+        if states and all(
+            t in self._recorded and self._recorded[t].get_publisher_count() for t in wanted
+        ):
             self._ready = self.create_subscription(Empty, "/its/ready", lambda _: None, 1)
 
     def _attach_scene(self, future):

@@ -326,3 +326,35 @@ def test_replay_pauses_and_seeks(tmp_path):
     finally:
         replay.send_signal(signal.SIGINT)
         replay.communicate(timeout=10)
+
+
+FAST_SCENE = """\
+name: fast_sheet
+mesh: {generator: sheet, width: 1.0, height: 1.0, columns: 41}
+globals: {time_step: 0.001, adaptive: false}
+experiments:
+  - {name: sheet, membrane_stiffness: 6700.0, bending_stiffness: 1.4e-4}
+pins:
+  - {vertex: 0}
+  - {vertex: 40}
+"""
+
+
+def test_a_run_faster_than_its_recorder_still_records_every_frame(tmp_path):
+    """--fast steps this sheet (the benchmark's, 41 x 41) at about 300 frames/s, faster than a
+    recorder sharing two cores with it can always take its 94 kB frames: the simulation waits
+    for the readers' acknowledgements instead of overwriting frames they have not got, and for
+    the last frame before it exits."""
+    scene = tmp_path / "fast.yaml"
+    scene.write_text(FAST_SCENE)
+    out = tmp_path / "fast.mcap"
+    launcher = _launch_recorded(scene, out, "--fast", "--duration", "2.0")
+    output, _ = launcher.communicate(timeout=120)
+    assert launcher.returncode == 0, output
+    frames = [
+        deserialize_frame(r)
+        for r in bag.read_records(out)
+        if r.topic == "/its/experiments/sheet/state"
+    ]
+    missing = sorted(set(range(2001)) - set(frames))
+    assert not missing and len(frames) == 2001, f"missing frames {missing[:20]}...\n{output}"
