@@ -17,8 +17,11 @@ def timed(function, repeat):
     return (time.perf_counter() - start) / repeat, result
 
 
-def measure(n: int = 101) -> str:
-    """A table row: step, message build, serialization, their share, the decomposition."""
+def measure(n: int = 101, typical_step: float | None = None) -> str:
+    """A table row: step, message build, serialization, their share of the step, the
+    decomposition. typical_step [ms]: the step cost to compare with (run.py passes the mean
+    over the benchmark's whole second); by default the ten early steps timed here, which are
+    cheaper than the mean (fewer CG iterations on the still flat sheet)."""
     # the same ten steps from the same state, with and without the decomposition each frame
     # (its evaluation is kept for the next step, so what it adds is the difference), fastest
     # of three rounds each, alternating: the motion and the machine both change the step time
@@ -58,9 +61,13 @@ def measure(n: int = 101) -> str:
             drag=None,
         )
 
-    build_time, message = timed(build, 50)
-    serialize_time, data = timed(lambda: serialize_message(message), 50)
+    message = build()
+    data = serialize_message(message)
+    # the fastest of three rounds each, like the step
+    build_time = min(timed(build, 50)[0] for _ in range(3))
+    serialize_time = min(timed(lambda: serialize_message(message), 50)[0] for _ in range(3))
     publish = build_time + serialize_time
+    step = step if typical_step is None else typical_step / 1e3
     return (
         f"| {n * n} vertices | step {1e3 * step:.1f} ms | message build {1e3 * build_time:.2f} ms "
         f"| serialize {1e3 * serialize_time:.2f} ms ({len(data) / 1e3:.0f} kB) "

@@ -235,7 +235,7 @@ def main() -> int:
     lines += _several_experiments()
     _plot(rows)
     lines += ["![step time against vertex count](scaling.png)", ""]
-    lines += _node_and_wire()
+    lines += _node_and_wire(rows[-1][1])
     lines += peers.report(progress)
     (OUT / "README.md").write_text("\n".join(lines))
     print("\n".join(lines))
@@ -262,15 +262,18 @@ def _several_experiments() -> list[str]:
     return lines + [""]
 
 
-def _node_and_wire() -> list[str]:
+def _node_and_wire(step_101: float) -> list[str]:
+    """step_101: the scaling table's mean step at 101 x 101 [ms], what a frame's publishing
+    is compared with."""
     progress("bench: publish cost at 101 x 101")
     lines = [
         "## The node and the wire",
         "",
         "Publishing one frame (building the ExperimentState with all force fields and "
-        "serializing it as rclpy does):",
+        "serializing it as rclpy does), against the mean step of the scaling table; the force "
+        "decomposition's cost from ten early steps with and without it:",
         "",
-        publish_cost.measure(101),
+        publish_cost.measure(101, typical_step=step_101),
         "",
         "End-to-end: `its launch --headless --fast --record` with the simulation, analysis and "
         "recorder processes (on both cores, as a user runs them), 2 s simulated at dt = 1 ms:",
