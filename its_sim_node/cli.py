@@ -479,7 +479,8 @@ def cmd_demo(args) -> int:
     launch = argparse.Namespace(
         scene=args.scene,
         duration=duration,
-        fast=True,
+        fast=False,
+        speed=0.25,  # a quarter of real time: the analysis node and the viewer keep up
         paused=False,
         headless=True,
         record=str(mcap),

@@ -125,6 +125,7 @@ class SimNode(Node):
         self._ready_pub = self.create_publisher(Empty, READY_TOPIC, 1)
         self._state_pubs: list = []
         self._unacknowledged = 0  # frames published since the readers last acknowledged all
+        self._behind_since = None  # when the simulation began waiting for them [monotonic s]
         self._make_state_publishers()
         self.create_subscription(PointStamped, "/its/drag_target", self._on_drag_target, 10)
 
@@ -305,7 +306,7 @@ class SimNode(Node):
                 self.get_logger().warn("no subscriber on some state topics; starting anyway")
                 self._wait_until = None
             return
-        if not self._paused and not self.finished:
+        if not self._paused and not self.finished and self._readers_caught_up():
             self.advance()
 
     def advance(self):
@@ -327,7 +328,8 @@ class SimNode(Node):
                 self.finished = True
         self._publish_states(latch=self._paused)
         if self.finished:  # the last frame reaches the recorder before the node exits
-            self._wait_for_readers()
+            for topic in self._lagging(Duration(seconds=ACKNOWLEDGE_TIMEOUT)):
+                self.get_logger().warn(f"a reader of {topic} may miss the last frame")
 
     def _frame(self) -> int:
         return self._sim.experiments[0].state.frame
@@ -365,23 +367,40 @@ class SimNode(Node):
                 )
             )
         self._unacknowledged += 1
-        if self._unacknowledged >= ACKNOWLEDGE_EVERY:
-            self._wait_for_readers()
 
-    def _wait_for_readers(self):
-        """Block until the state topics' reliable readers have acknowledged every frame sent,
-        or ACKNOWLEDGE_TIMEOUT passes (then say which topic lags: its readers may miss frames).
-        Returns at once when they keep up; only a run faster than its readers waits here."""
-        self._unacknowledged = 0
-        timeout = Duration(seconds=ACKNOWLEDGE_TIMEOUT)
-        for publisher in self._state_pubs:
-            if publisher.get_subscription_count() and not publisher.wait_for_all_acked(timeout):
-                self.get_logger().warn(
-                    f"a reader of {publisher.topic_name} has not acknowledged the last "
-                    f"{ACKNOWLEDGE_EVERY} frames within {ACKNOWLEDGE_TIMEOUT:g} s; it may miss "
-                    "frames",
-                    throttle_duration_sec=10.0,
-                )
+    def _readers_caught_up(self) -> bool:
+        """Whether the next frame may be stepped. As fast as possible (real_time off), the
+        simulation can outrun its readers, and the state topics keep only STATES.depth frames
+        for them: so every ACKNOWLEDGE_EVERY frames it waits until the reliable readers (the
+        recorder, the analysis node) have acknowledged every frame sent, polling a few
+        milliseconds per timer tick so that services stay answered, and after
+        ACKNOWLEDGE_TIMEOUT goes on and says which topic lags. In real time the frames come far
+        slower than any reader takes them, and a wait would only make the run stutter."""
+        if self._unacknowledged < ACKNOWLEDGE_EVERY or self.get_parameter("real_time").value:
+            return True
+        now = time.monotonic()
+        if self._behind_since is None:
+            self._behind_since = now
+        lagging = self._lagging(Duration(nanoseconds=5_000_000))
+        if lagging and now - self._behind_since < ACKNOWLEDGE_TIMEOUT:
+            return False
+        for topic in lagging:
+            self.get_logger().warn(
+                f"a reader of {topic} has not acknowledged the last {self._unacknowledged} "
+                f"frames within {ACKNOWLEDGE_TIMEOUT:g} s; it may miss frames",
+                throttle_duration_sec=10.0,
+            )
+        self._unacknowledged, self._behind_since = 0, None
+        return True
+
+    def _lagging(self, timeout: Duration) -> list[str]:
+        """The state topics whose reliable readers have not acknowledged every frame sent
+        within timeout (each waited for in turn)."""
+        return [
+            p.topic_name
+            for p in self._state_pubs
+            if p.get_subscription_count() and not p.wait_for_all_acked(timeout)
+        ]
 
     def _make_state_publishers(self):
         for publisher in self._state_pubs:

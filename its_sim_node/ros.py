@@ -24,10 +24,10 @@ INTERACTIONS = _reliable(1000, DurabilityPolicy.TRANSIENT_LOCAL)
 # States: the last frames stay available to late subscribers that ask for transient_local
 # (`its status` while paused); those that want only new frames subscribe volatile (LIVE).
 # 50 deep: a reader that stalls for up to 50 frames (a recorder compressing a chunk on a busy
-# machine) catches up instead of losing them; and the simulation never runs more than
-# ACKNOWLEDGE_EVERY frames ahead of its reliable readers (it waits for their acknowledgements,
-# up to ACKNOWLEDGE_TIMEOUT), so that a fast run cannot overwrite frames a recorder has not
-# received yet.
+# machine) catches up instead of losing them; and a run as fast as possible never gets more
+# than ACKNOWLEDGE_EVERY frames ahead of its reliable readers (it waits for their
+# acknowledgements, up to ACKNOWLEDGE_TIMEOUT), so that it cannot overwrite frames a recorder
+# has not received yet.
 STATES = _reliable(50, DurabilityPolicy.TRANSIENT_LOCAL)
 ACKNOWLEDGE_EVERY = STATES.depth // 2  # frames
 ACKNOWLEDGE_TIMEOUT = 2.0  # [s]
