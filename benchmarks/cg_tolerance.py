@@ -11,12 +11,9 @@ error at 0.6 s is 18-19 mm at both sizes), so the ratio says whether CG's work i
 
 from __future__ import annotations
 
-import time
-
-import numpy as np
-
 from run import progress
-from scenes import swinging_sheet
+from scenes import sampled_run, swinging_sheet
+from work_precision import distances
 
 DURATION, INTERVAL, STEP = 0.6, 0.05, 1e-3
 TOLERANCES = (1e-1, 1e-2, 1e-3, 1e-4)
@@ -24,21 +21,10 @@ TIGHT = 1e-8
 
 
 def trajectory(n: int, tolerance: float, dt: float):
-    """(positions every INTERVAL, wall [s], mean CG iterations per step)."""
+    """(positions every INTERVAL after the start, wall [s], mean CG iterations per step)."""
     sim = swinging_sheet(n, cg_tolerance=tolerance, time_step=dt)
-    steps, every = round(DURATION / dt), round(INTERVAL / dt)
-    samples, iterations = [], 0
-    start = time.perf_counter()
-    for k in range(1, steps + 1):
-        iterations += sim.step()[0].cg_iterations
-        if k % every == 0:
-            samples.append(sim.experiments[0].state.positions.copy())
-    return np.stack(samples), time.perf_counter() - start, iterations / steps
-
-
-def rms(a, b):
-    """RMS vertex distance per sample [m]."""
-    return np.sqrt(((a - b) ** 2).sum(-1).mean(-1))
+    samples, wall, iterations = sampled_run(sim, DURATION, INTERVAL)
+    return samples[1:], wall * DURATION, iterations
 
 
 def section() -> list[str]:
@@ -58,14 +44,14 @@ def section() -> list[str]:
         progress(f"bench: CG tolerance {n} x {n}, the references (dt/4 and CG {TIGHT:g})")
         quarter, _, _ = trajectory(n, TIGHT, STEP / 4)
         tight, wall, iterations = trajectory(n, TIGHT, STEP)
-        own = rms(tight, quarter)
+        own = distances(tight, quarter)
         lines.append(
             f"| {n} x {n} | {TIGHT:g} | {iterations:.1f} | {wall:.1f} | 0 | {own[-1]:.3g} | 0 |"
         )
         for tolerance in TOLERANCES:
             progress(f"bench: CG tolerance {n} x {n}, {tolerance:g}")
             samples, wall, iterations = trajectory(n, tolerance, STEP)
-            moved = rms(samples, tight)
+            moved = distances(samples, tight)
             lines.append(
                 f"| {n} x {n} | {tolerance:g} | {iterations:.1f} | {wall:.1f} | {moved[-1]:.3g} "
                 f"| {own[-1]:.3g} | {(moved / own).max():.3f} |"

@@ -23,12 +23,11 @@ import pathlib
 import subprocess
 import sys
 import tempfile
-import time
 
 import numpy as np
 
 import work_precision as wp
-from scenes import PLATE_BENDING, swinging_sheet
+from scenes import PLATE_BENDING, sampled_run, swinging_sheet
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 VENV = ROOT / "build" / "peers-venv"
@@ -100,19 +99,8 @@ def ours(n: int, *, duration: float, cg_tolerance=None, tilted: bool = False, sa
     make = wp.tilted_sheet if tilted else swinging_sheet
     options = {} if cg_tolerance is None else dict(cg_tolerance=cg_tolerance)
     sim = make(n, time_step=dt, **options)
-    steps = round(duration / dt)
-    every = max(1, round(sample / dt)) if sample else steps
-    samples = [sim.experiments[0].state.positions.copy()]
-    sim.step()  # the first step compiles nothing here, but count it like the peers' warm-up
-    if every == 1:
-        samples.append(sim.experiments[0].state.positions.copy())
-    start = time.perf_counter()
-    for k in range(2, steps + 1):
-        sim.step()
-        if k % every == 0:
-            samples.append(sim.experiments[0].state.positions.copy())
-    wall = (time.perf_counter() - start) * steps / (steps - 1)
-    return np.stack(samples), wall / duration
+    samples, wall, _ = sampled_run(sim, duration, sample)
+    return samples, wall
 
 
 OURS, TIGHT = "ours", "ours, CG 1e-6"

@@ -1,4 +1,9 @@
-"""The benchmark scenes, shared by every benchmark script (performance issue, accuracy issue)."""
+"""The benchmark scenes, shared by every benchmark script (performance issue, accuracy issue),
+and the loop that steps one and samples it."""
+
+import time
+
+import numpy as np
 
 from its_sim_node.physics import Material, Settings, Simulation, generators
 
@@ -44,3 +49,24 @@ def swinging_sheet(
     sim.pin(0)
     sim.pin(n - 1)
     return sim
+
+
+def sampled_run(sim: Simulation, duration: float, sample: float = 0.0):
+    """Step sim for `duration` simulated seconds: (its first experiment's positions at the start
+    and every `sample` seconds, or only at the end without one; wall time per simulated second;
+    mean CG iterations a step). The first step is not timed, as the peers' first step (Warp's
+    kernel compilation) is not; the wall time is scaled to all the steps."""
+    dt = sim.settings.time_step
+    steps = round(duration / dt)
+    every = max(1, round(sample / dt)) if sample else steps
+    samples = [sim.experiments[0].state.positions.copy()]
+    iterations = sim.step()[0].cg_iterations
+    if every == 1:
+        samples.append(sim.experiments[0].state.positions.copy())
+    start = time.perf_counter()
+    for k in range(2, steps + 1):
+        iterations += sim.step()[0].cg_iterations
+        if k % every == 0:
+            samples.append(sim.experiments[0].state.positions.copy())
+    wall = (time.perf_counter() - start) * steps / (steps - 1)
+    return np.stack(samples), wall / duration, iterations / steps

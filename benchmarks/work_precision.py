@@ -151,12 +151,15 @@ def simulate(n: int, method: str, knob: float, *, duration: float = DURATION, fr
     return np.stack(out), time.perf_counter() - start, diverged
 
 
+def distances(positions: np.ndarray, reference_positions: np.ndarray) -> np.ndarray:
+    """RMS vertex distance at every sample [m] (samples, vertices, 3 in both)."""
+    return np.sqrt(np.mean(np.sum((positions - reference_positions) ** 2, axis=2), axis=1))
+
+
 def errors(positions: np.ndarray, reference_positions: np.ndarray) -> tuple[float, float]:
     """(RMS vertex distance at the last sample, RMS over all samples after the first) [m]."""
-    distance_sq = np.sum((positions - reference_positions) ** 2, axis=2)
-    final = math.sqrt(float(np.mean(distance_sq[-1])))
-    over = math.sqrt(float(np.mean(distance_sq[1:])))
-    return final, over
+    distance = distances(positions, reference_positions)
+    return float(distance[-1]), math.sqrt(float(np.mean(distance[1:] ** 2)))
 
 
 def error_history(positions: np.ndarray, reference_positions: np.ndarray) -> np.ndarray:
