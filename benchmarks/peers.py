@@ -256,10 +256,9 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
         f"The best peer ({best}) at each step it was measured at, against our largest step "
         "whose error is at most the peer's at both 11 x 11 and 21 x 21 (the table above); "
         f"wall time per simulated second on the benchmark sheet, {SIMULATED:g} s simulated. The "
-        "accuracy "
-        "comes from the smaller sheets because the reference does: the sheet's motion hardly "
-        "depends on its resolution (accuracy.md, CG's tolerance: a step's own error is "
-        "18-19 mm at 0.6 s at both 41 x 41 and 101 x 101).",
+        "accuracy comes from the smaller sheets because the reference does: the sheet's motion "
+        "hardly depends on its resolution (accuracy.md, CG's tolerance: a step's own error is "
+        "nearly the same at 41 x 41 and 101 x 101).",
         "",
         "| N x N | peer's dt | peer's error 11 / 21 [mm] | peer [s] | our dt | our error "
         "11 / 21 [mm] | ours [s] | peer / ours |",

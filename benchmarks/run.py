@@ -191,6 +191,9 @@ def main() -> int:
 
     progress("bench: features at 41 x 41")
 
+    def plain():
+        return swinging_sheet(41)
+
     def with_colliders():
         sim = swinging_sheet(41)
         sim.colliders = (Sphere("far", (0.5, 0.5, -5.0), 0.1),)
@@ -209,7 +212,7 @@ def main() -> int:
         return sim
 
     configurations = [
-        ("plain scene (no colliders, bending on, no decomposition, fixed step)", None),
+        ("plain scene (no colliders, bending on, no decomposition, fixed step)", plain),
         ("a sphere collider (never touched)", with_colliders),
         ("no bending", lambda: swinging_sheet(41, bending=False)),
         ("force decomposition every step", decomposing),
@@ -220,7 +223,7 @@ def main() -> int:
     best = [float("inf")] * len(configurations)
     for _ in range(7):
         for k, (_, make) in enumerate(configurations):
-            best[k] = min(best[k], step_time(make or (lambda: swinging_sheet(41)), 150))
+            best[k] = min(best[k], step_time(make, 150))
     base = best[0]
     lines += [
         "## What each feature costs (41 x 41)",
@@ -276,7 +279,8 @@ def _node_and_wire(step_101: float) -> list[str]:
         publish_cost.measure(101, typical_step=step_101),
         "",
         "End-to-end: `its launch --headless --fast --record` with the simulation, analysis and "
-        "recorder processes (on both cores, as a user runs them), 2 s simulated at dt = 1 ms:",
+        "recorder processes (on both cores, as a user runs them), dt = 1 ms, 2 s simulated at "
+        "41 x 41 and 0.5 s at 101 x 101:",
         "",
         "| N x N | frames | frames per second | step alone [steps/s] | recording [MB] |",
         "|---|---|---|---|---|",
