@@ -93,7 +93,7 @@ def resolve(
     # the mesh's box: a collider or bound it does not reach, holding no contact, is skipped
     # (in plain floats: a scene's idle colliders cost microseconds, not numpy calls)
     lower, upper = (tuple(corner.tolist()) for corner in kernels.bounding_box(x))
-    holding = set(contacts.obstacle.tolist()) if contacts.count else set()
+    holding = set(contacts.obstacle.tolist())
     for number, collider in enumerate(colliders):
         if not collider.enabled:
             continue
