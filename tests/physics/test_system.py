@@ -80,9 +80,9 @@ def _dense_constrained_solve(A, b, S, z):
     return Q @ y + zr
 
 
-def _inverse_diagonal_blocks(A):
-    n = len(A) // 3
-    return np.linalg.inv(np.array([A[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(n)]))
+def _diagonal_blocks(A):
+    """The 3 x 3 diagonal blocks (n, 3, 3) of a dense 3n x 3n matrix."""
+    return np.array([A[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(len(A) // 3)])
 
 
 @pytest.mark.parametrize("prescribed", [False, True])
@@ -97,7 +97,7 @@ def test_modified_cg_equals_dense_constrained_solve(crushed, prescribed):
         b,
         constraints=S,
         prescribed=z,
-        inverse_blocks=_inverse_diagonal_blocks(A),
+        inverse_blocks=np.linalg.inv(_diagonal_blocks(A)),
         tolerance=1e-12,
         max_iterations=1000,
     )
@@ -261,7 +261,7 @@ def test_matrix_free_product_and_solve_equal_the_assembled_ones(crushed, bending
     np.testing.assert_allclose(product, A @ d, rtol=1e-12, atol=1e-12 * np.abs(A @ d).max())
     blocks = np.empty((len(x), 3, 3))
     kernels.element_blocks(elements, h, blocks)
-    expected = np.array([A[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(len(x))])
+    expected = _diagonal_blocks(A)
     np.testing.assert_allclose(blocks, expected, rtol=1e-12, atol=1e-14 * abs(expected).max())
     np.testing.assert_allclose(
         evaluation.rhs(h, elements), b, rtol=1e-12, atol=1e-12 * abs(b).max()
