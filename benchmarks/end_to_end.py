@@ -13,7 +13,7 @@ import subprocess
 import sys
 import time
 
-from its_sim_node import bag
+from its_sim_node.recording import bag
 from its_sim_node.physics import Settings
 from scenes import MEMBRANE_STIFFNESS, PLATE_BENDING
 

@@ -6,7 +6,7 @@ import time
 
 from rclpy.serialization import serialize_message
 
-from its_sim_node import messages
+from its_sim_node.ros import messages
 from scenes import swinging_sheet
 
 

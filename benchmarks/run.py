@@ -24,21 +24,12 @@ import time
 
 import numpy as np
 
-from its_sim_node.physics import Bounds, Settings, Sphere
+from its_sim_node.physics import Bounds, PhaseTimer, Settings, Sphere
 from its_sim_node.physics import simulation as simulation_module
-from its_sim_node.physics import contacts as contact
-from its_sim_node.physics.integrator import (
-    Environment,
-    _constraint_filter,
-    _Evaluation,
-    _first_guess,
-    preconditioner,
-    solve,
-)
 import end_to_end
 import peers
 import publish_cost
-from its_analysis_node.cache import FrameCache
+from its_analysis_node.analysis.cache import FrameCache
 from scenes import swinging_sheet
 
 OUT = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
@@ -50,68 +41,18 @@ def progress(text: str):
 
 
 def phases(n: int, steps: int) -> dict:
-    """Mean time per implicit step of each phase [ms] over the first `steps` steps, measured by
-    running the step's parts in the step's order (the integrator's advance does exactly these)
-    before each real step."""
+    """Mean time per implicit step of each phase [ms] over the first `steps` steps, timed by
+    the step itself (`PhaseTimer`), with a sphere collider and world bounds that the sheet never
+    touches so that the contact phase is measured too."""
     sim = swinging_sheet(n)
+    sim.colliders = (Sphere("s", (0.5, 0.5, -5.0), 0.1),)
+    sim.bounds = Bounds((-9, -9, -9), (9, 9, 9))
     sim.step()  # loads the compiled kernels
-    e = sim.experiments[0]
-    totals = dict(forces=0.0, rhs=0.0, preconditioner=0.0, cg=0.0, contacts=0.0)
-    iterations = 0
-    environment = Environment(
-        (Sphere("s", (0.5, 0.5, -5.0), 0.1),), Bounds((-9, -9, -9), (9, 9, 9))
-    )
-    h = sim.settings.time_step
+    timer = PhaseTimer()
     for _ in range(steps):
-        state, control = e.state, sim.control(0)
-        t0 = time.perf_counter()
-        evaluation = _Evaluation(
-            sim.model,
-            e.material,
-            sim.settings,
-            control,
-            state.positions,
-            state.velocities,
-            jacobian=True,
-            decompose=False,
-        )
-        t1 = time.perf_counter()
-        elements = evaluation.elements()
-        b = evaluation.rhs(h, elements)
-        t2 = time.perf_counter()
-        inverse_blocks = preconditioner(None, None, elements, h)
-        t3 = time.perf_counter()
-        constraints = _constraint_filter(control, state.contacts)
-        prescribed = constraints.removed(-state.velocities).reshape(-1)
-        guess = _first_guess(state, h)
-        result = solve(
-            None,
-            None,
-            b,
-            constraints,
-            prescribed,
-            guess,
-            sim.settings,
-            elements=elements,
-            h=h,
-            inverse_blocks=inverse_blocks,
-        )
-        t4 = time.perf_counter()
-        x1 = state.positions + h * (state.velocities + result.x.reshape(-1, 3))
-        contact.resolve(
-            x1.copy(),
-            state.velocities.copy(),
-            state.contacts,
-            environment.colliders,
-            environment.bounds,
-        )
-        t5 = time.perf_counter()
-        sim.step()  # the real step, to move on
-        for key, (a, b_) in zip(totals, ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5))):
-            totals[key] += b_ - a
-        iterations += result.iteration_count
-    out = {k: 1e3 * v / steps for k, v in totals.items()}
-    out["iterations"] = iterations / steps
+        sim.step(timer=timer)
+    out = {k: 1e3 * v / timer.steps for k, v in timer.seconds.items()}
+    out["iterations"] = timer.cg_iterations / timer.steps
     return out
 
 
@@ -156,7 +97,8 @@ def main() -> int:
         "",
         f"Means over the scene's whole simulated second ({SECOND} steps; CG's iterations grow "
         "as the sheet falls, hangs and swings), the fastest of two runs. The parts are timed "
-        "in a separate run of the same second.",
+        "by the step itself (`PhaseTimer`) in a separate run of the same second, with a sphere "
+        "and world bounds the sheet never reaches (so contacts are resolved and timed).",
         "",
         "| N x N | vertices | step [ms] | forces+Jacobians | right-hand side | "
         "preconditioner | CG | contacts | CG iterations | explicit step [ms] |",

@@ -2,6 +2,6 @@
 
 import sys
 
-from .node import main
+from .ros.node import main
 
 sys.exit(main())

@@ -12,7 +12,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message, serialize_message
 
 import its_msgs.msg
-from its_sim_node import bag
+from its_sim_node.recording import bag
 from rosfill import filled
 
 MESSAGES = [

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import yaml
 
-from its_sim_node.scene import SCENES_DIR, SceneError, build_simulation, load_scene, parse_scene
+from its_sim_node.errors import SceneError
+from its_sim_node.scene.spec import SCENES_DIR, build_simulation, load_scene, parse_scene
 
 SHIPPED = sorted(SCENES_DIR.glob("*.yaml"))
 BASE = {"mesh": {"generator": "sheet", "columns": 4}, "experiments": [{"name": "a"}]}
@@ -66,7 +67,7 @@ def test_mesh_file_is_relative_to_the_scene(tmp_path):
         ),
         (
             {"experiments": [{"name": "a", "bending_stiffness": -1.0}]},
-            r"experiments\[0\]: bending_stiffness = -1; must be finite and >= 0",
+            r"experiments\[0\]: bending_stiffness = -1; must be >= 0 and <= 1e\+11",
         ),
         ({"experiments": [{"name": "a", "stiffnes": 3}]}, r"unknown key experiments\[0\].stiffnes"),
         (

@@ -8,11 +8,13 @@ for _ in range(60):
     sim.step()
 """
 
+from ..errors import ControlError, MeshError, ParameterError
+from .evaluation import Evaluation
 from .generators import GENERATORS
-from .integrator import Control, Environment, ForceBreakdown, State, StepReport
-from .mesh import Mesh, MeshError, load_mesh
-from .model import Bounds, Cube, Material, Model, ParameterError, Settings, Sphere
-from .simulation import ControlError, Simulation, Snapshot
+from .mesh import Mesh, load_mesh
+from .model import Bounds, Cube, Material, Model, Settings, Sphere
+from .simulation import Simulation, Snapshot
+from .state import Control, Environment, ForceBreakdown, PhaseTimer, State, StepReport
 
 __all__ = [
     "GENERATORS",
@@ -21,12 +23,14 @@ __all__ = [
     "ControlError",
     "Cube",
     "Environment",
+    "Evaluation",
     "ForceBreakdown",
     "Material",
     "Mesh",
     "MeshError",
     "Model",
     "ParameterError",
+    "PhaseTimer",
     "Settings",
     "Simulation",
     "Snapshot",

@@ -1,12 +1,7 @@
 """Compiled inner loops (numba) for the step, where numpy pays for temporaries and interpreter
 overhead: the element forces and Jacobian terms, the system applied matrix-free (and, for the
 static solver, the reference Jacobian and the tests, its assembled block values), the modified
-PCG.
-
-Measured on the benchmark sheet (benchmarks/step_time.py): the numpy scatter of the hinge
-blocks alone built 4.3 million weights per step at 101 x 101, and at 41 x 41 the CG loop's
-per-call overhead exceeded its arithmetic. Each kernel has a numpy twin that the tests compare
-it with (system.py, integrator.py).
+PCG. Each kernel has a numpy twin in the tests (tests/oracles.py) that it is compared with.
 """
 
 from __future__ import annotations
@@ -25,25 +20,6 @@ def add_diagonal(values, diagonal_slots, masses):
         values[base] += masses[i]
         values[base + 4] += masses[i]
         values[base + 8] += masses[i]
-
-
-@numba.jit(**_OPTIONS)
-def _bsr_matvec(indptr, indices, data, x, out):
-    n = indptr.shape[0] - 1
-    for i in range(n):
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = 3 * indices[k]
-            b = 9 * k
-            x0, x1, x2 = x[j], x[j + 1], x[j + 2]
-            a0 += data[b] * x0 + data[b + 1] * x1 + data[b + 2] * x2
-            a1 += data[b + 3] * x0 + data[b + 4] * x1 + data[b + 5] * x2
-            a2 += data[b + 6] * x0 + data[b + 7] * x1 + data[b + 8] * x2
-        out[3 * i] = a0
-        out[3 * i + 1] = a1
-        out[3 * i + 2] = a2
 
 
 @numba.jit(**_OPTIONS)
@@ -69,19 +45,7 @@ def _precondition(inverse_blocks, r, out):
 
 
 @numba.jit(**_OPTIONS)
-def _apply(indptr, indices, data, elements, h, x, out):
-    """out = A x: from the BSR matrix, or from the element terms when elements has vertices."""
-    if elements[0].shape[0] > 0:
-        element_product(elements, 1.0, h, h * h, x, out)
-    else:
-        _bsr_matvec(indptr, indices, data, x, out)
-
-
-@numba.jit(**_OPTIONS)
 def modified_pcg(
-    indptr,
-    indices,
-    data,
     elements,
     h,
     b,
@@ -93,10 +57,10 @@ def modified_pcg(
     tolerance,
     max_iterations,
 ):
-    """The modified PCG of system.modified_pcg, its vector operations fused into two passes per
-    iteration besides the product, on a BSR matrix or, matrix-free, on A = M - h df/dv - h^2 df/dx
-    applied from the element terms (when `elements` is not empty; then the matrix arguments are
-    not read).
+    """The modified PCG of Baraff & Witkin (1998, sec. 5.3) with the correction of Ascher &
+    Boxerman (2003), on A = M - h df/dv - h^2 df/dx applied from the element terms, its vector
+    operations fused into two passes per iteration besides the product (the numpy oracle in
+    tests/oracles.py says it step by step).
     Returns (x, iterations, relative residual, converged, indefinite: stopped at a direction
     of non-positive curvature)."""
     n3 = b.shape[0]
@@ -105,7 +69,7 @@ def modified_pcg(
     x = x0 - z
     _filter(x, index, projector)
     x += z
-    _apply(indptr, indices, data, elements, h, x, work)
+    element_product(elements, 1.0, h, h * h, x, work)
     r = b - work
     _filter(r, index, projector)
     has_z = False
@@ -114,7 +78,7 @@ def modified_pcg(
             has_z = True
             break
     if has_z:
-        _apply(indptr, indices, data, elements, h, z, work)
+        element_product(elements, 1.0, h, h * h, z, work)
         ref_vec = b - work
     else:
         ref_vec = b.copy()
@@ -132,7 +96,7 @@ def modified_pcg(
     iterations = 0
     indefinite = False
     while r_norm > threshold and iterations < max_iterations:
-        _apply(indptr, indices, data, elements, h, d, q)
+        element_product(elements, 1.0, h, h * h, d, q)
         _filter(q, index, projector)
         curvature = np.dot(d, q)
         if curvature <= 0.0:

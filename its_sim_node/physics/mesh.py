@@ -13,11 +13,9 @@ import re
 
 import numpy as np
 
+from ..errors import MeshError
+
 POWDER_BLUE = (176 / 255, 224 / 255, 230 / 255)
-
-
-class MeshError(ValueError):
-    """A mesh file or mesh array that cannot be simulated; the message names where and why."""
 
 
 @dataclasses.dataclass(frozen=True)

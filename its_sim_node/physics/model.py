@@ -8,78 +8,57 @@ the globals every experiment shares, `Sphere`/`Cube` the colliders and `Bounds` 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
-from .forces import hinge_geometry
-from .mesh import Mesh, Topology, frozen, triangle_areas, validate
-from .system import BlockPattern
+from ..errors import ParameterError
+from .geometry import hinge_geometry
+from .mesh import Mesh, Topology, frozen, triangle_areas
+from .mesh import validate as validate_mesh
+from .parameters import parameter, validate
+from .solver import BlockPattern
 
 BENDING_MODELS = ("spring", "discrete_shells")
 INTEGRATORS = ("implicit", "explicit")
-
-
-class ParameterError(ValueError):
-    """A parameter value out of its allowed range; the message names it and the range."""
-
-
-def _check(name: str, value, *, minimum: float = 0.0, strictly: bool = False, unit: str = ""):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ParameterError(f"{name} = {value!r}; must be a number")
-    value = float(value)
-    bad = not math.isfinite(value) or value < minimum or (strictly and value == minimum)
-    if bad:
-        bound = f"> {minimum:g}" if strictly else f">= {minimum:g}"
-        raise ParameterError(
-            f"{name} = {value:g}{' ' + unit if unit else ''}; must be finite and {bound}"
-        )
-    return value
-
-
-def _check_choice(name: str, value, choices) -> str:
-    if value not in choices:
-        raise ParameterError(f"{name} = {value!r}; allowed: {', '.join(choices)}")
-    return value
-
-
-def _check_vector(name: str, value, unit: str) -> tuple[float, float, float]:
-    try:
-        vector = tuple(float(c) for c in value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} = {value!r}; must be three numbers [{unit}]") from None
-    if len(vector) != 3 or not all(math.isfinite(c) for c in vector):
-        raise ParameterError(f"{name} = {value!r}; must be three finite numbers [{unit}]")
-    return vector
+STIFFNESS_LIMIT = 1e11  # [N/m] beyond it float64 rounding of a stretch outweighs any load
+DAMPING_LIMIT = 1e6  # [N s/m]
 
 
 @dataclasses.dataclass(frozen=True)
 class Material:
-    """One experiment's material constants.
+    """One experiment's material constants (units, ranges and help: each field's Spec)."""
 
-    membrane_stiffness: spring constant of every edge [N/m]
-    membrane_damping: damping of every edge along its direction [N s/m]
-    bending_stiffness: spring model: constant k_b of the opposite-vertex springs, scaled per
-        hinge by |e|/h_e [N/m]; discrete_shells: k_b of E = k_b (theta - theta0)^2 |e|/h_e [N m]
-    bending_damping: [N s/m] (spring) or [N m s] (discrete_shells)
-    bending_model: "spring" (the thesis, Fig. 3) or "discrete_shells" (Grinspun et al. 2003)
-    """
-
-    membrane_stiffness: float = 1.0e4
-    membrane_damping: float = 1.0
-    bending_stiffness: float = 1.0
-    bending_damping: float = 0.01
-    bending_model: str = "discrete_shells"
+    membrane_stiffness: float = parameter(
+        1.0e4, "spring constant of every edge", unit="N/m", minimum=0.0, maximum=STIFFNESS_LIMIT
+    )
+    membrane_damping: float = parameter(
+        1.0,
+        "damping of every edge along its direction",
+        unit="N s/m",
+        minimum=0.0,
+        maximum=DAMPING_LIMIT,
+    )
+    bending_stiffness: float = parameter(
+        1.0,
+        "spring model: k_b of the opposite-vertex springs, scaled per hinge by |e|/h_e [N/m]; "
+        "discrete_shells: k_b of E = k_b (theta - theta0)^2 |e|/h_e [N m]",
+        minimum=0.0,
+        maximum=STIFFNESS_LIMIT,
+    )
+    bending_damping: float = parameter(
+        0.01,
+        "bending damping: spring model [N s/m], discrete_shells [N m s]",
+        minimum=0.0,
+        maximum=DAMPING_LIMIT,
+    )
+    bending_model: str = parameter(
+        "discrete_shells",
+        "spring (the thesis, Fig. 3) or discrete_shells (Grinspun et al. 2003)",
+        choices=BENDING_MODELS,
+    )
 
     def __post_init__(self):
-        for name in (
-            "membrane_stiffness",
-            "membrane_damping",
-            "bending_stiffness",
-            "bending_damping",
-        ):
-            object.__setattr__(self, name, _check(name, getattr(self, name)))
-        _check_choice("bending_model", self.bending_model, BENDING_MODELS)
+        validate(self)
 
     @property
     def has_bending(self) -> bool:
@@ -88,108 +67,148 @@ class Material:
 
 @dataclasses.dataclass(frozen=True)
 class Settings:
-    """Globals shared by every experiment of a scene.
+    """Globals shared by every experiment of a scene (units, ranges and help: each field's Spec).
 
-    gravity: acceleration [m/s^2]; time_step: the requested step, and the simulated time of
-    one frame [s]; total_mass: of the whole mesh [kg]; integrator: "implicit" (backward Euler)
-    or "explicit" (forward Euler).
-    Adaptive step (thesis 4.1.4): a step whose largest vertex position change exceeds
-    max_position_change [m] or velocity change exceeds max_velocity_change [m/s] is retried
-    with half the step, down to min_time_step [s]; after a success the step grows by
-    step_growth toward time_step.
-    cg_tolerance: relative residual at which CG stops [1] (1e-2: on the benchmark sheet at
-    41 x 41 and 101 x 101 it moves the trajectory by a few per cent of the time step's own
-    error at dt = 1 ms, and takes a third fewer iterations than 1e-3; docs/physics.md);
-    cg_max_iterations.
-    clamp_compression: clamp spring Jacobians under compression (keeps A positive definite).
-    contact_release_force: a contact is released when the force pulling the vertex off the
-    surface exceeds this [N] (thesis 4.1.3).
-    drag_stiffness: default spring constant of the drag spring [N/m].
+    The adaptive step (thesis 4.1.4): a step whose largest vertex position change exceeds
+    max_position_change or velocity change exceeds max_velocity_change is retried with half
+    the step, down to min_time_step; after a success the step grows by step_growth toward
+    time_step. The CG tolerance's default is chosen by what it costs in accuracy
+    (docs/benchmarks/accuracy.md, "CG's tolerance").
     """
 
-    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
-    time_step: float = 1.0 / 60.0
-    total_mass: float = 1.0
-    integrator: str = "implicit"
-    adaptive: bool = True
-    min_time_step: float = 1.0e-6
-    max_position_change: float = 0.1
-    max_velocity_change: float = 5.0
-    step_growth: float = 1.05
-    cg_tolerance: float = 1.0e-2
-    cg_max_iterations: int = 500
-    clamp_compression: bool = True
-    contact_release_force: float = 0.0
-    drag_stiffness: float = 50.0
+    gravity: tuple[float, float, float] = parameter(
+        (0.0, 0.0, -9.81), "gravitational acceleration, world frame", unit="m/s^2", maximum=1e3
+    )
+    time_step: float = parameter(
+        1.0 / 60.0,
+        "requested time step, the simulated time of one frame",
+        unit="s",
+        above=0.0,
+        maximum=1.0,
+    )
+    total_mass: float = parameter(
+        1.0,
+        "mass of the whole mesh, lumped to vertices by area",
+        unit="kg",
+        above=0.0,
+        maximum=1e4,
+    )
+    integrator: str = parameter(
+        "implicit",
+        "implicit (backward Euler, Baraff-Witkin) or explicit (forward Euler)",
+        choices=INTEGRATORS,
+    )
+    adaptive: bool = parameter(True, "halve the step on large changes and regrow it (4.1.4)")
+    min_time_step: float = parameter(
+        1.0e-6, "floor of the adaptive step (at most time_step)", unit="s", above=0.0, maximum=1.0
+    )
+    max_position_change: float = parameter(
+        0.1,
+        "largest vertex position change of an accepted step",
+        unit="m",
+        above=0.0,
+        maximum=1e3,
+    )
+    max_velocity_change: float = parameter(
+        5.0,
+        "largest free vertex velocity change of an accepted step",
+        unit="m/s",
+        above=0.0,
+        maximum=1e5,
+    )
+    step_growth: float = parameter(
+        1.05,
+        "factor by which the step regrows after an accepted step",
+        unit="1",
+        minimum=1.0,
+        maximum=10.0,
+    )
+    cg_tolerance: float = parameter(
+        1.0e-2, "relative residual at which CG stops", unit="1", above=0.0, maximum=1.0
+    )
+    cg_max_iterations: int = parameter(
+        500, "CG iteration limit per solve", minimum=1, maximum=100_000
+    )
+    clamp_compression: bool = parameter(
+        True, "clamp spring Jacobians under compression (keeps A positive definite)"
+    )
+    contact_release_force: float = parameter(
+        0.0,
+        "force pulling a vertex off a surface that releases it (4.1.3)",
+        unit="N",
+        minimum=0.0,
+        maximum=1e6,
+    )
+    drag_stiffness: float = parameter(
+        50.0,
+        "default spring constant of the drag spring",
+        unit="N/m",
+        above=0.0,
+        maximum=STIFFNESS_LIMIT,
+    )
 
     def __post_init__(self):
-        object.__setattr__(self, "gravity", _check_vector("gravity", self.gravity, "m/s^2"))
-        _check("time_step", self.time_step, strictly=True, unit="s")
-        _check("total_mass", self.total_mass, strictly=True, unit="kg")
-        _check_choice("integrator", self.integrator, INTEGRATORS)
-        _check("min_time_step", self.min_time_step, strictly=True, unit="s")
+        validate(self)
         if self.min_time_step > self.time_step:
             raise ParameterError(
                 f"min_time_step = {self.min_time_step:g} s; must not exceed "
                 f"time_step = {self.time_step:g} s"
             )
-        _check("max_position_change", self.max_position_change, strictly=True, unit="m")
-        _check("max_velocity_change", self.max_velocity_change, strictly=True, unit="m/s")
-        _check("step_growth", self.step_growth, minimum=1.0)
-        _check("cg_tolerance", self.cg_tolerance, strictly=True)
-        if int(self.cg_max_iterations) != self.cg_max_iterations or self.cg_max_iterations < 1:
-            raise ParameterError(
-                f"cg_max_iterations = {self.cg_max_iterations!r}; must be an integer >= 1"
-            )
-        _check("contact_release_force", self.contact_release_force, unit="N")
-        _check("drag_stiffness", self.drag_stiffness, strictly=True, unit="N/m")
-        for name in ("adaptive", "clamp_compression"):
-            if not isinstance(getattr(self, name), bool):
-                raise ParameterError(f"{name} = {getattr(self, name)!r}; must be true or false")
+
+
+WORLD_SIZE = 1e4  # [m] largest coordinate of a collider or bound
 
 
 @dataclasses.dataclass(frozen=True)
 class Sphere:
-    """A sphere collider: centre [m], radius [m]; disabled colliders do nothing."""
+    """A sphere collider; a disabled collider does nothing."""
 
     name: str
-    center: tuple[float, float, float]
-    radius: float
-    enabled: bool = True
+    center: tuple[float, float, float] = parameter(
+        (0.0, 0.0, 0.0), "collider centre", unit="m", maximum=WORLD_SIZE
+    )
+    radius: float = parameter(1.0, "sphere radius", unit="m", above=0.0, maximum=WORLD_SIZE)
+    enabled: bool = parameter(True, "collider takes part in collisions")
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _check_vector(f"{self.name}.center", self.center, "m"))
-        _check(f"{self.name}.radius", self.radius, strictly=True, unit="m")
+        validate(self, prefix=f"{self.name}.")
 
 
 @dataclasses.dataclass(frozen=True)
 class Cube:
-    """An axis-aligned cube collider: centre [m], half_size: half the edge length [m]."""
+    """An axis-aligned cube collider; a disabled collider does nothing."""
 
     name: str
-    center: tuple[float, float, float]
-    half_size: float
-    enabled: bool = True
+    center: tuple[float, float, float] = parameter(
+        (0.0, 0.0, 0.0), "collider centre", unit="m", maximum=WORLD_SIZE
+    )
+    half_size: float = parameter(
+        1.0, "half the cube's edge length", unit="m", above=0.0, maximum=WORLD_SIZE
+    )
+    enabled: bool = parameter(True, "collider takes part in collisions")
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _check_vector(f"{self.name}.center", self.center, "m"))
-        _check(f"{self.name}.half_size", self.half_size, strictly=True, unit="m")
+        validate(self, prefix=f"{self.name}.")
 
 
 @dataclasses.dataclass(frozen=True)
 class Bounds:
-    """The world box [m]: vertices are kept inside lower <= x <= upper (thesis 3.1)."""
+    """The world box: vertices are kept inside lower <= x <= upper (thesis 3.1)."""
 
-    lower: tuple[float, float, float]
-    upper: tuple[float, float, float]
+    lower: tuple[float, float, float] = parameter(
+        (-1.0, -1.0, -1.0), "lower corner of the world box", unit="m", maximum=WORLD_SIZE
+    )
+    upper: tuple[float, float, float] = parameter(
+        (1.0, 1.0, 1.0), "upper corner of the world box", unit="m", maximum=WORLD_SIZE
+    )
 
     def __post_init__(self):
-        lower = _check_vector("bounds.lower", self.lower, "m")
-        upper = _check_vector("bounds.upper", self.upper, "m")
-        if not all(lo < hi for lo, hi in zip(lower, upper)):
-            raise ParameterError(f"bounds: lower {lower} must be below upper {upper} on every axis")
-        object.__setattr__(self, "lower", lower)
-        object.__setattr__(self, "upper", upper)
+        validate(self, prefix="bounds.")
+        if not all(lo < hi for lo, hi in zip(self.lower, self.upper)):
+            raise ParameterError(
+                f"bounds: lower {list(self.lower)} must be below upper {list(self.upper)} on "
+                "every axis"
+            )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)  # identity equality: holds arrays
@@ -220,7 +239,7 @@ class Model:
 
     @classmethod
     def build(cls, mesh: Mesh) -> "Model":
-        validate(mesh)
+        validate_mesh(mesh)
         x, t = np.asarray(mesh.positions, float), np.asarray(mesh.triangles, np.int64)
         topology = Topology.of(mesh)
         area = triangle_areas(x, t)

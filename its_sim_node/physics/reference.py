@@ -12,7 +12,8 @@ import dataclasses
 import numpy as np
 import scipy.sparse
 
-from .integrator import Control, _Evaluation
+from .evaluation import Evaluation
+from .state import Control
 from .model import Material, Model, Settings
 
 
@@ -53,7 +54,7 @@ class FirstOrderSystem:
 
     def _evaluation(self, y, jacobian: bool):
         x, v = self.unpack(y)
-        return _Evaluation(
+        return Evaluation(
             self.model,
             self.material,
             self.settings,

@@ -15,17 +15,11 @@ import os
 
 import numpy as np
 
-from .integrator import (
-    Control,
-    Environment,
-    ForceBreakdown,
-    State,
-    StepReport,
-    advance,
-    force_breakdown,
-)
+from ..errors import ControlError, ParameterError
+from .integrator import advance, force_breakdown
 from .mesh import Mesh
-from .model import Bounds, Cube, Material, Model, ParameterError, Settings, Sphere
+from .model import Bounds, Cube, Material, Model, Settings, Sphere
+from .state import Control, Environment, ForceBreakdown, State, StepReport, Workspace
 
 
 @functools.lru_cache(maxsize=1)
@@ -38,18 +32,16 @@ def _pool() -> concurrent.futures.ThreadPoolExecutor | None:
     return concurrent.futures.ThreadPoolExecutor(cores, thread_name_prefix="its-experiment")
 
 
-class ControlError(ValueError):
-    """A pin, drag or experiment request that names something that does not exist."""
-
-
 @dataclasses.dataclass
 class Experiment:
-    """One experiment: its name, material, state and the report of its last frame."""
+    """One experiment: its name, material, state, the report of its last frame and the
+    integrator's workspace (what it keeps between steps to save work)."""
 
     name: str
     material: Material
     state: State
     report: StepReport | None = None
+    workspace: Workspace = dataclasses.field(default_factory=Workspace)
 
 
 @dataclasses.dataclass
@@ -107,12 +99,13 @@ class Simulation:
 
     # -- stepping --------------------------------------------------------------------------
 
-    def step(self) -> list[StepReport]:
+    def step(self, *, timer=None) -> list[StepReport]:
         """Advance every experiment by one frame (settings.time_step simulated seconds).
 
         The experiments are independent within a frame, so with several of them and more than
         one core available they step in threads (the compiled kernels release the GIL); each
-        experiment's arithmetic is the same either way, so runs repeat bit for bit."""
+        experiment's arithmetic is the same either way, so runs repeat bit for bit.
+        timer: a state.PhaseTimer for the phases of the first experiment's steps."""
         environment = Environment(self.colliders, self.bounds)
         controls = [self.control(index) for index in range(len(self.experiments))]
 
@@ -125,6 +118,8 @@ class Simulation:
                 environment,
                 controls[index],
                 experiment.state,
+                workspace=experiment.workspace,
+                timer=timer if index == 0 else None,
             )
             return experiment.report
 
@@ -149,7 +144,14 @@ class Simulation:
         current state."""
         index = self.experiment_index(experiment)
         e = self.experiments[index]
-        return force_breakdown(self.model, e.material, self.settings, self.control(index), e.state)
+        return force_breakdown(
+            self.model,
+            e.material,
+            self.settings,
+            self.control(index),
+            e.state,
+            workspace=e.workspace,
+        )
 
     # -- controls ----------------------------------------------------------------------------
 
@@ -306,6 +308,7 @@ class Simulation:
                     f"needs ({self.model.vertex_count}, 3)"
                 )
             experiment.state = state.copy()
+            experiment.workspace = Workspace()
             if not parameters:
                 experiment.state.time_step = min(state.time_step, self.settings.time_step)
         if parameters:
@@ -342,7 +345,7 @@ class Simulation:
 def _finite_point(point) -> np.ndarray:
     try:
         p = np.asarray(point, float).reshape(3)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError):  # numpy's way of saying "not three numbers"
         raise ControlError(f"point {point!r} must be three numbers [m]") from None
     if not np.isfinite(p).all():
         raise ControlError(f"point {p.tolist()} must be finite [m]")

@@ -22,12 +22,15 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from .forces import hinge_geometry
-from .integrator import Control, _Evaluation, mechanical_energy
+from .geometry import hinge_geometry
+from ..errors import MeshError, SolverError
+from .evaluation import Evaluation
+from .integrator import mechanical_energy
+from .state import Control
 from .model import Material, Model, Settings
 
 
-class EquilibriumError(RuntimeError):
+class EquilibriumError(SolverError):
     """Newton's method did not reach the requested residual."""
 
 
@@ -45,7 +48,7 @@ def _static(material: Material) -> Material:
 
 
 def _evaluate(model, material, settings, x, *, jacobian: bool):
-    return _Evaluation(
+    return Evaluation(
         model,
         material,
         settings,
@@ -175,7 +178,7 @@ def curvature_tensor(model: Model) -> np.ndarray:
     S = sum_e w_e G_e G_e^T. Multiply by k_b for the energy [J]."""
     x0 = np.array(model.rest_positions, float)
     if np.abs(x0[:, 2]).max() > 1e-12 * np.abs(x0).max():
-        raise ValueError("curvature_tensor needs a flat mesh in the z = 0 plane")
+        raise MeshError("curvature_tensor needs a flat mesh in the z = 0 plane")
     centre = x0.mean(axis=0)
     px, py = x0[:, 0] - centre[0], x0[:, 1] - centre[1]
     size = float(np.abs(np.stack([px, py])).max())

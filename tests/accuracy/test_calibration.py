@@ -5,7 +5,7 @@ import pytest
 
 import cantilever
 from its_sim_node.physics import Mesh, Model, generators
-from its_sim_node.physics.forces import discrete_shell_energy
+from oracles import discrete_shell_energy
 from its_sim_node.physics.statics import curvature_tensor
 
 

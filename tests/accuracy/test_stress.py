@@ -71,7 +71,7 @@ def test_a_parameter_change_renews_the_energy_reference():
     case = dataclasses.replace(CASES[0], integrator="explicit-adaptive")
     sim, _ = stress.build(case)
     sim.step()
-    before = sim.experiments[0].state.energy_reference
+    before = sim.experiments[0].workspace.energy_reference
     sim.set_material(0, membrane_stiffness=2 * sim.experiments[0].material.membrane_stiffness)
     sim.step()
-    assert sim.experiments[0].state.energy_reference[1:] != before[1:]
+    assert sim.experiments[0].workspace.energy_reference[1:] != before[1:]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from its_analysis_node.cache import Frame, FrameCache
+from its_analysis_node.analysis.cache import Frame, FrameCache
 from layering import PARAMETERS, run_without_ros
 
 
@@ -113,7 +113,7 @@ def test_memory_bound_lowers_the_capacity():
 def test_histograms_and_cache_import_nothing_from_ros_mcap_or_rerun():
     run_without_ros(
         "import numpy as np\n"
-        "from its_analysis_node import cache, histogram\n"
+        "from its_analysis_node.analysis import cache, histogram\n"
         "histogram.compress(np.arange(10.0), 0.0, 9.0, 4)\n"
         "cache.FrameCache(3, ['a'], np.full(3, 1 / 3), capacity=2)\n"
     )

@@ -4,7 +4,7 @@ oscillation stop, equalization."""
 import numpy as np
 import pytest
 
-from its_analysis_node import histogram as H
+from its_analysis_node.analysis import histogram as H
 
 
 def test_fixed_counts_and_the_ends_catch_values_beyond_the_range():

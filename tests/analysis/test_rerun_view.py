@@ -4,7 +4,7 @@ import numpy as np
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from its_analysis_node.rerun_view import RerunView, blueprint
+from its_analysis_node.view.rerun_view import RerunView, blueprint
 from its_sim_node.physics import generators
 from its_sim_node.physics.mesh import Topology
 from layering import PARAMETERS

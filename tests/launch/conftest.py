@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from its_sim_node.client import Client
+from its_sim_node.ros.client import Client
 
 SCENE = textwrap.dedent("""\
     name: probe_scene

@@ -9,8 +9,8 @@ import time
 import psutil
 import pytest
 
-from its_sim_node.client import Client
-from its_sim_node.launcher import Launcher, ProcessSpec
+from its_analysis_node.app.launcher import Launcher, ProcessSpec
+from its_sim_node.ros.client import Client
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 

@@ -14,8 +14,8 @@ from std_srvs.srv import Trigger
 
 from its_msgs.msg import ExperimentState
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
-from its_sim_node.client import ClientError
-from its_sim_node.messages import vertices
+from its_sim_node.ros.client import ClientError
+from its_sim_node.ros.messages import vertices
 
 EXPERIMENTS = ["springs", "shells"]
 NEW_FRAMES = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -140,9 +140,9 @@ def test_pause_stops_frames_and_step_advances_exactly_one(probe):
     [
         ("experiments.springs.membrane_stiffness", "-5", "out of range"),
         ("experiments.springs.bending_model", "curvy", "allowed: spring, discrete_shells"),
-        ("time_step", "0", "time_step = 0 s; must be finite and > 0"),
+        ("time_step", "0", "time_step = 0 s; must be > 0 and <= 1"),
         ("integrator", "leapfrog", "allowed: implicit, explicit"),
-        ("gravity", "[0, 0]", "must be three finite numbers"),
+        ("gravity", "[0, 0]", "must be three numbers"),
         ("min_time_step", "1.0", "must not exceed time_step"),
     ],
 )

@@ -4,15 +4,10 @@ import numpy as np
 import pytest
 
 from its_sim_node.physics import generators
-from its_sim_node.physics.forces import (
-    discrete_shell_energy,
-    discrete_shell_terms,
-    hinge_geometry,
-    spring_energy,
-    spring_terms,
-)
+from its_sim_node.physics.geometry import hinge_geometry
 from its_sim_node.physics.mesh import rotation_from_degrees
 from its_sim_node.physics.model import Model
+from oracles import discrete_shell_energy, discrete_shell_terms, spring_energy, spring_terms
 
 EPS = 1e-6
 

@@ -5,7 +5,7 @@ import pytest
 import scipy.optimize
 
 from its_sim_node.physics import Material, Settings, Simulation, generators
-from its_sim_node.physics.forces import discrete_shell_energy, discrete_shell_terms, spring_terms
+from oracles import discrete_shell_energy, discrete_shell_terms, spring_terms
 from its_sim_node.physics.mesh import Mesh, triangle_areas
 from its_sim_node.physics.model import Model
 

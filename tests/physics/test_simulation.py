@@ -246,7 +246,7 @@ def test_work_a_scene_does_not_need_is_skipped(monkeypatch):
     monkeypatch.setattr(contact_module, "resolve", forbidden)
     monkeypatch.setattr(integrator_module.kernels, "hinge_forces", forbidden)
     monkeypatch.setattr(integrator_module.kernels, "add_spring_system", forbidden)
-    monkeypatch.setattr(integrator_module._Evaluation, "system", forbidden)
+    monkeypatch.setattr(integrator_module.Evaluation, "system", forbidden)
     monkeypatch.setattr(integrator_module.ForceBreakdown, "__init__", forbidden)
     sim.step()
 
@@ -278,7 +278,7 @@ def test_force_breakdown_sums_to_total_without_gravity_and_drag():
         (
             lambda s: s.set_material(0, membrane_stiffness=-1.0),
             ParameterError,
-            r"membrane_stiffness = -1; must be finite and >= 0",
+            r"membrane_stiffness = -1 N/m; must be >= 0 and <= 1e\+11",
         ),
         (
             lambda s: s.set_material(0, bending_model="fancy"),

@@ -4,19 +4,28 @@ CG equal to a dense constrained solve."""
 import numpy as np
 import pytest
 
-from its_sim_node.physics import Control, Material, Settings, generators
-from its_sim_node.physics.integrator import _constraint_filter, _Evaluation
+from its_sim_node.physics import Control, Evaluation, Material, Settings, generators, kernels
 from its_sim_node.physics.contacts import Contacts
+from its_sim_node.physics.integrator import constraint_filter, elastic_energy
 from its_sim_node.physics.model import Model
-from its_sim_node.physics.system import ConstraintFilter, modified_pcg
+from its_sim_node.physics.solver import ConstraintFilter, solve
+from oracles import (
+    diagonal_scatter,
+    discrete_shell_energy,
+    discrete_shell_terms,
+    hinge_scatter,
+    modified_pcg,
+    pair_block_values,
+    pair_scatter,
+    spring_energy,
+    spring_terms,
+)
 
 
 def _system(model, material, x, v, h, *, clamp=True, control=None):
     settings = Settings(clamp_compression=clamp)
     control = Control() if control is None else control
-    evaluation = _Evaluation(
-        model, material, settings, control, x, v, jacobian=True, decompose=False
-    )
+    evaluation = Evaluation(model, material, settings, control, x, v, jacobian=True)
     values, b = evaluation.system(h)
     return model.pattern.matrix(values).toarray(), b
 
@@ -64,7 +73,7 @@ def _mixed_constraints():
     contacts = Contacts(
         np.array([20, 12]), np.array([[0, 0, 1.0], [0.6, 0.8, 0]]), np.array([0, 0])
     )
-    return control, _constraint_filter(control, contacts)
+    return control, constraint_filter(control, contacts)
 
 
 def _dense_constrained_solve(A, b, S, z):
@@ -123,27 +132,19 @@ def test_modified_cg_reports_iterations_residual_and_nonconvergence(crushed):
 
 @pytest.mark.parametrize("prescribed", [False, True])
 def test_compiled_pcg_equals_the_dense_constrained_solve(crushed, prescribed):
-    from its_sim_node.physics import Settings
-    from its_sim_node.physics.integrator import solve
-
     model, x, v = crushed
     rng = np.random.default_rng(12)
     control, S = _mixed_constraints()
-    settings = Settings(cg_tolerance=1e-12, cg_max_iterations=1000)
-    evaluation = _Evaluation(
-        model,
-        Material(1e4, 1.0, 50.0, 0.1),
-        settings,
-        control,
-        x,
-        v,
-        jacobian=True,
-        decompose=False,
+    settings = Settings()
+    evaluation = Evaluation(
+        model, Material(1e4, 1.0, 50.0, 0.1), settings, control, x, v, jacobian=True
     )
-    values, b = evaluation.system(0.02)
+    h = 0.02
+    values, b = evaluation.system(h)
     A = model.pattern.matrix(values).toarray()
     z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
-    result = solve(model.pattern, values, b, S, z, rng.normal(size=(len(x), 3)), settings)
+    guess = rng.normal(size=(len(x), 3))
+    result = solve(evaluation.elements(), h, b, S, z, guess, tolerance=1e-12, max_iterations=1000)
     assert result.converged and result.residual_norm <= 1e-12
     expected = _dense_constrained_solve(A, b, S, z)
     np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
@@ -152,25 +153,21 @@ def test_compiled_pcg_equals_the_dense_constrained_solve(crushed, prescribed):
 @pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
 @pytest.mark.parametrize("clamp", [True, False])
 def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
-    """The kernels' forces, block values and right-hand side equal forces.py's element terms
-    summed with the incidence matrices and scattered with bincount."""
-    from its_sim_node.physics.forces import discrete_shell_terms, spring_terms
-    from its_sim_node.physics.integrator import _helpers
-    from its_sim_node.physics.system import pair_block_values
-
+    """The kernels' forces, block values and right-hand side equal the numpy oracles' element
+    terms summed with the incidence matrices and scattered with bincount."""
     model, x, v = crushed
     material = Material(1e4, 1.0, 50.0, 0.1, bending)
     settings = Settings(clamp_compression=clamp)
-    evaluation = _Evaluation(
+    evaluation = Evaluation(
         model, material, settings, Control(), x, v, jacobian=True, decompose=True
     )
     h = 0.02
     values, b = evaluation.system(h)
-    scatter, _ = _helpers(model)
-    n, size = model.vertex_count, model.pattern.block_count * 9
+    pattern = model.pattern
+    n, size = model.vertex_count, pattern.block_count * 9
     masses = model.masses(1.0)
     expected = np.bincount(
-        scatter.diagonal,
+        diagonal_scatter(pattern),
         np.repeat(masses, 9) * np.tile(np.eye(3).ravel(), len(masses)),
         minlength=size,
     )
@@ -183,7 +180,9 @@ def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
 
     m = spring_terms(x, v, model.edges, model.edge_rest_length, 1e4, 1.0, clamp=clamp)
     expected += np.bincount(
-        scatter.edges, pair_block_values(-(h * m.damping + h * h * m.stiffness)), minlength=size
+        pair_scatter(pattern, model.edges),
+        pair_block_values(-(h * m.damping + h * h * m.stiffness)),
+        minlength=size,
     )
     f_membrane = pair_sum(model.edges, m.force)
     kv = pair_sum(
@@ -202,7 +201,7 @@ def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
             clamp=clamp,
         )
         expected += np.bincount(
-            scatter.bending_springs,
+            pair_scatter(pattern, pairs),
             pair_block_values(-(h * t.damping + h * h * t.stiffness)),
             minlength=size,
         )
@@ -214,7 +213,9 @@ def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
         )
         g, c = t.gradient, h * t.damping + h * h * t.stiffness
         blocks = c[:, None, None, None, None] * (g[:, :, None, :, None] * g[:, None, :, None, :])
-        expected += np.bincount(scatter.hinges, blocks.reshape(-1), minlength=size)
+        expected += np.bincount(
+            hinge_scatter(pattern, model.hinges), blocks.reshape(-1), minlength=size
+        )
         f_bending = np.zeros((n, 3))
         np.add.at(f_bending, model.hinges.ravel(), t.force.reshape(-1, 3))
         rate = np.einsum("hkc,hkc->h", g, v[model.hinges])
@@ -233,23 +234,13 @@ def test_compiled_evaluation_equals_its_numpy_twin(crushed, bending, clamp):
 
 @pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
 def test_matrix_free_product_and_solve_equal_the_assembled_ones(crushed, bending):
-    """kernels.element_product, element_blocks and _Evaluation.rhs against the assembled
-    matrix, and the matrix-free solve against the assembled one, with pins, a drag and damping."""
-    from its_sim_node.physics import kernels
-    from its_sim_node.physics.integrator import solve
-
+    """kernels.element_product, element_blocks and Evaluation.rhs against the assembled
+    matrix, and the matrix-free solve against the numpy oracle's on the assembled matrix, with
+    pins, a drag and damping."""
     model, x, v = crushed
     control = Control(np.array([0, 3]), np.array([7, 5], np.uint8), 12, (0.1, 0.2, 0.3), 40.0)
-    settings = Settings(cg_tolerance=1e-12, cg_max_iterations=1000)
-    evaluation = _Evaluation(
-        model,
-        Material(1e4, 1.0, 50.0, 0.1, bending),
-        settings,
-        control,
-        x,
-        v,
-        jacobian=True,
-        decompose=False,
+    evaluation = Evaluation(
+        model, Material(1e4, 1.0, 50.0, 0.1, bending), Settings(), control, x, v, jacobian=True
     )
     h = 0.02
     values, b = evaluation.system(h)
@@ -266,19 +257,24 @@ def test_matrix_free_product_and_solve_equal_the_assembled_ones(crushed, bending
     np.testing.assert_allclose(
         evaluation.rhs(h, elements), b, rtol=1e-12, atol=1e-12 * abs(b).max()
     )
-    S = _constraint_filter(control, Contacts.empty())
+    S = constraint_filter(control, Contacts.empty())
     z = S.removed(-v.reshape(-1))
-    assembled = solve(model.pattern, values.copy(), b, S, z, None, settings)
-    free = solve(None, None, b, S, z, None, settings, elements=elements, h=h)
+    assembled = modified_pcg(
+        A,
+        b,
+        constraints=S,
+        prescribed=z,
+        inverse_blocks=np.linalg.inv(expected),
+        tolerance=1e-12,
+        max_iterations=1000,
+    )
+    free = solve(elements, h, b, S, z, None, tolerance=1e-12, max_iterations=1000)
     assert assembled.converged and free.converged
     np.testing.assert_allclose(free.x, assembled.x, rtol=1e-8, atol=1e-10 * abs(assembled.x).max())
 
 
 @pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
 def test_compiled_elastic_energy_equals_its_numpy_twin(crushed, bending):
-    from its_sim_node.physics.forces import discrete_shell_energy, spring_energy
-    from its_sim_node.physics.integrator import elastic_energy
-
     model, x, _ = crushed
     material = Material(1e4, 1.0, 50.0, 0.1, bending)
     expected = spring_energy(x, model.edges, model.edge_rest_length, 1e4)
@@ -297,8 +293,6 @@ def test_block_preconditioner_inverts_positive_blocks_and_stays_positive_on_the_
     """kernels.invert_blocks: the exact inverse of a positive definite block; an indefinite
     block (an unclamped compressed spring) becomes the inverse of its diagonal's positive part,
     so the preconditioner stays positive definite."""
-    from its_sim_node.physics import kernels
-
     rng = np.random.default_rng(5)
     g = rng.normal(size=(50, 3, 3))
     positive = g @ g.transpose(0, 2, 1) + 1e-3 * np.eye(3)

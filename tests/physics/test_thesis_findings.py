@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import yaml
 
-from its_sim_node.physics.forces import hinge_geometry, shell_stiffness_equivalent_to_springs
-from its_sim_node.scene import SCENES_DIR, build_simulation, parse_scene
+from its_sim_node.physics.geometry import hinge_geometry, shell_stiffness_equivalent_to_springs
+from its_sim_node.scene.spec import SCENES_DIR, build_simulation, parse_scene
 
 ACROSS, ALONG = 7, 21  # the v_beam_pinned scene's grid
 

@@ -9,8 +9,8 @@ import numpy as np
 from rclpy.serialization import deserialize_message
 
 from its_msgs.msg import ExperimentState, MeshTopology
-from its_sim_node import bag
-from its_sim_node.playback import is_state_topic
+from its_sim_node.recording import bag
+from its_sim_node.recording.playback import is_state_topic
 
 FIELDS = {"membrane": "membrane_force", "bending": "bending_force", "total": "total_force"}
 
@@ -32,7 +32,7 @@ def fill_cache(node, path) -> int:
     if topology is None:
         raise bag.RecordingError(f"{path} holds no /its/topology; not an ITS recording")
     node._on_topology(topology)
-    from .node import frame_input
+    from .analysis import frame_input
 
     stored = 0
     for state in _states(path):

@@ -7,9 +7,10 @@ import dataclasses
 import math
 import pathlib
 
-from .physics import ControlError, ParameterError, Settings, Simulation, load_mesh
-from .physics.mesh import MESH_SUFFIXES, rotation_from_degrees
-from .scene import SceneSpec, build_simulation, load_scene
+from ..errors import ControlError, ParameterError
+from ..physics import Settings, Simulation, load_mesh
+from ..physics.mesh import MESH_SUFFIXES, rotation_from_degrees
+from .spec import SceneSpec, build_simulation, load_scene
 
 FORCE_MODES = ("auto", "always", "never")
 

@@ -25,7 +25,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from . import ros
+from ..ros import qos as ros
 from .bag import BagWriter, RecordingError, qos_dict
 
 RECORDED_PREFIXES = ("/its/",)
@@ -129,7 +129,7 @@ class RecorderNode(Node):
         except Exception as error:  # the sim went away between discovery and the answer
             self.get_logger().warn(f"scene not attached: {error}")
             return
-        from .scene import SceneError, resolve_path
+        from ..scene.spec import SceneError, resolve_path
 
         try:
             resolved = resolve_path(path)

@@ -1,8 +1,10 @@
-"""The implicit system: block sparsity pattern, constraint filter, modified preconditioned CG.
+"""The implicit system and its solve: block sparsity pattern, constraint filter, modified
+preconditioned CG.
 
 The matrix A = M - h df/dv - h^2 df/dx has one 3x3 block per vertex and per interacting
-vertex pair. Its pattern (a BSR matrix) and the scatter of every element's blocks into it are
-built once per mesh; per step only the block values change.
+vertex pair. Its pattern (a BSR matrix) and the slots of every element's blocks in it are
+built once per mesh. A step never assembles A: `solve` applies it from the element terms
+(kernels.element_product) and preconditions CG with A's 3 x 3 diagonal blocks.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import functools
 
 import numpy as np
 import scipy.sparse
+
+from . import kernels
 
 _I3 = np.eye(3)
 
@@ -49,15 +53,6 @@ class BlockPattern:
             raise ValueError("vertex pair outside the matrix pattern")
         return slots
 
-    def scatter_index(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Flat positions in the (blocks, 9) value array of each pair's nine entries."""
-        return (self.slots(rows, cols)[..., None] * 9 + np.arange(9)).reshape(-1)
-
-    def pair_scatter(self, pairs: np.ndarray) -> np.ndarray:
-        """For each pair (p, q): positions of blocks pp, qq, pq, qp, shape (s * 36,)."""
-        p, q = pairs[:, 0], pairs[:, 1]
-        return self.scatter_index(np.stack([p, q, p, q], 1), np.stack([p, q, q, p], 1))
-
     def matrix(self, values: np.ndarray) -> scipy.sparse.bsr_matrix:
         """The BSR matrix with these (blocks * 9,) values."""
         n = self.vertex_count
@@ -67,37 +62,13 @@ class BlockPattern:
 
 
 class Scatter:
-    """Precomputed scatters of element blocks into a pattern (built lazily per element set)."""
+    """The block slots of every element in a pattern, for the assembling kernels (built lazily
+    per element set)."""
 
     def __init__(self, pattern: BlockPattern, edges: np.ndarray, hinges: np.ndarray):
         self.pattern = pattern
         self._edges, self._hinges = edges, hinges
 
-    @functools.cached_property
-    def edges(self) -> np.ndarray:
-        return self.pattern.pair_scatter(self._edges)
-
-    @functools.cached_property
-    def bending_springs(self) -> np.ndarray:
-        return self.pattern.pair_scatter(self._hinges[:, 2:])
-
-    @functools.cached_property
-    def hinges(self) -> np.ndarray:
-        h = self._hinges
-        rows = np.repeat(h[:, :, None], 4, axis=2)
-        cols = np.repeat(h[:, None, :], 4, axis=1)
-        return self.pattern.scatter_index(rows, cols)
-
-    @functools.cached_property
-    def diagonal(self) -> np.ndarray:
-        return (self.pattern.diagonal[:, None] * 9 + np.arange(9)).reshape(-1)
-
-    @functools.cached_property
-    def values_buffer(self) -> np.ndarray:
-        """The system matrix's block values, filled anew by every implicit step."""
-        return np.zeros(self.pattern.block_count * 9)
-
-    # block slots for the compiled kernels (kernels.py)
     @functools.cached_property
     def edge_slots(self) -> np.ndarray:
         """(e, 4) slots of the blocks pp, qq, pq, qp of every edge."""
@@ -121,12 +92,6 @@ def _pair_slots(pattern: BlockPattern, pairs: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(
         pattern.slots(np.stack([p, q, p, q], 1), np.stack([p, q, q, p], 1)).reshape(-1, 4)
     )
-
-
-def pair_block_values(block: np.ndarray) -> np.ndarray:
-    """Values for pair_scatter from (s, 3, 3) blocks B: +B on pp and qq, -B on pq and qp."""
-    b = block.reshape(-1, 1, 9)
-    return np.concatenate([b, b, -b, -b], axis=1).reshape(-1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -184,12 +149,6 @@ class ConstraintFilter:
             w[self.index] = np.einsum("kij,kj->ki", self.projector, w[self.index])
         return out
 
-    def apply_in_place(self, v: np.ndarray) -> np.ndarray:
-        if self.count:
-            w = v.reshape(-1, 3)
-            w[self.index] = np.einsum("kij,kj->ki", self.projector, w[self.index])
-        return v
-
     def removed(self, v: np.ndarray) -> np.ndarray:
         """(I - S) v, shape as v."""
         return v - self.apply(v)
@@ -207,60 +166,48 @@ class CgResult:
     indefinite: bool = False
 
 
-def modified_pcg(
-    matrix,
+def solve(
+    elements: tuple,
+    h: float,
     b: np.ndarray,
-    *,
     constraints: ConstraintFilter,
-    prescribed: np.ndarray | None = None,
-    x0: np.ndarray | None = None,
+    prescribed: np.ndarray,
+    guess: np.ndarray | None,
+    *,
+    tolerance: float,
+    max_iterations: int,
     inverse_blocks: np.ndarray | None = None,
-    tolerance: float = 1e-6,
-    max_iterations: int = 500,
 ) -> CgResult:
-    """Solve A x = b on the free directions with x fixed to `prescribed` on the removed ones.
-
-    The modified preconditioned CG of Baraff & Witkin (1998, sec. 5.3), preconditioned by
-    inverse_blocks (n, 3, 3), the inverses of A's diagonal blocks (None: unpreconditioned),
-    with the correction of Ascher & Boxerman (2003): the iteration starts from
-    x = S x0 + (I - S) z and the residual is measured against S(b - A z), so that a prescribed
-    velocity change z (a contact stopping a vertex) enters the right-hand side instead of
-    spoiling the stopping test. Equivalent to PCG on the reduced system Q^T A Q y = Q^T (b - A z).
-    matrix: anything with `@` (3n, 3n) symmetric positive definite on the free space;
-    b, prescribed, x0: (3n,). Converged when |r| <= tolerance * |S(b - A z)|.
-    """
-    S = constraints
-    z = np.zeros_like(b) if prescribed is None else S.removed(prescribed)
-    has_z = prescribed is not None and np.any(z)
-    x = z.copy() if x0 is None else S.apply(x0 - z) + z
-    r = S.apply_in_place(b - matrix @ x)
-    reference = np.linalg.norm(S.apply_in_place(b - matrix @ z) if has_z else S.apply(b))
-    if reference == 0.0:
-        return CgResult(z, 0, 0.0, True)
-    threshold = tolerance * reference
-    r_norm = np.linalg.norm(r)
+    """A dv = b by the compiled modified PCG (kernels.modified_pcg), A = M - h df/dv - h^2 df/dx
+    applied from `elements` (an Evaluation's elements()), block Jacobi preconditioned
+    (`inverse_blocks`, made by `preconditioner` if not given), warm-started from `guess` (n, 3)
+    or zero, with dv fixed to `prescribed` (3n,) on the directions the constraints remove."""
     if inverse_blocks is None:
-        inverse_blocks = np.broadcast_to(np.eye(3), (b.size // 3, 3, 3))
+        inverse_blocks = preconditioner(elements, h)
+    x0 = np.zeros_like(b) if guess is None else np.ascontiguousarray(guess, float).reshape(-1)
+    x, iterations, residual, converged, indefinite = kernels.modified_pcg(
+        elements,
+        h,
+        b,
+        constraints.index,
+        np.ascontiguousarray(constraints.projector),
+        np.ascontiguousarray(prescribed),
+        x0,
+        inverse_blocks,
+        tolerance,
+        max_iterations,
+    )
+    return CgResult(x, int(iterations), float(residual), bool(converged), bool(indefinite))
 
-    def p_inv(r):
-        return np.einsum("irs,is->ir", inverse_blocks, r.reshape(-1, 3)).reshape(-1)
 
-    d = S.apply_in_place(p_inv(r))
-    delta = r @ d
-    iterations = 0
-    indefinite = False
-    while r_norm > threshold and iterations < max_iterations:
-        q = S.apply_in_place(matrix @ d)
-        curvature = d @ q
-        if curvature <= 0.0:  # A is not positive definite on the free space: stop, report
-            indefinite = True
-            break
-        alpha = delta / curvature
-        x += alpha * d
-        r -= alpha * q
-        r_norm = np.linalg.norm(r)
-        s = p_inv(r)
-        delta_old, delta = delta, r @ s
-        d = S.apply_in_place(s + (delta / delta_old) * d)
-        iterations += 1
-    return CgResult(x, iterations, float(r_norm / reference), bool(r_norm <= threshold), indefinite)
+def preconditioner(elements: tuple, h: float) -> np.ndarray:
+    """CG's preconditioner: the inverses of A's 3 x 3 diagonal blocks (n, 3, 3), from the
+    element terms.
+
+    Blocks rather than the diagonal alone: a stiff spring couples a vertex's axes unless it
+    lies along one of them, so once the benchmark sheet hangs and swings the blocks take
+    fewer iterations than the diagonal (docs/physics.md)."""
+    blocks = np.empty((elements[0].shape[0], 3, 3))
+    kernels.element_blocks(elements, h, blocks)
+    kernels.invert_blocks(blocks)
+    return blocks

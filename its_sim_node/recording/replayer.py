@@ -19,7 +19,8 @@ from std_srvs.srv import Trigger
 
 from its_msgs.srv import Seek
 
-from . import bag, ros
+from ..ros import qos as ros
+from . import bag
 from .recorder import message_class
 
 

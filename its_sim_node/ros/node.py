@@ -30,10 +30,13 @@ from std_srvs.srv import Trigger
 from its_msgs.msg import ColliderArray, ExperimentState, Interaction, MeshTopology
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 
-from . import control, messages, ros
-from .ros import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, INTERACTIONS, LATCHED, STATES
-from .physics import ControlError, Material, MeshError, ParameterError, Settings, Sphere
-from .scene import SceneError, build_simulation, format_dof, load_scene
+from ..errors import ControlError, MeshError, ParameterError, SceneError
+from ..physics import Material, Settings, Sphere
+from ..scene import commands as control
+from ..scene.spec import build_simulation, format_dof, load_scene
+from . import messages
+from . import qos as ros
+from .qos import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, INTERACTIONS, LATCHED, STATES
 
 NODE_NAME = "its_sim"
 READY_TOPIC = "/its/ready"

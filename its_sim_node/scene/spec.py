@@ -15,27 +15,14 @@ import re
 
 import yaml
 
-from .physics import (
-    Bounds,
-    Cube,
-    Material,
-    MeshError,
-    ParameterError,
-    Settings,
-    Simulation,
-    Sphere,
-    generators,
-    load_mesh,
-)
-from .physics.mesh import Mesh, rotation_from_degrees
+from ..errors import MeshError, ParameterError, SceneError
+from ..physics import Bounds, Cube, Material, Settings, Simulation, Sphere, generators, load_mesh
+from ..physics import parameters as specs
+from ..physics.mesh import Mesh, rotation_from_degrees
 
-SCENES_DIR = pathlib.Path(__file__).resolve().parents[1] / "scenes"
+SCENES_DIR = pathlib.Path(__file__).resolve().parents[2] / "scenes"
 NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 DOF_LETTERS = {"x": 1, "y": 2, "z": 4}
-
-
-class SceneError(ValueError):
-    """A scene file that cannot be loaded; the message names the file, the key and the fix."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,15 +280,13 @@ class _Reader:
 
     def build(self, cls, values: dict, key):
         """cls(**values) with numbers coerced; a ParameterError becomes a SceneError at key."""
-        fields = {f.name: f for f in dataclasses.fields(cls)}
+        kinds = {name: s.kind for name, s in specs.specs(cls).items()}
         coerced = {}
         for name, value in values.items():
-            default = fields[name].default
-            if isinstance(default, bool) or isinstance(default, str):
-                coerced[name] = value
-            elif isinstance(default, tuple):
+            kind = kinds.get(name)
+            if kind is tuple:
                 coerced[name] = self.vector(value, f"{key}.{name}")
-            elif isinstance(default, (int, float)) and not isinstance(value, (list, dict)):
+            elif kind in (int, float) and not isinstance(value, (list, dict)):
                 coerced[name] = self.number(value, f"{key}.{name}")
             else:
                 coerced[name] = value

@@ -13,8 +13,10 @@ from rclpy.serialization import deserialize_message
 
 from its_msgs.msg import ExperimentState, Interaction, MeshTopology
 
-from . import bag, control, messages
-from .scene import build_simulation, parse_scene
+from ..ros import messages
+from ..scene import commands as control
+from ..scene.spec import build_simulation, parse_scene
+from . import bag
 
 
 def is_state_topic(topic: str) -> bool:

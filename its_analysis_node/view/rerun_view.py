@@ -20,7 +20,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .histogram import segment_colors
+from ..analysis.histogram import segment_colors
 
 PIN_COLOR = (40, 90, 255)
 POINT_COLOR = (40, 200, 60)

@@ -186,27 +186,27 @@ class UsageError(Exception):
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["sim"]:
-        from .node import main as sim_main
+        from its_sim_node.ros.node import main as sim_main
 
         return sim_main(argv[1:])
     if argv[:1] == ["record"]:
-        from .recorder import main as record_main
+        from its_sim_node.recording.recorder import main as record_main
 
         return record_main(argv[1:])
     if argv[:1] == ["replay"]:
-        from .replayer import main as replay_main
+        from its_sim_node.recording.replayer import main as replay_main
 
         return replay_main(argv[1:])
     if argv[:1] == ["analysis"]:
-        from its_analysis_node.node import main as analysis_main
+        from ..nodes.analysis import main as analysis_main
 
         return analysis_main(argv[1:])
     if argv[:1] == ["view"]:
-        from its_analysis_node.viewer import main as view_main
+        from ..nodes.viewer import main as view_main
 
         return view_main(argv[1:])
     args = _parser().parse_args(argv)
-    from .client import ClientError
+    from its_sim_node.ros.client import ClientError
 
     try:
         return COMMANDS[args.command](args)
@@ -221,7 +221,8 @@ def _launch_specs(args) -> list:
     """The processes of a session: the simulation and the analysis node, the recorder and
     the Rerun bridge when asked for."""
     from .launcher import ProcessSpec
-    from .scene import SceneError, resolve_path
+    from its_sim_node.errors import SceneError
+    from its_sim_node.scene.spec import resolve_path
 
     try:
         scene = str(resolve_path(args.scene))
@@ -247,7 +248,7 @@ def _launch_specs(args) -> list:
             raise UsageError(f"--rerun {' '.join(rerun)}: use spawn, save FILE.rrd or serve")
         if rerun[0] == "spawn" and args.headless:
             raise UsageError("--rerun spawn starts a viewer; --headless allows save or serve")
-    module = [sys.executable, "-m", "its_sim_node.cli"]
+    module = [sys.executable, "-m", "its_analysis_node.app.cli"]
     sim = [*module, "sim", scene, "--wait-for-subscribers"]  # no frame before all listen
     if args.duration is not None:
         sim += ["--duration", str(args.duration), "--exit-at-end"]
@@ -280,7 +281,7 @@ def _trigger(name: str):
     def run(args) -> int:
         from std_srvs.srv import Trigger
 
-        from .client import Client
+        from its_sim_node.ros.client import Client
 
         with Client(timeout=args.timeout) as client:
             print(client.call(Trigger, f"/its/{name}").message)
@@ -292,8 +293,8 @@ def _trigger(name: str):
 def cmd_pin(args) -> int:
     from its_msgs.srv import PinVertex
 
-    from .client import Client
-    from .scene import parse_dof
+    from its_sim_node.ros.client import Client
+    from its_sim_node.scene.spec import parse_dof
 
     try:
         mask = 0 if args.off else parse_dof(args.dof)
@@ -315,7 +316,7 @@ def cmd_drag(args) -> int:
 
     from its_msgs.srv import Drag
 
-    from .client import Client
+    from its_sim_node.ros.client import Client
 
     if args.vertex < 0:
         raise UsageError(f"vertex {args.vertex} must be >= 0")
@@ -334,7 +335,7 @@ def cmd_drag(args) -> int:
 def cmd_release(args) -> int:
     from its_msgs.srv import Drag
 
-    from .client import Client
+    from its_sim_node.ros.client import Client
 
     with Client(timeout=args.timeout) as client:
         print(client.call(Drag, "/its/drag", Drag.Request(grab=False)).message)
@@ -342,7 +343,7 @@ def cmd_release(args) -> int:
 
 
 def cmd_set(args) -> int:
-    from .client import Client
+    from its_sim_node.ros.client import Client
 
     with Client(timeout=args.timeout) as client:
         client.set_parameter(args.name, args.value)
@@ -352,7 +353,7 @@ def cmd_set(args) -> int:
 
 
 def cmd_get(args) -> int:
-    from .client import Client, ClientError
+    from its_sim_node.ros.client import Client, ClientError
 
     with Client(timeout=args.timeout) as client:
         names = client.list_parameters()
@@ -372,7 +373,7 @@ def cmd_get(args) -> int:
 
 
 def cmd_status(args) -> int:
-    from .client import Client
+    from its_sim_node.ros.client import Client
 
     with Client(timeout=args.timeout) as client:
         experiments = list(client.topology().experiments)
@@ -400,8 +401,7 @@ def cmd_status(args) -> int:
 
 def _recording_errors(function):
     def run(args) -> int:
-        from .bag import RecordingError
-        from .scene import SceneError
+        from its_sim_node.errors import RecordingError, SceneError
 
         try:
             return function(args)
@@ -413,7 +413,7 @@ def _recording_errors(function):
 
 @_recording_errors
 def cmd_info(args) -> int:
-    from .playback import info
+    from its_sim_node.recording.playback import info
 
     print(info(args.file))
     return 0
@@ -421,7 +421,7 @@ def cmd_info(args) -> int:
 
 @_recording_errors
 def cmd_recover(args) -> int:
-    from .bag import recover
+    from its_sim_node.recording.bag import recover
 
     counts = recover(
         args.input,
@@ -438,7 +438,7 @@ def cmd_recover(args) -> int:
 
 @_recording_errors
 def cmd_resim(args) -> int:
-    from .playback import progress_printer, resim
+    from its_sim_node.recording.playback import progress_printer, resim
 
     report = resim(args.file, progress=progress_printer("its resim"))
     print(
@@ -454,7 +454,7 @@ def cmd_resim(args) -> int:
 def cmd_scenes(args) -> int:
     import yaml
 
-    from .scene import SCENES_DIR
+    from its_sim_node.scene.spec import SCENES_DIR
 
     for path in sorted(SCENES_DIR.glob("*.yaml")):
         data = yaml.safe_load(path.read_text()) or {}
@@ -464,7 +464,7 @@ def cmd_scenes(args) -> int:
 
 def cmd_demo(args) -> int:
     from .launcher import Launcher
-    from .scene import load_scene, resolve_path
+    from its_sim_node.scene.spec import load_scene, resolve_path
 
     try:
         spec = load_scene(resolve_path(args.scene))

@@ -27,6 +27,8 @@ from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from ..errors import RecordingError
+
 MAGIC = b"\x89MCAP0\r\n"
 PRIMITIVES = {
     "bool",
@@ -46,10 +48,6 @@ PRIMITIVES = {
     "wstring",
 }
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
-
-
-class RecordingError(ValueError):
-    """A recording that cannot be read or written; the message names the file and the fix."""
 
 
 class NotMcapError(RecordingError):

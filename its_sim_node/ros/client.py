@@ -14,7 +14,7 @@ from rclpy.node import Node
 
 from its_msgs.msg import ExperimentState, MeshTopology
 
-from .ros import STATES as LATCHED  # transient_local, depth 10: topology and late states
+from .qos import STATES as LATCHED  # transient_local, depth 10: topology and late states
 
 NODE = "its_sim"
 

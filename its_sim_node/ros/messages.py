@@ -20,8 +20,8 @@ from its_msgs.msg import (
     MeshTopology,
 )
 
-from .physics import Cube, Material, Settings, Sphere
-from .physics.integrator import ForceBreakdown, State, StepReport
+from ..physics import Cube, Material, Settings, Sphere
+from ..physics.state import ForceBreakdown, State, StepReport
 
 
 def floats(a: np.ndarray) -> array.array:

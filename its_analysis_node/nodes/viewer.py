@@ -16,9 +16,11 @@ from std_msgs.msg import Empty
 
 from its_msgs.msg import Collider, ColliderArray, ExperimentState, ForceHistogram, MeshTopology
 
-from its_sim_node import messages, ros
-from its_sim_node.ros import LATCHED, LIVE
-from .rerun_view import RerunView, blueprint
+from its_sim_node.ros import messages
+from its_sim_node.ros import qos as ros
+from its_sim_node.ros.qos import LATCHED, LIVE
+
+from ..view.rerun_view import RerunView, blueprint
 
 FORCE_FIELDS = {
     ForceHistogram.FORCE_MEMBRANE: "membrane_force",

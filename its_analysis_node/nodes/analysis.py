@@ -19,11 +19,12 @@ from std_msgs.msg import Empty
 
 from its_msgs.msg import ExperimentState, ForceHistogram, MeshTopology
 from its_msgs.srv import NavigateCache, SetHistogram
-from its_sim_node import messages, ros
-from its_sim_node.ros import LATCHED, LIVE
+from its_sim_node.ros import messages
+from its_sim_node.ros import qos as ros
+from its_sim_node.ros.qos import LATCHED, LIVE
 
-from . import histogram as hist
-from .cache import Frame, FrameCache
+from ..analysis import histogram as hist
+from ..analysis.cache import Frame, FrameCache
 
 KINDS = {
     ForceHistogram.FORCE_MEMBRANE: "membrane",
@@ -456,7 +457,7 @@ def main(argv=None) -> int:
         capacity=args.cache_frames, max_bytes=int(args.cache_megabytes * 2**20), source=args.source
     )
     if args.source:
-        from its_sim_node.bag import RecordingError
+        from its_sim_node.errors import RecordingError
 
         from .recording import fill_cache
 

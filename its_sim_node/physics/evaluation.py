@@ -1,0 +1,228 @@
+"""The forces of one experiment at one (x, v), and the terms of its implicit system.
+
+An `Evaluation` runs the compiled element kernels once (kernels.py: every spring and hinge
+evaluated and summed onto its vertices in one pass) and keeps what the implicit step needs:
+the total force, and with the Jacobian each element's direction and coefficients, from which
+A = M - h df/dv - h^2 df/dx is applied without ever being assembled (`elements`,
+kernels.element_product). `system` assembles A as block values for those who need the matrix
+itself: the static solver, the reference ODE's Jacobian and the tests.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from . import kernels
+from .model import Material, Model, Settings
+from .solver import Scatter
+from .state import Control, ForceBreakdown
+
+
+class _Elements:
+    """Per-model arrays the force kernels read, contiguous and built once."""
+
+    def __init__(self, model: Model):
+        self.edge_weight = np.ones(model.edge_count)
+        self.opposite = np.ascontiguousarray(model.hinges[:, 2:])
+        self.hinges = np.ascontiguousarray(model.hinges)
+
+
+@functools.lru_cache(maxsize=8)
+def helpers(model: Model) -> tuple[Scatter, _Elements]:
+    """The block slots and element arrays of a model, built on first use and kept with it."""
+    return (Scatter(model.pattern, model.edges, model.hinges), _Elements(model))
+
+
+_NO_SPRINGS = (
+    np.zeros((0, 2), np.int64),
+    np.zeros((0, 3)),
+    np.zeros(0),
+    np.zeros(0),
+    0.0,
+    0.0,
+)
+_NO_HINGES = (np.zeros((0, 4), np.int64), np.zeros((0, 4, 3)), np.zeros(0), np.zeros(0))
+
+
+@dataclasses.dataclass
+class SpringSet:
+    """One kind of spring in an evaluation: k = k_scale * weight, c = c_scale * weight, and
+    with the Jacobian the direction u (s, 3) and the coefficient b (s,) of every spring's
+    block -k (b I + (1 - b) u u^T)."""
+
+    pairs: np.ndarray
+    weight: np.ndarray
+    k_scale: float
+    c_scale: float
+    slots: np.ndarray | None
+    u: np.ndarray
+    b: np.ndarray
+
+
+class Evaluation:
+    """Forces and Jacobian terms of one experiment at one (x, v).
+
+    model, material, settings, control: what the experiment is stepped with; x, v: (n, 3)
+    [m], [m/s]; jacobian: keep the terms of the implicit system (else forces only);
+    decompose: keep the membrane / bending / total breakdown shown to users.
+
+    force: (n, 3) total force [N]; masses: (n,) [kg]; breakdown: ForceBreakdown or None.
+    A rejected step's retries reuse one evaluation (the state they start from is the same).
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        material: Material,
+        settings: Settings,
+        control: Control,
+        x: np.ndarray,
+        v: np.ndarray,
+        *,
+        jacobian: bool,
+        decompose: bool = False,
+    ):
+        scatter, elements = helpers(model)
+        self.model, self.scatter, self.jacobian = model, scatter, jacobian
+        self.masses = model.masses(settings.total_mass)
+        x = np.ascontiguousarray(x, float)
+        v = np.ascontiguousarray(v, float)
+        self.material, self.settings, self.control, self.x, self.v = (
+            material,
+            settings,
+            control,
+            x,
+            v,
+        )
+        n = model.vertex_count
+        clamp = settings.clamp_compression
+        f_membrane = np.zeros((n, 3))
+        self.springs = [
+            self._springs(
+                x,
+                v,
+                model.edges,
+                model.edge_rest_length,
+                elements.edge_weight,
+                material.membrane_stiffness,
+                material.membrane_damping,
+                scatter.edge_slots if jacobian else None,
+                clamp,
+                f_membrane,
+            )
+        ]
+        self.hinge_terms = None
+        f_bending = None
+        if material.has_bending and model.hinge_count:
+            f_bending = np.zeros((n, 3))
+            if material.bending_model == "spring":
+                self.springs.append(
+                    self._springs(
+                        x,
+                        v,
+                        elements.opposite,
+                        model.hinge_rest_length,
+                        model.hinge_weight,
+                        material.bending_stiffness,
+                        material.bending_damping,
+                        scatter.bending_spring_slots if jacobian else None,
+                        clamp,
+                        f_bending,
+                    )
+                )
+            else:
+                count = model.hinge_count
+                shape = (count, 4, 3) if jacobian else (0, 4, 3)
+                gradient, s_k, s_c = np.empty(shape), np.empty(shape[0]), np.empty(shape[0])
+                kernels.hinge_forces(
+                    x,
+                    v,
+                    elements.hinges,
+                    model.hinge_rest_angle,
+                    model.hinge_weight,
+                    material.bending_stiffness,
+                    material.bending_damping,
+                    jacobian,
+                    f_bending,
+                    gradient,
+                    s_k,
+                    s_c,
+                )
+                if jacobian:
+                    self.hinge_terms = (elements.hinges, gradient, s_k, s_c)
+        total = f_membrane + self.masses[:, None] * np.asarray(settings.gravity)
+        if f_bending is not None:
+            total += f_bending
+        self.drag_vertex, self.drag_stiffness = control.drag_vertex, control.drag_stiffness
+        if self.drag_vertex >= 0:
+            total[self.drag_vertex] -= self.drag_stiffness * (
+                x[self.drag_vertex] - np.asarray(control.drag_target)
+            )
+        self.force = total
+        self.breakdown = None
+        if decompose:
+            zero = np.zeros_like(total)
+            self.breakdown = ForceBreakdown(
+                f_membrane, zero if f_bending is None else f_bending, total
+            )
+
+    def _springs(self, x, v, pairs, rest, weight, k_scale, c_scale, slots, clamp, force):
+        jacobian = slots is not None
+        count = len(pairs) if jacobian else 0
+        u, b = np.empty((count, 3)), np.empty(count)
+        kernels.spring_forces(
+            x, v, pairs, rest, weight, k_scale, c_scale, clamp, jacobian, force, u, b
+        )
+        return SpringSet(pairs, weight, k_scale, c_scale, slots, u, b)
+
+    def clamped(self) -> "Evaluation":
+        """The same evaluation with the compression clamp on (a positive definite system)."""
+        return Evaluation(
+            self.model,
+            self.material,
+            dataclasses.replace(self.settings, clamp_compression=True),
+            self.control,
+            self.x,
+            self.v,
+            jacobian=True,
+            decompose=self.breakdown is not None,
+        )
+
+    def elements(self) -> tuple:
+        """The element terms the matrix-free kernels read: (masses, spring set, spring set,
+        hinge set, drag), as kernels.element_product takes them."""
+        sets = [
+            (t.pairs, t.u, t.b, t.weight, float(t.k_scale), float(t.c_scale)) for t in self.springs
+        ]
+        while len(sets) < 2:
+            sets.append(_NO_SPRINGS)
+        hinges = _NO_HINGES if self.hinge_terms is None else self.hinge_terms
+        drag = (int(self.drag_vertex), float(self.drag_stiffness))
+        return (self.masses, sets[0], sets[1], hinges, drag)
+
+    def rhs(self, h: float, elements: tuple) -> np.ndarray:
+        """b = h (f0 + h df/dx v0) (3n,) without the matrix (Baraff & Witkin 1998, eq. 15)."""
+        kv = np.empty(self.v.size)
+        kernels.element_product(elements, 0.0, 0.0, -1.0, self.v.reshape(-1), kv)
+        return (h * (self.force.reshape(-1) + h * kv)).reshape(-1)
+
+    def system(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """The block values of A = M - h df/dv - h^2 df/dx in the model's pattern (a fresh
+        (blocks * 9,) array) and b = h (f0 + h df/dx v0), assembled by the compiled kernels: for
+        the static solver, the reference ODE's Jacobian and the tests (a step never assembles
+        A)."""
+        s = self.scatter
+        values = np.zeros(self.model.pattern.block_count * 9)
+        kernels.add_diagonal(values, self.model.pattern.diagonal, self.masses)
+        for t in self.springs:
+            kernels.add_spring_system(values, t.slots, t.u, t.b, t.weight, t.k_scale, t.c_scale, h)
+        if self.hinge_terms is not None:
+            _, gradient, s_k, s_c = self.hinge_terms
+            kernels.add_hinge_system(values, s.hinge_slots, gradient, s_k, s_c, h)
+        if self.drag_vertex >= 0:
+            d = self.model.pattern.diagonal[self.drag_vertex] * 9
+            values[d + np.array([0, 4, 8])] += h * h * self.drag_stiffness
+        return values, self.rhs(h, self.elements())

@@ -1,0 +1,220 @@
+"""Test oracles: numpy twins of the compiled kernels, written as the equations read, which the
+product does not call. Each kernel is compared with its twin (tests/physics/test_system.py,
+test_forces.py); the twins are what a reader checks against the papers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from its_sim_node.physics.geometry import hinge_geometry
+from its_sim_node.physics.solver import BlockPattern, CgResult, ConstraintFilter
+
+_I3 = np.eye(3)
+_TINY = 1e-9  # as geometry._TINY
+
+
+def _norm(a: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("ij,ij->i", a, a))
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
+@dataclasses.dataclass
+class SpringTerms:
+    """Spring p-q forces and Jacobian blocks, s springs.
+
+    force: (s, 3) force on p [N]; q receives -force
+    stiffness: (s, 3, 3) df_p/dx_p [N/m]; df_p/dx_q = -stiffness, likewise for q
+    damping: (s, 3, 3) df_p/dv_p [N s/m]; same sign pattern
+    """
+
+    force: np.ndarray
+    stiffness: np.ndarray | None = None
+    damping: np.ndarray | None = None
+
+
+def spring_terms(
+    x, v, pairs, rest_length, stiffness, damping, *, jacobian: bool = True, clamp: bool = True
+) -> SpringTerms:
+    """Damped linear springs between vertex pairs.
+
+    f_p = -(k (l - L) + c (v_p - v_q).u) u,  with d = x_p - x_q, l = |d|, u = d / l
+    df_p/dx_p = -k (u u^T + b (I - u u^T)),  b = 1 - L / l
+    df_p/dv_p = -c u u^T
+    clamp: under compression (l < L) b < 0 makes the block indefinite; clamping b at 0 keeps the
+    system matrix positive definite (Choi & Ko 2002) at the cost of an inexact Jacobian there.
+    x, v: (n, 3) [m], [m/s]; pairs: (s, 2); rest_length: (s,) [m]; stiffness: scalar or (s,)
+    [N/m]; damping: scalar or (s,) [N s/m].
+    """
+    p, q = pairs[:, 0], pairs[:, 1]
+    d = x[p] - x[q]
+    # A contact projection can put two vertices on one point; then u = 0 (no direction, no
+    # force) instead of 0/0, and the neighbours' forces pull them apart.
+    length = np.maximum(_norm(d), _TINY * rest_length)
+    u = d / length[:, None]
+    rate = _dot(v[p] - v[q], u)
+    force = -(stiffness * (length - rest_length) + damping * rate)[:, None] * u
+    if not jacobian:
+        return SpringTerms(force)
+    b = 1.0 - rest_length / length
+    if clamp:
+        b = np.maximum(b, 0.0)
+    uu = u[:, :, None] * u[:, None, :]
+    k = np.broadcast_to(stiffness, length.shape)[:, None, None]
+    c = np.broadcast_to(damping, length.shape)[:, None, None]
+    block_k = -k * (b[:, None, None] * _I3 + (1.0 - b)[:, None, None] * uu)
+    return SpringTerms(force, block_k, -c * uu)
+
+
+@dataclasses.dataclass
+class HingeTerms:
+    """Discrete Shells forces of h hinges and the coefficients of their rank-one Jacobians.
+
+    force: (h, 4, 3) force on i, j, a, b [N]
+    gradient: (h, 4, 3) d theta / d x [1/m]
+    stiffness: (h,) s_k with df/dx ~= -s_k g g^T [N m]
+    damping: (h,) s_c with df/dv = -s_c g g^T [N m s]
+    """
+
+    force: np.ndarray
+    gradient: np.ndarray
+    stiffness: np.ndarray | None = None
+    damping: np.ndarray | None = None
+
+
+def discrete_shell_terms(
+    x, v, hinges, rest_angle, weight, stiffness, damping, *, jacobian: bool = True
+) -> HingeTerms:
+    """Discrete Shells bending E = k_b (theta - theta0)^2 w with w = |e0|/h_e0 (rest values).
+
+    f = -(2 k_b w (theta - theta0) + c_b w dtheta/dt) grad theta
+    df/dx ~= -2 k_b w grad theta grad theta^T  (Gauss-Newton: the curvature term
+      2 k_b w (theta - theta0) Hess theta is dropped, which keeps the Hessian positive
+      semi-definite and is exact at the rest angle)
+    df/dv = -c_b w grad theta grad theta^T
+    weight: (h,) |e0|/h_e0 [1]; stiffness k_b [N m]; damping c_b [N m s].
+    """
+    geometry = hinge_geometry(x, hinges)
+    g = geometry.gradient
+    rate = np.einsum("hkc,hkc->h", g, v[hinges])
+    delta = np.angle(np.exp(1j * (geometry.angle - rest_angle)))  # wrapped to (-pi, pi]
+    s_k = 2.0 * stiffness * weight
+    s_c = damping * weight
+    force = -(s_k * delta + s_c * rate)[:, None, None] * g
+    if not jacobian:
+        return HingeTerms(force, g)
+    return HingeTerms(force, g, s_k, s_c)
+
+
+def discrete_shell_energy(x, hinges, rest_angle, weight, stiffness) -> float:
+    """Total Discrete Shells bending energy sum k_b (theta - theta0)^2 w [J]."""
+    delta = np.angle(np.exp(1j * (hinge_geometry(x, hinges).angle - rest_angle)))
+    return float(np.sum(stiffness * weight * delta * delta))
+
+
+def spring_energy(x, pairs, rest_length, stiffness) -> float:
+    """Total elastic energy sum k/2 (l - L)^2 of springs [J]."""
+    length = _norm(x[pairs[:, 0]] - x[pairs[:, 1]])
+    return float(np.sum(0.5 * stiffness * (length - rest_length) ** 2))
+
+
+# -- assembling element blocks with numpy scatters (the kernels' add_*_system) ---------------
+
+
+def scatter_index(pattern: BlockPattern, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Flat positions in the (blocks, 9) value array of each pair's nine entries."""
+    return (pattern.slots(rows, cols)[..., None] * 9 + np.arange(9)).reshape(-1)
+
+
+def pair_scatter(pattern: BlockPattern, pairs: np.ndarray) -> np.ndarray:
+    """For each pair (p, q): positions of blocks pp, qq, pq, qp, shape (s * 36,)."""
+    p, q = pairs[:, 0], pairs[:, 1]
+    return scatter_index(pattern, np.stack([p, q, p, q], 1), np.stack([p, q, q, p], 1))
+
+
+def hinge_scatter(pattern: BlockPattern, hinges: np.ndarray) -> np.ndarray:
+    """For each hinge, the positions of its 16 blocks (k, l) at 4k + l."""
+    rows = np.repeat(hinges[:, :, None], 4, axis=2)
+    cols = np.repeat(hinges[:, None, :], 4, axis=1)
+    return scatter_index(pattern, rows, cols)
+
+
+def diagonal_scatter(pattern: BlockPattern) -> np.ndarray:
+    return (pattern.diagonal[:, None] * 9 + np.arange(9)).reshape(-1)
+
+
+def pair_block_values(block: np.ndarray) -> np.ndarray:
+    """Values for pair_scatter from (s, 3, 3) blocks B: +B on pp and qq, -B on pq and qp."""
+    b = block.reshape(-1, 1, 9)
+    return np.concatenate([b, b, -b, -b], axis=1).reshape(-1)
+
+
+def modified_pcg(
+    matrix,
+    b: np.ndarray,
+    *,
+    constraints: ConstraintFilter,
+    prescribed: np.ndarray | None = None,
+    x0: np.ndarray | None = None,
+    inverse_blocks: np.ndarray | None = None,
+    tolerance: float = 1e-6,
+    max_iterations: int = 500,
+) -> CgResult:
+    """Solve A x = b on the free directions with x fixed to `prescribed` on the removed ones.
+
+    The modified preconditioned CG of Baraff & Witkin (1998, sec. 5.3), preconditioned by
+    inverse_blocks (n, 3, 3), the inverses of A's diagonal blocks (None: unpreconditioned),
+    with the correction of Ascher & Boxerman (2003): the iteration starts from
+    x = S x0 + (I - S) z and the residual is measured against S(b - A z), so that a prescribed
+    velocity change z (a contact stopping a vertex) enters the right-hand side instead of
+    spoiling the stopping test. Equivalent to PCG on the reduced system Q^T A Q y = Q^T (b - A z).
+    matrix: anything with `@` (3n, 3n) symmetric positive definite on the free space;
+    b, prescribed, x0: (3n,). Converged when |r| <= tolerance * |S(b - A z)|.
+    """
+    S = constraints
+    z = np.zeros_like(b) if prescribed is None else S.removed(prescribed)
+    has_z = prescribed is not None and np.any(z)
+    x = z.copy() if x0 is None else S.apply(x0 - z) + z
+    r = _filter_in_place(S, b - matrix @ x)
+    reference = np.linalg.norm(_filter_in_place(S, b - matrix @ z) if has_z else S.apply(b))
+    if reference == 0.0:
+        return CgResult(z, 0, 0.0, True)
+    threshold = tolerance * reference
+    r_norm = np.linalg.norm(r)
+    if inverse_blocks is None:
+        inverse_blocks = np.broadcast_to(np.eye(3), (b.size // 3, 3, 3))
+
+    def p_inv(r):
+        return np.einsum("irs,is->ir", inverse_blocks, r.reshape(-1, 3)).reshape(-1)
+
+    d = _filter_in_place(S, p_inv(r))
+    delta = r @ d
+    iterations = 0
+    indefinite = False
+    while r_norm > threshold and iterations < max_iterations:
+        q = _filter_in_place(S, matrix @ d)
+        curvature = d @ q
+        if curvature <= 0.0:  # A is not positive definite on the free space: stop, report
+            indefinite = True
+            break
+        alpha = delta / curvature
+        x += alpha * d
+        r -= alpha * q
+        r_norm = np.linalg.norm(r)
+        s = p_inv(r)
+        delta_old, delta = delta, r @ s
+        d = _filter_in_place(S, s + (delta / delta_old) * d)
+        iterations += 1
+    return CgResult(x, iterations, float(r_norm / reference), bool(r_norm <= threshold), indefinite)
+
+
+def _filter_in_place(S: ConstraintFilter, v: np.ndarray) -> np.ndarray:
+    if S.count:
+        w = v.reshape(-1, 3)
+        w[S.index] = np.einsum("kij,kj->ki", S.projector, w[S.index])
+    return v
