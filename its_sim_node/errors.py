@@ -33,5 +33,9 @@ class RecordingError(ITSError):
     """A recording that cannot be read or written; names the file and the fix."""
 
 
+class UsageError(ITSError):
+    """A command line that cannot be carried out: an option out of its range, a missing file."""
+
+
 class SolverError(ITSError):
     """A solver that did not reach what was asked of it (a static equilibrium, say)."""

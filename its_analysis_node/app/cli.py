@@ -11,6 +11,10 @@ import os
 import pathlib
 import sys
 
+from its_sim_node.errors import ITSError, UsageError
+from its_sim_node.ros import topics
+from its_sim_node.scene.options import add_run_arguments
+
 EPILOG = """\
 examples:
   its launch cylinder_drop                 run a shipped scene (real time, until Ctrl-C)
@@ -48,15 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scene", help="scene file or shipped scene name (its scenes lists them)")
     p.add_argument("--headless", action="store_true", help="start no viewer")
-    p.add_argument("--duration", type=float, help="stop after this much simulated time [s]")
-    p.add_argument("--fast", action="store_true", help="step as fast as possible, not in real time")
-    p.add_argument(
-        "--speed",
-        type=float,
-        default=1.0,
-        help="simulated seconds per wall-clock second (default 1; 0.25 slow motion)",
-    )
-    p.add_argument("--paused", action="store_true", help="start paused")
+    add_run_arguments(p)
     p.add_argument("--record", metavar="FILE.mcap", help="record the session to an MCAP file")
     p.add_argument(
         "--rerun",
@@ -170,6 +166,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub.add_parser("scenes", help="list the shipped scenes", description="List scenes/*.yaml.")
     p = sub.add_parser(
+        "parameters",
+        help="every parameter a scene has: unit, allowed values, meaning",
+        description="List every parameter name (experiments.<experiment>.* once per "
+        "experiment, colliders.<collider>.* once per collider) with its unit, allowed values "
+        "and meaning; no simulation needs to run. `its get` shows a running one's values.",
+    )
+    p.add_argument("--markdown", action="store_true", help="as the README's Markdown table")
+    p = sub.add_parser(
         "demo",
         help="run the default scene headless and write its outputs",
         description="What `make demo` runs.",
@@ -177,10 +181,6 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--scene", default="cylinder_drop", help="scene (default cylinder_drop)")
     return parser
-
-
-class UsageError(Exception):
-    pass
 
 
 def main(argv=None) -> int:
@@ -206,11 +206,12 @@ def main(argv=None) -> int:
 
         return view_main(argv[1:])
     args = _parser().parse_args(argv)
-    from its_sim_node.ros.client import ClientError
-
     try:
         return COMMANDS[args.command](args)
-    except (ClientError, UsageError) as error:
+    except ITSError as error:
+        # a request the simulation refused or did not answer: 1; bad usage or input: 2
+        from its_sim_node.ros.client import ClientError
+
         print(f"its {args.command}: {error}", file=sys.stderr)
         return 1 if isinstance(error, ClientError) else 2
     except KeyboardInterrupt:
@@ -220,14 +221,11 @@ def main(argv=None) -> int:
 def _launch_specs(args) -> list:
     """The processes of a session: the simulation and the analysis node, the recorder and
     the Rerun bridge when asked for."""
-    from .launcher import ProcessSpec
-    from its_sim_node.errors import SceneError
     from its_sim_node.scene.spec import resolve_path
 
-    try:
-        scene = str(resolve_path(args.scene))
-    except SceneError as error:
-        raise UsageError(str(error)) from None
+    from .launcher import ProcessSpec
+
+    scene = str(resolve_path(args.scene))
     rerun = getattr(args, "rerun", None)
     if rerun is None and not args.headless:
         if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
@@ -249,7 +247,7 @@ def _launch_specs(args) -> list:
         if rerun[0] == "spawn" and args.headless:
             raise UsageError("--rerun spawn starts a viewer; --headless allows save or serve")
     module = [sys.executable, "-m", "its_analysis_node.app.cli"]
-    sim = [*module, "sim", scene, "--wait-for-subscribers"]  # no frame before all listen
+    sim = [*module, "sim", scene]
     if args.duration is not None:
         sim += ["--duration", str(args.duration), "--exit-at-end"]
     if args.fast:
@@ -267,7 +265,7 @@ def _launch_specs(args) -> list:
         view = [*module, "view", f"--{rerun[0]}", *rerun[1:]]
         specs.append(ProcessSpec("viewer", view))
         nodes.append("its_viewer")
-    specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes]))
+    specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes]))  # no frame before all listen
     return specs
 
 
@@ -284,7 +282,7 @@ def _trigger(name: str):
         from its_sim_node.ros.client import Client
 
         with Client(timeout=args.timeout) as client:
-            print(client.call(Trigger, f"/its/{name}").message)
+            print(client.call(Trigger, topics.trigger(name)).message)
         return 0
 
     return run
@@ -296,15 +294,12 @@ def cmd_pin(args) -> int:
     from its_sim_node.ros.client import Client
     from its_sim_node.scene.spec import parse_dof
 
-    try:
-        mask = 0 if args.off else parse_dof(args.dof)
-    except ValueError as error:
-        raise UsageError(str(error)) from None
+    mask = 0 if args.off else parse_dof(args.dof)
     with Client(timeout=args.timeout) as client:
         print(
             client.call(
                 PinVertex,
-                "/its/pin",
+                topics.PIN,
                 PinVertex.Request(vertex=args.vertex, dof_mask=mask, pin=not args.off),
             ).message
         )
@@ -328,7 +323,7 @@ def cmd_drag(args) -> int:
             target=Point(x=args.x, y=args.y, z=args.z),
             stiffness=args.stiffness,
         )
-        print(client.call(Drag, "/its/drag", request).message)
+        print(client.call(Drag, topics.DRAG, request).message)
     return 0
 
 
@@ -338,7 +333,7 @@ def cmd_release(args) -> int:
     from its_sim_node.ros.client import Client
 
     with Client(timeout=args.timeout) as client:
-        print(client.call(Drag, "/its/drag", Drag.Request(grab=False)).message)
+        print(client.call(Drag, topics.DRAG, Drag.Request(grab=False)).message)
     return 0
 
 
@@ -399,27 +394,13 @@ def cmd_status(args) -> int:
     return 0
 
 
-def _recording_errors(function):
-    def run(args) -> int:
-        from its_sim_node.errors import RecordingError, SceneError
-
-        try:
-            return function(args)
-        except (RecordingError, SceneError) as error:
-            raise UsageError(str(error)) from None
-
-    return run
-
-
-@_recording_errors
 def cmd_info(args) -> int:
-    from its_sim_node.recording.playback import info
+    from its_sim_node.recording.info import info
 
     print(info(args.file))
     return 0
 
 
-@_recording_errors
 def cmd_recover(args) -> int:
     from its_sim_node.recording.bag import recover
 
@@ -436,9 +417,8 @@ def cmd_recover(args) -> int:
     return 0
 
 
-@_recording_errors
 def cmd_resim(args) -> int:
-    from its_sim_node.recording.playback import progress_printer, resim
+    from its_sim_node.recording.resim import progress_printer, resim
 
     report = resim(args.file, progress=progress_printer("its resim"))
     print(
@@ -449,6 +429,13 @@ def cmd_resim(args) -> int:
         print(f"its resim: stopped early: {report.skipped}", file=sys.stderr)
         return 1
     return 0 if report.deviation == 0.0 else 1
+
+
+def cmd_parameters(args) -> int:
+    from .reference import parameter_table
+
+    print(parameter_table(markdown=args.markdown))
+    return 0
 
 
 def cmd_scenes(args) -> int:
@@ -463,13 +450,11 @@ def cmd_scenes(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .launcher import Launcher
     from its_sim_node.scene.spec import load_scene, resolve_path
 
-    try:
-        spec = load_scene(resolve_path(args.scene))
-    except ValueError as error:
-        raise UsageError(str(error)) from None
+    from .launcher import Launcher
+
+    spec = load_scene(resolve_path(args.scene))
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mcap, rrd = out / f"{spec.name}.mcap", out / f"{spec.name}.rrd"
@@ -520,6 +505,7 @@ COMMANDS = {
     "get": cmd_get,
     "status": cmd_status,
     "scenes": cmd_scenes,
+    "parameters": cmd_parameters,
     "demo": cmd_demo,
     "info": cmd_info,
     "recover": cmd_recover,

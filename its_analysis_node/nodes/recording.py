@@ -6,19 +6,17 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from rclpy.serialization import deserialize_message
-
 from its_msgs.msg import ExperimentState, MeshTopology
 from its_sim_node.recording import bag
-from its_sim_node.recording.playback import is_state_topic
+from its_sim_node.ros import messages, topics
 
-FIELDS = {"membrane": "membrane_force", "bending": "bending_force", "total": "total_force"}
+from .conversions import frame_input
 
 
 def _states(path):
     for record in bag.read_records(path):
-        if is_state_topic(record.topic):
-            yield deserialize_message(record.data, ExperimentState)
+        if topics.is_state(record.topic):
+            yield record.decode(ExperimentState)
 
 
 def fill_cache(node, path) -> int:
@@ -26,20 +24,19 @@ def fill_cache(node, path) -> int:
     when the file holds more than the ring. Returns the frames stored."""
     topology = None
     for record in bag.read_records(path):
-        if record.topic == "/its/topology":
-            topology = deserialize_message(record.data, MeshTopology)
+        if record.topic == topics.TOPOLOGY:
+            topology = record.decode(MeshTopology)
             break
     if topology is None:
         raise bag.RecordingError(f"{path} holds no /its/topology; not an ITS recording")
-    node._on_topology(topology)
-    from .analysis import frame_input
-
+    node.on_topology(topology)
+    analysis = node.analysis
     stored = 0
     for state in _states(path):
-        if state.experiment in node.cache.experiments and (
-            len(state.positions) == 3 * node.cache.vertex_count
+        if state.experiment in analysis.cache.experiments and (
+            len(state.positions) == 3 * analysis.cache.vertex_count
         ):
-            stored += node.cache.add(state.experiment, frame_input(state))
+            stored += analysis.add(state.experiment, frame_input(state))
     return stored
 
 
@@ -53,7 +50,7 @@ def recorded_magnitudes(path, kind: str, names: tuple | None = None) -> np.ndarr
         if (wanted is not None and state.experiment not in wanted) or key in seen:
             continue
         seen.add(key)
-        field = getattr(state, FIELDS[kind])
+        field = getattr(state, messages.force_field(kind))
         if len(field):
             chunks.append(np.linalg.norm(np.frombuffer(field, np.float32).reshape(-1, 3), axis=1))
     return np.concatenate(chunks) if chunks else np.zeros(0)

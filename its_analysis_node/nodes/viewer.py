@@ -9,24 +9,17 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
 import rerun as rr
 from rclpy.node import Node
 from std_msgs.msg import Empty
 
 from its_msgs.msg import Collider, ColliderArray, ExperimentState, ForceHistogram, MeshTopology
-
-from its_sim_node.ros import messages
-from its_sim_node.ros import qos as ros
+from its_sim_node.errors import UsageError
+from its_sim_node.ros import messages, runner, topics
 from its_sim_node.ros.qos import LATCHED, LIVE
 
 from ..view.rerun_view import RerunView, blueprint
-
-FORCE_FIELDS = {
-    ForceHistogram.FORCE_MEMBRANE: "membrane_force",
-    ForceHistogram.FORCE_BENDING: "bending_force",
-    ForceHistogram.FORCE_TOTAL: "total_force",
-}
+from . import conversions as convert
 
 
 class ViewerNode(Node):
@@ -36,13 +29,13 @@ class ViewerNode(Node):
         self._on_new_topology = on_topology
         self._subs = []
         self._topology: MeshTopology | None = None
-        self._force = ForceHistogram.FORCE_TOTAL
+        self._force = "total"  # the kind the histograms show, whose arrows are drawn
         self._colliders = None
         self.frames_logged = 0
         self._ready = None
-        self.create_subscription(MeshTopology, "/its/topology", self._on_topology, LATCHED)
+        self.create_subscription(MeshTopology, topics.TOPOLOGY, self._on_topology, LATCHED)
         self.create_timer(0.05, self._check_ready)
-        self.create_subscription(ColliderArray, "/its/colliders", self._on_colliders, LATCHED)
+        self.create_subscription(ColliderArray, topics.COLLIDERS, self._on_colliders, LATCHED)
 
     def _on_topology(self, msg: MeshTopology):
         self._topology = msg
@@ -61,13 +54,11 @@ class ViewerNode(Node):
         self._subs = []
         for name in msg.experiments:
             self._subs.append(
-                self.create_subscription(
-                    ExperimentState, f"/its/experiments/{name}/view", self._on_view, LIVE
-                )
+                self.create_subscription(ExperimentState, topics.view(name), self._on_view, LIVE)
             )
             self._subs.append(
                 self.create_subscription(
-                    ForceHistogram, f"/its/experiments/{name}/histogram", self._on_histogram, LIVE
+                    ForceHistogram, topics.histogram(name), self._on_histogram, LIVE
                 )
             )
         if self._colliders is not None:
@@ -76,7 +67,7 @@ class ViewerNode(Node):
     def _check_ready(self):
         """Report ready on /its/ready once every view and histogram topic is connected."""
         if self._ready is None and self._subs and all(s.get_publisher_count() for s in self._subs):
-            self._ready = self.create_subscription(Empty, "/its/ready", lambda _: None, 1)
+            self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
 
     def _on_colliders(self, msg: ColliderArray):
         self._colliders = msg
@@ -98,8 +89,7 @@ class ViewerNode(Node):
         )
 
     def _on_view(self, msg: ExperimentState):
-        field = getattr(msg, FORCE_FIELDS[self._force])
-        forces = np.frombuffer(field, np.float32).reshape(-1, 3) if len(field) else None
+        forces = convert.force_vectors(msg, self._force)
         positions = np.frombuffer(msg.positions, np.float32).reshape(-1, 3)
         pins = dict(zip(msg.constrained_vertices, msg.constrained_dof_masks))
         drag = None if msg.drag_vertex < 0 else (msg.drag_vertex, list(msg.drag_target))
@@ -126,7 +116,7 @@ class ViewerNode(Node):
         self.frames_logged += 1
 
     def _on_histogram(self, msg: ForceHistogram):
-        self._force = msg.force
+        self._force = convert.name_of(convert.FORCE_KINDS, msg.force)
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         self.view.histogram(
             msg.experiment,
@@ -135,14 +125,14 @@ class ViewerNode(Node):
             boundaries=list(msg.boundaries),
             counts=list(msg.counts),
             segments=np.frombuffer(msg.vertex_segments, np.uint16),
-            force=msg.force,
-            mode=msg.mode,
-            scope=msg.scope,
+            force=self._force,
+            mode=convert.name_of(convert.MODES, msg.mode),
+            scope=convert.name_of(convert.SCOPES, msg.scope),
             all_experiments=msg.all_experiments,
         )
 
 
-def main(argv=None) -> int:
+def _parser():
     import argparse
 
     parser = argparse.ArgumentParser(
@@ -159,29 +149,34 @@ def main(argv=None) -> int:
     parser.add_argument("--wireframe", action="store_true", help="draw the edges")
     parser.add_argument("--no-arrows", action="store_true", help="no force arrows")
     parser.add_argument("--points", action="store_true", help="draw every control point")
-    args, ros_args = parser.parse_known_args(argv)
-    rec = rr.RecordingStream("its", recording_id=None)
-    view = RerunView(rec, wireframe=args.wireframe, arrows=not args.no_arrows, points=args.points)
-    try:
-        if args.save:
-            rec.save(args.save)
-        elif args.spawn:
-            rec.spawn()
-        else:
-            print(f"its view: serving at {rec.serve_grpc()}", flush=True)
-    except Exception as error:  # the viewer cannot start, or the file cannot be written
-        print(f"its view: {error}", file=sys.stderr)
-        return 2
+    return parser
 
-    def send_blueprint(experiments, center, extent):
-        rec.send_blueprint(blueprint(experiments, center=center, extent=extent))
 
-    rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
-    node = ViewerNode(view, on_topology=send_blueprint)
-    try:
-        ros.spin(node)
-    finally:
-        rec.flush()
-        rec.disconnect()
-    print(f"its view: logged {node.frames_logged} frames", file=sys.stderr)
-    return 0
+def main(argv=None) -> int:
+    def build(args):
+        rec = rr.RecordingStream("its", recording_id=None)
+        try:
+            if args.save:
+                rec.save(args.save)
+            elif args.spawn:
+                rec.spawn()
+            else:
+                print(f"its view: serving at {rec.serve_grpc()}", flush=True)
+        except (RuntimeError, OSError) as error:  # no viewer to start, an unwritable file
+            raise UsageError(f"Rerun: {error}") from None
+        view = RerunView(
+            rec, wireframe=args.wireframe, arrows=not args.no_arrows, points=args.points
+        )
+
+        def send_blueprint(experiments, center, extent):
+            rec.send_blueprint(blueprint(experiments, center=center, extent=extent))
+
+        return ViewerNode(view, on_topology=send_blueprint)
+
+    def finish(node) -> int:
+        node.view.rec.flush()
+        node.view.rec.disconnect()
+        print(f"its view: logged {node.frames_logged} frames", file=sys.stderr)
+        return 0
+
+    return runner.run("its view", _parser(), build, argv, after=finish)

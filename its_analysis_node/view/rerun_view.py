@@ -26,9 +26,7 @@ PIN_COLOR = (40, 90, 255)
 POINT_COLOR = (40, 200, 60)
 DRAG_COLOR = (255, 40, 40)
 COLLIDER_COLOR = (150, 150, 150, 120)
-FORCE_NAMES = {0: "membrane", 1: "bending", 2: "total"}
-MODE_NAMES = {0: "fixed", 1: "compressed", 2: "equalized"}
-SCOPE_NAMES = {0: "this frame", 1: "all cached frames"}
+SCOPE_TEXT = {"frame": "this frame", "cache": "all cached frames"}
 
 
 def blueprint(
@@ -186,12 +184,13 @@ class RerunView:
         boundaries,
         counts,
         segments,
-        force: int,
-        mode: int,
-        scope: int,
+        force: str,
+        mode: str,
+        scope: str,
         all_experiments: bool,
     ):
-        """The frame's histogram: vertex colours by segment, the bar chart, the arrows."""
+        """The frame's histogram: vertex colours by segment, the bar chart, the arrows.
+        force, mode, scope: the names of the policy's tables (analysis/policy.py)."""
         self._time(frame, sim_time)
         boundaries = np.asarray(boundaries, float)
         counts = np.asarray(counts, float)
@@ -213,10 +212,9 @@ class RerunView:
                 f"world/{name}/forces",
                 rr.Arrows3D(origins=x, vectors=forces * scale, colors=colors, radii=0.002),
             )
-        scope_text = SCOPE_NAMES.get(scope, "?") + (", all experiments" if all_experiments else "")
+        scope_text = SCOPE_TEXT.get(scope, scope) + (", all experiments" if all_experiments else "")
         self._histogram_text[name] = (
-            f"\n\n**Histogram**: {FORCE_NAMES.get(force, '?')} force, "
-            f"{MODE_NAMES.get(mode, '?')}, {scope_text}\n\n"
+            f"\n\n**Histogram**: {force} force, {mode}, {scope_text}\n\n"
             f"range {boundaries[0]:.4g} .. {boundaries[-1]:.4g} N in {len(counts)} segments "
             f"(blue weak, red strong)"
         )

@@ -302,6 +302,12 @@ class Record:
     publish_time: int
     data: bytes
 
+    def decode(self, cls):
+        """The message, deserialized as `cls` (its_msgs.msg.ExperimentState, ...)."""
+        from rclpy.serialization import deserialize_message
+
+        return deserialize_message(self.data, cls)
+
 
 def _open(source):
     if isinstance(source, (str, os.PathLike)):

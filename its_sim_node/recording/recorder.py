@@ -13,7 +13,6 @@ import pathlib
 import sys
 import time
 
-import rclpy
 from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 from std_msgs.msg import Empty
@@ -25,14 +24,15 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from ..ros import qos as ros
+from ..errors import UsageError
+from ..ros import runner, topics
 from .bag import BagWriter, RecordingError, qos_dict
 
-RECORDED_PREFIXES = ("/its/",)
+RECORDED_PREFIXES = (topics.PREFIX + "/",)
 RECORDED_TOPICS = ("/parameter_events",)
 # the analysis node's views repeat the states (a replay through it recreates them);
 # /its/ready carries no message, only subscriptions
-DERIVED_SUFFIXES = ("/view", "/its/ready")
+DERIVED_SUFFIXES = ("/view", topics.READY)
 
 
 def message_class(type_name: str):
@@ -111,17 +111,16 @@ class RecorderNode(Node):
         node runs, every histogram topic are recorded, each subscription matched with its
         publisher (a subscription that exists but is not matched yet would miss the first
         frames of a fast run)."""
-        if self._ready is not None or "/its/topology" not in self._recorded:
+        if self._ready is not None or topics.TOPOLOGY not in self._recorded:
             return
-        topics = dict(self.get_topic_names_and_types())
-        states = [t for t in topics if t.startswith("/its/experiments/") and t.endswith("/state")]
+        states = [t for t, _ in self.get_topic_names_and_types() if topics.is_state(t)]
         wanted = list(states)
         if "its_analysis" in self.get_node_names():
-            wanted += [t[: -len("/state")] + "/histogram" for t in states]
+            wanted += [topics.histogram(topics.experiment_of(t)) for t in states]
         if states and all(
             t in self._recorded and self._recorded[t].get_publisher_count() for t in wanted
         ):
-            self._ready = self.create_subscription(Empty, "/its/ready", lambda _: None, 1)
+            self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
 
     def _attach_scene(self, future):
         try:
@@ -168,7 +167,7 @@ class RecorderNode(Node):
         self.get_logger().error(self.failed)
 
 
-def main(argv=None) -> int:
+def _parser():
     import argparse
 
     parser = argparse.ArgumentParser(
@@ -176,7 +175,7 @@ def main(argv=None) -> int:
         description=(
             "Record every ITS topic (and /parameter_events) into one MCAP file in the layout "
             "rosbag2 writes; the scene file is attached. Stops on Ctrl-C; a killed recorder "
-            "loses at most the last second (its recover)."
+            "loses at most the last flush interval (its recover)."
         ),
     )
     parser.add_argument("file", help="output .mcap file")
@@ -186,29 +185,29 @@ def main(argv=None) -> int:
         default=1.0,
         help="longest time between chunk flushes [s] (default 1)",
     )
-    args, ros_args = parser.parse_known_args(argv)
-    path = pathlib.Path(args.file)
-    if path.parent and not path.parent.exists():
-        print(
-            f"its record: cannot write {path}: folder {path.parent} does not exist", file=sys.stderr
-        )
-        return 2
-    try:
-        writer = BagWriter(path, flush_interval=args.flush_interval)
-    except RecordingError as error:
-        print(f"its record: {error}", file=sys.stderr)
-        return 2
-    rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
-    node = RecorderNode(writer)
-    try:
-        ros.spin(node, done=lambda: node.failed)
-    finally:
+    return parser
+
+
+def main(argv=None) -> int:
+    def build(args):
+        if not args.flush_interval > 0:
+            raise UsageError(f"--flush-interval {args.flush_interval} must be > 0 s")
+        path = pathlib.Path(args.file)
+        if path.parent and not path.parent.exists():
+            raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
+        return RecorderNode(BagWriter(path, flush_interval=args.flush_interval))
+
+    def finish(node) -> int:
         try:
-            writer.close()
+            node.writer.close()
         except RecordingError as error:
             node.failed = node.failed or str(error)
-    if node.failed:
-        print(f"its record: {node.failed}", file=sys.stderr)
-        return 1
-    print(f"its record: wrote {writer.message_count} messages to {path}")
-    return 0
+        if node.failed:
+            print(f"its record: {node.failed}", file=sys.stderr)
+            return 1
+        print(f"its record: wrote {node.writer.message_count} messages to {node.writer.name}")
+        return 0
+
+    return runner.run(
+        "its record", _parser(), build, argv, done=lambda node: node.failed, after=finish
+    )

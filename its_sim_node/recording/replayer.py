@@ -11,15 +11,14 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
-import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from its_msgs.srv import Seek
 
-from ..ros import qos as ros
+from ..errors import UsageError
+from ..ros import runner
 from . import bag
 from .recorder import message_class
 
@@ -157,7 +156,7 @@ class ReplayNode(Node):
         return response
 
 
-def main(argv=None) -> int:
+def _parser():
     import argparse
 
     parser = argparse.ArgumentParser(
@@ -178,18 +177,28 @@ def main(argv=None) -> int:
         help="wait this long before publishing, so that subscribers discover "
         "the replay's topics first [s] (default 0.5)",
     )
-    args, ros_args = parser.parse_known_args(argv)
-    if not args.rate > 0:
-        print(f"its replay: --rate {args.rate} must be > 0", file=sys.stderr)
-        return 2
-    rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
-    try:
+    return parser
+
+
+def main(argv=None) -> int:
+    def build(args):
+        if not args.rate > 0:
+            raise UsageError(f"--rate {args.rate} must be > 0")
         node = ReplayNode(args.file, rate=args.rate, start=args.start, loop=args.loop)
-    except (bag.RecordingError, yaml.YAMLError) as error:
-        print(f"its replay: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    node.hold(args.delay)
-    ros.spin(node, done=lambda: node.finished, period=0.01, linger=0.2)
-    print(f"its replay: published {node.published} messages", file=sys.stderr)
-    return 0
+        node.hold(args.delay)
+        return node
+
+    def finish(node) -> int:
+        print(f"its replay: published {node.published} messages", file=sys.stderr)
+        return 0
+
+    return runner.run(
+        "its replay",
+        _parser(),
+        build,
+        argv,
+        done=lambda node: node.finished,
+        period=0.01,
+        linger=0.2,
+        after=finish,
+    )

@@ -14,12 +14,14 @@ from rclpy.node import Node
 
 from its_msgs.msg import ExperimentState, MeshTopology
 
-from .qos import STATES as LATCHED  # transient_local, depth 10: topology and late states
+from ..errors import ITSError
+from . import topics
+from .qos import STATES as LATCHED  # transient_local: the topology and the latest states
 
 NODE = "its_sim"
 
 
-class ClientError(RuntimeError):
+class ClientError(ITSError):
     """No answer, or an answer that says the request failed."""
 
 
@@ -114,7 +116,7 @@ class Client:
 
     def topology(self) -> MeshTopology:
         received = []
-        sub = self.node.create_subscription(MeshTopology, "/its/topology", received.append, LATCHED)
+        sub = self.node.create_subscription(MeshTopology, topics.TOPOLOGY, received.append, LATCHED)
         try:
             if not self.spin_until(lambda: received):
                 raise ClientError(
@@ -139,9 +141,7 @@ class Client:
                 latest[msg.experiment] = msg
 
         subs = [
-            self.node.create_subscription(
-                ExperimentState, f"/its/experiments/{e}/state", keep, LATCHED
-            )
+            self.node.create_subscription(ExperimentState, topics.state(e), keep, LATCHED)
             for e in experiments
         ]
         try:

@@ -20,8 +20,19 @@ from its_msgs.msg import (
     MeshTopology,
 )
 
+from ..errors import ControlError
 from ..physics import Cube, Material, Settings, Sphere
-from ..physics.state import ForceBreakdown, State, StepReport
+from ..physics.state import FORCE_KINDS, ForceBreakdown, State, StepReport
+from ..scene.session import Interaction as InteractionRecord
+
+# ExperimentParameters fields that are named differently in Settings
+_SETTINGS_NAMES = {"requested_time_step": "time_step", "adaptive_time_step": "adaptive"}
+PARAMETER_FIELDS = tuple(ExperimentParameters.get_fields_and_field_types())
+
+
+def force_field(kind: str) -> str:
+    """The ExperimentState field of a force kind (FORCE_KINDS): membrane -> membrane_force."""
+    return f"{kind}_force"
 
 
 def floats(a: np.ndarray) -> array.array:
@@ -45,39 +56,28 @@ def stamp(seconds: float) -> Time:
 
 
 def parameters_message(material: Material, settings: Settings) -> ExperimentParameters:
-    return ExperimentParameters(
-        membrane_stiffness=material.membrane_stiffness,
-        membrane_damping=material.membrane_damping,
-        bending_stiffness=material.bending_stiffness,
-        bending_damping=material.bending_damping,
-        bending_model=material.bending_model,
-        integrator=settings.integrator,
-        requested_time_step=settings.time_step,
-        adaptive_time_step=settings.adaptive,
-        total_mass=settings.total_mass,
-        gravity=list(settings.gravity),
-    )
+    """Each field from the Material of that name, or else the Settings field."""
+    values = {}
+    for name in PARAMETER_FIELDS:
+        source = material if hasattr(material, name) else settings
+        value = getattr(source, _SETTINGS_NAMES.get(name, name))
+        values[name] = list(value) if isinstance(value, tuple) else value
+    return ExperimentParameters(**values)
 
 
 def parameters_from_dict(values: dict) -> ExperimentParameters:
     """The inverse of parameters_dict."""
-    return ExperimentParameters(**{**values, "gravity": list(values["gravity"])})
+    return ExperimentParameters(
+        **{k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
+    )
 
 
 def parameters_dict(p: ExperimentParameters) -> dict:
-    """An ExperimentParameters message as a plain dict (the cache and the Rerun panel)."""
-    return dict(
-        membrane_stiffness=p.membrane_stiffness,
-        membrane_damping=p.membrane_damping,
-        bending_stiffness=p.bending_stiffness,
-        bending_damping=p.bending_damping,
-        bending_model=p.bending_model,
-        integrator=p.integrator,
-        requested_time_step=p.requested_time_step,
-        adaptive_time_step=p.adaptive_time_step,
-        total_mass=p.total_mass,
-        gravity=tuple(p.gravity),
-    )
+    """An ExperimentParameters message as a plain dict, vectors as tuples (the cache and the
+    Rerun panel keep these)."""
+    values = {name: getattr(p, name) for name in PARAMETER_FIELDS}
+    scalar = (str, bool, int, float)
+    return {k: v if isinstance(v, scalar) else tuple(v) for k, v in values.items()}
 
 
 def state_message(
@@ -107,9 +107,8 @@ def state_message(
     msg.positions = floats(state.positions)
     msg.velocities = floats(state.velocities)
     if forces is not None:
-        msg.membrane_force = floats(forces.membrane)
-        msg.bending_force = floats(forces.bending)
-        msg.total_force = floats(forces.total)
+        for kind in FORCE_KINDS:
+            setattr(msg, force_field(kind), floats(getattr(forces, kind)))
     msg.paused = paused
     if report is not None:
         msg.diverged = report.diverged
@@ -186,49 +185,53 @@ def colliders_from_message(msg: ColliderArray) -> list:
     return out
 
 
-def interaction_message(
-    kind: str,
-    *,
-    sequence: int,
-    frame: int,
-    when: float,
-    experiment: str = "",
-    vertex: int = -1,
-    dof_mask: int = 0,
-    point=(0.0, 0.0, 0.0),
-    stiffness: float = 0.0,
-    name: str = "",
-    value: str = "",
-) -> Interaction:
+def interaction_message(record: InteractionRecord) -> Interaction:
+    """The Interaction message of a request the session carried out."""
     msg = Interaction(
-        kind=kind,
-        sequence=sequence,
-        frame=frame,
-        experiment=experiment,
-        vertex=vertex,
-        dof_mask=dof_mask,
-        point=[float(c) for c in point],
-        stiffness=stiffness,
-        name=name,
-        value=value,
+        kind=record.kind,
+        sequence=record.sequence,
+        frame=record.frame,
+        experiment=record.experiment,
+        vertex=record.vertex,
+        dof_mask=record.dof_mask,
+        point=[float(c) for c in record.point],
+        stiffness=record.stiffness,
+        name=record.name,
+        value=record.value,
     )
-    msg.header.stamp = stamp(when)
+    msg.header.stamp = stamp(record.time)
     msg.header.frame_id = "world"
     return msg
 
 
+def interaction_from_message(msg: Interaction) -> InteractionRecord:
+    """The inverse of interaction_message (what a re-simulation replays)."""
+    return InteractionRecord(
+        msg.kind,
+        msg.sequence,
+        msg.frame,
+        msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+        msg.experiment,
+        msg.vertex,
+        msg.dof_mask,
+        tuple(msg.point),
+        msg.stiffness,
+        msg.name,
+        msg.value,
+    )
+
+
 def state_from_message(msg: ExperimentState, vertex_count: int) -> State:
-    """A core State from a received ExperimentState (float32 precision, no contacts)."""
-    x = vertices(msg.positions)
-    v = vertices(msg.velocities)
-    if x.shape != (vertex_count, 3) or v.shape != (vertex_count, 3):
-        raise ValueError(
+    """A core State from a received ExperimentState (float32 precision, no contacts); the
+    session checks that it can be run (scene/session.py)."""
+    if len(msg.positions) != 3 * vertex_count or len(msg.velocities) != 3 * vertex_count:
+        raise ControlError(
             f"experiment {msg.experiment!r}: state has {len(msg.positions)} "
             f"position and {len(msg.velocities)} velocity values; the mesh needs "
             f"{3 * vertex_count} of each"
         )
-    if not (np.isfinite(x).all() and np.isfinite(v).all()):
-        raise ValueError(f"experiment {msg.experiment!r}: state holds non-finite values")
+    x = vertices(msg.positions)
+    v = vertices(msg.velocities)
     return State(
         x,
         v,

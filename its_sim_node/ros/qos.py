@@ -1,10 +1,7 @@
-"""What every ITS node shares over ROS: the QoS profiles of its topics and the main loop."""
+"""The QoS profiles of the ITS topics, shared by every node that publishes or reads them."""
 
 from __future__ import annotations
 
-import time
-
-import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
@@ -33,23 +30,3 @@ ACKNOWLEDGE_EVERY = STATES.depth // 2  # frames
 ACKNOWLEDGE_TIMEOUT = 2.0  # [s]
 # New frames only: the analysis node's inputs and outputs, and the viewer's.
 LIVE = _reliable(100, DurabilityPolicy.VOLATILE)
-
-
-def spin(node, *, done=lambda: False, period: float = 0.1, linger: float = 0.0) -> None:
-    """Run a node until Ctrl-C, the context's shutdown, or done() is true (then on for
-    `linger` seconds, for reliable deliveries to complete); then tear it down (the executor,
-    the node, rclpy) exactly once."""
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not done():
-            executor.spin_once(timeout_sec=period)
-        end = time.monotonic() + linger
-        while rclpy.ok() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=min(period, linger))
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()

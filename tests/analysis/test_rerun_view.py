@@ -48,9 +48,9 @@ def test_view_logs_meshes_colours_arrows_histograms_time_steps_and_parameters(tm
             boundaries=np.linspace(0, 1, 5),
             counts=[4, 4, 4, 4],
             segments=np.arange(16) % 4,
-            force=2,
-            mode=1,
-            scope=0,
+            force="total",
+            mode="compressed",
+            scope="frame",
             all_experiments=False,
         )
     rec.flush()

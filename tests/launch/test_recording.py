@@ -17,7 +17,7 @@ from std_srvs.srv import Trigger
 import its_msgs.msg
 from its_msgs.srv import Drag, PinVertex, RestoreFrame
 from its_sim_node.recording import bag
-from its_sim_node.recording.playback import resim
+from its_sim_node.recording.resim import resim
 from its_sim_node.ros.client import Client
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")

@@ -1,0 +1,61 @@
+"""`its info`: what a recording holds, in words."""
+
+from __future__ import annotations
+
+from its_msgs.msg import ExperimentState, Interaction, MeshTopology
+
+from ..ros import topics
+from . import bag
+
+
+def info(path) -> str:
+    """A readable account of a recording: topics, counts, duration, experiments, parameters."""
+    summary = bag.summarize(path)
+    lines = [
+        f"file:       {path}",
+        f"duration:   {summary['duration']:.3f} s (log time), {summary['messages']} "
+        f"messages, {summary['attachments']} attachments",
+    ]
+    topology = None
+    first_states: dict[str, ExperimentState] = {}
+    changes = []
+    frames: dict[str, list[int]] = {}
+    for record in bag.read_records(path):
+        if record.topic == topics.TOPOLOGY and topology is None:
+            topology = record.decode(MeshTopology)
+        elif topics.is_state(record.topic):
+            state = record.decode(ExperimentState)
+            first_states.setdefault(state.experiment, state)
+            frames.setdefault(state.experiment, []).append(state.frame)
+        elif record.topic == topics.INTERACTIONS:
+            i = record.decode(Interaction)
+            if i.kind == Interaction.KIND_SET_PARAMETER:
+                changes.append(f"  frame {i.frame:6d}  {i.name} = {i.value}")
+            else:
+                what = i.kind + (f" vertex {i.vertex}" if i.vertex >= 0 else "")
+                changes.append(f"  frame {i.frame:6d}  {what}")
+    lines.append("topics:")
+    width = max(len(t) for t in summary["topics"])
+    for topic, t in sorted(summary["topics"].items()):
+        lines.append(
+            f"  {topic.ljust(width)}  {t['count']:7d}  {t['type']}  ({', '.join(t['durability'])})"
+        )
+    if topology is not None:
+        lines.append(
+            f"scene:      {topology.scene}: {topology.vertex_count} vertices, mesh "
+            f"{topology.mesh_source}"
+        )
+    lines.append("experiments:")
+    for name, state in first_states.items():
+        p = state.parameters
+        f = frames[name]
+        lines.append(
+            f"  {name}: frames {min(f)}..{max(f)}; membrane {p.membrane_stiffness:g} N/m "
+            f"(damping {p.membrane_damping:g}), bending {p.bending_model} "
+            f"{p.bending_stiffness:g} (damping {p.bending_damping:g}); {p.integrator}, "
+            f"dt {p.requested_time_step:g} s, mass {p.total_mass:g} kg, gravity "
+            f"[{', '.join(f'{g:g}' for g in p.gravity)}] m/s^2"
+        )
+    lines.append("interactions and parameter changes:" if changes else "interactions: none")
+    lines += changes
+    return "\n".join(lines)
