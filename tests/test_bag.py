@@ -95,7 +95,10 @@ def test_flushes_at_the_interval_so_a_crash_loses_little():
     writer = bag.BagWriter(stream, flush_interval=1.0, clock=lambda: now[0])
     channel = writer.channel("/its/x", "its_msgs/msg/Collider", [bag.qos_dict()])
     data = serialize_message(filled(its_msgs.msg.Collider))
-    for i in range(30):
+    writer.write(channel, data, log_time=0, publish_time=0)
+    first = stream.getvalue()  # kill -9 right after the first message: it is kept
+    assert len(list(bag.read_records(io.BytesIO(first), truncated_ok=True))) == 1
+    for i in range(1, 30):
         now[0] = i * 0.1  # 3 s of messages at 10 Hz
         writer.write(channel, data, log_time=i, publish_time=i)
     crashed = stream.getvalue()  # kill -9 now: no end record

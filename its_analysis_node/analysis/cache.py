@@ -21,6 +21,8 @@ import dataclasses
 
 import numpy as np
 
+from its_sim_node.errors import ControlError
+
 FLOAT16_MAX = float(np.finfo(np.float16).max)
 
 
@@ -176,7 +178,7 @@ class FrameCache:
         if self.count == 0:
             raise IndexError("the cache is empty")
         if not 0.0 <= percent <= 100.0 or percent != percent:
-            raise ValueError(f"percent = {percent}; must be within 0..100")
+            raise ControlError(f"percent = {percent}; must be within 0..100")
         return int(round(percent / 100.0 * (self.count - 1)))
 
     def percent_of(self, position: int) -> float:

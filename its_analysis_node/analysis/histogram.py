@@ -162,24 +162,6 @@ def compress(
     return CompressionResult(minimum, maximum, max_iterations, False)
 
 
-def build(
-    values: np.ndarray, *, mode: str, segment_count: int, range_: tuple[float, float] | None = None
-) -> tuple[Histogram, tuple[float, float]]:
-    """The histogram of `values` in a mode; fixed and compressed use (and compressed updates)
-    the range (minimum, maximum) [N], starting from the values' extent when None."""
-    values = np.asarray(values, float)
-    if mode not in MODES:
-        raise ValueError(f"histogram mode {mode!r}; allowed: {', '.join(MODES)}")
-    if range_ is None:
-        range_ = (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
-    if mode == "equalized":
-        return equalized(values, segment_count), range_
-    if mode == "compressed":
-        result = compress(values, *range_, segment_count)
-        range_ = (result.minimum, result.maximum)
-    return fixed(values, *range_, segment_count), range_
-
-
 def segment_colors(segment_count: int) -> np.ndarray:
     """(segments, 3) uint8 RGB: the hue ramp of Fig. 1, blue (weak) to red (strong)."""
     hues = np.linspace(240.0, 0.0, segment_count) / 360.0

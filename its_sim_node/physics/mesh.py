@@ -183,11 +183,15 @@ def _positive_id(field: str, where: str, kind: str) -> int:
 
 
 def _read_meshio(path: pathlib.Path) -> Mesh:
-    import meshio  # only needed for OBJ/PLY
+    import meshio.obj  # only needed for OBJ/PLY
+    import meshio.ply
 
+    # the format's own reader: meshio.read prints a failed read and calls sys.exit, which
+    # would end a running node on a bad file
+    reader = {".obj": meshio.obj.read, ".ply": meshio.ply.read}[path.suffix.lower()]
     try:
-        data = meshio.read(path)
-    except Exception as error:  # meshio raises many types (ReadError, ValueError, IndexError)
+        data = reader(str(path))
+    except (meshio.ReadError, OSError, EOFError, ValueError, IndexError, KeyError) as error:
         raise MeshError(f"{path}: cannot read as {path.suffix[1:].upper()}: {error}") from None
     other = sorted({block.type for block in data.cells} - {"triangle", "vertex", "line"})
     if other:

@@ -193,7 +193,8 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._counts: dict[int, int] = {}
         self._clock, self._flush_interval = clock, flush_interval
-        self._last_flush = clock()
+        self._last_flush = None  # no flush yet: the first message is flushed at once
+        self._unflushed = 0  # messages written since the last flush
         self.closed = False
 
     def _guard(self, action):
@@ -237,6 +238,7 @@ class BagWriter:
         """One serialized message (CDR with its 4-byte header); times in ns."""
         sequence = self._counts[channel_id]
         self._counts[channel_id] = sequence + 1
+        self._unflushed += 1
         self._guard(
             lambda: self._writer.add_message(
                 channel_id=channel_id,
@@ -262,13 +264,18 @@ class BagWriter:
         self._guard(lambda: self._writer.add_metadata(name, values))
 
     def flush_if_due(self) -> None:
-        if self._clock() - self._last_flush >= self._flush_interval:
+        """Flush when messages wait and the last flush is flush_interval old; the first message
+        is flushed at once, so the latched topology survives a crash at any moment."""
+        if not self._unflushed:
+            return
+        if self._last_flush is None or self._clock() - self._last_flush >= self._flush_interval:
             self.flush()
 
     def flush(self) -> None:
         """End the chunk in progress and hand everything to the operating system."""
         self._guard(self._writer.flush)
         self._last_flush = self._clock()
+        self._unflushed = 0
 
     @property
     def message_count(self) -> int:

@@ -24,7 +24,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from ..errors import UsageError
+from ..errors import SceneError, UsageError
 from ..ros import runner, topics
 from .bag import BagWriter, RecordingError, qos_dict
 
@@ -123,12 +123,13 @@ class RecorderNode(Node):
             self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
 
     def _attach_scene(self, future):
-        try:
-            path = future.result().values[0].string_value
-        except Exception as error:  # the sim went away between discovery and the answer
-            self.get_logger().warn(f"scene not attached: {error}")
+        values = [] if future.exception() is not None else future.result().values
+        if not values:  # the sim went away between discovery and the answer
+            reason = future.exception() or "no value"
+            self.get_logger().warn(f"scene not attached: the simulation gave none ({reason})")
             return
-        from ..scene.spec import SceneError, resolve_path
+        path = values[0].string_value
+        from ..scene.spec import resolve_path
 
         try:
             resolved = resolve_path(path)

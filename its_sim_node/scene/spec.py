@@ -15,7 +15,7 @@ import re
 
 import yaml
 
-from ..errors import MeshError, ParameterError, SceneError
+from ..errors import ControlError, MeshError, ParameterError, SceneError
 from ..physics import Bounds, Cube, Material, Settings, Simulation, Sphere, generators, load_mesh
 from ..physics import parameters as specs
 from ..physics.mesh import Mesh, rotation_from_degrees
@@ -206,7 +206,7 @@ def parse_dof(text: str) -> int:
         or any(c not in DOF_LETTERS for c in letters)
         or len(set(letters)) != len(letters)
     ):
-        raise ValueError(
+        raise ControlError(
             f"dof {text!r} invalid; give the removed directions as letters from "
             "'xyz', e.g. xyz (pinned), z, xy"
         )
@@ -375,6 +375,6 @@ def _pin(r: _Reader, item, key) -> PinSpec:
         r.fail(f"{key}.vertex", f"= {vertex!r}; must be a vertex index >= 0")
     try:
         mask = parse_dof(item.get("dof", "xyz"))
-    except ValueError as error:
+    except ControlError as error:
         r.fail("", f"{key}.dof: {error}")
     return PinSpec(vertex, mask)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from its_analysis_node.analysis.cache import Frame, FrameCache
+from its_sim_node.errors import ControlError
 from layering import PARAMETERS, run_without_ros
 
 
@@ -55,7 +56,7 @@ def test_percentage_maps_onto_the_circular_buffer_at_both_ends():
     assert cache.get(cache.position_at_percent(100.0), "a").frame == 7
     assert cache.get(cache.position_at_percent(50.0), "b").frame == 5
     assert cache.percent_of(0) == 0.0 and cache.percent_of(4) == 100.0
-    with pytest.raises(ValueError, match="percent = 101"):
+    with pytest.raises(ControlError, match="percent = 101"):
         cache.position_at_percent(101.0)
 
 

@@ -73,8 +73,3 @@ def test_hue_ramp_runs_from_blue_to_red():
     np.testing.assert_array_equal(colors[0], [0, 0, 255])
     np.testing.assert_array_equal(colors[-1], [255, 0, 0])
     assert len({tuple(c) for c in colors}) == 16
-
-
-def test_bad_mode_is_named():
-    with pytest.raises(ValueError, match="histogram mode 'log'; allowed: fixed, compressed"):
-        H.build(np.ones(3), mode="log", segment_count=4)

@@ -107,7 +107,12 @@ def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
     launcher = _launch_recorded(scene_file, out)
     with Client("its_test_crash", timeout=15.0) as c:
         _wait_recording(c, launcher)
-        time.sleep(2.5)
+        # what the test means: the recorder has flushed frames, and the run has gone on for
+        # longer than one flush interval (1 s, 100 frames) since the first of them
+        deadline = time.monotonic() + 30
+        while len(_flushed_frames(out)) < 150:
+            assert time.monotonic() < deadline and launcher.poll() is None, "nothing flushed"
+            time.sleep(0.1)
         recorder = next(
             p for p in psutil.Process(launcher.pid).children() if "record" in " ".join(p.cmdline())
         )
@@ -120,13 +125,20 @@ def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
     fixed = tmp_path / "fixed.mcap"
     done = subprocess.run([ITS, "recover", str(out), str(fixed)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    frames = [
-        deserialize_frame(r)
-        for r in bag.read_records(fixed)
-        if r.topic == "/its/experiments/springs/state"
-    ]
+    frames = _flushed_frames(fixed)
     assert max(frames) >= frame_at_kill - 100 - 5  # 0.01 s frames: at most ~1 s lost
     assert bag.summarize(fixed)["topics"]["/its/topology"]["count"] == 1
+
+
+def _flushed_frames(path) -> list[int]:
+    """The frames of `springs` a (growing or truncated) recording holds in complete chunks."""
+    if not path.exists():
+        return []
+    return [
+        deserialize_frame(r)
+        for r in bag.read_records(path, truncated_ok=True)
+        if r.topic == "/its/experiments/springs/state"
+    ]
 
 
 def deserialize_frame(record):

@@ -1,0 +1,132 @@
+"""The nodes in this process, each in a private rclpy Context, talked to over ROS by a client
+in another: what a node declares and answers, without starting processes."""
+
+import threading
+
+import pytest
+import rclpy
+from rcl_interfaces.msg import ParameterType
+from std_srvs.srv import Trigger
+
+from its_msgs.msg import Interaction
+from its_msgs.srv import NavigateCache, PinVertex, SetHistogram
+from its_sim_node.ros.client import Client, ClientError
+from its_sim_node.ros.node import SimNode
+from its_sim_node.ros.qos import INTERACTIONS
+from its_sim_node.scene.session import Session
+
+SCENE = """\
+name: in_process
+mesh: {generator: sheet, width: 1.0, height: 1.0, columns: 4}
+globals: {time_step: 0.01, total_mass: 0.5}
+experiments:
+  - {name: a, membrane_stiffness: 2000.0, bending_stiffness: 0.05}
+  - {name: b, membrane_stiffness: 4000.0, bending_stiffness: 0.05}
+"""
+
+
+class InProcess:
+    """A node spinning in its own thread and context."""
+
+    def __init__(self, make):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = make(self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def close(self):
+        self.executor.shutdown()
+        self.thread.join(timeout=5)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def sim(tmp_path):
+    scene = tmp_path / "in_process.yaml"
+    scene.write_text(SCENE)
+    running = InProcess(lambda c: SimNode(Session.of(str(scene), paused=True), context=c))
+    client = Client("its_in_process_probe", timeout=10.0)
+    try:
+        yield client
+    finally:
+        client.close()
+        running.close()
+
+
+def test_every_parameter_is_declared_with_its_unit_and_range(sim):
+    names = sim.list_parameters()
+    assert {"time_step", "real_time", "experiments.a.membrane_stiffness", "scene"} <= set(names)
+    d = sim.describe(["time_step", "experiments.b.bending_model", "cg_max_iterations", "scene"])
+    step = d["time_step"]
+    assert "[s]" in step.description and "allowed: > 0 and <= 1" in step.description
+    assert step.floating_point_range[0].to_value == 1.0 and step.additional_constraints == "> 0"
+    assert d["experiments.b.bending_model"].additional_constraints == (
+        "one of: spring, discrete_shells"
+    )
+    assert d["cg_max_iterations"].type == ParameterType.PARAMETER_INTEGER
+    assert d["cg_max_iterations"].integer_range[0].to_value == 100_000
+    assert d["scene"].read_only
+
+
+def test_a_refused_request_says_so_and_a_carried_out_one_is_published(sim):
+    heard = []
+    sim.node.create_subscription(Interaction, "/its/interactions", heard.append, INTERACTIONS)
+    bad = sim.call(
+        PinVertex, "/its/pin", PinVertex.Request(vertex=99, dof_mask=7, pin=True), check=False
+    )
+    assert not bad.success
+    assert bad.message == "vertex 99 does not exist; allowed 0..15; nothing changed"
+    good = sim.call(PinVertex, "/its/pin", PinVertex.Request(vertex=3, dof_mask=4, pin=True))
+    assert good.message == "vertex 3 pinned (z removed)"
+    assert sim.spin_until(lambda: [i for i in heard if i.kind == "pin"])
+    (pin,) = [i for i in heard if i.kind == "pin"]
+    assert (pin.vertex, pin.dof_mask, pin.frame) == (3, 4, 0)
+
+
+def test_reset_shows_the_initial_parameter_values_again(sim):
+    sim.set_parameter("experiments.a.membrane_stiffness", "3000")
+    assert sim.get_parameters(["experiments.a.membrane_stiffness"]) == {
+        "experiments.a.membrane_stiffness": 3000.0
+    }
+    sim.call(Trigger, "/its/reset")
+    assert sim.spin_until(
+        lambda: (
+            sim.get_parameters(["experiments.a.membrane_stiffness"])[
+                "experiments.a.membrane_stiffness"
+            ]
+            == 2000.0
+        )
+    )
+
+
+def test_an_out_of_range_value_is_refused_by_its_descriptor(sim):
+    with pytest.raises(ClientError, match="out of range"):
+        sim.set_parameter("time_step", "5")
+    with pytest.raises(ClientError, match="allowed: spring, discrete_shells"):
+        sim.set_parameter("experiments.a.bending_model", "curvy")
+
+
+def test_the_analysis_node_answers_before_any_frame():
+    from its_analysis_node.nodes.analysis import AnalysisNode
+
+    running = InProcess(lambda c: AnalysisNode(context=c))
+    client = Client("its_in_process_probe_analysis", timeout=10.0)
+    try:
+        reply = client.call(
+            NavigateCache,
+            "/its/cache/navigate",
+            NavigateCache.Request(command=NavigateCache.Request.FIRST),
+            check=False,
+        )
+        assert not reply.success and reply.message == "the cache is empty; no frame received yet"
+        reply = client.call(
+            SetHistogram, "/its/histogram/set", SetHistogram.Request(force=7), check=False
+        )
+        assert not reply.success and "no scene yet" in reply.message
+    finally:
+        client.close()
+        running.close()

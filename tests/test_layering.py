@@ -1,0 +1,113 @@
+"""The layering of every folder, read from the import statements of every module (those inside
+functions too): dependencies point one way, physics < scene < ros < recording < analysis <
+app, and each outside library is imported only where its adapter lives."""
+
+import ast
+import pathlib
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROS = {
+    "rclpy",
+    "its_msgs",
+    "std_msgs",
+    "std_srvs",
+    "geometry_msgs",
+    "builtin_interfaces",
+    "rcl_interfaces",
+}
+CORE = {"numpy", "scipy", "numba", "meshio", "its_sim_node.errors", "its_sim_node.physics"}
+SCENE = CORE | {"yaml", "its_sim_node.scene"}
+ROS_LAYER = SCENE | ROS | {"its_sim_node.ros"}
+RECORDING = ROS_LAYER | {"mcap", "its_sim_node.recording"}
+ANALYSIS = {"numpy", "its_sim_node.errors", "its_sim_node.physics", "its_analysis_node.analysis"}
+# folder: the outside libraries and project packages its modules may import (stdlib always)
+ALLOWED = {
+    "its_sim_node": {"its_sim_node.errors", "its_sim_node.ros"},  # __main__.py, errors.py
+    "its_sim_node/physics": CORE,
+    "its_sim_node/scene": SCENE,
+    "its_sim_node/ros": ROS_LAYER,
+    "its_sim_node/recording": RECORDING,
+    "its_analysis_node": {"its_analysis_node.nodes"},
+    "its_analysis_node/analysis": ANALYSIS,
+    "its_analysis_node/view": ANALYSIS | {"rerun", "its_analysis_node.view"},
+    "its_analysis_node/nodes": ROS_LAYER
+    | ANALYSIS
+    | {
+        "rerun",
+        "its_sim_node.recording",
+        "its_analysis_node.view",
+        "its_analysis_node.nodes",
+    },
+    "its_analysis_node/app": None,  # the top: anything of the project
+}
+
+
+def _modules():
+    for package in ("its_sim_node", "its_analysis_node"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            yield path
+
+
+def _folder(path: pathlib.Path) -> str:
+    return str(path.parent.relative_to(ROOT))
+
+
+def _imports(path: pathlib.Path) -> set[str]:
+    """Every module name an import statement of the file names, relative ones made absolute."""
+    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+                names |= {f"{module}.{a.name}" if not node.module else module for a in node.names}
+            else:
+                names.add(node.module)
+    return names
+
+
+def _allowed(name: str, allowed: set[str]) -> bool:
+    top = name.split(".")[0]
+    if top in sys.stdlib_module_names or top == "__future__":
+        return True
+    return any(name == a or name.startswith(a + ".") or top == a for a in allowed)
+
+
+def test_every_folder_has_a_rule():
+    assert {_folder(p) for p in _modules()} == set(ALLOWED)
+
+
+@pytest.mark.parametrize("path", list(_modules()), ids=lambda p: str(p.relative_to(ROOT)))
+def test_module_imports_only_what_its_layer_may(path):
+    allowed = ALLOWED[_folder(path)]
+    if allowed is None:
+        return
+    bad = sorted(n for n in _imports(path) if not _allowed(n, allowed))
+    assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def test_the_sim_package_never_imports_the_analysis_package():
+    for path in (ROOT / "its_sim_node").rglob("*.py"):
+        assert not any(n.startswith("its_analysis_node") for n in _imports(path)), path
+
+
+def test_only_the_recording_layer_imports_mcap_and_only_ros_layers_message_types():
+    for path in _modules():
+        folder, names = _folder(path), _imports(path)
+        tops = {n.split(".")[0] for n in names}
+        if "mcap" in tops:
+            assert folder == "its_sim_node/recording", path
+        if tops & ROS:
+            assert folder in {
+                "its_sim_node/ros",
+                "its_sim_node/recording",
+                "its_analysis_node/nodes",
+                "its_analysis_node/app",
+            }, path
