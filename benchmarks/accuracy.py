@@ -16,6 +16,7 @@ import cantilever
 import cg_tolerance
 import stress
 import work_precision as wp
+import readme
 from run import OUT, machine, progress, pyplot
 
 PRECISION_SWEEPS = {
@@ -120,6 +121,11 @@ def _order_check(n: int, reference) -> list[str]:
         previous = error
     order = wp.slope(ORDER_STEPS[-3:], errors[-3:])
     lines += ["", f"Slope over the three smallest steps: error ~ dt^{order:.2f}.", ""]
+    readme.headline(
+        "precision",
+        f"- {n} x {n}: implicit Euler converges at first order (error ~ dt^{order:.2f} over the "
+        f"first 0.4 s, dt {ORDER_STEPS[-3]:.2g} to {ORDER_STEPS[-1]:.2g} s)",
+    )
     return lines
 
 
@@ -150,6 +156,15 @@ def _orders(n: int, curves) -> list[str]:
                 )
             )
         fastest = min(best)
+        readme.headline(
+            "precision",
+            f"- {n} x {n}, to 1 mm RMS over {window}: "
+            + (
+                f"fastest {LABELS[fastest[1]]}, {fastest[0]:.2f} s of wall time"
+                if math.isfinite(fastest[0])
+                else "no method of the sweep gets there"
+            ),
+        )
         lines.append(
             f"- **fastest to 1 mm RMS over {window}: {LABELS[fastest[1]]}**"
             if math.isfinite(fastest[0])
@@ -211,6 +226,12 @@ def stress_section() -> list[str]:
             progress(f"bench: stress case {index + 1} / {len(cases)}")
         outcomes.append(stress.run(case))
     failed = [o for o in outcomes if not o.passed]
+    growth = max((o.energy_growth for o in outcomes if o.last_integrator == "implicit"), default=0)
+    readme.headline(
+        "stress",
+        f"- stress matrix: {len(outcomes)} cases, {len(failed)} failed; largest implicit "
+        f"energy growth {growth:.3g} energy scales",
+    )
     lines = [
         "## Stress matrix",
         "",
@@ -308,6 +329,7 @@ def main(argv) -> int:
     if set(sections) != set(SECTIONS) and page.exists():
         text = _merged(page.read_text(), text)
     page.write_text(text)
+    readme.publish("accuracy", list(SECTIONS))
     print(text)
     return 0
 

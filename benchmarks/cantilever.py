@@ -14,6 +14,8 @@ import dataclasses
 
 import numpy as np
 
+import readme
+from its_sim_node.errors import SolverError
 from its_sim_node.physics import Material, Model, Settings, generators
 from its_sim_node.physics.mesh import Mesh
 from its_sim_node.physics.statics import (
@@ -141,6 +143,12 @@ def report(progress) -> list[str]:
         lines.append(
             f"| {columns} x {rows} | {k_b:.2f} | {ratio:.4f} | {100 * (ratio - 1):+.2f} % |"
         )
+        if (columns, rows) in ((40, 1), (80, 1)):
+            readme.headline(
+                "validation",
+                f"- cantilever strip, {columns} x {rows} cells: small deflection "
+                f"{100 * (ratio - 1):+.2f} % of Euler-Bernoulli",
+            )
     lines += [
         "",
         "The error falls as 1/columns (first order: the hinges lump the curvature).",
@@ -152,12 +160,20 @@ def report(progress) -> list[str]:
     ]
     for columns, rows in [(20, 1), (40, 1), (80, 1), (40, 4)]:
         progress(f"bench: cantilever large deflection {columns} x {rows}")
+        worst = 0.0
         for fraction, tip in large_deflection(columns, rows + 1).items():
             u, w = SZE[fraction]
             lines.append(
                 f"| {columns} x {rows} | {fraction:g} | {u:.3f} | {tip.shortening:.3f} | "
                 f"{100 * (tip.shortening / u - 1):+.1f} % | {w:.3f} | {tip.deflection:.3f} | "
                 f"{100 * (tip.deflection / w - 1):+.1f} % |"
+            )
+            worst = max(worst, abs(tip.shortening / u - 1), abs(tip.deflection / w - 1))
+        if (columns, rows) in ((40, 1), (80, 1)):
+            readme.headline(
+                "validation",
+                f"- cantilever strip, {columns} x {rows} cells: large deflections within "
+                f"{100 * worst:.1f} % of Sze, Liu & Lo (2004)",
             )
     lines += [
         "",
@@ -188,7 +204,7 @@ def report(progress) -> list[str]:
                 )
                 values = [path[0]] if len(loads) == 1 else [path[1], path[2]]
                 row += [f"{t.deflection:.3f}" for t in values]
-            except Exception as error:  # a failed solve is a result here, not a crash
+            except SolverError as error:  # a failed solve is a result here, not a crash
                 row += [f"no equilibrium ({type(error).__name__})"] * (1 if len(loads) == 1 else 2)
         lines.append("| " + " | ".join(row) + " |")
     lines += [""]

@@ -5,13 +5,15 @@ The benchmark sheet (scenes.swinging_sheet) released horizontal, 0.6 s sampled e
 41 x 41 and 101 x 101. Per tolerance: the RMS vertex distance from the same step solved to
 1e-8 (what the tolerance costs in accuracy), divided by the distance of that 1e-8 run from one
 at a quarter of the step (the time step's own error); the largest ratio over the samples is
-what the table shows. The sheet's behaviour hardly depends on its resolution (the step's own
-error at 0.6 s is 18-19 mm at both sizes), so the ratio says whether CG's work is wasted.
+what the table shows. The sheet's behaviour hardly depends on its resolution (the table's
+"step's own error" column), so the ratio says whether CG's work is wasted.
 """
 
 from __future__ import annotations
 
+import readme
 from run import progress
+from its_sim_node.physics import Settings
 from scenes import sampled_run, swinging_sheet
 from work_precision import distances
 
@@ -56,5 +58,12 @@ def section() -> list[str]:
                 f"| {n} x {n} | {tolerance:g} | {iterations:.1f} | {wall:.1f} | {moved[-1]:.3g} "
                 f"| {own[-1]:.3g} | {(moved / own).max():.3f} |"
             )
+            if tolerance == Settings.cg_tolerance:
+                readme.headline(
+                    "tolerance",
+                    f"- {n} x {n}: CG's default tolerance {tolerance:g} moves the trajectory by "
+                    f"at most {100 * (moved / own).max():.1f} % of the time step's own error, "
+                    f"{iterations:.1f} CG iterations a step",
+                )
     lines += [""]
     return lines

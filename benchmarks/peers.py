@@ -26,6 +26,7 @@ import tempfile
 
 import numpy as np
 
+import readme
 import work_precision as wp
 from scenes import PLATE_BENDING, sampled_run, swinging_sheet
 
@@ -231,6 +232,14 @@ def report(progress) -> list[str]:
             best = min(row[name] for name in PEERS)
             cells = " | ".join(f"{row[name]:.3g} s" for name in names)
             lines.append(f"| {n} x {n} | {cells} | {best / row[OURS]:.2f} |")
+            if n in EQUAL_ACCURACY_SIZES:
+                fastest = min(PEERS, key=lambda name: row[name])
+                readme.headline(
+                    "peers",
+                    f"- dt = 1 ms, {n} x {n}: ours {row[OURS]:.3g} s per simulated second, "
+                    f"the fastest peer ({fastest}) {row[fastest]:.3g} s: "
+                    f"**{row[fastest] / row[OURS]:.1f}x**",
+                )
         lines += _equal_accuracy(python, progress, accuracy, scene_of)
     for engine, warnings in sorted(WARNINGS.items()):
         for warning in sorted(warnings):
@@ -286,5 +295,11 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
             lines.append(
                 f"| {n} x {n} | {_step_label(rate)} | {theirs} | {peer:.3g} | "
                 f"{_step_label(ours_rate)} | {error} | {mine:.3g} | {peer / mine:.1f} |"
+            )
+            readme.headline(
+                "peers",
+                f"- at equal accuracy, {n} x {n}: {best} at {_step_label(rate)} "
+                f"({theirs} mm) {peer:.3g} s, ours at {_step_label(ours_rate)} ({error} mm) "
+                f"{mine:.3g} s: **{peer / mine:.1f}x**",
             )
     return lines + [""]

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import os
 import pathlib
-import platform
 import sys
 import time
 
@@ -29,6 +28,7 @@ from its_sim_node.physics import simulation as simulation_module
 import end_to_end
 import peers
 import publish_cost
+import readme
 from its_analysis_node.analysis.cache import FrameCache
 from scenes import swinging_sheet
 
@@ -72,8 +72,9 @@ def step_time(make, steps: int, repeats: int = 1) -> float:
 
 
 def machine() -> str:
-    python = platform.python_version()
-    return f"{platform.processor() or platform.machine()}, {_cpu()}, python {python}"
+    """The machine, and when: the line every page of make bench starts with."""
+    s = readme.stamp()
+    return f"{s['machine']}; measured {s['date']} at commit {s['commit']}"
 
 
 def main() -> int:
@@ -119,6 +120,14 @@ def main() -> int:
             f"{part['contacts']:.2f} | {part['iterations']:.1f} | {explicit:.3f} |"
         )
     steps_per_second = {int(round(v**0.5)): 1e3 / t for v, t, _ in rows}
+    for n in (41, 101):
+        t = 1e3 / steps_per_second[n]
+        readme.headline(
+            "scaling",
+            f"- implicit step, dt = 1 ms, {n} x {n} ({n * n} vertices): {t:.2f} ms "
+            f"({steps_per_second[n]:.0f} steps/s), mean over the benchmark sheet's simulated "
+            f"second on one core",
+        )
     lines += [
         "",
         f"Targets (implicit, dt = 1 ms, one core): 41 x 41 at least 400 steps/s: "
@@ -176,6 +185,14 @@ def main() -> int:
     ]
     for (name, _), t in zip(configurations[1:], best[1:]):
         lines.append(f"| {name} | {t:.2f} | {100 * (t - base) / base:+.1f} % |")
+    readme.headline(
+        "features",
+        "- the 41 x 41 step with each feature on, against the plain scene: "
+        + "; ".join(
+            f"{name} {100 * (t - base) / base:+.1f} %"
+            for (name, _), t in zip(configurations[1:], best[1:])
+        ),
+    )
 
     lines += _several_experiments()
     _plot(rows)
@@ -183,6 +200,7 @@ def main() -> int:
     lines += _node_and_wire(rows[-1][1])
     lines += peers.report(progress)
     (OUT / "README.md").write_text("\n".join(lines))
+    readme.publish("performance", ["scaling", "features", "experiments", "end to end", "peers"])
     print("\n".join(lines))
     return 0
 
@@ -202,6 +220,11 @@ def _several_experiments() -> list[str]:
             one = min(one, step_time(lambda: swinging_sheet(41), 60))
             four = min(four, step_time(lambda: swinging_sheet(41, experiments=4), 60))
         lines.append(f"| {len(cores)} | {one:.2f} | {four:.2f} | {four / one:.2f} x |")
+        readme.headline(
+            "experiments",
+            f"- four experiments of the 41 x 41 sheet on {len(cores)} core(s): "
+            f"{four / one:.2f}x the time of one",
+        )
     os.sched_setaffinity(0, pinned)
     simulation_module._pool.cache_clear()
     return lines + [""]
@@ -235,6 +258,12 @@ def _node_and_wire(step_101: float) -> list[str]:
             f"| {n} x {n} | {result['frames']} | {result['rate']:.0f} | {alone:.0f} | "
             f"{result['bytes'] / 1e6:.0f} |"
         )
+        readme.headline(
+            "end to end",
+            f"- `its launch --fast --record` (simulation, analysis, recorder on both cores), "
+            f"{n} x {n}, dt = 1 ms: {result['rate']:.0f} frames/s, {result['frames']} frames "
+            "recorded",
+        )
     cache = FrameCache(41 * 41, ["e"], np.full(41 * 41, 1 / 41**2), capacity=100)
     per = cache.nbytes / (cache.capacity * cache.vertex_count)
     lines += [
@@ -244,16 +273,6 @@ def _node_and_wire(step_101: float) -> list[str]:
         "",
     ]
     return lines
-
-
-def _cpu() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def pyplot():

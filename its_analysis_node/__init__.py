@@ -1,1 +1,3 @@
-"""ITS analysis: force histograms, the frame cache and the Rerun view."""
+"""ITS analysis, by layer: `analysis` (histograms, cache, policy, navigation; plain numpy),
+`view` (Rerun), `nodes` (the analysis and viewer nodes), `app` (the `its` command line and
+launcher, the top of the whole system)."""

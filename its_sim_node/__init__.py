@@ -1,2 +1,3 @@
-"""ITS simulation: the thin-shell physics core (`its_sim_node.physics`, no ROS) and the
-ROS 2 simulation node, recorder, launcher and `its` command line."""
+"""ITS simulation, by layer: `physics` (the thin-shell core, no ROS), `scene` (scene files,
+parameters, the running session), `ros` (the `its_sim` node), `recording` (MCAP recordings,
+re-simulation). `errors` holds the one error root every layer raises from."""

@@ -9,19 +9,11 @@ import dataclasses
 
 import numpy as np
 
-from its_sim_node.physics.geometry import hinge_geometry
+from its_sim_node.physics.geometry import _dot, _norm, hinge_geometry
 from its_sim_node.physics.solver import BlockPattern, CgResult, ConstraintFilter
 
 _I3 = np.eye(3)
 _TINY = 1e-9  # as geometry._TINY
-
-
-def _norm(a: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.einsum("ij,ij->i", a, a))
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", a, b)
 
 
 @dataclasses.dataclass

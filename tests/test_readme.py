@@ -1,9 +1,16 @@
-"""The README's Python example runs as written."""
+"""The README stays true: its Python example runs, its parameter table is the one the Specs
+make, its figures are the ones make bench stored, and its layout table names every folder."""
 
+import json
 import pathlib
 import re
+import sys
 
-README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import readme as bench_readme  # noqa: E402  (benchmarks/readme.py)
 
 
 def test_readme_python_examples_run(capsys):
@@ -12,3 +19,38 @@ def test_readme_python_examples_run(capsys):
     for block in blocks:
         exec(compile(block, "README.md", "exec"), {})
     assert "StepReport" in capsys.readouterr().out
+
+
+def _between(text: str, start: str, end: str) -> str:
+    assert start in text and end in text, f"README.md lacks {start} ... {end}"
+    return text.split(start, 1)[1].split(end, 1)[0].strip("\n")
+
+
+def test_the_parameter_table_is_what_its_parameters_prints():
+    from its_analysis_node.app.reference import parameter_table
+
+    table = _between(
+        README.read_text(),
+        "<!-- its parameters --markdown -->",
+        "<!-- end of its parameters --markdown -->",
+    )
+    assert table == parameter_table(markdown=True), "regenerate with: its parameters --markdown"
+
+
+def test_the_figures_are_those_make_bench_stored():
+    store = bench_readme.STORE
+    stored = json.loads(store.read_text()) if store.exists() else {}
+    text = README.read_text()
+    for page in ("performance", "accuracy"):
+        assert bench_readme.block(text, page) == bench_readme.render(stored, page), (
+            f"the README's {page} figures differ from {store.name}; make bench writes both"
+        )
+
+
+def test_the_layout_table_names_every_folder():
+    text = README.read_text()
+    layout = text.split("## Layout", 1)[1].split("\n## ", 1)[0]
+    for package in ("its_sim_node", "its_analysis_node"):
+        for folder in (ROOT / package).iterdir():
+            if folder.is_dir() and (folder / "__init__.py").exists():
+                assert f"`{package}/{folder.name}/`" in layout, folder

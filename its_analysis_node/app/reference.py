@@ -12,7 +12,7 @@ def parameter_table(*, markdown: bool = False) -> str:
     Markdown table (the README's, which a test keeps equal to this)."""
     rows = []
     for name, spec in template():
-        allowed = spec.allowed() + (" (read-only)" if spec.read_only else "")
+        allowed = " ".join(filter(None, [spec.allowed(), "(read-only)" if spec.read_only else ""]))
         rows.append((name, spec.unit, allowed, spec.help))
     if markdown:
         lines = [MARKDOWN_HEADER]

@@ -234,26 +234,17 @@ class RerunView:
                 path = f"world/{experiment}/colliders/{name}"
                 if not enabled:
                     self.rec.log(path, rr.Clear(recursive=False))
-                elif shape == "sphere":
-                    self.rec.log(
-                        path,
-                        rr.Ellipsoids3D(
-                            centers=[center],
-                            half_sizes=[[size] * 3],
-                            colors=COLLIDER_COLOR,
-                            fill_mode="solid",
-                        ),
-                    )
-                else:
-                    self.rec.log(
-                        path,
-                        rr.Boxes3D(
-                            centers=[center],
-                            half_sizes=[[size] * 3],
-                            colors=COLLIDER_COLOR,
-                            fill_mode="solid",
-                        ),
-                    )
+                    continue
+                shape_type = rr.Ellipsoids3D if shape == "sphere" else rr.Boxes3D
+                self.rec.log(
+                    path,
+                    shape_type(
+                        centers=[center],
+                        half_sizes=[[size] * 3],
+                        colors=COLLIDER_COLOR,
+                        fill_mode="solid",
+                    ),
+                )
 
 
 def _parameter_table(p: dict, status: str) -> str:

@@ -1,1 +1,2 @@
-"""."""
+"""Recordings: rosbag2-layout MCAP files (`bag`, the only module that imports mcap), the
+recorder and replayer nodes, re-simulation (`resim`) and `its info`."""
