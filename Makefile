@@ -12,6 +12,10 @@ DEPS_LIST := build/dependencies.txt
 MSGS_STAMP := $(VENV)/.its-msgs
 MSGS_SOURCES := its_msgs/CMakeLists.txt its_msgs/package.xml \
 	$(wildcard its_msgs/msg/*.msg its_msgs/srv/*.srv) tools/build-its-msgs
+WEB := its_analysis_node/ui/web
+UI_BUNDLE := $(WEB)/dist/its.js
+UI_SOURCES := $(WEB)/package.json $(WEB)/package-lock.json $(wildcard $(WEB)/src/*.js)
+BROWSER := /usr/bin/chromium
 DEMO_OUT := out/demo
 PY_SOURCES := its_sim_node its_analysis_node tests benchmarks
 
@@ -33,9 +37,23 @@ $(MSGS_STAMP): $(DEPS_STAMP) $(MSGS_SOURCES)
 	@tools/build-its-msgs $(VENV)
 	@touch $@
 
-setup: $(MSGS_STAMP)
+# The interaction page: its JavaScript dependencies exactly as package-lock.json pins them (from
+# the npm registry at set-up, never a CDN at run time), bundled into one script.
+$(UI_BUNDLE): $(UI_SOURCES)
+	@echo "setup: fetching the interaction page's JavaScript dependencies and bundling it"
+	@cd $(WEB) && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build
+	@touch $@
 
-test: setup
+setup: $(MSGS_STAMP) $(UI_BUNDLE)
+
+# The browser the page's tests drive (Debian's chromium; Playwright's own download is not
+# reachable here).
+$(BROWSER):
+	@echo "setup: installing chromium for the interaction page's tests"
+	@apt-get install -y -qq chromium >/dev/null || \
+		(apt-get update -qq && apt-get install -y -qq chromium >/dev/null)
+
+test: setup $(BROWSER)
 	$(VENV)/bin/ruff check --quiet $(PY_SOURCES)
 	$(VENV)/bin/ruff format --check --quiet $(PY_SOURCES)
 	$(PY) -m pytest -q
@@ -44,7 +62,7 @@ demo: setup
 	$(VENV)/bin/its demo --out $(DEMO_OUT)
 
 # Performance measurements, pinned to one core; tables and plots go to docs/benchmarks/.
-bench: setup
+bench: setup $(BROWSER)
 	@$(PY) -m pip install -q -c constraints.txt -e '.[bench]'  # editable, like setup
 	cd benchmarks && taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py
 

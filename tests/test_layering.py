@@ -41,6 +41,7 @@ ALLOWED = {
         "its_analysis_node.view",
         "its_analysis_node.nodes",
     },
+    "its_analysis_node/ui": ROS_LAYER | {"foxglove", "its_analysis_node.ui"},
     "its_analysis_node/app": None,  # the top: anything of the project
 }
 
@@ -109,5 +110,8 @@ def test_only_the_recording_layer_imports_mcap_and_only_ros_layers_message_types
                 "its_sim_node/ros",
                 "its_sim_node/recording",
                 "its_analysis_node/nodes",
+                "its_analysis_node/ui",
                 "its_analysis_node/app",
             }, path
+        if "foxglove" in tops:
+            assert folder == "its_analysis_node/ui", path

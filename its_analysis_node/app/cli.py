@@ -15,6 +15,8 @@ from its_sim_node.errors import ITSError, UsageError
 from its_sim_node.ros import topics
 from its_sim_node.scene.options import add_run_arguments
 
+from ..ui.options import add_ui_arguments
+
 EPILOG = """\
 examples:
   its launch cylinder_drop                 run a shipped scene (real time, until Ctrl-C)
@@ -55,6 +57,14 @@ def _parser() -> argparse.ArgumentParser:
     add_run_arguments(p)
     p.add_argument("--record", metavar="FILE.mcap", help="record the session to an MCAP file")
     p.add_argument(
+        "--ui",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="start the interaction page's bridge and print its URL (default: when there is a "
+        "display and not --headless)",
+    )
+    add_ui_arguments(p, prefix="ui-")
+    p.add_argument(
         "--rerun",
         nargs="+",
         metavar="MODE",
@@ -68,6 +78,7 @@ def _parser() -> argparse.ArgumentParser:
         ("replay", "republish a recording with its timing"),
         ("analysis", "run the analysis node (histograms, cache) alone"),
         ("view", "show a session in Rerun (spawn, save an .rrd, or serve)"),
+        ("ui", "the interaction page: pull and pin the shell with the mouse, in a browser"),
     ):
         p = sub.add_parser(name, help=text, add_help=False)
         p.add_argument("args", nargs=argparse.REMAINDER)
@@ -201,6 +212,10 @@ def main(argv=None) -> int:
         from ..nodes.analysis import main as analysis_main
 
         return analysis_main(argv[1:])
+    if argv[:1] == ["ui"]:
+        from ..ui.bridge import main as ui_main
+
+        return ui_main(argv[1:])
     if argv[:1] == ["view"]:
         from ..nodes.viewer import main as view_main
 
@@ -228,7 +243,7 @@ def _launch_specs(args) -> list:
     scene = str(resolve_path(args.scene))
     rerun = getattr(args, "rerun", None)
     if rerun is None and not args.headless:
-        if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        if _display():
             rerun = ["spawn"]
         else:
             print(
@@ -265,8 +280,18 @@ def _launch_specs(args) -> list:
         view = [*module, "view", f"--{rerun[0]}", *rerun[1:]]
         specs.append(ProcessSpec("viewer", view))
         nodes.append("its_viewer")
+    ui = getattr(args, "ui", None)
+    if ui is None:
+        ui = _display() and not args.headless
+    if ui:
+        where = ["--host", args.ui_host, "--port", str(args.ui_port)]
+        specs.append(ProcessSpec("ui", [*module, "ui", *where, "--ws-port", str(args.ui_ws_port)]))
     specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes]))  # no frame before all listen
     return specs
+
+
+def _display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def cmd_launch(args) -> int:

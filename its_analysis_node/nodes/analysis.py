@@ -1,7 +1,10 @@
 """The analysis node `its_analysis`: force histograms and the frame cache, over ROS.
 
 Thin: an `AnalysisSession` (analysis/session.py) keeps the frames and decides what is shown;
-this node converts. It subscribes to the topology and every experiment's state and publishes,
+this node converts. It subscribes to the topology and, twice, to every experiment's state: once
+reliably, every frame into the cache; once best effort and one deep, the newest frame to show,
+so that a node that falls behind (a busy machine) shows the newest frame rather than working
+through old ones. It publishes,
 for the frame being viewed (the newest one while live, a cached one while navigating),
 `/its/experiments/<name>/view` (ExperimentState, reconstructed from the cache while
 navigating) and `/its/experiments/<name>/histogram` (ForceHistogram). Serves
@@ -14,6 +17,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty
 
 from its_msgs.msg import ExperimentState, ForceHistogram, MeshTopology
@@ -28,6 +32,12 @@ from ..analysis.session import AnalysisSession
 from . import conversions as convert
 
 PLAYBACK_PERIOD = 0.005  # [s] how often cached playback checks whether the next frame is due
+REPEAT_PERIOD = 0.5  # [s] how often a cached frame shown is published again (a viewer that
+# received a live frame still in flight after the navigation shows the cached one again soon)
+# the frame to show: the newest only, never a queue of old ones (and no wait for its reader)
+NEWEST = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
+)
 
 
 class AnalysisNode(Node):
@@ -47,7 +57,9 @@ class AnalysisNode(Node):
         self.capacity, self.max_bytes, self.source, self.clock = capacity, max_bytes, source, clock
         self.analysis: AnalysisSession | None = None
         self.topology: MeshTopology | None = None
-        self._state_subs = []
+        self._state_subs = []  # every frame, into the cache
+        self._display_subs = []  # the newest frame, to show
+        self._newest: dict[str, ExperimentState] = {}  # the last of each, shown again on live
         self._view_pubs: dict[str, object] = {}
         self._histogram_pubs: dict[str, object] = {}
         self._ready = None
@@ -55,6 +67,7 @@ class AnalysisNode(Node):
         self.create_service(SetHistogram, topics.HISTOGRAM_SET, self._srv_histogram)
         self.create_service(NavigateCache, topics.CACHE_NAVIGATE, self._srv_navigate)
         self.create_timer(PLAYBACK_PERIOD, self._play_tick)
+        self.create_timer(REPEAT_PERIOD, self._repeat_cached)
         self.create_timer(0.05, self._report_ready)
 
     @property
@@ -90,7 +103,8 @@ class AnalysisNode(Node):
 
             recorded = lambda kind, names: recorded_magnitudes(self.source, kind, names)
         self.analysis = AnalysisSession(cache, recorded=recorded)
-        for sub in self._state_subs:
+        self._newest = {}
+        for sub in [*self._state_subs, *self._display_subs]:
             self.destroy_subscription(sub)
         for pub in [*self._view_pubs.values(), *self._histogram_pubs.values()]:
             self.destroy_publisher(pub)
@@ -103,6 +117,10 @@ class AnalysisNode(Node):
         }
         self._state_subs = [
             self.create_subscription(ExperimentState, topics.state(e), self._on_state, LIVE)
+            for e in names
+        ]
+        self._display_subs = [
+            self.create_subscription(ExperimentState, topics.state(e), self._on_newest, NEWEST)
             for e in names
         ]
         self.get_logger().info(
@@ -121,25 +139,40 @@ class AnalysisNode(Node):
         ):
             self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
 
-    def _on_state(self, msg: ExperimentState):
+    def _belongs(self, msg: ExperimentState) -> bool:
+        """A state of the present scene (not one of a previous scene still in flight)."""
         analysis = self.analysis
-        if analysis is None or msg.experiment not in analysis.cache.experiments:
+        return (
+            analysis is not None
+            and msg.experiment in analysis.cache.experiments
+            and len(msg.positions) == 3 * analysis.cache.vertex_count
+        )
+
+    def _on_state(self, msg: ExperimentState):
+        if self._belongs(msg):
+            self.analysis.add(msg.experiment, convert.frame_input(msg))
+
+    def _on_newest(self, msg: ExperimentState):
+        if not self._belongs(msg):
             return
-        if len(msg.positions) != 3 * analysis.cache.vertex_count:
-            return  # a state of a previous scene still in flight
-        analysis.add(msg.experiment, convert.frame_input(msg))
-        if analysis.navigator.live:
-            self._view_pubs[msg.experiment].publish(msg)
-            vectors = convert.force_vectors(msg, analysis.policy.choice.force)
-            if vectors is not None:
-                self._publish_histogram(msg.experiment, msg.frame, msg.header.stamp, vectors)
+        self._newest[msg.experiment] = msg
+        if self.analysis.navigator.live:
+            self._show_live(msg)
+
+    def _show_live(self, msg: ExperimentState):
+        kind = self.analysis.policy.choice.force
+        self._view_pubs[msg.experiment].publish(convert.live_view(msg, kind))
+        vectors = convert.force_vectors(msg, kind)
+        if vectors is not None:
+            self._publish_histogram(msg.experiment, msg.frame, msg.header.stamp, vectors)
 
     # -- output -----------------------------------------------------------------------------
 
     def _show_cached(self):
         paused = not self.analysis.navigator.playing
+        kind = self.analysis.policy.choice.force
         for index, name, frame in self.analysis.shown():
-            msg = convert.view_message(name, index, frame, paused=paused)
+            msg = convert.view_message(name, index, frame, paused=paused, kind=kind)
             self._view_pubs[name].publish(msg)
             vectors = getattr(frame, self.analysis.policy.choice.force)
             if vectors is not None:
@@ -188,8 +221,12 @@ class AnalysisNode(Node):
             response.success = True
         except ITSError as error:
             response.success, response.message = False, str(error)
-        if analysis is not None and response.success and not analysis.navigator.live:
-            self._show_cached()
+        if analysis is not None and response.success:
+            if analysis.navigator.live:  # the newest frame at once, even while paused
+                for msg in list(self._newest.values()):
+                    self._show_live(msg)
+            else:
+                self._show_cached()
         response.live = analysis is None or analysis.navigator.live
         if analysis is not None and analysis.cache.count:
             cache = analysis.cache
@@ -198,6 +235,11 @@ class AnalysisNode(Node):
             response.percent = cache.percent_of(position)
             response.frame_count = cache.count
         return response
+
+    def _repeat_cached(self):
+        analysis = self.analysis
+        if analysis is not None and not analysis.navigator.live and not analysis.navigator.playing:
+            self._show_cached()
 
     def _play_tick(self):
         if self.analysis is not None and self.analysis.navigator.tick(self.clock()):

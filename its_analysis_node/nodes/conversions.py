@@ -46,8 +46,23 @@ def frame_input(msg: ExperimentState) -> Frame:
     )
 
 
-def view_message(name: str, index: int, f: Frame, *, paused: bool) -> ExperimentState:
-    """An ExperimentState for a cached frame, as the simulation would have sent it."""
+def live_view(state: ExperimentState, kind: str) -> ExperimentState:
+    """What a view carries of a received state: all but the velocities and the force kinds
+    the histograms do not show (a view is for drawing; at 10,000 vertices that is a third of
+    the bytes)."""
+    view = ExperimentState()
+    for field in ExperimentState.get_fields_and_field_types():
+        if field == "velocities" or (
+            field.endswith("_force") and field != messages.force_field(kind)
+        ):
+            continue
+        setattr(view, field, getattr(state, field))
+    return view
+
+
+def view_message(name: str, index: int, f: Frame, *, paused: bool, kind: str) -> ExperimentState:
+    """An ExperimentState for a cached frame as `live_view` would have made it from the
+    simulation's state: positions and the force of `kind` (the histograms' kind)."""
     msg = ExperimentState(
         experiment=name,
         experiment_index=index,
@@ -64,9 +79,8 @@ def view_message(name: str, index: int, f: Frame, *, paused: bool) -> Experiment
     msg.header.stamp = messages.stamp(f.sim_time)
     msg.header.frame_id = "world"
     msg.positions = messages.floats(f.positions)
-    if f.total is not None:
-        for kind in FORCE_KINDS:
-            setattr(msg, messages.force_field(kind), messages.floats(getattr(f, kind)))
+    if getattr(f, kind) is not None:
+        setattr(msg, messages.force_field(kind), messages.floats(getattr(f, kind)))
     pins = sorted(f.pins)
     msg.constrained_vertices = messages.uints(pins)
     msg.constrained_dof_masks = messages.uints([f.pins[v] for v in pins], "B")

@@ -19,6 +19,11 @@ from . import topics
 from .qos import STATES as LATCHED  # transient_local: the topology and the latest states
 
 NODE = "its_sim"
+# A service server answers a new client only once it has discovered the client's reply reader;
+# Fast DDS drops a reply it cannot deliver within 100 ms (ros2/rmw_fastrtps#842), which a busy
+# machine's discovery can exceed. So a client's first request waits until its endpoints are
+# this old [s]; later requests on the same client go at once.
+SETTLE = 0.3
 
 
 class ClientError(ITSError):
@@ -35,6 +40,7 @@ class Client:
         self.node = Node(name, context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._service_clients: dict[str, tuple[object, float]] = {}  # name -> (client, made at)
 
     def __enter__(self):
         return self
@@ -58,19 +64,23 @@ class Client:
     def call(self, service_type, name: str, request=None, *, check: bool = True):
         """Call a service and return its response; raises ClientError on no answer or, with
         check, on success == False."""
-        client = self.node.create_client(service_type, name)
-        try:
-            if not self.spin_until(client.service_is_ready):
-                raise ClientError(
-                    f"no node answers {name} within {self.timeout:g} s; start the "
-                    "simulation with `its launch SCENE` (same ROS_DOMAIN_ID)"
-                )
-            future = client.call_async(request or service_type.Request())
-            if not self.spin_until(future.done, timeout=max(self.timeout, 30.0)):
-                raise ClientError(f"{name} did not reply")
-            response = future.result()
-        finally:
-            self.node.destroy_client(client)
+        if name not in self._service_clients:
+            self._service_clients[name] = (
+                self.node.create_client(service_type, name),
+                time.monotonic(),
+            )
+        client, made = self._service_clients[name]
+        if not self.spin_until(client.service_is_ready):
+            raise ClientError(
+                f"no node answers {name} within {self.timeout:g} s; start the "
+                "simulation with `its launch SCENE` (same ROS_DOMAIN_ID)"
+            )
+        self.spin_until(lambda: time.monotonic() - made >= SETTLE, timeout=SETTLE)
+        future = client.call_async(request or service_type.Request())
+        if not self.spin_until(future.done, timeout=max(self.timeout, 30.0)):
+            client.remove_pending_request(future)
+            raise ClientError(f"{name} did not reply")
+        response = future.result()
         if check and hasattr(response, "success") and not response.success:
             raise ClientError(response.message)
         return response

@@ -78,5 +78,6 @@ def add_run_arguments(parser) -> None:
         "--duration",
         type=float,
         default=None,
-        help=f"{spec['duration'].described()} (default: the scene's)",
+        help=f"{spec['duration'].described()} (default: run until stopped; the scene's "
+        "duration is what make demo and scripted runs take)",
     )

@@ -97,12 +97,12 @@ class Session:
 
     @classmethod
     def of(cls, path, **options) -> "Session":
-        """A session of the scene file `path` with RunOptions fields as keywords (paused too)."""
+        """A session of the scene file `path` with RunOptions fields as keywords (paused too;
+        a duration of None: run until stopped, whatever the scene's scripted duration)."""
         paused = options.pop("paused", False)
-        spec = load_scene(path)
         if options.get("duration") is None:
-            options["duration"] = spec.duration
-        return cls(spec, RunOptions(scene=str(path), **options), paused=paused)
+            options["duration"] = 0.0
+        return cls(load_scene(path), RunOptions(scene=str(path), **options), paused=paused)
 
     # -- what the node reads ---------------------------------------------------------------
 
@@ -336,6 +336,9 @@ class Session:
             Interaction(kind, self.interaction_count, self.frame, self.time, **fields)
         )
         self.interaction_count += 1
+        if self.paused:
+            # the paused frame is published again, so that what changed shows at once (a pin)
+            self.changes.add("frame")
 
     def _forget(self) -> None:
         """After a reset or a load: no history, no reports."""

@@ -44,7 +44,10 @@ def _listen(client, topic, cls, count, timeout=15.0):
 def test_analysis_colours_every_vertex_of_a_live_run(probe, analysis):
     from its_msgs.srv import PinVertex
 
+    probe.call(Trigger, "/its/pause")  # pinned from the start, the sheet hangs from the corner
+    probe.call(Trigger, "/its/reset")
     probe.call(PinVertex, "/its/pin", PinVertex.Request(vertex=0, dof_mask=7, pin=True))
+    probe.call(Trigger, "/its/play")
     histograms = _listen(probe, "/its/experiments/shells/histogram", ForceHistogram, 5)
     h = histograms[-1]
     assert len(h.vertex_segments) == 36 and sum(h.counts) == 36
@@ -122,7 +125,10 @@ def test_cache_navigation_shows_past_frames_as_live_ones(probe, analysis):
     assert back.frame == last.frame - 1
     assert probe.spin_until(lambda: any(v.frame == back.frame for v in views))
     shown = next(v for v in views if v.frame == back.frame)
-    assert len(shown.total_force) == len(shown.positions) == 3 * 36
+    assert len(shown.positions) == 3 * 36
+    # a view carries the force of the histograms' kind, and no velocities
+    forces = [shown.membrane_force, shown.bending_force, shown.total_force]
+    assert sorted(len(f) for f in forces) == [0, 0, 3 * 36] and len(shown.velocities) == 0
     assert np.isfinite(np.frombuffer(shown.positions, np.float32)).all()
     probe.node.destroy_subscription(sub)
     out_of_range = probe.call(

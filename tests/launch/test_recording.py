@@ -306,7 +306,7 @@ def test_replay_pauses_and_seeks(tmp_path):
     from its_msgs.srv import Seek
 
     path = tmp_path / "seek.mcap"
-    _synthetic_recording(path, frames=300, experiments=("a",))
+    _synthetic_recording(path, frames=1000, experiments=("a",))  # 10 s: time to pause it
     replay = subprocess.Popen(
         [ITS, "replay", str(path), "--delay", "0.5"],
         stdout=subprocess.PIPE,

@@ -1,0 +1,29 @@
+"""Where the interaction page listens: the options of `its ui`, and of `its launch --ui` with
+the prefix `ui-` (written once for both)."""
+
+from __future__ import annotations
+
+DEFAULT_PORT = 8080  # the page's HTTP port
+DEFAULT_WS_PORT = 8765  # the Foxglove WebSocket port (Foxglove's own default)
+
+
+def add_ui_arguments(parser, *, prefix: str = "") -> None:
+    parser.add_argument(
+        f"--{prefix}host",
+        default="127.0.0.1",
+        help="address the page and its WebSocket listen on (default 127.0.0.1: this machine "
+        "only; 0.0.0.0: every network the machine is on, and anyone who reaches it can drive "
+        "the simulation)",
+    )
+    parser.add_argument(
+        f"--{prefix}port",
+        type=int,
+        default=DEFAULT_PORT,
+        help=f"the page's HTTP port (default {DEFAULT_PORT}; 0: any free one)",
+    )
+    parser.add_argument(
+        f"--{prefix}ws-port",
+        type=int,
+        default=DEFAULT_WS_PORT,
+        help=f"the Foxglove WebSocket port (default {DEFAULT_WS_PORT}; 0: any free one)",
+    )

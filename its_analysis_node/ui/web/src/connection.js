@@ -1,0 +1,148 @@
+// The page's side of the Foxglove WebSocket protocol: topics in, services and client-published
+// messages out. Messages are kept raw as they arrive (the newest per topic) and decoded only
+// when the page draws them, so a page that draws slower than frames arrive drops stale frames
+// instead of queueing them.
+
+import { FoxgloveClient } from "@foxglove/ws-protocol";
+import { parse } from "@foxglove/rosmsg";
+import { MessageReader } from "@foxglove/rosmsg2-serialization";
+
+// The Foxglove SDK's server speaks the ws-protocol under this name (the same protocol as
+// foxglove.websocket.v1, renamed); the client library accepts whichever the socket negotiated.
+const SUBPROTOCOL = "foxglove.sdk.v1";
+const encoder = new TextEncoder();
+const decoder = new TextDecoder();
+
+export class Connection {
+  constructor(url) {
+    this.url = url;
+    this.channels = new Map(); // topic -> channel
+    this.readers = new Map(); // topic -> MessageReader
+    this.handlers = new Map(); // topic -> callback(DataView, receivedAt)
+    this.subscriptions = new Map(); // subscription id -> topic
+    this.services = new Map(); // name -> service
+    this.pending = new Map(); // call id -> {resolve, reject}
+    this.clientChannels = new Map(); // topic -> client channel id
+    this.nextCall = 1;
+    this.open = false;
+    this.onOpen = () => {};
+    this.onClose = () => {};
+    this.onAdvertise = () => {};
+  }
+
+  connect() {
+    const ws = new WebSocket(this.url, [SUBPROTOCOL]);
+    const client = new FoxgloveClient({ ws });
+    this.client = client;
+    client.on("open", () => {
+      this.open = true;
+      this.onOpen();
+    });
+    client.on("close", () => {
+      this.open = false;
+      for (const { reject } of this.pending.values()) reject(new Error("connection closed"));
+      this.pending.clear();
+      this.onClose();
+    });
+    client.on("advertise", (channels) => {
+      for (const channel of channels) {
+        this.channels.set(channel.topic, channel);
+        if (this.handlers.has(channel.topic)) this.#subscribe(channel.topic);
+      }
+      this.onAdvertise(channels.map((c) => c.topic));
+    });
+    client.on("unadvertise", (ids) => {
+      for (const [topic, channel] of this.channels) {
+        if (ids.includes(channel.id)) {
+          this.channels.delete(topic);
+          this.readers.delete(topic);
+        }
+      }
+    });
+    client.on("advertiseServices", (services) => {
+      for (const service of services) this.services.set(service.name, service);
+    });
+    client.on("message", ({ subscriptionId, data }) => {
+      const topic = this.subscriptions.get(subscriptionId);
+      const handler = topic && this.handlers.get(topic);
+      if (handler) handler(data, performance.now());
+    });
+    client.on("serviceCallResponse", ({ callId, data }) => {
+      const call = this.pending.get(callId);
+      if (!call) return;
+      this.pending.delete(callId);
+      call.resolve(JSON.parse(decoder.decode(data)));
+    });
+    client.on("serviceCallFailure", ({ callId, message }) => {
+      const call = this.pending.get(callId);
+      if (!call) return;
+      this.pending.delete(callId);
+      call.reject(new Error(message));
+    });
+  }
+
+  /** Call `handler(raw DataView, received at [ms])` for every message on `topic`. */
+  listen(topic, handler) {
+    this.handlers.set(topic, handler);
+    if (this.channels.has(topic)) this.#subscribe(topic);
+  }
+
+  #subscribe(topic) {
+    for (const t of this.subscriptions.values()) if (t === topic) return;
+    const id = this.client.subscribe(this.channels.get(topic).id);
+    this.subscriptions.set(id, topic);
+  }
+
+  /** Subscribe to a topic again: the bridge sends its last message to a new subscription (what
+   * a page that missed the topology in a burst of frames does). */
+  resubscribe(topic) {
+    for (const [id, t] of this.subscriptions) {
+      if (t === topic) {
+        this.client.unsubscribe(id);
+        this.subscriptions.delete(id);
+      }
+    }
+    if (this.channels.has(topic)) this.#subscribe(topic);
+  }
+
+  /** The message decoded with its channel's ROS 2 definition. */
+  decode(topic, data) {
+    let reader = this.readers.get(topic);
+    if (!reader) {
+      const channel = this.channels.get(topic);
+      reader = new MessageReader(parse(channel.schema, { ros2: true }));
+      this.readers.set(topic, reader);
+    }
+    return reader.readMessage(data);
+  }
+
+  /** Call a service with a JSON request; resolves to the JSON response. */
+  call(name, request = {}) {
+    const service = this.services.get(name);
+    if (!service) return Promise.reject(new Error(`the bridge offers no service ${name}`));
+    const callId = this.nextCall++;
+    return new Promise((resolve, reject) => {
+      this.pending.set(callId, { resolve, reject });
+      this.client.sendServiceCallRequest({
+        serviceId: service.id,
+        callId,
+        encoding: "json",
+        data: encoder.encode(JSON.stringify(request)),
+      });
+    });
+  }
+
+  /** Publish a JSON message on a client channel (advertised on first use). */
+  publish(topic, schemaName, message) {
+    this.publishText(topic, schemaName, JSON.stringify(message));
+  }
+
+  publishText(topic, schemaName, text) {
+    let id = this.clientChannels.get(topic);
+    if (id === undefined) {
+      id = this.client.advertise({ topic, encoding: "json", schemaName });
+      this.clientChannels.set(topic, id);
+    }
+    this.client.sendMessage(id, encoder.encode(text));
+  }
+}
