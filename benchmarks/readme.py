@@ -76,14 +76,18 @@ def publish(page: str, sections: list[str]) -> None:
 
 
 def render(store: dict, page: str) -> str:
-    """The README block of a page: each section's headlines under the machine and date they
-    were measured on."""
-    out = []
+    """The README block of a page: each section's headlines, under the machine, date and
+    commit they were measured on (once for the sections of one run)."""
+    out, last = [], None
     for section, entry in store.get(page, {}).items():
-        out.append(
-            f"*{section}* (make bench on {entry['date']}, {entry['machine']}, "
-            f"commit {entry['commit']}):"
-        )
+        source = (entry["date"], entry["machine"], entry["commit"])
+        if source != last:
+            out += [
+                f"Measured by `make bench` on {source[0]}, {source[1]}, commit {source[2]}:",
+                "",
+            ]
+            last = source
+        out.append(f"**{section}**")
         out.append("")
         out += entry["lines"]
         out.append("")
@@ -109,3 +113,13 @@ def replace_block(text: str, page: str, inner: str) -> str:
     head, _, rest = text.partition(start)
     _, _, tail = rest.partition(end)
     return f"{head}{start}\n{inner}\n{end}{tail}"
+
+
+if (
+    __name__ == "__main__"
+):  # the README's blocks again from the stored figures (after a layout change)
+    stored = json.loads(STORE.read_text()) if STORE.exists() else {}
+    text = README.read_text()
+    for name in stored:
+        text = replace_block(text, name, render(stored, name))
+    README.write_text(text)
