@@ -21,23 +21,35 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 WORK = ROOT / "build" / "bench"
 
 
-def scene_file(n: int, cg_tolerance: float = Settings.cg_tolerance) -> pathlib.Path:
-    """The benchmark sheet as a scene file (the same scene as scenes.swinging_sheet)."""
+def scene_file(
+    n: int,
+    cg_tolerance: float = Settings.cg_tolerance,
+    *,
+    time_step: float = 0.001,
+    experiments: int = 1,
+) -> pathlib.Path:
+    """The benchmark sheet as a scene file (the same scene as scenes.swinging_sheet); several
+    experiments are the same sheet side by side (named sheet, sheet1, ...)."""
     WORK.mkdir(parents=True, exist_ok=True)
-    path = WORK / f"sheet{n}.yaml"
+    path = WORK / f"sheet{n}-{experiments}-{time_step:g}.yaml"
+    entries = "\n".join(
+        f"""  - {{name: sheet{k or ""}, membrane_stiffness: {MEMBRANE_STIFFNESS},
+      membrane_damping: 0.0, bending_stiffness: {PLATE_BENDING / 6.0}, bending_damping: 0.0,
+      bending_model: discrete_shells}}"""
+        for k in range(experiments)
+    )
     path.write_text(
         f"""name: bench_sheet_{n}
 description: the performance benchmark's sheet, {n} x {n}
 mesh: {{generator: sheet, width: 1.0, height: 1.0, columns: {n}, rows: {n}}}
-globals: {{gravity: [0.0, 0.0, -9.81], time_step: 0.001, total_mass: 1.0, integrator: implicit,
-  adaptive: false, cg_tolerance: {cg_tolerance}}}
+globals: {{gravity: [0.0, 0.0, -9.81], time_step: {time_step}, total_mass: 1.0,
+  integrator: implicit, adaptive: false, cg_tolerance: {cg_tolerance}}}
 experiments:
-  - {{name: sheet, membrane_stiffness: {MEMBRANE_STIFFNESS}, membrane_damping: 0.0,
-      bending_stiffness: {PLATE_BENDING / 6.0}, bending_damping: 0.0,
-      bending_model: discrete_shells}}
+{entries}
 pins:
   - {{vertex: 0}}
   - {{vertex: {n - 1}}}
+display: {{spacing: [1.3, 0.0, 0.0]}}
 """
     )
     return path

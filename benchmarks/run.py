@@ -29,6 +29,7 @@ import end_to_end
 import peers
 import publish_cost
 import readme
+import ui_latency
 from its_analysis_node.analysis.cache import FrameCache
 from scenes import swinging_sheet
 
@@ -198,9 +199,13 @@ def main() -> int:
     _plot(rows)
     lines += ["![step time against vertex count](scaling.png)", ""]
     lines += _node_and_wire(rows[-1][1])
+    lines += ui_latency.section(progress, readme.headline)
     lines += peers.report(progress)
     (OUT / "README.md").write_text("\n".join(lines))
-    readme.publish("performance", ["scaling", "features", "experiments", "end to end", "peers"])
+    readme.publish(
+        "performance",
+        ["scaling", "features", "experiments", "end to end", "interaction page", "peers"],
+    )
     print("\n".join(lines))
     return 0
 

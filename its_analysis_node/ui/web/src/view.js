@@ -217,7 +217,8 @@ export class View {
       antialias: !this.software,
       preserveDrawingBuffer: true,
     });
-    this.renderer.setPixelRatio(this.software ? 1 : window.devicePixelRatio);
+    // and half the resolution: a quarter of the pixels to shade on the CPU
+    this.renderer.setPixelRatio(this.software ? 0.5 : window.devicePixelRatio);
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(0xf4f4f2);
     this.camera = new THREE.PerspectiveCamera(40, 1, 0.01, 1000);

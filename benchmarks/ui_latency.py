@@ -1,0 +1,164 @@
+"""The interaction page's latency and frame rate, in a real browser against `its launch --ui`.
+
+The benchmark sheet with four experiments, dt = 1/60 s in real time, all processes on both
+cores as a user runs them, and headless Debian chromium (software rendering: this machine has
+no GPU) driven by Playwright. A vertex of the second experiment is grabbed and the pointer
+moved 40 times at 30 Hz; the latency of a move is the time from the page sending its drag
+target to the page receiving the first view that carries it (simulation, analysis node and
+bridge in between). The page's frame rate is the frames it drew with new data per second; the
+simulation's is the frames it advanced per second of wall time, as the page saw them.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import re
+import signal
+import statistics
+import subprocess
+import sys
+import threading
+import time
+
+from end_to_end import scene_file
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CHROMIUM = "/usr/bin/chromium"
+BROWSER_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+STEP = 1.0 / 60.0
+MOVES = 40
+
+
+def _launch(scene: pathlib.Path):
+    its = pathlib.Path(sys.executable).with_name("its")
+    every_core = f"0-{(os.cpu_count() or 1) - 1}"  # make bench pins itself to one core
+    process = subprocess.Popen(
+        ["taskset", "-c", every_core, str(its), "launch", str(scene), "--headless", "--ui"]
+        + ["--ui-port", "0", "--ui-ws-port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(process.stdout), daemon=True).start()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        for line in list(lines):
+            match = re.search(r"its ui: open (\S+)", line)
+            if match:
+                return process, match.group(1)
+        if process.poll() is not None:
+            break
+        time.sleep(0.1)
+    process.kill()
+    raise RuntimeError("its launch --ui printed no page URL:\n" + "".join(lines[-40:]))
+
+
+def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None) -> dict:
+    """Latencies [ms], the page's and the simulation's frame rates [1/s] at n x n."""
+    from playwright.sync_api import sync_playwright
+
+    process, url = _launch(scene_file(n, time_step=STEP, experiments=experiments))
+    try:
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+            page = browser.new_page(viewport={"width": 1600, "height": 900})
+            page.goto(url)
+            page.wait_for_function("window.its && window.its.ready", timeout=120_000)
+            time.sleep(2.0)  # past the start
+            probe = (
+                "({drawn: its.renderedFrames, frame: its.shownFrame(its.experiments()[0]), "
+                "t: performance.now()})"
+            )
+            before = page.evaluate(probe)
+            time.sleep(4.0)
+            after = page.evaluate(probe)
+            seconds = (after["t"] - before["t"]) / 1e3
+            name = page.evaluate("its.experiments()[1]")
+            corner = n * n - 1  # the free far corner
+            grabbed = False
+            for _ in range(20):
+                p = page.evaluate(f"its.vertexScreen('{name}', {corner})")
+                page.mouse.move(p["x"], p["y"])
+                page.mouse.down()
+                deadline = time.monotonic() + 3.0
+                while time.monotonic() < deadline and not grabbed:
+                    grabbed = f"dragging vertex {corner} " in page.evaluate("its.message()")
+                    time.sleep(0.02)
+                if grabbed:
+                    break
+                page.mouse.up()
+            if not grabbed:
+                raise RuntimeError(
+                    f"could not grab vertex {corner}: {page.evaluate('its.message()')}"
+                )
+            for k in range(1, MOVES + 1):
+                page.mouse.move(p["x"] + 2 * k, p["y"] - 4 * k)
+                time.sleep(1 / 30)
+            time.sleep(1.0)
+            latency = page.evaluate("its.latency.slice()")
+            if screenshot is not None:
+                screenshot.parent.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=str(screenshot))
+            page.mouse.up()
+            browser.close()
+    finally:
+        os.killpg(process.pid, signal.SIGINT)
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+    if not latency:
+        raise RuntimeError("no drag target came back in a frame")
+    latency.sort()
+    return {
+        "moves": len(latency),
+        "median": statistics.median(latency),
+        "p90": latency[int(0.9 * (len(latency) - 1))],
+        "page_fps": (after["drawn"] - before["drawn"]) / seconds,
+        "sim_fps": (after["frame"] - before["frame"]) / seconds,
+    }
+
+
+def section(progress, headline) -> list[str]:
+    """The benchmark page's section (and its headlines through `headline(section, text)`)."""
+    lines = [
+        "## The interaction page",
+        "",
+        __doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
+        "",
+        "| N x N | experiments | simulation [frames/s, 60 is real time] | page [frames/s] | "
+        "moves | latency median [ms] | latency 90th percentile [ms] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for n in (21, 41, 101):
+        progress(f"bench: the interaction page at {n} x {n}")
+        shot = ROOT / "docs" / "images" / "ui.png" if n == 41 else None
+        r = measure(n, screenshot=shot)
+        lines.append(
+            f"| {n} x {n} | 4 | {r['sim_fps']:.1f} | {r['page_fps']:.1f} | {r['moves']} | "
+            f"{r['median']:.0f} | {r['p90']:.0f} |"
+        )
+        headline(
+            "interaction page",
+            f"- {n} x {n}, four experiments, dt = 1/60 s: the simulation at {r['sim_fps']:.0f} "
+            f"frames/s (60: real time), the page drawing {r['page_fps']:.0f}; pointer to frame "
+            f"{r['median']:.0f} ms median, {r['p90']:.0f} ms at the 90th percentile",
+        )
+    return lines + ["", "![the interaction page, 41 x 41](../images/ui.png)", ""]
+
+
+if __name__ == "__main__":
+    for size in [int(a) for a in sys.argv[1:]] or [41]:
+        print(size, measure(size))
