@@ -22,6 +22,7 @@ def swinging_sheet(
     bending: bool = True,
     cg_tolerance: float = Settings.cg_tolerance,
     experiments: int = 1,
+    preconditioner: str = Settings.preconditioner,
 ) -> Simulation:
     """A 1 m x 1 m sheet, n x n vertices, horizontal at rest, corners 0 and n-1 pinned, 1 kg,
     g = 9.81 m/s^2 along -z, no damping."""
@@ -39,6 +40,7 @@ def swinging_sheet(
         integrator=integrator,
         adaptive=adaptive,
         cg_tolerance=cg_tolerance,
+        preconditioner=preconditioner,
         min_time_step=min(1e-6, time_step),
     )
     sim = Simulation(

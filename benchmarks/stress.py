@@ -108,10 +108,12 @@ def _settings(case: Case, **changes) -> Settings:
 def build(case: Case) -> tuple[Simulation, list]:
     """The scene of a case and its timed events [(time, callable(sim))]."""
     setup = dict(case.setup)
-    group = case.group
+    group = setup.get("like", case.group)  # the multigrid group repeats others' scenes
     events = []
     clamp = setup.get("clamp", True)
-    settings = _settings(case, clamp_compression=clamp)
+    settings = _settings(
+        case, clamp_compression=clamp, preconditioner=setup.get("preconditioner", "auto")
+    )
     material = _material(case.stiffness)
     colliders = ()
     mesh = generators.sheet(1.0, 1.0, columns=GRID)
@@ -314,4 +316,19 @@ def matrix() -> list[Case]:
                 setup=(("change", "to implicit"),),
             )
         )
-    return cases
+    return cases + _multigrid_cases(cases)
+
+
+def _multigrid_cases(cases: list[Case]) -> list[Case]:
+    """The implicit swing, compression and drop cases again with the multigrid preconditioner
+    (on a sheet this small "auto" takes block Jacobi)."""
+    out = []
+    for case in cases:
+        setup = dict(case.setup)
+        chosen = case.group in ("swing", "compression") or (
+            case.group == "drop" and setup["speed"] in (1.0, 4.0)
+        )
+        if case.integrator == "implicit" and chosen:
+            setup.update(like=case.group, preconditioner="multigrid")
+            out.append(dataclasses.replace(case, group="multigrid", setup=tuple(setup.items())))
+    return out

@@ -205,6 +205,19 @@ def modified_pcg(
     return CgResult(x, iterations, float(r_norm / reference), bool(r_norm <= threshold), indefinite)
 
 
+def dense_constrained_solve(A, b, S, z):
+    """x with S(A x - b) = 0 and (I - S) x = (I - S) z, from a basis of the free space."""
+    n = len(b)
+    full = np.eye(n)
+    for k, P in zip(S.index, S.projector):
+        full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = P
+    w, U = np.linalg.eigh(full)
+    Q = U[:, w > 0.5]
+    zr = z - full @ z
+    y = np.linalg.solve(Q.T @ A @ Q, Q.T @ (b - A @ zr))
+    return Q @ y + zr
+
+
 def _filter_in_place(S: ConstraintFilter, v: np.ndarray) -> np.ndarray:
     if S.count:
         w = v.reshape(-1, 3)

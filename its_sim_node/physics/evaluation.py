@@ -4,8 +4,9 @@ An `Evaluation` runs the compiled element kernels once (kernels.py: every spring
 evaluated and summed onto its vertices in one pass) and keeps what the implicit step needs:
 the total force, and with the Jacobian each element's direction and coefficients, from which
 A = M - h df/dv - h^2 df/dx is applied without ever being assembled (`elements`,
-kernels.element_product). `system` assembles A as block values for those who need the matrix
-itself: the static solver, the reference ODE's Jacobian and the tests.
+kernels.element_product). `matrix` assembles A as block values for those who need the matrix
+itself: the multigrid preconditioner, the static solver, the reference ODE's Jacobian and the
+tests.
 """
 
 from __future__ import annotations
@@ -210,10 +211,14 @@ class Evaluation:
         return (h * (self.force.reshape(-1) + h * kv)).reshape(-1)
 
     def system(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """The block values of A (see `matrix`) and b = h (f0 + h df/dx v0)."""
+        return self.matrix(h), self.rhs(h, self.elements())
+
+    def matrix(self, h: float) -> np.ndarray:
         """The block values of A = M - h df/dv - h^2 df/dx in the model's pattern (a fresh
-        (blocks * 9,) array) and b = h (f0 + h df/dx v0), assembled by the compiled kernels: for
-        the static solver, the reference ODE's Jacobian and the tests (a step never assembles
-        A)."""
+        (blocks * 9,) array), assembled by the compiled kernels: for the multigrid
+        preconditioner, the static solver, the reference ODE's Jacobian and the tests (the
+        block Jacobi step never assembles A)."""
         s = self.scatter
         values = np.zeros(self.model.pattern.block_count * 9)
         kernels.add_diagonal(values, self.model.pattern.diagonal, self.masses)
@@ -225,4 +230,4 @@ class Evaluation:
         if self.drag_vertex >= 0:
             d = self.model.pattern.diagonal[self.drag_vertex] * 9
             values[d + np.array([0, 4, 8])] += h * h * self.drag_stiffness
-        return values, self.rhs(h, self.elements())
+        return values

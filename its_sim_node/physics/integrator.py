@@ -13,10 +13,10 @@ import functools
 import numpy as np
 
 from . import contacts as contact
-from . import kernels
+from . import kernels, multigrid
 from .evaluation import Evaluation, helpers
 from .model import Material, Model, Settings
-from .solver import CgResult, ConstraintFilter, preconditioner, solve
+from .solver import CgResult, ConstraintFilter, solve
 from .state import (
     Control,
     Environment,
@@ -31,6 +31,11 @@ AXES = np.eye(3)
 # Explicit frames report divergence once the energy exceeds its reference by this many times the
 # scene's energy scale (see advance)
 ENERGY_GROWTH_LIMIT = 1.0
+# With preconditioner "auto", multigrid from this many vertices and this stiffness ratio on
+# (the median over vertices of h^2 k / m, k the springs' stiffness at a vertex), block Jacobi
+# below: where each is the faster on the benchmark sheet (docs/physics.md)
+MULTIGRID_MIN_VERTICES = 2000
+MULTIGRID_MIN_RATIO = 1500.0
 
 
 def constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
@@ -69,24 +74,48 @@ def _solve_step(
     b = evaluation.rhs(h, elements)
     if timer:
         timer.mark("rhs")
-    inverse_blocks = preconditioner(elements, h)
-    if timer:
-        timer.mark("preconditioner")
-    result = solve(
-        elements,
-        h,
-        b,
-        constraints,
-        prescribed,
-        guess,
-        tolerance=settings.cg_tolerance,
-        max_iterations=settings.cg_max_iterations,
-        inverse_blocks=inverse_blocks,
-    )
+    blocks = np.empty((evaluation.model.vertex_count, 3, 3))
+    kernels.element_blocks(elements, h, blocks)
+    options = dict(tolerance=settings.cg_tolerance, max_iterations=settings.cg_max_iterations)
+    result = None
+    if uses_multigrid(settings, blocks, evaluation.masses):
+        try:
+            grid = multigrid.Multigrid(evaluation.model.pattern, evaluation.matrix(h), constraints)
+            if timer:
+                timer.mark("preconditioner")
+            result = multigrid.solve(
+                elements, h, b, constraints, prescribed, guess, grid, **options
+            )
+        except multigrid.NotPositiveDefinite:
+            pass  # block Jacobi's CG finds and reports the indefinite direction, if any
+    if result is None:
+        kernels.invert_blocks(blocks)
+        if timer:
+            timer.mark("preconditioner")
+        result = solve(
+            elements, h, b, constraints, prescribed, guess, inverse_blocks=blocks, **options
+        )
     if timer:
         timer.mark("cg")
         timer.cg_iterations += result.iteration_count
     return result
+
+
+def uses_multigrid(settings: Settings, blocks: np.ndarray, masses: np.ndarray) -> bool:
+    """Whether a step's solve is preconditioned by multigrid: as settings.preconditioner says,
+    and for "auto" where the system is large and stiff (see MULTIGRID_MIN_VERTICES). Decided
+    from the step's own inputs alone, so a re-simulation decides the same."""
+    if settings.preconditioner != "auto":
+        return settings.preconditioner == "multigrid"
+    if len(masses) < MULTIGRID_MIN_VERTICES:
+        return False
+    return stiffness_ratio(blocks, masses) >= MULTIGRID_MIN_RATIO
+
+
+def stiffness_ratio(blocks: np.ndarray, masses: np.ndarray) -> float:
+    """The median over vertices of (trace of A's diagonal block / 3 m) - 1: about h^2 k / m."""
+    trace = blocks[:, 0, 0] + blocks[:, 1, 1] + blocks[:, 2, 2]
+    return float(np.median(trace / (3.0 * masses))) - 1.0
 
 
 def force_breakdown(

@@ -20,6 +20,7 @@ from .solver import BlockPattern
 
 BENDING_MODELS = ("spring", "discrete_shells")
 INTEGRATORS = ("implicit", "explicit")
+PRECONDITIONERS = ("auto", "block_jacobi", "multigrid")
 STIFFNESS_LIMIT = 1e11  # [N/m] beyond it float64 rounding of a stretch outweighs any load
 DAMPING_LIMIT = 1e6  # [N s/m]
 
@@ -128,6 +129,12 @@ class Settings:
     )
     cg_max_iterations: int = parameter(
         500, "CG iteration limit per solve", minimum=1, maximum=100_000
+    )
+    preconditioner: str = parameter(
+        "auto",
+        "CG's preconditioner: block_jacobi, multigrid (aggregation, for large stiff systems) "
+        "or auto (multigrid where it is the faster, see docs/physics.md)",
+        choices=PRECONDITIONERS,
     )
     clamp_compression: bool = parameter(
         True, "clamp spring Jacobians under compression (keeps A positive definite)"

@@ -10,6 +10,7 @@ from its_sim_node.physics.integrator import constraint_filter, elastic_energy
 from its_sim_node.physics.model import Model
 from its_sim_node.physics.solver import ConstraintFilter, solve
 from oracles import (
+    dense_constrained_solve,
     diagonal_scatter,
     discrete_shell_energy,
     discrete_shell_terms,
@@ -76,19 +77,6 @@ def _mixed_constraints():
     return control, constraint_filter(control, contacts)
 
 
-def _dense_constrained_solve(A, b, S, z):
-    """x with S(A x - b) = 0 and (I - S) x = (I - S) z, from a basis of the free space."""
-    n = len(b)
-    full = np.eye(n)
-    for k, P in zip(S.index, S.projector):
-        full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = P
-    w, U = np.linalg.eigh(full)
-    Q = U[:, w > 0.5]
-    zr = z - full @ z
-    y = np.linalg.solve(Q.T @ A @ Q, Q.T @ (b - A @ zr))
-    return Q @ y + zr
-
-
 def _diagonal_blocks(A):
     """The 3 x 3 diagonal blocks (n, 3, 3) of a dense 3n x 3n matrix."""
     return np.array([A[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(len(A) // 3)])
@@ -111,7 +99,7 @@ def test_modified_cg_equals_dense_constrained_solve(crushed, prescribed):
         max_iterations=1000,
     )
     assert result.converged
-    expected = _dense_constrained_solve(A, b, S, z)
+    expected = dense_constrained_solve(A, b, S, z)
     np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
     np.testing.assert_allclose(S.removed(result.x), S.removed(z), atol=1e-14)
 
@@ -146,7 +134,7 @@ def test_compiled_pcg_equals_the_dense_constrained_solve(crushed, prescribed):
     guess = rng.normal(size=(len(x), 3))
     result = solve(evaluation.elements(), h, b, S, z, guess, tolerance=1e-12, max_iterations=1000)
     assert result.converged and result.residual_norm <= 1e-12
-    expected = _dense_constrained_solve(A, b, S, z)
+    expected = dense_constrained_solve(A, b, S, z)
     np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
 
 

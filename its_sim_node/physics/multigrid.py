@@ -1,0 +1,390 @@
+"""Aggregation multigrid for the implicit system: a CG preconditioner whose iteration count
+grows little with the mesh and the time step, where block Jacobi's grows with both.
+
+Why: A = M - h df/dv - h^2 df/dx couples stiff membrane springs (h^2 k / m reaches 4e4 on the
+benchmark sheet at 101 x 101 and dt = 1/60 s) with soft bending. Block Jacobi leaves the smooth,
+long-wavelength displacement fields with eigenvalues near zero, and CG needs about as many
+iterations as the shorter of sqrt(h^2 k / m) and the mesh's width in edges to resolve them. A
+coarse space that holds smooth fields removes them.
+
+The preconditioner is built from A assembled (the membrane alone, with bending's couplings
+left out, takes twice the iterations on the hanging sheet: its smooth out-of-plane fields are
+held by bending and tension). The hierarchy is built once per mesh: vertices are grouped into
+aggregates of neighbours on the graph of A's pattern (each vertex whose neighbours are all
+free takes them, the rest join the aggregate most of their neighbours are in), and again on
+the coarse graph, down to COARSEST vertices. Each level's prolongation is piecewise constant
+(a vertex takes its aggregate's displacement), so a step's coarse matrices are sums of the
+fine 3 x 3 blocks into precomputed slots: re-valued every step in one pass, never rebuilt.
+
+One application is a symmetric V-cycle: SWEEPS forward block Gauss-Seidel sweeps, the coarse
+correction times OVER_CORRECTION (piecewise constant prolongation underestimates smooth
+fields' energy; the factor is the classic remedy, and below 2 keeps the cycle symmetric
+positive definite), as many backward sweeps, and a dense Cholesky solve on the coarsest
+level. See docs/physics.md, "The multigrid preconditioner", for what was measured and tried.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numba
+import numpy as np
+import scipy.linalg
+
+from . import kernels
+from .solver import BlockPattern, CgResult, ConstraintFilter
+
+COARSEST = 64  # [vertices] a level this small is solved directly
+SWEEPS = 2  # block Gauss-Seidel sweeps before and after the coarse correction
+OVER_CORRECTION = 1.5  # factor on the coarse correction
+_OPTIONS = dict(nopython=True, cache=True, nogil=True, fastmath=False)  # IEEE, deterministic
+
+
+class NotPositiveDefinite(ArithmeticError):
+    """The V-cycle of this system is not positive definite (its coarsest matrix has no
+    Cholesky factor, or it met r . B r <= 0): A itself is indefinite (an unclamped compressed
+    spring) or nearly so. The caller solves with block Jacobi, whose CG reports indefinite
+    curvature where A has it."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Level:
+    """One level below the finest: `aggregate` (n_fine,) maps each fine vertex to its coarse
+    vertex; `pattern` is the coarse block pattern; `slot` (fine blocks,) the coarse block each
+    fine block is summed into."""
+
+    aggregate: np.ndarray
+    pattern: BlockPattern
+    slot: np.ndarray
+
+
+@functools.lru_cache(maxsize=8)
+def hierarchy(pattern: BlockPattern, coarsest: int = COARSEST) -> tuple[Level, ...]:
+    """The aggregation levels below a mesh's block pattern down to `coarsest` vertices or
+    fewer, built once per pattern."""
+    levels = []
+    fine = pattern
+    while fine.vertex_count > coarsest:
+        aggregate, count = _aggregate(fine.indptr, fine.indices)
+        if count >= fine.vertex_count:  # nothing coarsens any more
+            break
+        rows = np.repeat(np.arange(fine.vertex_count), np.diff(fine.indptr))
+        pairs = np.stack([aggregate[rows], aggregate[fine.indices]], 1)
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+        coarse = BlockPattern(count, pairs)
+        slot = coarse.slots(aggregate[rows], aggregate[fine.indices])
+        levels.append(Level(aggregate, coarse, np.ascontiguousarray(slot)))
+        fine = coarse
+    return tuple(levels)
+
+
+@numba.jit(**_OPTIONS)
+def _aggregate(indptr, indices):
+    """Greedy aggregation: a vertex whose neighbours are all free takes them into a new
+    aggregate; then each remaining vertex joins the aggregate most of its neighbours are in;
+    the last ones left form their own. Returns (aggregate of each vertex, count)."""
+    n = indptr.shape[0] - 1
+    aggregate = np.full(n, -1, np.int64)
+    count = 0
+    for i in range(n):
+        if aggregate[i] >= 0:
+            continue
+        free = True
+        for k in range(indptr[i], indptr[i + 1]):
+            if aggregate[indices[k]] >= 0:
+                free = False
+                break
+        if not free:
+            continue
+        for k in range(indptr[i], indptr[i + 1]):
+            aggregate[indices[k]] = count
+        aggregate[i] = count
+        count += 1
+    first = aggregate.copy()
+    for i in range(n):
+        if first[i] >= 0:
+            continue
+        best, votes = -1, 0
+        for k in range(indptr[i], indptr[i + 1]):
+            a = first[indices[k]]
+            if a < 0:
+                continue
+            tally = 0
+            for m in range(indptr[i], indptr[i + 1]):
+                if first[indices[m]] == a:
+                    tally += 1
+            if tally > votes:
+                best, votes = a, tally
+        aggregate[i] = best
+    for i in range(n):
+        if aggregate[i] < 0:
+            aggregate[i] = count
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if aggregate[j] < 0:
+                    aggregate[j] = count
+            count += 1
+    return aggregate, count
+
+
+# -- the per-step work --------------------------------------------------------------------------
+
+
+@numba.jit(**_OPTIONS)
+def filter_blocks(indptr, indices, data, constrained, projector):
+    """The filtered system in place: S A S + (I - S), with S the constraint filter (projector
+    of constrained vertex i at constrained[i] >= 0, else -1): constrained directions decouple
+    and become identity rows, so the system is positive definite on the free directions and
+    leaves the removed ones alone."""
+    n = indptr.shape[0] - 1
+    tmp = np.empty((3, 3))
+    for i in range(n):
+        ci = constrained[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            cj = constrained[j]
+            if ci < 0 and cj < 0:
+                continue
+            base = 9 * k
+            for r in range(3):
+                for c in range(3):
+                    tmp[r, c] = data[base + 3 * r + c]
+            if ci >= 0:  # rows: P_i B
+                for c in range(3):
+                    a0, a1, a2 = tmp[0, c], tmp[1, c], tmp[2, c]
+                    for r in range(3):
+                        p = projector[ci]
+                        tmp[r, c] = p[r, 0] * a0 + p[r, 1] * a1 + p[r, 2] * a2
+            if cj >= 0:  # columns: B P_j
+                for r in range(3):
+                    a0, a1, a2 = tmp[r, 0], tmp[r, 1], tmp[r, 2]
+                    for c in range(3):
+                        p = projector[cj]
+                        tmp[r, c] = a0 * p[0, c] + a1 * p[1, c] + a2 * p[2, c]
+            if i == j:  # + (I - P_i) on the diagonal
+                p = projector[ci]
+                for r in range(3):
+                    for c in range(3):
+                        tmp[r, c] += (1.0 if r == c else 0.0) - p[r, c]
+            for r in range(3):
+                for c in range(3):
+                    data[base + 3 * r + c] = tmp[r, c]
+
+
+@numba.jit(**_OPTIONS)
+def galerkin(fine, slot, coarse):
+    """coarse = P^T A P for a piecewise constant P: each fine block added into its slot."""
+    coarse[:] = 0.0
+    for k in range(slot.shape[0]):
+        base, target = 9 * k, 9 * slot[k]
+        for m in range(9):
+            coarse[target + m] += fine[base + m]
+
+
+@numba.jit(**_OPTIONS)
+def get_diagonal(data, diagonal, out):
+    """out (n, 3, 3) = the diagonal blocks."""
+    for i in range(diagonal.shape[0]):
+        base = 9 * diagonal[i]
+        for r in range(3):
+            for c in range(3):
+                out[i, r, c] = data[base + 3 * r + c]
+
+
+@numba.jit(**_OPTIONS)
+def bsr_matvec(indptr, indices, data, x, out):
+    """out = A x for 3 x 3 blocks."""
+    n = indptr.shape[0] - 1
+    for i in range(n):
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = 3 * indices[k]
+            b = 9 * k
+            x0, x1, x2 = x[j], x[j + 1], x[j + 2]
+            a0 += data[b] * x0 + data[b + 1] * x1 + data[b + 2] * x2
+            a1 += data[b + 3] * x0 + data[b + 4] * x1 + data[b + 5] * x2
+            a2 += data[b + 6] * x0 + data[b + 7] * x1 + data[b + 8] * x2
+        out[3 * i] = a0
+        out[3 * i + 1] = a1
+        out[3 * i + 2] = a2
+
+
+@numba.jit(**_OPTIONS)
+def gauss_seidel(indptr, indices, data, inverse, b, x, forward):
+    """One block Gauss-Seidel sweep on A x = b, in place, forward or backward."""
+    n = indptr.shape[0] - 1
+    for step in range(n):
+        i = step if forward else n - 1 - step
+        r0, r1, r2 = b[3 * i], b[3 * i + 1], b[3 * i + 2]
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if j == i:
+                continue
+            base = 9 * k
+            x0, x1, x2 = x[3 * j], x[3 * j + 1], x[3 * j + 2]
+            r0 -= data[base] * x0 + data[base + 1] * x1 + data[base + 2] * x2
+            r1 -= data[base + 3] * x0 + data[base + 4] * x1 + data[base + 5] * x2
+            r2 -= data[base + 6] * x0 + data[base + 7] * x1 + data[base + 8] * x2
+        m = inverse[i]
+        x[3 * i] = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
+        x[3 * i + 1] = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
+        x[3 * i + 2] = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
+
+
+@numba.jit(**_OPTIONS)
+def restrict(aggregate, fine, coarse):
+    """coarse = P^T fine: each fine vertex's three values added to its aggregate's."""
+    coarse[:] = 0.0
+    for i in range(aggregate.shape[0]):
+        a = aggregate[i]
+        coarse[3 * a] += fine[3 * i]
+        coarse[3 * a + 1] += fine[3 * i + 1]
+        coarse[3 * a + 2] += fine[3 * i + 2]
+
+
+@numba.jit(**_OPTIONS)
+def prolong_add(aggregate, coarse, fine):
+    """fine += P coarse."""
+    for i in range(aggregate.shape[0]):
+        a = aggregate[i]
+        fine[3 * i] += coarse[3 * a]
+        fine[3 * i + 1] += coarse[3 * a + 1]
+        fine[3 * i + 2] += coarse[3 * a + 2]
+
+
+class Multigrid:
+    """The V-cycle preconditioner of one step's system.
+
+    pattern, values: A assembled in the mesh's block pattern (Evaluation.matrix; consumed);
+    constraints: the step's filter S; coarsest: see hierarchy. The fine matrix is
+    S A S + (I - S): the constrained directions decouple, so the cycle maps the free
+    directions to themselves."""
+
+    def __init__(
+        self,
+        pattern: BlockPattern,
+        values: np.ndarray,
+        constraints: ConstraintFilter,
+        *,
+        coarsest: int = COARSEST,
+    ):
+        n = pattern.vertex_count
+        self.levels = hierarchy(pattern, coarsest)
+        constrained = np.full(n, -1, np.int64)
+        constrained[constraints.index] = np.arange(constraints.count)
+        filter_blocks(
+            pattern.indptr,
+            pattern.indices,
+            values,
+            constrained,
+            np.ascontiguousarray(constraints.projector),
+        )
+        self.patterns = [pattern] + [level.pattern for level in self.levels]
+        self.values = [values]
+        for level in self.levels:
+            coarse = np.empty(level.pattern.block_count * 9)
+            galerkin(self.values[-1], level.slot, coarse)
+            self.values.append(coarse)
+        self.inverses = []
+        for level_pattern, data in zip(self.patterns[:-1], self.values[:-1]):
+            blocks = np.empty((level_pattern.vertex_count, 3, 3))
+            get_diagonal(data, level_pattern.diagonal, blocks)
+            kernels.invert_blocks(blocks)
+            self.inverses.append(blocks)
+        dense = self.patterns[-1].matrix(self.values[-1]).toarray()
+        # a floor far below any block's scale keeps the factor defined if a coarse block of
+        # free vertices with no springs (a loose vertex) is singular to rounding
+        floor = 1e-12 * np.trace(dense) / len(dense)
+        try:
+            self.factor = np.linalg.cholesky(dense + floor * np.eye(len(dense)))
+        except np.linalg.LinAlgError:
+            raise NotPositiveDefinite("the coarsest matrix has no Cholesky factor") from None
+
+    def apply(self, r: np.ndarray) -> np.ndarray:
+        """An approximation of the fine matrix's inverse times r (3n,), by one symmetric
+        V-cycle: a symmetric positive definite operator, as CG needs."""
+        return self._cycle(0, r)
+
+    def _cycle(self, depth: int, b: np.ndarray) -> np.ndarray:
+        if depth == len(self.patterns) - 1:
+            return _cholesky_solve(self.factor, b)
+        pattern, data, inverse = self.patterns[depth], self.values[depth], self.inverses[depth]
+        level = self.levels[depth]
+        indptr, indices = pattern.indptr, pattern.indices
+        x = np.zeros_like(b)
+        for _ in range(SWEEPS):
+            gauss_seidel(indptr, indices, data, inverse, b, x, True)
+        residual = np.empty_like(b)
+        bsr_matvec(indptr, indices, data, x, residual)
+        np.subtract(b, residual, out=residual)
+        coarse = np.empty(3 * level.pattern.vertex_count)
+        restrict(level.aggregate, residual, coarse)
+        correction = self._cycle(depth + 1, coarse)
+        correction *= OVER_CORRECTION
+        prolong_add(level.aggregate, correction, x)
+        for _ in range(SWEEPS):
+            gauss_seidel(indptr, indices, data, inverse, b, x, False)
+        return x
+
+
+def _cholesky_solve(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
+    y = scipy.linalg.solve_triangular(factor, b, lower=True, check_finite=False)
+    return scipy.linalg.solve_triangular(factor, y, lower=True, trans="T", check_finite=False)
+
+
+def solve(
+    elements: tuple,
+    h: float,
+    b: np.ndarray,
+    constraints: ConstraintFilter,
+    prescribed: np.ndarray,
+    guess: np.ndarray | None,
+    multigrid: Multigrid,
+    *,
+    tolerance: float,
+    max_iterations: int,
+) -> CgResult:
+    """A dv = b as solver.solve solves it (the modified PCG of Baraff & Witkin with the same
+    start, stopping rule and result; A applied matrix-free from `elements`), preconditioned by
+    the V-cycle instead of block Jacobi. Raises NotPositiveDefinite if the cycle is not."""
+
+    def product(d: np.ndarray) -> np.ndarray:
+        out = np.empty_like(d)
+        kernels.element_product(elements, 1.0, h, h * h, d, out)
+        return constraints.apply(out)
+
+    z = np.ascontiguousarray(prescribed, float)
+    x0 = np.zeros_like(b) if guess is None else np.asarray(guess, float).reshape(-1)
+    x = constraints.apply(x0 - z) + z
+    r = constraints.apply(b) - product(x)
+    reference_vector = constraints.apply(b) - product(z) if z.any() else constraints.apply(b)
+    reference = float(np.sqrt(reference_vector @ reference_vector))
+    if reference == 0.0:
+        return CgResult(z.copy(), 0, 0.0, True)
+    threshold = tolerance * reference
+    r_norm = float(np.sqrt(r @ r))
+    d = constraints.apply(multigrid.apply(r))
+    delta = float(r @ d)
+    iterations = 0
+    indefinite = False
+    while r_norm > threshold and iterations < max_iterations:
+        q = product(d)
+        curvature = float(d @ q)
+        if not delta > 0.0:
+            raise NotPositiveDefinite("the V-cycle met r . B r <= 0")
+        if curvature <= 0.0:
+            indefinite = True
+            break
+        alpha = delta / curvature
+        x += alpha * d
+        r -= alpha * q
+        r_norm = float(np.sqrt(r @ r))
+        s = constraints.apply(multigrid.apply(r))
+        delta_new = float(r @ s)
+        d = s + (delta_new / delta) * d
+        delta = delta_new
+        iterations += 1
+    return CgResult(x, iterations, r_norm / reference, r_norm <= threshold, indefinite)

@@ -1,0 +1,196 @@
+"""The multigrid preconditioner: its hierarchy partitions the mesh, its coarse matrices are
+Galerkin products, its V-cycle is symmetric positive definite, and CG preconditioned by it
+solves the constrained system as the dense solve does; the step that uses it agrees with block
+Jacobi's, repeats bit for bit, and "auto" chooses it only for large stiff systems."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.sparse
+import scipy.sparse.csgraph
+
+from its_sim_node.errors import ParameterError
+from its_sim_node.physics import (
+    Control,
+    Evaluation,
+    Material,
+    Settings,
+    Simulation,
+    generators,
+    integrator,
+    kernels,
+    multigrid,
+)
+from its_sim_node.physics.contacts import Contacts
+from its_sim_node.physics.integrator import constraint_filter
+from its_sim_node.physics.model import Model
+from its_sim_node.physics.solver import solve
+from oracles import dense_constrained_solve
+
+COLUMNS = 17  # 289 vertices
+COARSEST = 8  # below the default so that the small sheet has several levels
+
+
+@pytest.fixture(scope="module")
+def model():
+    return Model.build(generators.sheet(columns=COLUMNS))
+
+
+@pytest.fixture(scope="module")
+def system(model):
+    """A perturbed, moving sheet's step at a stiff ratio, with pins of 3, 1 and 2 removed
+    directions and a contact: (evaluation, h, filter)."""
+    rng = np.random.default_rng(5)
+    n = model.vertex_count
+    x = np.array(model.rest_positions) + rng.normal(scale=0.01, size=(n, 3))
+    v = rng.normal(scale=0.5, size=(n, 3))
+    control = Control(np.array([0, 16, 144]), np.array([7, 1, 6], np.uint8))
+    contacts = Contacts(np.array([200]), np.array([[0.0, 0.6, 0.8]]), np.array([0]))
+    material = Material(1e4, 1.0, 1e-2, 1e-4, "discrete_shells")
+    evaluation = Evaluation(model, material, Settings(), control, x, v, jacobian=True)
+    return evaluation, 1.0 / 60.0, constraint_filter(control, contacts)
+
+
+def _prolongation(aggregate: np.ndarray, count: int) -> np.ndarray:
+    P = np.zeros((len(aggregate), count))
+    P[np.arange(len(aggregate)), aggregate] = 1.0
+    return np.kron(P, np.eye(3))
+
+
+def test_hierarchy_partitions_each_level_into_connected_aggregates(model):
+    levels = multigrid.hierarchy(model.pattern, COARSEST)
+    assert multigrid.hierarchy(model.pattern, COARSEST) is levels  # built once per mesh
+    assert len(levels) >= 2
+    fine = model.pattern
+    for level in levels:
+        count = level.pattern.vertex_count
+        assert count < fine.vertex_count
+        assert np.array_equal(np.unique(level.aggregate), np.arange(count))
+        graph = scipy.sparse.csr_matrix(
+            (np.ones(len(fine.indices)), fine.indices, fine.indptr),
+            shape=(fine.vertex_count, fine.vertex_count),
+        )
+        for a in range(count):
+            members = np.flatnonzero(level.aggregate == a)
+            pieces, _ = scipy.sparse.csgraph.connected_components(graph[members][:, members])
+            assert pieces == 1, f"aggregate {a} of {members} is not connected"
+        fine = level.pattern
+    assert fine.vertex_count <= COARSEST
+
+
+def test_coarse_matrices_are_galerkin_products(model, system):
+    evaluation, h, S = system
+    grid = multigrid.Multigrid(model.pattern, evaluation.matrix(h), S, coarsest=COARSEST)
+    for depth, level in enumerate(grid.levels):
+        fine = grid.patterns[depth].matrix(grid.values[depth]).toarray()
+        coarse = grid.patterns[depth + 1].matrix(grid.values[depth + 1]).toarray()
+        P = _prolongation(level.aggregate, level.pattern.vertex_count)
+        np.testing.assert_allclose(coarse, P.T @ fine @ P, rtol=1e-12, atol=1e-12 * abs(fine).max())
+
+
+def test_filtered_matrix_decouples_the_removed_directions(model, system):
+    evaluation, h, S = system
+    values = evaluation.matrix(h)
+    A = model.pattern.matrix(values).toarray()
+    grid = multigrid.Multigrid(model.pattern, values, S, coarsest=COARSEST)
+    full = np.eye(A.shape[0])
+    for k, P in zip(S.index, S.projector):
+        full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = P
+    expected = full @ A @ full + np.eye(len(A)) - full
+    filtered = grid.patterns[0].matrix(grid.values[0]).toarray()
+    np.testing.assert_allclose(filtered, expected, atol=1e-12 * abs(A).max())
+
+
+def test_v_cycle_is_symmetric_positive_definite(model, system):
+    evaluation, h, S = system
+    grid = multigrid.Multigrid(model.pattern, evaluation.matrix(h), S, coarsest=COARSEST)
+    size = 3 * model.vertex_count
+    B = np.column_stack([grid.apply(column) for column in np.eye(size)])
+    np.testing.assert_allclose(B, B.T, atol=1e-10 * abs(B).max())
+    assert np.linalg.eigvalsh(0.5 * (B + B.T)).min() > 0
+
+
+@pytest.mark.parametrize("prescribed", [False, True])
+def test_multigrid_cg_equals_the_dense_constrained_solve(model, system, prescribed):
+    evaluation, h, S = system
+    rng = np.random.default_rng(13)
+    values = evaluation.matrix(h)
+    A = model.pattern.matrix(values).toarray()
+    b = evaluation.rhs(h, evaluation.elements())
+    z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
+    guess = rng.normal(size=(model.vertex_count, 3))
+    grid = multigrid.Multigrid(model.pattern, values, S, coarsest=COARSEST)
+    result = multigrid.solve(
+        evaluation.elements(), h, b, S, z, guess, grid, tolerance=1e-12, max_iterations=200
+    )
+    assert result.converged and result.residual_norm <= 1e-12
+    expected = dense_constrained_solve(A, b, S, z)
+    np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * abs(expected).max())
+    np.testing.assert_allclose(S.removed(result.x), S.removed(z), atol=1e-14)
+
+
+def test_multigrid_takes_far_fewer_iterations_than_block_jacobi_when_stiff(model, system):
+    evaluation, h, S = system
+    elements = evaluation.elements()
+    b = evaluation.rhs(h, elements)
+    z = np.zeros_like(b)
+    grid = multigrid.Multigrid(model.pattern, evaluation.matrix(h), S, coarsest=COARSEST)
+    options = dict(tolerance=1e-8, max_iterations=2000)
+    with_grid = multigrid.solve(elements, h, b, S, z, None, grid, **options)
+    blocks = np.empty((model.vertex_count, 3, 3))
+    kernels.element_blocks(elements, h, blocks)
+    kernels.invert_blocks(blocks)
+    with_blocks = solve(elements, h, b, S, z, None, inverse_blocks=blocks, **options)
+    assert with_grid.converged and with_blocks.converged
+    assert with_grid.iteration_count * 4 < with_blocks.iteration_count
+
+
+def _sheet(preconditioner: str, tolerance: float = 1e-10) -> Simulation:
+    material = Material(5e3, 0.0, 1e-3, 0.0, "discrete_shells")
+    settings = Settings(
+        time_step=1.0 / 60.0,
+        adaptive=False,
+        cg_tolerance=tolerance,
+        preconditioner=preconditioner,
+    )
+    sim = Simulation(generators.sheet(1.0, 1.0, columns=COLUMNS), {"a": material}, settings)
+    sim.pin(0)
+    sim.pin(COLUMNS - 1)
+    return sim
+
+
+def test_steps_with_multigrid_agree_with_block_jacobi_and_repeat_bit_for_bit():
+    runs = {}
+    for name in ("block_jacobi", "multigrid", "multigrid again"):
+        sim = _sheet(name.split()[0])
+        for _ in range(12):
+            report = sim.step()[0]
+            assert report.cg_converged
+        runs[name] = sim.experiments[0].state.positions
+    scale = np.ptp(runs["block_jacobi"], axis=0).max()
+    np.testing.assert_allclose(runs["multigrid"], runs["block_jacobi"], atol=1e-7 * scale)
+    assert np.array_equal(runs["multigrid"], runs["multigrid again"])
+
+
+def test_auto_chooses_multigrid_only_for_large_stiff_systems():
+    def blocks(n, ratio):
+        return np.repeat(((1.0 + ratio) * np.eye(3))[None], n, axis=0)
+
+    auto = Settings()
+    large = integrator.MULTIGRID_MIN_VERTICES
+    stiff = 2 * integrator.MULTIGRID_MIN_RATIO
+    soft = 0.5 * integrator.MULTIGRID_MIN_RATIO
+    assert integrator.uses_multigrid(auto, blocks(large, stiff), np.ones(large))
+    assert not integrator.uses_multigrid(auto, blocks(large, soft), np.ones(large))
+    assert not integrator.uses_multigrid(auto, blocks(large - 1, stiff), np.ones(large - 1))
+    forced = dataclasses.replace(auto, preconditioner="multigrid")
+    assert integrator.uses_multigrid(forced, blocks(10, 0.0), np.ones(10))
+    never = dataclasses.replace(auto, preconditioner="block_jacobi")
+    assert not integrator.uses_multigrid(never, blocks(large, stiff), np.ones(large))
+    assert integrator.stiffness_ratio(blocks(5, 7.0), np.ones(5)) == pytest.approx(7.0)
+
+
+def test_an_unknown_preconditioner_is_refused_with_the_choices():
+    with pytest.raises(ParameterError, match="block_jacobi"):
+        Settings(preconditioner="ilu")
