@@ -1,8 +1,9 @@
 """The node and the wire: the frame rate of `its launch` with the simulation, analysis and
 recorder running (headless, --fast), on the benchmark sheet.
 
-The rate is the recorded states per second of log time between the first and the last state
-(start-up excluded). The processes share the machine's two cores, as they do for a user.
+The rate is the recorded states per second of log time from the WARM_UP-th to the last state
+(start-up and the first frames' loading of compiled kernels excluded). The processes share
+the machine's two cores, as they do for a user.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from scenes import MEMBRANE_STIFFNESS, PLATE_BENDING
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WORK = ROOT / "build" / "bench"
+WARM_UP = 10  # frames left out of the rate
 
 
 def scene_file(
@@ -55,9 +57,17 @@ display: {{spacing: [1.3, 0.0, 0.0]}}
     return path
 
 
-def launch_rate(n: int, *, duration: float, cg_tolerance: float = Settings.cg_tolerance) -> dict:
-    """Run `its launch` to `duration` simulated seconds; frames per second of the recording."""
-    record = WORK / f"sheet{n}.mcap"
+def launch_rate(
+    n: int,
+    *,
+    duration: float,
+    cg_tolerance: float = Settings.cg_tolerance,
+    time_step: float = 0.001,
+    experiments: int = 1,
+) -> dict:
+    """Run `its launch` to `duration` simulated seconds; frames per second of the recording
+    (of the first experiment's state: every experiment steps once a frame)."""
+    record = WORK / f"sheet{n}-{experiments}-{time_step:g}.mcap"
     record.unlink(missing_ok=True)
     its = pathlib.Path(sys.executable).with_name("its")
     every_core = f"0-{(os.cpu_count() or 1) - 1}"  # make bench pins itself to one core
@@ -67,7 +77,7 @@ def launch_rate(n: int, *, duration: float, cg_tolerance: float = Settings.cg_to
         every_core,
         str(its),
         "launch",
-        str(scene_file(n, cg_tolerance)),
+        str(scene_file(n, cg_tolerance, time_step=time_step, experiments=experiments)),
         "--headless",
         "--fast",
         "--duration",
@@ -83,10 +93,11 @@ def launch_rate(n: int, *, duration: float, cg_tolerance: float = Settings.cg_to
     times = [
         r.log_time for r in bag.read_records(record) if r.topic == "/its/experiments/sheet/state"
     ]
-    span = (times[-1] - times[0]) / 1e9
+    warm = min(WARM_UP, len(times) // 4)  # start-up: compiled kernels loading in each thread
+    span = (times[-1] - times[warm]) / 1e9
     return {
         "frames": len(times),
-        "rate": (len(times) - 1) / span if span > 0 else float("nan"),
+        "rate": (len(times) - 1 - warm) / span if span > 0 else float("nan"),
         "wall": wall,
         "bytes": record.stat().st_size,
     }

@@ -1,6 +1,7 @@
 """Peers side by side (performance issue, item 3): MuJoCo 4 (2D flex shell, its `discrete`
-integrator) and Newton 1.8 (Warp on the CPU: VBD, XPBD), on the same sheet and machine, every
-run pinned to one core.
+integrator) and Newton 1.8 (Warp on the CPU: VBD, XPBD and semi-implicit, each with the cloth
+mesh's triangle membrane and bending, `add_cloth_mesh` with `tri_ke` / `edge_ke`), on the same
+sheet and machine, every run pinned to one core.
 
 The peers live in their own environment, build/peers-venv, which this script creates from
 peers/requirements.txt on first use; `make test` never needs them. Each peer run is a
@@ -11,8 +12,8 @@ membrane and bending model (E = 1e7 Pa, t = 1 mm, nu = 0: E t = 1e4 N/m, D = 8.3
 Accuracy: the accuracy benchmark's tilted hanging sheet at 11 x 11 and 21 x 21 against its
 Radau reference over the first 0.4 s (before nearby trajectories separate), each engine at
 several steps. Timing: the benchmark sheet released horizontal, wall time per simulated second,
-at dt = 1 ms for every engine, and at equal accuracy: the most accurate peer at each of its
-steps against our largest step that is at least as accurate.
+at dt = 1 ms and at the interactive dt = 1/60 s for every engine, and at equal accuracy: the
+most accurate peer at each of its steps against our largest step that is at least as accurate.
 """
 
 from __future__ import annotations
@@ -35,14 +36,24 @@ VENV = ROOT / "build" / "peers-venv"
 RUNNER = pathlib.Path(__file__).resolve().parent / "peers" / "run_peer.py"
 REQUIREMENTS = RUNNER.with_name("requirements.txt")
 CORE = os.environ.get("ITS_BENCH_CORE", "0")  # the core every timed run is pinned to
-# engine, its settings: solver steps per 1 ms step and iterations, as the engines' own examples
-# set them up for cloth (semi-implicit Newton is left out: set up like this it did not follow
-# the reference even at 50 substeps, 0.76 m RMS, so its numbers would measure a mistake)
+# engine, its settings: solver steps per step and iterations, as the engines' own examples set
+# them up for cloth. Newton's semi-implicit (symplectic Euler) solver is explicit: its solver
+# steps are given per millisecond of simulated time (4: the fewest that keep 21 x 21 finite at
+# dt = 1 ms, this machine, 2026-12-15; larger sheets need more and are shown diverging).
 PEERS = {
     "MuJoCo 4.0 flex, discrete": ("mujoco", 1, 1),
     "Newton 1.8 VBD (10 iterations)": ("vbd", 1, 10),
     "Newton 1.8 XPBD (5 substeps x 10 iterations)": ("xpbd", 5, 10),
+    "Newton 1.8 semi-implicit (4 substeps per ms)": ("semi_implicit", 4, 1),
 }
+PER_MILLISECOND = {"semi_implicit"}  # engines whose substeps are per ms, not per step
+
+
+def substeps_of(engine: str, substeps: int, dt: float) -> int:
+    """The solver steps a peer takes per step of dt."""
+    if engine in PER_MILLISECOND:
+        return max(1, round(substeps * dt / 1e-3))
+    return substeps
 
 
 WARNINGS: dict[str, set] = {}  # engine -> the first warning of each run that had one
@@ -84,7 +95,8 @@ def run_peer(python, engine, substeps, iterations, scene, *, duration, sample=0.
         command = ["taskset", "-c", CORE, str(python), str(RUNNER), str(scene), str(out)]
         command += ["--engine", engine, "--duration", str(duration), "--sample", str(sample)]
         command += ["--dt", repr(dt)]
-        command += ["--substeps", str(substeps), "--iterations", str(iterations)]
+        command += ["--substeps", str(substeps_of(engine, substeps, dt))]
+        command += ["--iterations", str(iterations)]
         subprocess.run(command, check=True, capture_output=True, timeout=3600, cwd=folder)
         info = json.loads(pathlib.Path(str(out) + ".json").read_text())
         log = pathlib.Path(folder) / "MUJOCO_LOG.TXT"  # MuJoCo's warnings, if it had any
@@ -108,9 +120,16 @@ OURS, TIGHT = "ours", "ours, CG 1e-6"
 TIMING_SIZES, EQUAL_ACCURACY_SIZES = (11, 21, 41, 101), (41, 101)  # N
 SIMULATED = 1.0  # [s] per timed run (Newton's solvers: SHORT from 41 x 41 on)
 SHORT = 0.05
+INTERACTIVE_SHORT = 0.25  # [s] Newton's solvers at the interactive step: 15 steps
 # the steps each engine's accuracy is measured at: the Radau reference's samples (1/30 s
-# apart) fall on them; ours also at 1/120 s, where it may still match the peers' best
-STEPS = {OURS: (960, 480, 240, 120), TIGHT: (960,), **{name: (960, 480, 240) for name in PEERS}}
+# apart) fall on them; ours also at 1/120 s, where it may still match the peers' best; every
+# engine at the interactive 1/60 s too
+STEPS = {
+    OURS: (960, 480, 240, 120, 60),
+    TIGHT: (960,),
+    **{name: (960, 480, 240, 60) for name in PEERS},
+}
+INTERACTIVE = 60  # steps per second of the interactive step, the second timing table
 
 
 def _step_label(per_second: int) -> str:
@@ -240,11 +259,70 @@ def report(progress) -> list[str]:
                     f"the fastest peer ({fastest}) {row[fastest]:.3g} s: "
                     f"**{row[fastest] / row[OURS]:.1f}x**",
                 )
+        lines += _interactive(python, progress, accuracy, scene_of)
         lines += _equal_accuracy(python, progress, accuracy, scene_of)
     for engine, warnings in sorted(WARNINGS.items()):
         for warning in sorted(warnings):
             lines += [f"{engine} warned: {warning}", ""]
     return lines
+
+
+def _interactive(python, progress, accuracy, scene_of) -> list[str]:
+    """Wall time per simulated second at the interactive step, 41 x 41 and 101 x 101, with
+    each engine's accuracy at that step; the ratio is taken to the fastest peer that is at
+    least as accurate as we are at both reference sizes."""
+    dt = 1.0 / INTERACTIVE
+    names = [OURS, *PEERS]
+
+    def duration(name):
+        return SIMULATED if name == OURS or PEERS[name][0] == "mujoco" else INTERACTIVE_SHORT
+
+    runs = [(name, n, dt, duration(name)) for n in EQUAL_ACCURACY_SIZES for name in names]
+    wall = _fastest(python, progress, runs, scene_of)
+    mine = accuracy[(OURS, INTERACTIVE)]
+    as_accurate = [
+        name
+        for name in PEERS
+        if all(theirs <= ours for theirs, ours in zip(accuracy[(name, INTERACTIVE)], mine))
+    ]
+    lines = [
+        "",
+        f"### Wall time per simulated second at dt = {_step_label(INTERACTIVE)}",
+        "",
+        f"The interactive step (one step a displayed frame). The benchmark sheet released "
+        f"horizontal, {SIMULATED:g} s simulated (Newton's solvers {INTERACTIVE_SHORT:g} s); "
+        "below each engine, its error at this step over the first 0.4 s at 11 x 11 / 21 x 21 "
+        "[mm] (the accuracy table). The ratio is to the fastest peer at least as accurate as "
+        "ours at both sizes; inf: the run went non-finite.",
+        "",
+        "| N x N | " + " | ".join(names) + " | fastest as accurate peer / ours |",
+        "|---|" + "---|" * (len(names) + 1),
+        "| error 11 / 21 [mm] | "
+        + " | ".join(
+            "/".join(f"{1e3 * e:.3g}" for e in accuracy[(name, INTERACTIVE)]) for name in names
+        )
+        + " | |",
+    ]
+    for n in EQUAL_ACCURACY_SIZES:
+        row = {name: wall[(name, n, dt, duration(name))] for name in names}
+        cells = " | ".join(f"{row[name]:.3g} s" for name in names)
+        if as_accurate:
+            fastest = min(as_accurate, key=lambda name: row[name])
+            ratio = f"{row[fastest] / row[OURS]:.2f} ({fastest})"
+            said = f"the fastest peer as accurate ({fastest}) {row[fastest]:.3g} s: "
+            said += f"**{row[fastest] / row[OURS]:.1f}x**"
+        else:
+            ratio = "no peer is as accurate"
+            said = "no peer is as accurate at this step; the fastest peer "
+            fastest = min(PEERS, key=lambda name: row[name])
+            said += f"({fastest}) {row[fastest]:.3g} s"
+        lines.append(f"| {n} x {n} | {cells} | {ratio} |")
+        readme.headline(
+            "peers",
+            f"- dt = {_step_label(INTERACTIVE)}, {n} x {n}: ours {row[OURS]:.3g} s per "
+            f"simulated second, {said}",
+        )
+    return lines + [""]
 
 
 def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:

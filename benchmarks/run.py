@@ -29,6 +29,7 @@ import end_to_end
 import peers
 import publish_cost
 import readme
+import realtime
 import ui_latency
 from its_analysis_node.analysis.cache import FrameCache
 from scenes import swinging_sheet
@@ -200,11 +201,20 @@ def main() -> int:
     lines += ["![step time against vertex count](scaling.png)", ""]
     lines += _node_and_wire(rows[-1][1])
     lines += ui_latency.section(progress, readme.headline)
+    lines += realtime.section(progress, readme.headline)
     lines += peers.report(progress)
     (OUT / "README.md").write_text("\n".join(lines))
     readme.publish(
         "performance",
-        ["scaling", "features", "experiments", "end to end", "interaction page", "peers"],
+        [
+            "scaling",
+            "features",
+            "experiments",
+            "end to end",
+            "interaction page",
+            "real time",
+            "peers",
+        ],
     )
     print("\n".join(lines))
     return 0
