@@ -25,6 +25,7 @@ from its_msgs.srv import NavigateCache, SetHistogram
 from its_sim_node.errors import ControlError, ITSError, UsageError
 from its_sim_node.ros import runner, topics
 from its_sim_node.ros.qos import LATCHED, LIVE
+from its_sim_node.ros.services import keep_replies
 
 from ..analysis.cache import FrameCache
 from ..analysis.navigation import COMMANDS
@@ -66,6 +67,7 @@ class AnalysisNode(Node):
         self.create_subscription(MeshTopology, topics.TOPOLOGY, self.on_topology, LATCHED)
         self.create_service(SetHistogram, topics.HISTOGRAM_SET, self._srv_histogram)
         self.create_service(NavigateCache, topics.CACHE_NAVIGATE, self._srv_navigate)
+        keep_replies(self)  # no reply lost to discovery (ros/services.py)
         self.create_timer(PLAYBACK_PERIOD, self._play_tick)
         self.create_timer(REPEAT_PERIOD, self._repeat_cached)
         self.create_timer(0.05, self._report_ready)

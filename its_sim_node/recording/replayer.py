@@ -19,6 +19,7 @@ from its_msgs.srv import Seek
 
 from ..errors import UsageError
 from ..ros import runner
+from ..ros.services import keep_replies
 from . import bag
 from .recorder import message_class
 
@@ -70,6 +71,7 @@ class ReplayNode(Node):
         self.create_service(Trigger, "/its/replay/play", self._srv_play)
         self.create_service(Trigger, "/its/replay/pause", self._srv_pause)
         self.create_service(Seek, "/its/replay/seek", self._srv_seek)
+        keep_replies(self)  # no reply lost to discovery (ros/services.py)
         self._seek(start)
         self._last_report = clock()
         self.create_timer(0.001, self._tick)

@@ -20,9 +20,9 @@ from .qos import STATES as LATCHED  # transient_local: the topology and the late
 
 NODE = "its_sim"
 # A service server answers a new client only once it has discovered the client's reply reader;
-# Fast DDS drops a reply it cannot deliver within 100 ms (ros2/rmw_fastrtps#842), which a busy
-# machine's discovery can exceed. So a client's first request waits until its endpoints are
-# this old [s]; later requests on the same client go at once.
+# Fast DDS waits 100 ms for that (ros2/rmw_fastrtps#842) and our servers then send the reply
+# again (ros/services.py). So that they rarely need to, a client's first request waits until
+# its endpoints are this old [s]; later requests on the same client go at once.
 SETTLE = 0.3
 
 

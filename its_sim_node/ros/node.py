@@ -30,6 +30,7 @@ from ..scene.session import Session
 from . import messages, runner, topics
 from .parameters import descriptor, plain, ros_value
 from .qos import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, INTERACTIONS, LATCHED, STATES
+from .services import keep_replies
 
 NODE_NAME = "its_sim"
 FAST_PERIOD = 1e-4  # [s] the timer's period when stepping as fast as possible
@@ -83,6 +84,7 @@ class SimNode(Node):
         self.create_service(Drag, topics.DRAG, self._srv_drag)
         self.create_service(LoadScene, topics.LOAD_SCENE, self._srv_load_scene)
         self.create_service(RestoreFrame, topics.RESTORE_FRAME, self._srv_restore)
+        keep_replies(self)  # no reply lost to discovery (ros/services.py)
 
         self._timer = None
         self._restart_timer()
