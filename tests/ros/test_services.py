@@ -19,7 +19,9 @@ class FakeService:
     def send_response(self, response, header):
         self.attempts += 1
         if self.attempts <= self.lost:
-            warnings.warn("failed to send response (timeout): not matched", RuntimeWarning)
+            warnings.warn(
+                "failed to send response (timeout): unmatched", RuntimeWarning, stacklevel=1
+            )
             return
         self.sent.append((response, header))
 
