@@ -59,6 +59,11 @@ def spin(node, *, context=None, done=lambda: False, period: float = 0.1, linger:
             executor.spin_once(timeout_sec=min(period, linger))
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
+    except Exception:
+        # SIGINT or SIGTERM shut the context down while a callback ran, and what it was doing
+        # (publishing, replying) failed for that: the orderly shutdown it was asked for
+        if rclpy.ok(context=context):
+            raise
     finally:
         executor.shutdown()
         node.destroy_node()
