@@ -275,7 +275,10 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
     names = [OURS, *PEERS]
 
     def duration(name):
-        return SIMULATED if name == OURS or PEERS[name][0] == "mujoco" else INTERACTIVE_SHORT
+        if name == OURS or PEERS[name][0] == "mujoco":
+            return SIMULATED
+        # the explicit solver takes 67 solver steps a step here: three steps are enough
+        return SHORT if PEERS[name][0] in PER_MILLISECOND else INTERACTIVE_SHORT
 
     runs = [(name, n, dt, duration(name)) for n in EQUAL_ACCURACY_SIZES for name in names]
     wall = _fastest(python, progress, runs, scene_of)
@@ -290,7 +293,8 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         f"### Wall time per simulated second at dt = {_step_label(INTERACTIVE)}",
         "",
         f"The interactive step (one step a displayed frame). The benchmark sheet released "
-        f"horizontal, {SIMULATED:g} s simulated (Newton's solvers {INTERACTIVE_SHORT:g} s); "
+        f"horizontal, {SIMULATED:g} s simulated (Newton's solvers {INTERACTIVE_SHORT:g} s, its "
+        f"semi-implicit one {SHORT:g} s); "
         "below each engine, its error at this step over the first 0.4 s at 11 x 11 / 21 x 21 "
         "[mm] (the accuracy table). The ratio is to the fastest peer at least as accurate as "
         "ours at both sizes; inf: the run went non-finite.",
