@@ -38,8 +38,8 @@ REQUIREMENTS = RUNNER.with_name("requirements.txt")
 CORE = os.environ.get("ITS_BENCH_CORE", "0")  # the core every timed run is pinned to
 # engine, its settings: solver steps per step and iterations, as the engines' own examples set
 # them up for cloth. Newton's semi-implicit (symplectic Euler) solver is explicit: its solver
-# steps are given per millisecond of simulated time (4: the fewest that keep 21 x 21 finite at
-# dt = 1 ms, this machine, 2026-12-15; larger sheets need more and are shown diverging).
+# steps are given per millisecond of simulated time (4: the fewest of 1, 4, 16 that kept
+# 21 x 21 finite at dt = 1 ms; larger sheets need more, and the tables show them diverging).
 PEERS = {
     "MuJoCo 4.0 flex, discrete": ("mujoco", 1, 1),
     "Newton 1.8 VBD (10 iterations)": ("vbd", 1, 10),

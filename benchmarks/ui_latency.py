@@ -37,6 +37,7 @@ BROWSER_ARGS = [
 ]
 STEP = 1.0 / 60.0
 MOVES = 40
+ANSWERED = 3  # drag targets that must have come back before the latencies are read
 
 
 def _launch(scene: pathlib.Path):
@@ -106,7 +107,10 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             for k in range(1, MOVES + 1):
                 page.mouse.move(p["x"] + 2 * k, p["y"] - 4 * k)
                 time.sleep(1 / 30)
-            time.sleep(1.0)
+            # the last targets come back a frame or two later: slow at 101 x 101 (seconds)
+            page.wait_for_function(
+                f"its.latency.length >= {ANSWERED} && its.pending() === 0", timeout=120_000
+            )
             latency = page.evaluate("its.latency.slice()")
             if screenshot is not None:
                 screenshot.parent.mkdir(parents=True, exist_ok=True)

@@ -1,20 +1,20 @@
 """Aggregation multigrid for the implicit system: a CG preconditioner whose iteration count
 grows little with the mesh and the time step, where block Jacobi's grows with both.
 
-Why: A = M - h df/dv - h^2 df/dx couples stiff membrane springs (h^2 k / m reaches 4e4 on the
-benchmark sheet at 101 x 101 and dt = 1/60 s) with soft bending. Block Jacobi leaves the smooth,
-long-wavelength displacement fields with eigenvalues near zero, and CG needs about as many
-iterations as the shorter of sqrt(h^2 k / m) and the mesh's width in edges to resolve them. A
-coarse space that holds smooth fields removes them.
+Why: A = M - h df/dv - h^2 df/dx couples stiff membrane springs (h^2 k / m in the tens of
+thousands on the benchmark sheet at 101 x 101 and dt = 1/60 s) with soft bending. Block Jacobi
+leaves the smooth, long-wavelength displacement fields with eigenvalues near zero, and CG needs
+about as many iterations as the shorter of sqrt(h^2 k / m) and the mesh's width in edges to
+resolve them. A coarse space that holds smooth fields removes them.
 
-The preconditioner is built from A assembled (the membrane alone, with bending's couplings
-left out, takes twice the iterations on the hanging sheet: its smooth out-of-plane fields are
-held by bending and tension). The hierarchy is built once per mesh: vertices are grouped into
-aggregates of neighbours on the graph of A's pattern (each vertex whose neighbours are all
-free takes them, the rest join the aggregate most of their neighbours are in), and again on
-the coarse graph, down to COARSEST vertices. Each level's prolongation is piecewise constant
-(a vertex takes its aggregate's displacement), so a step's coarse matrices are sums of the
-fine 3 x 3 blocks into precomputed slots: re-valued every step in one pass, never rebuilt.
+The preconditioner is built from A assembled (the membrane alone, with bending's couplings left
+out, takes several times the iterations on the hanging sheet: its smooth out-of-plane fields
+are held by bending and tension). The hierarchy is built once per mesh: vertices are grouped
+into aggregates of neighbours on the graph of A's pattern (each vertex whose neighbours are all
+free takes them, the rest join the aggregate most of their neighbours are in), and again on the
+coarse graph, down to COARSEST vertices. Each level's prolongation is piecewise constant (a
+vertex takes its aggregate's displacement), so a step's coarse matrices are sums of the fine 3
+x 3 blocks into precomputed slots: re-valued every step in one pass, never rebuilt.
 
 One application is a symmetric V-cycle: SWEEPS forward block Gauss-Seidel sweeps, the coarse
 correction times OVER_CORRECTION (piecewise constant prolongation underestimates smooth

@@ -28,6 +28,7 @@ const hooks = {
   rendered: 0, // view messages drawn
   renderedFrames: 0, // animation frames that drew something new
   latency: [], // [ms] from a drag target sent to the first frame that carries it
+  pending: () => probes.length + (pendingTarget ? 1 : 0), // targets not yet seen in a frame
   experiments: () => view.experiments.map((e) => e.name),
   vertexScreen: (name, vertex) => view.project(view.experiment(name).world(vertex)),
   pickAt: (x, y) => {
