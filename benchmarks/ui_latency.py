@@ -37,7 +37,6 @@ BROWSER_ARGS = [
 ]
 STEP = 1.0 / 60.0
 MOVES = 40
-ANSWERED = 3  # drag targets that must have come back before the latencies are read
 
 
 def _launch(scene: pathlib.Path):
@@ -107,10 +106,9 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             for k in range(1, MOVES + 1):
                 page.mouse.move(p["x"] + 2 * k, p["y"] - 4 * k)
                 time.sleep(1 / 30)
-            # the last targets come back a frame or two later: slow at 101 x 101 (seconds)
-            page.wait_for_function(
-                f"its.latency.length >= {ANSWERED} && its.pending() === 0", timeout=120_000
-            )
+            # the page sends at most one target a frame, so at 101 x 101 (a frame every few
+            # seconds) only a few went; the last comes back a frame or two later
+            page.wait_for_function("its.latency.length > 0 && its.pending() === 0", timeout=120_000)
             latency = page.evaluate("its.latency.slice()")
             if screenshot is not None:
                 screenshot.parent.mkdir(parents=True, exist_ok=True)
