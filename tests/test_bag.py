@@ -149,3 +149,115 @@ def test_definition_of_every_dependency_once():
     text = bag.message_definition("its_msgs/msg/ExperimentState")
     names = [line[5:] for line in text.splitlines() if line.startswith("MSG: ")]
     assert names == ["its_msgs/ExperimentParameters", "std_msgs/Header", "builtin_interfaces/Time"]
+
+
+def _many_chunks(path, messages=400):
+    """A recording of `messages` messages in chunks of about 20 (flushed every 20 clock ticks);
+    the byte offsets of its chunks."""
+    now = [0.0]
+    data = serialize_message(filled(its_msgs.msg.Collider))
+    with bag.BagWriter(path, flush_interval=1.0, clock=lambda: now[0]) as writer:
+        channel = writer.channel("/its/x", "its_msgs/msg/Collider", [bag.qos_dict()])
+        for i in range(messages):
+            now[0] = i / 20
+            writer.write(channel, data, log_time=10**9 + i * 10**7, publish_time=i)
+    with open(path, "rb") as stream:
+        return [c.chunk_start_offset for c in make_reader(stream).get_summary().chunk_indexes]
+
+
+def _flip(path, offset, out):
+    damaged = bytearray(path.read_bytes())
+    damaged[offset] ^= 0xFF
+    out.write_bytes(bytes(damaged))
+    return out
+
+
+def test_a_flipped_byte_is_found_named_and_recovered_around(tmp_path):
+    good = tmp_path / "good.mcap"
+    chunks = _many_chunks(good)
+    assert len(chunks) >= 10
+    bag.check(good)
+    middle = chunks[len(chunks) // 2]
+    damaged = _flip(good, middle + 60, tmp_path / "damaged.mcap")  # inside the compressed data
+    for read in (bag.check, bag.summarize, bag.attachments, lambda p: list(bag.read_records(p))):
+        with pytest.raises(bag.RecordingError, match=f"damaged at byte {middle}: the chunk of "):
+            read(damaged)
+    out = tmp_path / "recovered.mcap"
+    counts = bag.recover(damaged, out)
+    (damage,) = counts["damage"]
+    assert damage.startswith(f"at byte {middle}: the chunk of messages ") and " s in: " in damage
+    lost = 400 - counts["messages"]
+    assert 0 < lost <= 2 * 400 // len(chunks)  # one chunk's messages, every other chunk kept
+    assert len(list(bag.read_records(out))) == counts["messages"]
+    bag.check(out)
+
+
+def test_a_damaged_length_is_skipped_up_to_the_next_intact_chunk(tmp_path):
+    good = tmp_path / "good.mcap"
+    chunks = _many_chunks(good)
+    damaged = _flip(good, chunks[3] + 8, tmp_path / "damaged.mcap")  # the length's top byte
+    with pytest.raises(bag.RecordingError, match="length runs past the end"):
+        bag.check(damaged)
+    counts = bag.recover(damaged, tmp_path / "recovered.mcap")
+    assert counts["complete"] and 0 < 400 - counts["messages"] <= 2 * 400 // len(chunks)
+
+
+def test_damage_outside_the_chunks_fails_the_data_or_summary_crc(tmp_path):
+    good = tmp_path / "good.mcap"
+    _many_chunks(good)
+    with open(good, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    chunk = summary.chunk_indexes[2]
+    index = chunk.chunk_start_offset + chunk.chunk_length  # a message index: no CRC of its own
+    damaged = _flip(good, index + 9 + 12, tmp_path / "damaged.mcap")
+    with pytest.raises(bag.RecordingError, match="data section's CRC does not match"):
+        bag.check(damaged)
+    topic = good.read_bytes().rindex(b"/its/x")  # the summary's copy of the channel
+    damaged = _flip(good, topic + 1, tmp_path / "damaged.mcap")
+    with pytest.raises(bag.RecordingError, match="summary's CRC does not match"):
+        bag.check(damaged)
+
+
+def test_recover_never_writes_over_its_input_or_leaves_a_bad_output(tmp_path):
+    good = tmp_path / "good.mcap"
+    _many_chunks(good, messages=40)
+    size = good.stat().st_size
+    (tmp_path / "link.mcap").symlink_to(good)
+    for same in (good, tmp_path / "." / "good.mcap", tmp_path / "link.mcap"):
+        with pytest.raises(bag.RecordingError, match="is the recording being recovered"):
+            bag.recover(good, same)
+    assert good.stat().st_size == size
+    with pytest.raises(bag.RecordingError, match="is a folder"):
+        bag.recover(good, tmp_path)
+    with pytest.raises(bag.RecordingError, match="the folder .*missing does not exist"):
+        bag.recover(good, tmp_path / "missing" / "out.mcap")
+    text = tmp_path / "notes.mcap"
+    text.write_text("not a recording\n")
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    for bad, reason in ((text, "is not an MCAP file"), (empty, "is empty")):
+        with pytest.raises(bag.RecordingError, match=reason):
+            bag.recover(bad, tmp_path / "out.mcap")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "empty.mcap",
+        "good.mcap",
+        "link.mcap",
+        "notes.mcap",
+    ]
+
+
+def test_a_file_cut_anywhere_is_recovered_to_its_whole_records(tmp_path):
+    good = tmp_path / "good.mcap"
+    _many_chunks(good, messages=60)
+    content = good.read_bytes()
+    previous = -1
+    for cut in (10, 17, 40, len(content) // 2, len(content) - 30, len(content) - 10):
+        cut_file = tmp_path / "cut.mcap"
+        cut_file.write_bytes(content[:cut])
+        with pytest.raises(bag.TruncatedError, match="truncated at byte \\d+"):
+            bag.check(cut_file)
+        counts = bag.recover(cut_file, tmp_path / "out.mcap")
+        assert counts["messages"] >= previous and not counts["complete"]
+        previous = counts["messages"]
+        bag.check(tmp_path / "out.mcap")
+    assert previous == 60  # cut inside the summary: every message is before it

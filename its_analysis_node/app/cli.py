@@ -231,6 +231,9 @@ def main(argv=None) -> int:
         return 1 if isinstance(error, ClientError) else 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # its output piped into `head`, say, which has read enough
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 def _launch_specs(args) -> list:
@@ -434,6 +437,14 @@ def cmd_recover(args) -> int:
         args.output,
         progress=lambda n: print(f"its recover: {n} messages", file=sys.stderr),
     )
+    for damage in counts["damage"]:
+        print(f"its recover: skipped the damaged record {damage}", file=sys.stderr)
+    if not counts["complete"]:
+        print(
+            f"its recover: {args.input} ends early, at byte {counts['end']} (nothing after its "
+            "last whole record could be read)",
+            file=sys.stderr,
+        )
     span = 0.0 if counts["first"] is None else (counts["last"] - counts["first"]) / 1e9
     print(
         f"its recover: {counts['messages']} messages ({span:.2f} s) and "

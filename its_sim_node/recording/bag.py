@@ -5,28 +5,32 @@ or a binary stream: profile `ros2`, schemas `ros2msg` with the full concatenated
 from the installed interface packages, messages `cdr` (the bytes rclpy serializes), channel
 metadata `offered_qos_profiles` and `topic_type_hash`, zstd chunks flushed at least every
 `flush_interval` seconds so that a killed recorder loses at most that much.
-`read_records` streams a file (also a truncated one), `recover` rewrites what a truncated file
-holds into a valid one, `summarize` is what `its info` prints.
+Reading checks every CRC (`integrity`): `check` says whether a file is whole and intact and if
+not, what is damaged where; `read_records` streams a file's messages (with truncated_ok, the
+intact ones of a truncated or damaged file), `recover` rewrites every intact record into a
+valid file, `summarize` is what `its info` prints.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-import io
+import mmap
 import os
+import pathlib
+import tempfile
 import time
 
 import yaml
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from ..errors import RecordingError
 from ..ros.definitions import message_definition, split_type, type_hash
+from . import integrity
 
-MAGIC = b"\x89MCAP0\r\n"
+MAGIC = integrity.MAGIC
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
@@ -88,7 +92,12 @@ class BagWriter:
             self._stream = open(output, "wb") if self._own else output
         except OSError as error:
             raise RecordingError(f"cannot write {self.name}: {error.strerror}") from None
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = Writer(
+            self._stream,
+            chunk_size=chunk_size,
+            compression=CompressionType.ZSTD,
+            enable_data_crcs=True,  # so that a damaged schema, channel or index is found too
+        )
         self._guard(lambda: self._writer.start(profile="ros2", library="its (mcap python)"))
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
@@ -226,145 +235,189 @@ def _open(source):
     return source, False, getattr(source, "name", "<stream>")
 
 
-def check(source) -> None:
-    """Raise NotMcapError, TruncatedError or RecordingError for a file that is not a whole MCAP
-    file; return for a complete one."""
+@contextlib.contextmanager
+def _bytes(source):
+    """(the file's bytes, its name): a path mapped into memory, or a stream's content."""
     stream, own, name = _open(source)
     try:
-        stream.seek(0, io.SEEK_END)
-        size = stream.tell()
-        stream.seek(0)
+        if not own:
+            stream.seek(0)
+            data = stream.read()
+            stream.seek(0)
+            yield data, name
+            return
+        size = os.fstat(stream.fileno()).st_size
         if size == 0:
-            raise RecordingError(f"{name} is empty (0 bytes); nothing was recorded")
-        head = stream.read(len(MAGIC))
-        if head != MAGIC:
-            raise NotMcapError(
-                f"{name} is not an MCAP file (it starts with {head[:8]!r}, an "
-                f"MCAP file with {MAGIC!r})"
-            )
-        stream.seek(max(size - len(MAGIC), 0))
-        if size < 2 * len(MAGIC) or stream.read(len(MAGIC)) != MAGIC:
-            raise TruncatedError(
-                f"{name} is truncated (no end record, the recorder was "
-                f"stopped abruptly); `its recover {name} OUT.mcap` rewrites "
-                "what it holds into a valid file"
-            )
+            yield b"", name
+            return
+        with mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ) as mapped:
+            view = memoryview(mapped)
+            try:
+                yield view, name
+            finally:
+                view.release()
     finally:
         if own:
             stream.close()
-        else:
-            stream.seek(0)
+
+
+def _start(data, name: str) -> None:
+    if len(data) == 0:
+        raise RecordingError(f"{name} is empty (0 bytes); nothing was recorded")
+    head = bytes(data[: len(MAGIC)])
+    if head != MAGIC:
+        raise NotMcapError(
+            f"{name} is not an MCAP file (it starts with {head[:8]!r}, an MCAP file with {MAGIC!r})"
+        )
+
+
+def _verdict(scan: integrity.Scan, name: str) -> RecordingError | None:
+    """The error a reader raises for what the scan found, None for a whole, intact file."""
+    fix = f"`its recover {name} OUT.mcap` keeps every intact chunk"
+    if scan.damage:
+        more = f" (and {len(scan.damage) - 1} more)" if len(scan.damage) > 1 else ""
+        return RecordingError(f"{name} is damaged {scan.damage[0]}{more}; {fix}")
+    if not scan.complete:
+        return TruncatedError(
+            f"{name} is truncated at byte {scan.end} (no end record, the recorder was stopped "
+            f"abruptly); {fix} into a valid file"
+        )
+    return None
+
+
+def check(source) -> None:
+    """Raise NotMcapError, TruncatedError or RecordingError (naming the damage and where it
+    is) for a file that is not a whole, intact MCAP file; return for one that is. Every CRC is
+    checked: this reads the whole file."""
+    with _bytes(source) as (data, name):
+        _start(data, name)
+        scan = integrity.Scan()
+        for _ in integrity.walk(data, scan):
+            pass
+        error = _verdict(scan, name)
+    if error is not None:
+        raise error
 
 
 def read_records(source, *, truncated_ok: bool = False):
     """Yield every message as a Record, in file order (log time order for ITS recordings).
 
-    A truncated file raises TruncatedError unless truncated_ok, in which case the complete
-    records before the damage are yielded."""
-    try:
+    A file that is not whole and intact raises (check) before anything is yielded, unless
+    truncated_ok: then every intact record is yielded, around any damage."""
+    if not truncated_ok:
         check(source)
-    except TruncatedError:
-        if not truncated_ok:
-            raise
-    stream, own, name = _open(source)
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    try:
-        reader = StreamReader(stream, skip_magic=False)
-        try:
-            for record in reader.records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    channel = channels[record.channel_id]
-                    yield Record(
-                        channel.topic,
-                        schemas[channel.schema_id].name,
-                        record.log_time,
-                        record.publish_time,
-                        record.data,
-                    )
-        except (McapError, EOFError, ValueError, KeyError) as error:
-            if not truncated_ok:
-                raise RecordingError(f"{name} is damaged: {error}") from None
-    finally:
-        if own:
-            stream.close()
+    with _bytes(source) as (data, name):
+        _start(data, name)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        for record in integrity.walk(data, integrity.Scan()):
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                channel = channels.get(record.channel_id)
+                schema = schemas.get(channel.schema_id) if channel else None
+                if schema is None:
+                    continue  # its channel was in a damaged chunk (only when truncated_ok)
+                yield Record(
+                    channel.topic, schema.name, record.log_time, record.publish_time, record.data
+                )
 
 
 def recover(source, output, *, progress=None) -> dict:
-    """Rewrite the complete records of a (truncated) recording into a valid file.
+    """Rewrite every intact record of a truncated or damaged recording into a valid file.
 
-    progress(messages_so_far) is called every 10,000 messages. Returns counts: messages,
-    attachments, and the log time span [ns]."""
-    stream, own, name = _open(source)
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
+    The output is written beside its final name and renamed into place when complete, so
+    nothing is left behind on an error, and it may not be the input itself. progress(messages
+    so far) is called every 10,000 messages. Returns counts: messages, attachments, the log
+    time span [ns] (first, last), damage (a description of each skipped stretch) and complete
+    (False: the input ended early)."""
+    if isinstance(output, (str, os.PathLike)):
+        target = _writable(pathlib.Path(output), source)
+        with _bytes(source) as (data, name):
+            _start(data, name)
+            handle, temporary = tempfile.mkstemp(
+                prefix=f".{target.name}.", suffix=".partial", dir=target.parent
+            )
+            try:
+                with os.fdopen(handle, "wb") as stream:
+                    counts = _rewrite(data, stream, progress)
+                os.replace(temporary, target)
+            except BaseException:
+                pathlib.Path(temporary).unlink(missing_ok=True)
+                raise
+        return counts
+    with _bytes(source) as (data, name):
+        _start(data, name)
+        return _rewrite(data, output, progress)
+
+
+def _writable(target: pathlib.Path, source) -> pathlib.Path:
+    """The output path if a recovered file can be written there, else RecordingError."""
+    if target.is_dir():
+        raise RecordingError(f"{target} is a folder; give the recovered file's name")
+    if not target.parent.is_dir():
+        raise RecordingError(f"cannot write {target}: the folder {target.parent} does not exist")
+    if isinstance(source, (str, os.PathLike)):
+        given = pathlib.Path(source)
+        same = target.resolve() == given.resolve() or (
+            target.exists() and given.exists() and os.path.samefile(target, given)
+        )
+        if same:
+            raise RecordingError(
+                f"{target} is the recording being recovered; write the recovered file under "
+                "another name (the input is never changed)"
+            )
+    return target
+
+
+def _rewrite(data, stream, progress) -> dict:
+    out = Writer(stream, compression=CompressionType.ZSTD, enable_data_crcs=True)
+    out.start(profile="ros2", library="its recover (mcap python)")
     counts = {"messages": 0, "attachments": 0, "first": None, "last": None}
-    out = (
-        Writer(output, compression=CompressionType.ZSTD)
-        if not isinstance(output, (str, os.PathLike))
-        else None
-    )
-    target = open(output, "wb") if out is None else None
-    out = out or Writer(target, compression=CompressionType.ZSTD)
-    try:
-        out.start(profile="ros2", library="its recover (mcap python)")
-        new_schema: dict[int, int] = {}
-        new_channel: dict[int, int] = {}
-        head = stream.read(len(MAGIC))
-        stream.seek(0)
-        if head != MAGIC:
-            raise NotMcapError(f"{name} is not an MCAP file (it starts with {head!r})")
-        try:
-            for record in StreamReader(stream, skip_magic=False).records:
-                if isinstance(record, Schema) and record.id not in new_schema:
-                    schemas[record.id] = record
-                    new_schema[record.id] = out.register_schema(
-                        record.name, record.encoding, record.data
-                    )
-                elif isinstance(record, Channel) and record.id not in new_channel:
-                    channels[record.id] = record
-                    new_channel[record.id] = out.register_channel(
-                        record.topic,
-                        record.message_encoding,
-                        new_schema[record.schema_id],
-                        dict(record.metadata),
-                    )
-                elif isinstance(record, Message):
-                    out.add_message(
-                        new_channel[record.channel_id],
-                        record.log_time,
-                        record.data,
-                        record.publish_time,
-                        record.sequence,
-                    )
-                    counts["messages"] += 1
-                    counts["first"] = (
-                        record.log_time if counts["first"] is None else counts["first"]
-                    )
-                    counts["last"] = record.log_time
-                elif isinstance(record, Attachment):
-                    out.add_attachment(
-                        record.create_time,
-                        record.log_time,
-                        record.name,
-                        record.media_type,
-                        record.data,
-                    )
-                    counts["attachments"] += 1
-                elif isinstance(record, Metadata):
-                    out.add_metadata(record.name, dict(record.metadata))
-        except (McapError, EOFError, ValueError, KeyError):
-            pass  # the damaged tail: everything before it is kept
-        out.finish()
-    finally:
-        if own:
-            stream.close()
-        if target is not None:
-            target.close()
+    new_schema: dict[int, int] = {}
+    new_channel: dict[int, int] = {}
+    scan = integrity.Scan()
+    for record in integrity.walk(data, scan):
+        if isinstance(record, Schema) and record.id not in new_schema:
+            new_schema[record.id] = out.register_schema(record.name, record.encoding, record.data)
+        elif isinstance(record, Channel) and record.id not in new_channel:
+            if record.schema_id not in new_schema:
+                continue  # its schema was lost with a damaged chunk
+            new_channel[record.id] = out.register_channel(
+                record.topic,
+                record.message_encoding,
+                new_schema[record.schema_id],
+                dict(record.metadata),
+            )
+        elif isinstance(record, Message):
+            if record.channel_id not in new_channel:
+                continue
+            out.add_message(
+                new_channel[record.channel_id],
+                record.log_time,
+                record.data,
+                record.publish_time,
+                record.sequence,
+            )
+            counts["messages"] += 1
+            if counts["first"] is None:
+                counts["first"] = record.log_time
+            counts["last"] = record.log_time
+            if progress is not None and counts["messages"] % 10_000 == 0:
+                progress(counts["messages"])
+        elif isinstance(record, Attachment):
+            out.add_attachment(
+                record.create_time, record.log_time, record.name, record.media_type, record.data
+            )
+            counts["attachments"] += 1
+        elif isinstance(record, Metadata):
+            out.add_metadata(record.name, dict(record.metadata))
+    out.finish()
+    counts["damage"] = [str(d) for d in scan.damage]
+    counts["complete"] = scan.complete
+    counts["end"] = scan.end
     return counts
 
 

@@ -20,7 +20,7 @@ def info(path) -> str:
     first_states: dict[str, ExperimentState] = {}
     changes = []
     frames: dict[str, list[int]] = {}
-    for record in bag.read_records(path):
+    for record in bag.read_records(path, truncated_ok=True):  # summarize checked it whole
         if record.topic == topics.TOPOLOGY and topology is None:
             topology = record.decode(MeshTopology)
         elif topics.is_state(record.topic):
@@ -34,8 +34,8 @@ def info(path) -> str:
             else:
                 what = i.kind + (f" vertex {i.vertex}" if i.vertex >= 0 else "")
                 changes.append(f"  frame {i.frame:6d}  {what}")
-    lines.append("topics:")
-    width = max(len(t) for t in summary["topics"])
+    lines.append("topics:" if summary["topics"] else "topics:     none (the file holds no message)")
+    width = max((len(t) for t in summary["topics"]), default=0)
     for topic, t in sorted(summary["topics"].items()):
         lines.append(
             f"  {topic.ljust(width)}  {t['count']:7d}  {t['type']}  ({', '.join(t['durability'])})"
@@ -45,7 +45,7 @@ def info(path) -> str:
             f"scene:      {topology.scene}: {topology.vertex_count} vertices, mesh "
             f"{topology.mesh_source}"
         )
-    lines.append("experiments:")
+    lines.append("experiments:" if first_states else "experiments: none")
     for name, state in first_states.items():
         p = state.parameters
         f = frames[name]
