@@ -189,11 +189,16 @@ def _fastest(python, progress, runs, scene_of) -> dict:
     """{run: fastest wall per simulated second of two alternating rounds} for runs given as
     (name, n, dt, duration): this VM's speed drifts by 10-20 % over minutes."""
     best = {run: float("inf") for run in runs}
+    diverged = set()  # (name, dt) that went non-finite: larger sheets are not run (inf too)
     for round_ in (1, 2):
-        for run in runs:
+        for run in sorted(runs, key=lambda r: r[1]):
             name, n, dt, duration = run
+            if (name, dt) in diverged:
+                continue  # deterministic: diverges again, and at a larger size as well
             progress(f"bench: peers timing {n} x {n} {name} dt {dt:.3g} s (round {round_})")
             best[run] = min(best[run], _wall(python, name, n, scene_of(n), dt, duration))
+            if not np.isfinite(best[run]):
+                diverged.add((name, dt))
     return best
 
 
@@ -227,7 +232,8 @@ def report(progress) -> list[str]:
         "### Wall time per simulated second at dt = 1 ms",
         "",
         f"The benchmark sheet released horizontal, {SIMULATED:g} s simulated (Newton's solvers, "
-        f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on).",
+        f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on). inf: the run went "
+        "non-finite (larger sheets are then not run: they diverge as well).",
         "",
         "| N x N | " + " | ".join(names) + " | best peer / ours |",
         "|---|" + "---|" * (len(names) + 1),
@@ -297,7 +303,8 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         f"semi-implicit one {SHORT:g} s); "
         "below each engine, its error at this step over the first 0.4 s at 11 x 11 / 21 x 21 "
         "[mm] (the accuracy table). The ratio is to the fastest peer at least as accurate as "
-        "ours at both sizes; inf: the run went non-finite.",
+        "ours at both sizes; inf: the run went non-finite (at a smaller sheet, which the larger "
+        "ones are then not run after).",
         "",
         "| N x N | " + " | ".join(names) + " | fastest as accurate peer / ours |",
         "|---|" + "---|" * (len(names) + 1),
