@@ -7,6 +7,7 @@ Every subcommand has --help. Errors are one line on stderr and a non-zero exit c
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import pathlib
 import sys
@@ -28,6 +29,38 @@ examples:
 """
 
 
+VERTEX_LIMIT = 2**32  # vertex indices travel as uint32
+
+
+def _vertex(text: str) -> int:
+    """A vertex index as argparse reads it: an integer 0 <= v < 2^32 (the node says whether
+    the mesh has it)."""
+    try:
+        vertex = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"vertex {text!r} is not an integer") from None
+    if not 0 <= vertex < VERTEX_LIMIT:
+        raise argparse.ArgumentTypeError(f"vertex {vertex} must be >= 0 and < 2^32")
+    return vertex
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text} must be finite")
+    return value
+
+
+def _seconds(text: str) -> float:
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"timeout {text} must be > 0 seconds")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="its",
@@ -37,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--timeout",
-        type=float,
+        type=_seconds,
         default=5.0,
         help="seconds to wait for the simulation to answer (default 5)",
     )
@@ -99,7 +132,7 @@ def _parser() -> argparse.ArgumentParser:
             "while running too), or with --off release them."
         ),
     )
-    p.add_argument("vertex", type=int, help="vertex index")
+    p.add_argument("vertex", type=_vertex, help="vertex index")
     p.add_argument(
         "--dof",
         default="xyz",
@@ -113,15 +146,15 @@ def _parser() -> argparse.ArgumentParser:
         description="Grab a vertex with a zero-rest-length spring toward "
         "X Y Z [m]; again with the same vertex moves the target.",
     )
-    p.add_argument("vertex", type=int, help="vertex index")
+    p.add_argument("vertex", type=_vertex, help="vertex index")
     for axis in "xyz":
-        p.add_argument(axis, type=float, help=f"target {axis} [m]")
+        p.add_argument(axis, type=_finite, help=f"target {axis} [m]")
     p.add_argument(
         "--experiment", default="", help="experiment the target is given in (default: the first)"
     )
     p.add_argument(
         "--stiffness",
-        type=float,
+        type=_finite,
         default=0.0,
         help="spring constant [N/m] (default: the drag_stiffness parameter)",
     )
@@ -341,8 +374,6 @@ def cmd_drag(args) -> int:
 
     from its_sim_node.ros.client import Client
 
-    if args.vertex < 0:
-        raise UsageError(f"vertex {args.vertex} must be >= 0")
     with Client(timeout=args.timeout) as client:
         request = Drag.Request(
             grab=True,

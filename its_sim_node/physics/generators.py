@@ -6,11 +6,16 @@ half-sphere and half-torus (Fig. 9). Each returns a validated `Mesh`.
 
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
 
 from .mesh import Mesh, MeshError, validate
 
 DIAGONALS = ("right", "left", "alternate", "mirror")
+MAX_SIDE = 500
+MAX_VERTICES = MAX_SIDE * MAX_SIDE  # the largest mesh a generator makes
 
 
 def _grid_triangles(rows: int, columns: int, diagonal: str) -> np.ndarray:
@@ -60,9 +65,19 @@ def _checked(mesh: Mesh) -> Mesh:
 
 
 def _at_least(name: str, value: int, minimum: int) -> int:
-    if int(value) != value or value < minimum:
-        raise MeshError(f"{name} = {value}; must be an integer >= {minimum}")
+    whole = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if not whole or not math.isfinite(value) or int(value) != value or value < minimum:
+        raise MeshError(f"{name} = {value!r}; must be an integer >= {minimum}")
     return int(value)
+
+
+def _not_too_many(count: int, what: str) -> None:
+    """Refuse a mesh of more than MAX_VERTICES before any array of its size is made."""
+    if count > MAX_VERTICES:
+        raise MeshError(
+            f"{what} makes {count:,} vertices; at most {MAX_VERTICES:,} (a {MAX_SIDE} x "
+            f"{MAX_SIDE} sheet): larger meshes take minutes to build and cannot run interactively"
+        )
 
 
 def _positive(name: str, value: float) -> float:
@@ -85,6 +100,7 @@ def sheet(
     """
     columns = _at_least("columns", columns, 2)
     rows = _at_least("rows", columns if rows is None else rows, 2)
+    _not_too_many(rows * columns, f"a sheet of {columns} x {rows}")
     width, height = _positive("width", width), _positive("height", height)
     y, x = np.meshgrid(np.linspace(0, height, rows), np.linspace(0, width, columns), indexing="ij")
     positions = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
@@ -112,6 +128,7 @@ def cylinder(
         step = 2 * np.pi * radius / around
         along = max(2, int(round(length / (step * np.sqrt(3) / 2))) + 1)
     along = _at_least("along", along, 2)
+    _not_too_many(along * around, f"a cylinder of {around} around x {along} along")
     k, m = np.meshgrid(np.arange(along), np.arange(around), indexing="ij")
     phi = (m + 0.5 * (k % 2)) * (2 * np.pi / around)
     positions = np.column_stack(
@@ -149,6 +166,7 @@ def v_beam(
     """
     width, length = _positive("width", width), _positive("length", length)
     across, along = _at_least("across", across, 3), _at_least("along", along, 2)
+    _not_too_many(across * along, f"a v-beam of {across} across x {along} along")
     if across % 2 == 0:
         raise MeshError(f"across = {across}; must be odd so that the crease is a vertex column")
     if not 0 < angle <= 180:
@@ -192,6 +210,7 @@ def half_sphere(radius: float = 0.5, *, rings: int = 8) -> Mesh:
     """
     radius = _positive("radius", radius)
     rings = _at_least("rings", rings, 1)
+    _not_too_many(1 + 3 * rings * (rings + 1), f"a half-sphere of {rings} rings")
     positions = [(0.0, 0.0, radius)]
     triangles = []
     previous, previous_angle = np.array([0]), np.array([0.0])
@@ -237,6 +256,7 @@ def half_torus(
     if r >= R:
         raise MeshError(f"minor_radius = {r} m must be smaller than major_radius = {R} m")
     nu, nv = _at_least("around_major", around_major, 2), _at_least("around_minor", around_minor, 3)
+    _not_too_many(nu * nv, f"a half-torus of {nu} x {nv}")
     i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
     phi = i / (nu - 1) * np.pi
     psi = (j + 0.5 * (i % 2)) * 2 * np.pi / nv

@@ -16,6 +16,28 @@ import numpy as np
 from ..errors import MeshError
 
 POWDER_BLUE = (176 / 255, 224 / 255, 230 / 255)
+COORDINATE_LIMIT = 1e6  # [m] the largest coordinate a mesh, a drag target or a state may have
+
+
+@dataclasses.dataclass(frozen=True)
+class FileNames:
+    """How a mesh file names its vertices and faces, so that a message can use its terms:
+    vertex_ids, face_ids: the file's id of each vertex and face (in the mesh's order);
+    vertex_lines, face_lines: the line each is defined on."""
+
+    vertex_ids: tuple[int, ...]
+    vertex_lines: tuple[int, ...]
+    face_ids: tuple[int, ...]
+    face_lines: tuple[int, ...]
+
+    def vertex(self, index: int) -> str:
+        return f"vertex {self.vertex_ids[index]} (line {self.vertex_lines[index]})"
+
+    def face(self, index: int) -> str:
+        return f"face {self.face_ids[index]} (line {self.face_lines[index]})"
+
+    def vertices(self, indices) -> str:
+        return "vertices " + ", ".join(str(self.vertex_ids[i]) for i in indices)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -26,12 +48,14 @@ class Mesh:
     triangles: (m, 3) int64 vertex indices, counter-clockwise seen from the front
     color: linear RGB in [0, 1] (the thesis's powder blue unless the file gives one)
     source: where the mesh came from, for messages and recordings
+    names: the file's own vertex and face ids, when it has them (a `.m` file)
     """
 
     positions: np.ndarray
     triangles: np.ndarray
     color: tuple[float, float, float] = POWDER_BLUE
     source: str = "<array>"
+    names: FileNames | None = dataclasses.field(default=None, compare=False, repr=False)
 
     @property
     def vertex_count(self) -> int:
@@ -95,6 +119,8 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
     attribute `rgb=(r g b)` colours the mesh (the mean over the vertices that have one).
     """
     vertex_rows: dict[int, int] = {}
+    vertex_ids: list[int] = []
+    vertex_lines: list[int] = []
     positions: list[tuple[float, float, float]] = []
     colors: list[tuple[float, float, float]] = []
     faces: list[tuple[int, int, int, int]] = []  # (line number, id1, id2, id3)
@@ -124,6 +150,8 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
             if not np.all(np.isfinite(xyz)):
                 raise MeshError(f"{where}: vertex {vid} has a non-finite coordinate {xyz}")
             vertex_rows[vid] = len(positions)
+            vertex_ids.append(vid)
+            vertex_lines.append(number)
             positions.append(xyz)
             rgb = _RGB.search(attributes)
             if rgb:
@@ -149,7 +177,7 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
             if fid in face_ids:
                 raise MeshError(f"{where}: face id {fid} defined twice")
             face_ids.add(fid)
-            faces.append((number, *(_positive_id(f, where, "vertex") for f in fields[1:])))
+            faces.append((number, fid, *(_positive_id(f, where, "vertex") for f in fields[1:])))
         elif keyword in ("Corner", "Edge"):
             continue
         else:
@@ -160,7 +188,7 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
     if not faces:
         raise MeshError(f"{source}: no Face lines; a mesh needs at least one triangle")
     triangles = np.empty((len(faces), 3), np.int64)
-    for row, (number, *ids) in enumerate(faces):
+    for row, (number, _, *ids) in enumerate(faces):
         for column, vid in enumerate(ids):
             if vid not in vertex_rows:
                 raise MeshError(
@@ -169,7 +197,15 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
                 )
             triangles[row, column] = vertex_rows[vid]
     color = tuple(np.clip(np.mean(colors, axis=0), 0.0, 1.0)) if colors else POWDER_BLUE
-    return Mesh(np.array(positions, float), triangles, tuple(float(c) for c in color), source)
+    names = FileNames(
+        tuple(vertex_ids),
+        tuple(vertex_lines),
+        tuple(f[1] for f in faces),
+        tuple(f[0] for f in faces),
+    )
+    return Mesh(
+        np.array(positions, float), triangles, tuple(float(c) for c in color), source, names
+    )
 
 
 def _positive_id(field: str, where: str, kind: str) -> int:
@@ -219,13 +255,32 @@ def validate(mesh: Mesh) -> None:
     (they would have no mass).
     """
     x, t, src = mesh.positions, mesh.triangles, mesh.source
+    names = mesh.names
+
+    def vertex(v) -> str:
+        return names.vertex(int(v)) if names else f"vertex {int(v)}"
+
+    def face(f) -> str:
+        if names:
+            return f"{names.face(int(f))} of {names.vertices(t[f])}"
+        return f"face {int(f)} (vertices {t[f].tolist()})"
+
+    def faces(fs) -> str:
+        return ", ".join(face(f) for f in fs)
+
     if x.ndim != 2 or x.shape[1] != 3 or len(x) == 0:
         raise MeshError(f"{src}: positions must be an (n, 3) array with n > 0, got shape {x.shape}")
     if t.ndim != 2 or t.shape[1] != 3 or len(t) == 0:
         raise MeshError(f"{src}: triangles must be an (m, 3) array with m > 0, got shape {t.shape}")
     bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
     if bad.size:
-        raise MeshError(f"{src}: vertex {bad[0]} has a non-finite coordinate {x[bad[0]].tolist()}")
+        raise MeshError(f"{src}: {vertex(bad[0])} has a non-finite coordinate {x[bad[0]].tolist()}")
+    bad = np.flatnonzero(np.abs(x).max(axis=1) > COORDINATE_LIMIT)
+    if bad.size:
+        raise MeshError(
+            f"{src}: {vertex(bad[0])} lies at {x[bad[0]].tolist()}; each coordinate must be <= "
+            f"{COORDINATE_LIMIT:g} m in magnitude ({bad.size} such vertices)"
+        )
     bad = np.flatnonzero((t < 0).any(axis=1) | (t >= len(x)).any(axis=1))
     if bad.size:
         raise MeshError(
@@ -238,33 +293,33 @@ def validate(mesh: Mesh) -> None:
     degenerate = repeated | (area <= 1e-12 * scale * scale)
     if degenerate.any():
         f = int(np.flatnonzero(degenerate)[0])
+        why = "repeats a vertex" if repeated[f] else f"has area {area[f]:.3g} m^2"
         raise MeshError(
-            f"{src}: face {f} (vertices {t[f].tolist()}) is degenerate "
-            f"(area {area[f]:.3g} m^2); every triangle needs three distinct, "
+            f"{src}: {face(f)} is degenerate ({why}); every triangle needs three distinct, "
             "non-collinear vertices"
         )
     keys = np.sort(t, axis=1)
     _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
     if (counts > 1).any():
         dup = keys[first[counts > 1][0]]
-        faces = np.flatnonzero((keys == dup).all(axis=1))
+        same = np.flatnonzero((keys == dup).all(axis=1))
         raise MeshError(
-            f"{src}: faces {faces.tolist()} are the same triangle {dup.tolist()}; "
-            "duplicate triangles are not allowed"
+            f"{src}: {faces(same)} are the same triangle; duplicate triangles are not allowed"
         )
     edges, edge_faces = _edge_faces(t)
     counts = np.bincount(edge_faces[0], minlength=len(edges))
     if (counts > 2).any():
         e = int(np.flatnonzero(counts > 2)[0])
-        faces = edge_faces[1][edge_faces[0] == e]
+        shared = edge_faces[1][edge_faces[0] == e]
+        ends = names.vertices(edges[e]) if names else f"vertices {edges[e].tolist()}"
         raise MeshError(
-            f"{src}: edge {edges[e].tolist()} is shared by faces {faces.tolist()}; "
-            "a manifold mesh has at most two faces per edge"
+            f"{src}: the edge between {ends} is shared by {faces(shared)}; a manifold mesh has "
+            "at most two faces per edge"
         )
     unused = np.setdiff1d(np.arange(len(x)), t.ravel())
     if unused.size:
         raise MeshError(
-            f"{src}: vertex {unused[0]} belongs to no triangle "
+            f"{src}: {vertex(unused[0])} belongs to no triangle "
             f"({unused.size} such vertices); remove unused vertices"
         )
 

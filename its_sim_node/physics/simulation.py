@@ -17,8 +17,9 @@ import numpy as np
 
 from ..errors import ControlError, ParameterError
 from .integrator import advance, force_breakdown
-from .mesh import Mesh
+from .mesh import COORDINATE_LIMIT, Mesh
 from .model import Bounds, Cube, Material, Model, Settings, Sphere
+from .parameters import check, spec
 from .state import Control, Environment, ForceBreakdown, State, StepReport, Workspace
 
 
@@ -213,10 +214,13 @@ class Simulation:
         the frame of `experiment`; every experiment gets the same offset from its own vertex."""
         vertex = self._vertex(vertex)
         index = self.experiment_index(experiment)
-        target = _finite_point(target)
-        k = self.settings.drag_stiffness if stiffness in (None, 0) else float(stiffness)
-        if not np.isfinite(k) or k <= 0:
-            raise ControlError(f"drag stiffness = {stiffness!r} N/m; must be finite and > 0")
+        target = _finite_point(target, "drag target")
+        k = self.settings.drag_stiffness
+        if stiffness not in (None, 0):
+            try:  # the drag_stiffness parameter's range
+                k = check("drag stiffness", stiffness, spec(Settings, "drag_stiffness"))
+            except ParameterError as error:
+                raise ControlError(str(error)) from None
         anchors = np.array([e.state.positions[vertex] for e in self.experiments])
         self._drag = _Drag(vertex, anchors, target - anchors[index], k)
         self._drag_frame = index
@@ -226,7 +230,7 @@ class Simulation:
         if self._drag is None:
             raise ControlError("no vertex is being dragged; grab one first")
         index = self._drag_frame if experiment is None else self.experiment_index(experiment)
-        self._drag.offset = _finite_point(target) - self._drag.anchors[index]
+        self._drag.offset = _finite_point(target, "drag target") - self._drag.anchors[index]
 
     def release(self) -> None:
         self._drag = None
@@ -342,13 +346,18 @@ class Simulation:
         self._initial = self.save()
 
 
-def _finite_point(point) -> np.ndarray:
+def _finite_point(point, what: str = "point") -> np.ndarray:
     try:
         p = np.asarray(point, float).reshape(3)
     except (TypeError, ValueError):  # numpy's way of saying "not three numbers"
-        raise ControlError(f"point {point!r} must be three numbers [m]") from None
+        raise ControlError(f"{what} {point!r} must be three numbers [m]") from None
     if not np.isfinite(p).all():
-        raise ControlError(f"point {p.tolist()} must be finite [m]")
+        raise ControlError(f"{what} {p.tolist()} must be finite [m]")
+    if np.abs(p).max() > COORDINATE_LIMIT:
+        raise ControlError(
+            f"{what} {p.tolist()} is too far: each coordinate must be <= {COORDINATE_LIMIT:g} m "
+            "in magnitude"
+        )
     return p
 
 

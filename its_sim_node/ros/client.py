@@ -15,6 +15,7 @@ from rclpy.node import Node
 from its_msgs.msg import ExperimentState, MeshTopology
 
 from ..errors import ITSError
+from ..scene.spec import yaml_problem
 from . import topics
 from .qos import STATES as LATCHED  # transient_local: the topology and the latest states
 
@@ -111,7 +112,15 @@ class Client:
         known = self.list_parameters()
         if name not in known:
             raise ClientError(f"unknown parameter {name!r}; `its get` lists them")
-        value = yaml.safe_load(text_or_value) if isinstance(text_or_value, str) else text_or_value
+        value = text_or_value
+        if isinstance(text_or_value, str):
+            try:
+                value = yaml.safe_load(text_or_value)
+            except yaml.YAMLError as error:
+                raise ClientError(
+                    f"{name} = {text_or_value!r} cannot be read as a value: {yaml_problem(error)} "
+                    "(give a number, true/false, a word or a list such as [0, 0, -9.81])"
+                ) from None
         message = ParameterMsg(
             name=name, value=to_parameter_value(value, descriptors[name].type, name)
         )
@@ -194,6 +203,8 @@ def to_parameter_value(value, kind: int, name: str) -> ParameterValue:
         if kind == ParameterType.PARAMETER_INTEGER:
             if isinstance(value, bool) or int(value) != value:
                 raise TypeError
+            if not -(2**63) <= int(value) < 2**63:
+                raise ClientError(f"{name} = {value!r}; must be an integer within 64 bits")
             return ParameterValue(type=kind, integer_value=int(value))
         if kind == ParameterType.PARAMETER_DOUBLE:
             if isinstance(value, bool):
@@ -202,8 +213,10 @@ def to_parameter_value(value, kind: int, name: str) -> ParameterValue:
         if kind == ParameterType.PARAMETER_STRING:
             return ParameterValue(type=kind, string_value=str(value))
         if kind == ParameterType.PARAMETER_DOUBLE_ARRAY:
+            if not isinstance(value, (list, tuple)) or any(isinstance(x, bool) for x in value):
+                raise TypeError  # not the characters of a string
             return ParameterValue(type=kind, double_array_value=[float(x) for x in value])
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # int(inf) overflows
         pass
     expected = {
         ParameterType.PARAMETER_BOOL: "true or false",

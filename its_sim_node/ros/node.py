@@ -10,6 +10,7 @@ services and parameters are listed in the README ("The simulation node").
 from __future__ import annotations
 
 import time
+import traceback
 
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import SetParametersResult
@@ -105,6 +106,14 @@ class SimNode(Node):
             message = request()
         except ITSError as error:
             response.success, response.message = False, f"{error}; nothing changed"
+            return response
+        except Exception as error:  # a defect of ITS: the session stays up and says so
+            self.get_logger().error(f"request failed:\n{traceback.format_exc()}")
+            response.success = False
+            response.message = (
+                f"the request failed inside ITS ({type(error).__name__}: {error}); this is a "
+                "defect, the simulation node's log has its traceback"
+            )
             return response
         response.success, response.message = True, message
         self._publish_changes()

@@ -23,7 +23,7 @@ import yaml
 
 from ..errors import ControlError
 from ..physics import Simulation, State, StepReport, load_mesh
-from ..physics.mesh import MESH_SUFFIXES, rotation_from_degrees
+from ..physics.mesh import COORDINATE_LIMIT, MESH_SUFFIXES, rotation_from_degrees
 from . import parameters
 from .options import RunOptions
 from .spec import SceneSpec, build_simulation, format_dof, load_scene
@@ -45,7 +45,6 @@ KINDS = (
 )
 # What a request leaves for the node to do, in the order it does it
 CHANGES = ("declarations", "values", "publishers", "topology", "colliders", "pacing", "frame")
-POSITION_LIMIT = 1e6  # [m] largest coordinate a restored state may hold
 
 
 @dataclasses.dataclass(frozen=True)
@@ -354,10 +353,10 @@ def _check_state(name: str, state: State, vertex_count: int) -> None:
             f"{state.velocities.size} velocity values; the mesh needs {3 * vertex_count} of each"
         )
     finite = np.isfinite(state.positions).all() and np.isfinite(state.velocities).all()
-    if not finite or np.abs(state.positions).max() > POSITION_LIMIT:
+    if not finite or np.abs(state.positions).max() > COORDINATE_LIMIT:
         raise ControlError(
             f"experiment {name!r}: state holds non-finite values or coordinates beyond "
-            f"{POSITION_LIMIT:g} m"
+            f"{COORDINATE_LIMIT:g} m"
         )
     if not (math.isfinite(state.time) and state.time >= 0):
         raise ControlError(f"experiment {name!r}: sim_time = {state.time}; must be finite, >= 0")

@@ -69,17 +69,18 @@ class SceneSpec:
 def resolve_path(path: str | pathlib.Path) -> pathlib.Path:
     """A scene path as given, or relative to the shipped scenes/ folder (with or without
     .yaml)."""
+    shipped = ", ".join(sorted(p.stem for p in SCENES_DIR.glob("*.yaml")))
+    if not str(path).strip():
+        raise SceneError(f"no scene given (an empty path); shipped scenes: {shipped}")
     path = pathlib.Path(path)
-    candidates = [
-        path,
-        SCENES_DIR / path,
-        path.with_suffix(".yaml"),
-        SCENES_DIR / path.with_suffix(".yaml"),
-    ]
+    candidates = [path, SCENES_DIR / path]
+    if path.name:  # "." and "/" have no name to give a suffix
+        candidates += [path.with_suffix(".yaml"), SCENES_DIR / path.with_suffix(".yaml")]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    shipped = ", ".join(sorted(p.stem for p in SCENES_DIR.glob("*.yaml")))
+    if path.is_dir():
+        raise SceneError(f"{path} is a folder; give a scene file (.yaml) or a shipped scene")
     raise SceneError(f"{path}: no such scene file; shipped scenes: {shipped}")
 
 
@@ -89,10 +90,18 @@ def load_scene(path: str | pathlib.Path) -> SceneSpec:
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
-        raise SceneError(f"{path}: not valid YAML: {error}") from None
+        raise SceneError(f"{path}: not valid YAML: {yaml_problem(error)}") from None
     except (OSError, UnicodeDecodeError) as error:
         raise SceneError(f"{path}: cannot read: {error}") from None
     return parse_scene(data, source=str(path))
+
+
+def yaml_problem(error: yaml.YAMLError) -> str:
+    """PyYAML's error in one line: what and where ("expected ',' or ']' at line 2, column 5")."""
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    mark = getattr(error, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return f"{problem}{where}"
 
 
 def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:

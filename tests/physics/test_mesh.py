@@ -58,28 +58,32 @@ def test_hoppe_file_without_rgb_is_powder_blue(tmp_path):
             "Vertex 1 0 nan 0\nVertex 2 1 0 0\nVertex 3 0 1 0\nFace 1 1 2 3\n",
             r":1: vertex 1 has a non-finite coordinate",
         ),
-        ("Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 2 0 0\nFace 1 1 2 3\n", r"face 0 .* degenerate"),
+        (
+            "Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 2 0 0\nFace 1 1 2 3\n",
+            r"face 1 \(line 4\) of vertices 1, 2, 3 is degenerate \(has area 0",
+        ),
         (
             "Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 0 1 0\nFace 1 1 2 3\nFace 2 3 2 1\n",
-            r"faces \[0, 1\] are the same triangle",
+            r"face 1 \(line 4\) of vertices 1, 2, 3, face 2 \(line 5\) of vertices 3, 2, 1 are the same",
         ),
         (
             "Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 0 1 0\nVertex 4 0 -1 0\nVertex 5 0 0 1\n"
             "Face 1 1 2 3\nFace 2 1 2 4\nFace 3 1 2 5\n",
-            r"edge \[0, 1\] is shared by faces",
+            r"the edge between vertices 1, 2 is shared by face 1 \(line 6\)",
         ),
         ("Vertex 1 0 0 0\nVertex 1 1 0 0\n", r":2: vertex id 1 defined twice"),
         ("Vertex 0 0 0 0\n", r":1: vertex id 0 must be a positive integer"),
         ("Vertex 1 0 0\n", r":1: expected 'Vertex id x y z'"),
         (
             "Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 0 1 0\nVertex 4 5 5 5\nFace 1 1 2 3\n",
-            r"vertex 3 belongs to no triangle",
+            r"vertex 4 \(line 4\) belongs to no triangle",
         ),
         ("Vertex 1 0 0 0\nPolygon 1 2 3\n", r":2: unknown line type 'Polygon'"),
         ("# only a comment\n", r"no Face lines"),
     ],
 )
 def test_malformed_hoppe_file_raises_one_clear_error(text, expected):
+    """In the file's terms: its line numbers and its own vertex and face ids."""
     with pytest.raises(MeshError, match=expected):
         validate(parse_hoppe(text, source="bad.m"))
 
