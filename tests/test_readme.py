@@ -54,3 +54,20 @@ def test_the_layout_table_names_every_folder():
         for folder in (ROOT / package).iterdir():
             if folder.is_dir() and (folder / "__init__.py").exists():
                 assert f"`{package}/{folder.name}/`" in layout, folder
+
+
+def test_the_reliability_sections_case_count_is_the_suites():
+    import subprocess
+
+    said = re.search(r"against one launched system[^.]*?: (\d+) cases", README.read_text())
+    assert said, "README.md's reliability section gives no case count"
+    collected = subprocess.run(
+        [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider"]
+        + [str(ROOT / "tests" / "launch" / "test_bad_input.py")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    count = re.search(r"(\d+) tests? collected", collected.stdout)
+    assert count, collected.stdout + collected.stderr
+    assert int(said.group(1)) == int(count.group(1)), "update the README's case count"

@@ -7,10 +7,13 @@ Every subcommand has --help. Errors are one line on stderr and a non-zero exit c
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import math
 import os
 import pathlib
 import sys
+import tempfile
 
 from its_sim_node.errors import ITSError, UsageError
 from its_sim_node.ros import topics
@@ -322,7 +325,8 @@ def _launch_specs(args) -> list:
     if ui:
         where = ["--host", args.ui_host, "--port", str(args.ui_port)]
         specs.append(ProcessSpec("ui", [*module, "ui", *where, "--ws-port", str(args.ui_ws_port)]))
-    specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes]))  # no frame before all listen
+    # no frame before all listen; at the end it stops first, so the others get all it sent
+    specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes], stops_first=True))
     return specs
 
 
@@ -330,10 +334,55 @@ def _display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+DISCOVERY = 1.0  # [s] how long `its launch` looks for a running ITS system on its domain
+
+
+@contextlib.contextmanager
+def _one_system_per_domain():
+    """Hold this machine's lock on the ROS domain while a system runs, and refuse to start a
+    second one: two systems on one domain mix their topics, services and recordings without a
+    word. The lock (a file the kernel unlocks when its holder dies) settles it on this machine
+    at once; a simulation node on another machine is looked for by discovery, for DISCOVERY."""
+    from its_sim_node.ros.client import NODE, Client, ClientError
+
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    other = f"ROS_DOMAIN_ID={(int(domain) + 1) % 102 if domain.isdigit() else 1}"
+    path = pathlib.Path(tempfile.gettempdir()) / f"its-ros-domain-{domain}.lock"
+    with open(path, "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.seek(0)
+            holder = lock.read().strip() or "another process"
+            raise UsageError(
+                f"an ITS system already runs on ROS_DOMAIN_ID {domain} (its launch, pid "
+                f"{holder}); stop it, or start this one on another domain: {other} its launch ..."
+            ) from None
+        with Client("its_launch_check", timeout=5.0) as client:
+            found = client.spin_until(lambda: NODE in client.node.get_node_names(), DISCOVERY)
+            if found:
+                try:  # alive, not the memory of one killed a moment ago
+                    client.list_parameters()
+                except ClientError:
+                    found = False
+        if found:
+            raise UsageError(
+                f"an ITS system already runs on ROS_DOMAIN_ID {domain} (node {NODE}, on another "
+                f"machine); stop it, or start this one on another domain: {other} its launch ..."
+            )
+        lock.seek(0)
+        lock.truncate()
+        lock.write(str(os.getpid()))
+        lock.flush()
+        yield
+
+
 def cmd_launch(args) -> int:
     from .launcher import Launcher
 
-    return Launcher(_launch_specs(args)).run()
+    specs = _launch_specs(args)
+    with _one_system_per_domain():
+        return Launcher(specs).run()
 
 
 def _trigger(name: str):
@@ -542,7 +591,8 @@ def cmd_demo(args) -> int:
         f"its demo: {spec.name}: {spec.description}; {duration:g} s simulated at a quarter "
         "of real time, headless"
     )
-    code = Launcher(_launch_specs(launch)).run()
+    with _one_system_per_domain():
+        code = Launcher(_launch_specs(launch)).run()
     if code != 0:
         return code
     print(

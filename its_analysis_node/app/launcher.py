@@ -2,8 +2,10 @@
 
 There is no ros2 launch here; this is the small part of it ITS needs. Each process runs in its
 own session, so Ctrl-C reaches only the launcher, which then asks every process to stop
-(SIGINT, then SIGTERM, then SIGKILL after a grace period). When a process ends by itself, the
-others are stopped too; the launcher exits non-zero and names it unless it ended with code 0.
+(SIGINT, then SIGTERM, then SIGKILL after a grace period): the producers first, so that a
+recorder still receives and writes everything they sent, then the others. When a process ends
+by itself, the others are stopped too; the launcher exits non-zero and names it unless it
+ended with code 0.
 """
 
 from __future__ import annotations
@@ -19,11 +21,14 @@ import time
 
 @dataclasses.dataclass
 class ProcessSpec:
-    """name: shown before each output line; argv: the command; env: extra variables."""
+    """name: shown before each output line; argv: the command; env: extra variables;
+    stops_first: a producer (the simulation), stopped and waited for before the others, so that
+    they (the recorder) receive everything it sent."""
 
     name: str
     argv: list[str]
     env: dict[str, str] = dataclasses.field(default_factory=dict)
+    stops_first: bool = False
 
 
 class Launcher:
@@ -115,13 +120,19 @@ class Launcher:
         return 1
 
     def stop_all(self):
-        """Ask every running process to stop; escalate after the grace period."""
+        """Ask every running process to stop, the producers first (each group escalating after
+        the grace period), then the rest."""
+        first = {s.name for s in self.specs if s.stops_first}
+        self._stop_group([p for n, p in self.processes.items() if n in first])
+        self._stop_group([p for n, p in self.processes.items() if n not in first])
+
+    def _stop_group(self, processes: list[subprocess.Popen]):
         for sig, wait in (
             (signal.SIGINT, self.grace),
             (signal.SIGTERM, 2.0),
             (signal.SIGKILL, 2.0),
         ):
-            alive = [p for p in self.processes.values() if p.poll() is None]
+            alive = [p for p in processes if p.poll() is None]
             if not alive:
                 return
             for process in alive:

@@ -307,6 +307,8 @@ def read_records(source, *, truncated_ok: bool = False):
     if not truncated_ok:
         check(source)
     with _bytes(source) as (data, name):
+        if len(data) < len(MAGIC) and MAGIC.startswith(bytes(data)):
+            return  # killed before its first bytes reached the disk: nothing to read yet
         _start(data, name)
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}

@@ -48,6 +48,7 @@ class RecorderNode(Node):
     def __init__(self, writer: BagWriter, *, context=None, discovery_period: float = 0.2):
         super().__init__("its_recorder", context=context)
         self.writer = writer
+        self.last_write = time.monotonic()  # [monotonic s] when a message was last written
         self.failed: str | None = None
         self._recorded: dict[str, object] = {}
         self._scene_attached = False
@@ -121,6 +122,7 @@ class RecorderNode(Node):
             t in self._recorded and self._recorded[t].get_publisher_count() for t in wanted
         ):
             self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
+            self.get_logger().info(f"ready: {len(wanted) + 1} topics matched")
 
     def _attach_scene(self, future):
         values = [] if future.exception() is not None else future.result().values
@@ -147,6 +149,7 @@ class RecorderNode(Node):
             if self.failed:
                 return
             now = time.time_ns()
+            self.last_write = time.monotonic()
             published = info.get("source_timestamp", now) if isinstance(info, dict) else now
             try:
                 self.writer.write(channel, data, log_time=now, publish_time=published or now)
@@ -166,6 +169,9 @@ class RecorderNode(Node):
     def _fail(self, error):
         self.failed = str(error)
         self.get_logger().error(self.failed)
+
+
+QUIET = 0.3  # [s] without a message, after a stop was asked for: everything sent is written
 
 
 def _parser():
@@ -210,5 +216,12 @@ def main(argv=None) -> int:
         return 0
 
     return runner.run(
-        "its record", _parser(), build, argv, done=lambda node: node.failed, after=finish
+        "its record",
+        _parser(),
+        build,
+        argv,
+        done=lambda node: node.failed,
+        # asked to stop: first write what is still arriving (the simulation stops first)
+        settled=lambda node: node.failed or time.monotonic() - node.last_write >= QUIET,
+        after=finish,
     )

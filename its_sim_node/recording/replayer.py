@@ -67,6 +67,7 @@ class ReplayNode(Node):
         self.finished = False
         self.paused = False
         self._resume_at = None
+        self._wait_for_subscribers = False
         self.published = 0
         self.create_service(Trigger, "/its/replay/play", self._srv_play)
         self.create_service(Trigger, "/its/replay/pause", self._srv_pause)
@@ -92,8 +93,11 @@ class ReplayNode(Node):
         self._anchor_log = target
         self._anchor_wall = self.clock()
 
-    def hold(self, seconds: float):
-        """Publish nothing for `seconds`, then start (or go on) from where it stands."""
+    def hold(self, seconds: float, *, until_subscribed: bool = False):
+        """Publish nothing for `seconds` (or, until_subscribed, until every topic that is not
+        latched has a subscriber, at most that long), then start (or go on) from where it
+        stands."""
+        self._wait_for_subscribers = until_subscribed
         if seconds > 0:
             self.paused = True
             self._resume_at = self.clock() + seconds
@@ -104,8 +108,20 @@ class ReplayNode(Node):
             return self.duration
         return (self._records[self._index].log_time - self.start_ns) / 1e9
 
+    def subscribed(self) -> bool:
+        """Whether every topic that is not latched has a subscriber."""
+        return all(
+            outlet.get_subscription_count()
+            for topic, outlet in self._outlets.items()
+            if topic not in self._latched
+        )
+
     def _tick(self):
-        if self._resume_at is not None and self.clock() >= self._resume_at:
+        due = self._resume_at is not None and (
+            self.clock() >= self._resume_at or (self._wait_for_subscribers and self.subscribed())
+        )
+        if due:
+            self._wait_for_subscribers = False
             self._resume_at = None
             self._srv_play(None, Trigger.Response())
         if self.paused or self.finished:
@@ -179,6 +195,12 @@ def _parser():
         help="wait this long before publishing, so that subscribers discover "
         "the replay's topics first [s] (default 0.5)",
     )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        action="store_true",
+        help="with --delay: start as soon as every state topic has a subscriber, waiting at "
+        "most the delay",
+    )
     return parser
 
 
@@ -187,7 +209,7 @@ def main(argv=None) -> int:
         if not args.rate > 0:
             raise UsageError(f"--rate {args.rate} must be > 0")
         node = ReplayNode(args.file, rate=args.rate, start=args.start, loop=args.loop)
-        node.hold(args.delay)
+        node.hold(args.delay, until_subscribed=args.wait_for_subscribers)
         return node
 
     def finish(node) -> int:

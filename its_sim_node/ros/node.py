@@ -332,6 +332,15 @@ class SimNode(Node):
         self._unacknowledged, self._behind_since = 0, None
         return True
 
+    def delivered(self) -> bool:
+        """Whether every reliable reader has acknowledged every frame and interaction sent:
+        what the node waits for when asked to stop, so that a recording ends complete."""
+        publishers = [*self._state_pubs, self._interactions_pub]
+        instant = Duration(nanoseconds=1_000_000)
+        return all(
+            not p.get_subscription_count() or p.wait_for_all_acked(instant) for p in publishers
+        )
+
     def _lagging(self, timeout: Duration) -> list[str]:
         """The state topics whose reliable readers have not acknowledged every frame sent
         within timeout (each waited for in turn)."""
@@ -412,4 +421,11 @@ def main(argv=None) -> int:
         wait = None if args.wait_for is None else tuple(args.wait_for)
         return SimNode(session, wait_for=wait)
 
-    return runner.run("its sim", _parser(), build, argv, done=lambda node: node.finished)
+    return runner.run(
+        "its sim",
+        _parser(),
+        build,
+        argv,
+        done=lambda node: node.finished,
+        settled=lambda node: node.delivered(),
+    )

@@ -4,20 +4,26 @@
         return runner.run("its sim", parser, lambda args: SimNode(...), argv)
 
 Arguments the parser does not know are handed to rclpy (`--ros-args ...`). The node lives in
-rclpy's default context, whose signal handlers turn SIGINT and SIGTERM into an orderly
-shutdown (a recorder closes its file). An `ITSError` while the node is built is printed as
-one line and exits 2; Ctrl-C or the end condition ends the loop, and the node, its executor
-and rclpy are torn down exactly once.
+rclpy's default context. SIGINT and SIGTERM ask for an orderly stop: the loop ends, and the node
+keeps spinning until `settled(node)` says what it owes is done (the simulation: every frame
+sent acknowledged by its readers; the recorder: every frame received written) or STOP_GRACE
+has passed; a second signal stops at once. An `ITSError` while the node is built is printed as
+one line and exits 2; the node, its executor and rclpy are torn down exactly once.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 
 from ..errors import ITSError
+
+STOP_GRACE = 3.0  # [s] the longest a node settles after it was asked to stop
 
 
 def run(
@@ -27,33 +33,81 @@ def run(
     argv=None,
     *,
     done=lambda node: False,
+    settled=lambda node: True,
     period: float = 0.1,
     linger: float = 0.0,
     after=lambda node: 0,
 ) -> int:
-    """Parse argv, start rclpy, build(args) the node, spin it until Ctrl-C or done(node), and
-    return after(node) (or 2 if building it failed)."""
+    """Parse argv, start rclpy, build(args) the node, spin it until Ctrl-C or done(node), then
+    until settled(node), and return after(node) (or 2 if building it failed)."""
     args, ros_args = parser.parse_known_args(argv)
-    rclpy.init(args=["--ros-args", *ros_args] if ros_args else None)
+    rclpy.init(
+        args=["--ros-args", *ros_args] if ros_args else None,
+        signal_handler_options=SignalHandlerOptions.NO,  # ours: stop in order (below)
+    )
+    stop = _StopRequest()
     try:
-        node = build(args)
-    except ITSError as error:
-        print(f"{prog}: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    spin(node, done=lambda: done(node), period=period, linger=linger)
+        try:
+            node = build(args)
+        except ITSError as error:
+            print(f"{prog}: {error}", file=sys.stderr)
+            rclpy.try_shutdown()
+            return 2
+        spin(
+            node,
+            done=lambda: stop.requested or done(node),
+            settled=lambda: settled(node),
+            period=period,
+            linger=linger,
+        )
+    finally:
+        stop.restore()
     return after(node)
 
 
-def spin(node, *, context=None, done=lambda: False, period: float = 0.1, linger: float = 0.0):
-    """Run a node until Ctrl-C, the context's shutdown, or done() is true (then on for
-    `linger` seconds, for reliable deliveries to complete); then tear it down (the executor,
-    the node, rclpy) exactly once."""
+class _StopRequest:
+    """SIGINT and SIGTERM set `requested`; a second one raises KeyboardInterrupt (stop now)."""
+
+    def __init__(self):
+        self._event = threading.Event()
+        self._previous = {
+            s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)
+        }
+
+    @property
+    def requested(self) -> bool:
+        return self._event.is_set()
+
+    def _on_signal(self, signum, frame):
+        if self._event.is_set():
+            raise KeyboardInterrupt
+        self._event.set()
+
+    def restore(self):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+
+def spin(
+    node,
+    *,
+    context=None,
+    done=lambda: False,
+    settled=lambda: True,
+    period: float = 0.1,
+    linger: float = 0.0,
+):
+    """Run a node until the context's shutdown or done() is true, then on until settled() (at
+    most STOP_GRACE) and for `linger` seconds more (for reliable deliveries to complete); then
+    tear it down (the executor, the node, rclpy) exactly once."""
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
         while rclpy.ok(context=context) and not done():
             executor.spin_once(timeout_sec=period)
+        end = time.monotonic() + STOP_GRACE
+        while rclpy.ok(context=context) and not settled() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
         end = time.monotonic() + linger
         while rclpy.ok(context=context) and time.monotonic() < end:
             executor.spin_once(timeout_sec=min(period, linger))

@@ -56,9 +56,9 @@ class System:
         now = self.client.get_parameters(sorted(self.before))
         changed = {n: (self.before[n], v) for n, v in now.items() if v != self.before[n]}
         assert not changed, f"changed by a refused request: {changed}"
-        last = {e: max(self.frames[e], default=-1) for e in EXPERIMENTS}
+        received = {e: len(self.frames[e]) for e in EXPERIMENTS}  # (a reset numbers anew)
         assert self.client.spin_until(
-            lambda: all(max(self.frames[e], default=-1) > last[e] for e in EXPERIMENTS), 15.0
+            lambda: all(len(self.frames[e]) > received[e] for e in EXPERIMENTS), 15.0
         ), "frames stopped"
 
 
@@ -471,6 +471,15 @@ def _run_cli(argv) -> int:
         return exit.code
 
 
+def test_a_second_system_on_the_same_domain_is_refused(system):
+    scene = system.folder / "probe_scene.yaml"
+    code, err = _run_process(["launch", str(scene), "--headless"])
+    assert code == 2 and "an ITS system already runs on ROS_DOMAIN_ID" in err, err
+    assert "its launch, pid" in err  # this machine's lock, at once
+    assert "Traceback" not in err
+    system.unchanged()
+
+
 RECORDING_CASES = {
     "info of a missing file": (["info", "missing.mcap"], "cannot read"),
     "info of a text file": (["info", "notes.mcap"], "not an MCAP file"),
@@ -528,3 +537,41 @@ def _run_process(argv):
     its = os.path.join(os.path.dirname(sys.executable), "its")
     result = subprocess.run([its, *argv], capture_output=True, text=True, timeout=60)
     return result.returncode, result.stderr.strip()
+
+
+# -- valid values that make the simulation blow up --------------------------------------------
+
+
+def test_a_diverging_experiment_is_reported_and_no_reader_dies(system):
+    """Explicit Euler with a fixed large step and a stiff drag: the experiments diverge (forces
+    overflow to inf and NaN). It is reported as diverged, the analysis node keeps colouring it, the
+    recorder keeps recording, and a reset brings the scene back."""
+    from its_msgs.msg import ForceHistogram
+
+    client = system.client
+    histograms = []
+    subscription = client.node.create_subscription(
+        ForceHistogram, topics.histogram("springs"), histograms.append, FRAMES
+    )
+    states = []
+    watch = client.node.create_subscription(
+        ExperimentState, topics.state("springs"), states.append, FRAMES
+    )
+    try:
+        client.set_parameter("integrator", "explicit")
+        client.set_parameter("adaptive", "false")
+        client.call(*_drag(vertex=35, x=1.5, y=1.5, z=2.0, stiffness=5000.0))  # stretch it
+        assert client.spin_until(lambda: any(s.diverged for s in states), 20.0), "no divergence"
+        seen = len(histograms)
+        assert client.spin_until(lambda: len(histograms) > seen + 5, 20.0), "no histograms"
+        system.alive()
+    finally:
+        client.node.destroy_subscription(subscription)
+        client.node.destroy_subscription(watch)
+        client.call(Drag, topics.DRAG, Drag.Request(grab=False), check=False)
+        for name in ("integrator", "adaptive"):
+            client.set_parameter(name, system.before[name])
+        client.call(Trigger, topics.trigger("reset"))
+    latest = client.latest_states(EXPERIMENTS, after_frame=-1)
+    assert not any(s.diverged for s in latest.values())
+    system.unchanged()

@@ -182,7 +182,10 @@ def test_replay_keeps_the_recorded_timing(tmp_path):
             QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE),
         )
         replay = subprocess.Popen(
-            [ITS, "replay", str(path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+            [ITS, "replay", str(path), "--delay", "30", "--wait-for-subscribers"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
         )
         assert c.spin_until(lambda: arrivals or replay.poll() is not None, timeout=20)
         assert c.topology().scene == "timed"  # latched: a late subscriber gets it too

@@ -64,7 +64,8 @@ def test_hoppe_file_without_rgb_is_powder_blue(tmp_path):
         ),
         (
             "Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 0 1 0\nFace 1 1 2 3\nFace 2 3 2 1\n",
-            r"face 1 \(line 4\) of vertices 1, 2, 3, face 2 \(line 5\) of vertices 3, 2, 1 are the same",
+            r"face 1 \(line 4\) of vertices 1, 2, 3, face 2 \(line 5\) of vertices 3, 2, 1 "
+            "are the same",
         ),
         (
             "Vertex 1 0 0 0\nVertex 2 1 0 0\nVertex 3 0 1 0\nVertex 4 0 -1 0\nVertex 5 0 0 1\n"

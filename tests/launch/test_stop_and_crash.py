@@ -1,0 +1,144 @@
+"""Stopping a recorded session loses no frame; killing the recorder loses at most one flush
+interval, whenever it happens."""
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+
+import psutil
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from its_msgs.msg import ExperimentState
+from its_sim_node.recording import bag
+from its_sim_node.ros import topics
+from its_sim_node.ros.client import Client
+
+ITS = os.path.join(os.path.dirname(sys.executable), "its")
+EXPERIMENTS = ["springs", "shells"]
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture(autouse=True)
+def _stop_leftovers():
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
+    yield
+    for p in psutil.Process().children(recursive=True):
+        if p.pid not in before:
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass
+
+
+def _watch(client) -> dict[str, list[int]]:
+    frames = {e: [] for e in EXPERIMENTS}
+    for e in EXPERIMENTS:
+        client.node.create_subscription(
+            ExperimentState, topics.state(e), lambda m, e=e: frames[e].append(m.frame), RELIABLE
+        )
+    return frames
+
+
+def _line_event(process, text: str) -> threading.Event:
+    """An event set once the process prints a line containing `text`."""
+    event = threading.Event()
+
+    def read():
+        for line in process.stdout:
+            if text in line:
+                event.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    return event
+
+
+def _recorded(path) -> dict[str, list[int]]:
+    frames = {e: [] for e in EXPERIMENTS}
+    for record in bag.read_records(path, truncated_ok=True):
+        if topics.is_state(record.topic):
+            frames[topics.experiment_of(record.topic)].append(record.decode(ExperimentState).frame)
+    return frames
+
+
+@pytest.mark.parametrize("frames_before_stop", [20, 300])
+@pytest.mark.parametrize("speed", ["real time", "fast"])
+def test_ctrl_c_keeps_every_frame_the_simulation_published(
+    scene_file, tmp_path, frames_before_stop, speed
+):
+    out = tmp_path / "stopped.mcap"
+    launcher = subprocess.Popen(
+        [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
+        + (["--fast"] if speed == "fast" else []),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    with Client("its_test_stop", timeout=20.0) as client:
+        seen = _watch(client)
+        assert client.spin_until(
+            lambda: len(seen["springs"]) >= frames_before_stop or launcher.poll() is not None,
+            timeout=60,
+        ), "no frames"
+        launcher.send_signal(signal.SIGINT)  # Ctrl-C
+        # keep receiving until the simulation is gone: the probe then holds all it published
+        client.spin_until(lambda: launcher.poll() is not None, timeout=30)
+    output, _ = launcher.communicate(timeout=30)
+    assert launcher.returncode == 0, output
+    bag.check(out)  # whole, every CRC right
+    recorded = _recorded(out)
+    for e in EXPERIMENTS:
+        got = sorted(recorded[e])
+        assert got == list(range(got[0], got[-1] + 1)), f"{e}: frames missing inside"
+        missing = set(seen[e]) - set(got)
+        assert not missing, f"{e}: {len(missing)} published frames not recorded: {output}"
+
+
+def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_file, tmp_path):
+    interval = 0.5  # [s] the recorder's flush interval; the scene runs 100 frames/s
+    rate = 100
+    sim = subprocess.Popen(
+        [ITS, "sim", str(scene_file)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    # [s] after the first frame is on disk
+    moments = random.Random(18).sample([0.2 * k for k in range(1, 16)], 10)
+    try:
+        with Client("its_test_kill", timeout=20.0) as client:
+            seen = _watch(client)
+            assert client.spin_until(lambda: seen["springs"], timeout=30)
+            for k, moment in enumerate(moments):
+                out = tmp_path / f"killed{k}.mcap"
+                recorder = subprocess.Popen(
+                    [ITS, "record", str(out), "--flush-interval", str(interval)],
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                    start_new_session=True,
+                )
+                ready = _line_event(recorder, "ready: ")  # its subscriptions are matched
+                assert client.spin_until(ready.is_set, timeout=30), "the recorder did not start"
+                # and the frames reach it: one is on disk (the simulation's side of the
+                # subscription can be discovered a moment later than the recorder's)
+                assert client.spin_until(lambda out=out: _recorded(out)["springs"], timeout=30)
+                started = seen["springs"][-1]
+                client.spin_until(lambda: False, timeout=moment)  # the random moment
+                at_kill = seen["springs"][-1]
+                recorder.send_signal(signal.SIGKILL)
+                recorder.wait(timeout=10)
+                kept = bag.recover(out, tmp_path / f"recovered{k}.mcap")
+                frames = _recorded(tmp_path / f"recovered{k}.mcap")["springs"]
+                last = max(frames)
+                lost = at_kill - last
+                # one flush interval of frames, and a tenth of a second for the scheduler
+                assert lost <= interval * rate + 10, (moment, started, at_kill, last, kept)
+    finally:
+        os.killpg(sim.pid, signal.SIGINT)
+        sim.communicate(timeout=30)
+    assert sim.returncode == 0
