@@ -10,6 +10,7 @@ import sys
 import textwrap
 import time
 
+import psutil
 import pytest
 
 from its_sim_node.ros.client import Client
@@ -58,6 +59,19 @@ class NodeProcess:
         finally:
             self._log.close()
         return code
+
+
+@pytest.fixture
+def stop_leftovers():
+    """Stop every process a test started and left running (a failed assertion midway)."""
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
+    yield
+    for p in psutil.Process().children(recursive=True):
+        if p.pid not in before:
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass
 
 
 @pytest.fixture(scope="module")

@@ -21,19 +21,7 @@ from its_sim_node.recording.resim import resim
 from its_sim_node.ros.client import Client
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
-
-
-@pytest.fixture(autouse=True)
-def _stop_leftovers():
-    """Stop every process a test started and left running (a failed assertion midway)."""
-    before = {p.pid for p in psutil.Process().children(recursive=True)}
-    yield
-    for p in psutil.Process().children(recursive=True):
-        if p.pid not in before:
-            try:
-                p.kill()
-            except psutil.NoSuchProcess:
-                pass
+pytestmark = pytest.mark.usefixtures("stop_leftovers")
 
 
 def _launch_recorded(scene_file, out, *extra):

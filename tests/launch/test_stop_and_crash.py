@@ -8,7 +8,6 @@ import subprocess
 import sys
 import threading
 
-import psutil
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -20,18 +19,7 @@ from its_sim_node.ros.client import Client
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 EXPERIMENTS = ["springs", "shells"]
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-@pytest.fixture(autouse=True)
-def _stop_leftovers():
-    before = {p.pid for p in psutil.Process().children(recursive=True)}
-    yield
-    for p in psutil.Process().children(recursive=True):
-        if p.pid not in before:
-            try:
-                p.kill()
-            except psutil.NoSuchProcess:
-                pass
+pytestmark = pytest.mark.usefixtures("stop_leftovers")
 
 
 def _watch(client) -> dict[str, list[int]]:
