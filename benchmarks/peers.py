@@ -24,6 +24,7 @@ import pathlib
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -121,6 +122,7 @@ TIMING_SIZES, EQUAL_ACCURACY_SIZES = (11, 21, 41, 101), (41, 101)  # N
 SIMULATED = 1.0  # [s] per timed run (Newton's solvers: SHORT from 41 x 41 on)
 SHORT = 0.05
 INTERACTIVE_SHORT = 0.25  # [s] Newton's solvers at the interactive step: 15 steps
+RUN_BUDGET = 120.0  # [s] a peer's run that takes longer is not repeated on larger sheets
 # the steps each engine's accuracy is measured at: the Radau reference's samples (1/30 s
 # apart) fall on them; ours also at 1/120 s, where it may still match the peers' best; every
 # engine at the interactive 1/60 s too
@@ -189,16 +191,19 @@ def _fastest(python, progress, runs, scene_of) -> dict:
     """{run: fastest wall per simulated second of two alternating rounds} for runs given as
     (name, n, dt, duration): this VM's speed drifts by 10-20 % over minutes."""
     best = {run: float("inf") for run in runs}
-    diverged = set()  # (name, dt) that went non-finite: larger sheets are not run (inf too)
+    # (name, dt) that went non-finite, or whose run took over RUN_BUDGET: the larger sheets are
+    # not run (inf): they diverge as well, or would take many minutes a run
+    given_up = set()
     for round_ in (1, 2):
         for run in sorted(runs, key=lambda r: r[1]):
             name, n, dt, duration = run
-            if (name, dt) in diverged:
-                continue  # deterministic: diverges again, and at a larger size as well
+            if (name, dt) in given_up:
+                continue
             progress(f"bench: peers timing {n} x {n} {name} dt {dt:.3g} s (round {round_})")
+            started = time.monotonic()
             best[run] = min(best[run], _wall(python, name, n, scene_of(n), dt, duration))
-            if not np.isfinite(best[run]):
-                diverged.add((name, dt))
+            if not np.isfinite(best[run]) or time.monotonic() - started > RUN_BUDGET:
+                given_up.add((name, dt))
     return best
 
 
@@ -233,7 +238,8 @@ def report(progress) -> list[str]:
         "",
         f"The benchmark sheet released horizontal, {SIMULATED:g} s simulated (Newton's solvers, "
         f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on). inf: the run went "
-        "non-finite (larger sheets are then not run: they diverge as well).",
+        f"non-finite, or one at a smaller sheet did or took over {RUN_BUDGET:g} s (larger "
+        "sheets are then not run).",
         "",
         "| N x N | " + " | ".join(names) + " | best peer / ours |",
         "|---|" + "---|" * (len(names) + 1),
@@ -303,8 +309,8 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         f"semi-implicit one {SHORT:g} s); "
         "below each engine, its error at this step over the first 0.4 s at 11 x 11 / 21 x 21 "
         "[mm] (the accuracy table). The ratio is to the fastest peer at least as accurate as "
-        "ours at both sizes; inf: the run went non-finite (at a smaller sheet, which the larger "
-        "ones are then not run after).",
+        "ours at both sizes; inf: the run went non-finite, or it (or the one at a smaller sheet) "
+        f"did, or took over {RUN_BUDGET:g} s, so larger sheets are not run.",
         "",
         "| N x N | " + " | ".join(names) + " | fastest as accurate peer / ours |",
         "|---|" + "---|" * (len(names) + 1),
