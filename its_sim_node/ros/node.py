@@ -9,14 +9,17 @@ services and parameters are listed in the README ("The simulation node").
 
 from __future__ import annotations
 
+import threading
 import time
 import traceback
 
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 
@@ -71,6 +74,7 @@ class SimNode(Node):
         self._state_pubs: list = []
         self._unacknowledged = 0  # frames published since the readers last acknowledged all
         self._behind_since = None  # when the simulation began waiting for them [monotonic s]
+        self._loading = None  # the path of a scene being built on a worker thread
         self._make_state_publishers()
         self.create_subscription(PointStamped, topics.DRAG_TARGET, self._on_drag_target, 10)
 
@@ -83,7 +87,14 @@ class SimNode(Node):
             self.create_service(Trigger, topics.trigger(name), self._trigger(request))
         self.create_service(PinVertex, topics.PIN, self._srv_pin)
         self.create_service(Drag, topics.DRAG, self._srv_drag)
-        self.create_service(LoadScene, topics.LOAD_SCENE, self._srv_load_scene)
+        # its own group: while a load awaits its worker, the frames and the other requests
+        # (the node's default, mutually exclusive group) go on
+        self.create_service(
+            LoadScene,
+            topics.LOAD_SCENE,
+            self._srv_load_scene,
+            callback_group=ReentrantCallbackGroup(),
+        )
         self.create_service(RestoreFrame, topics.RESTORE_FRAME, self._srv_restore)
         keep_replies(self)  # no reply lost to discovery (ros/services.py)
 
@@ -152,13 +163,46 @@ class SimNode(Node):
             return
         self._publish_changes()
 
-    def _srv_load_scene(self, request, response):
-        self._carry_out(response, lambda: self.session.load(request.path))
+    async def _srv_load_scene(self, request, response):
+        """Build the new scene on a worker thread while the frames and every other request go
+        on (a large mesh takes seconds), then run it between two frames."""
+        if self._loading is not None:
+            response.success = False
+            response.message = (
+                f"{self._loading!r} is loading; ask again when it is done; nothing changed"
+            )
+        else:
+            self._loading = request.path
+            self.get_logger().info(f"loading {request.path!r}; the running scene goes on")
+            built = Future()
+            threading.Thread(target=self._build, args=(request.path, built), daemon=True).start()
+            outcome = await built
+            self._loading = None
+            if isinstance(outcome, BaseException):
+                error = outcome
+
+                def load():
+                    raise error
+
+            else:
+
+                def load():
+                    return self.session.apply_load(request.path, *outcome)
+
+            self._carry_out(response, load)
         sim = self.session.sim
         response.scene = self.session.spec.name
         response.vertex_count = sim.model.vertex_count
         response.experiments = [e.name for e in sim.experiments]
         return response
+
+    def _build(self, path: str, built: Future) -> None:
+        """On a worker thread: what loading `path` would run, or the error it raised."""
+        try:
+            outcome = self.session.build(path)
+        except Exception as error:  # handed to the request, which answers with it
+            outcome = error
+        built.set_result(outcome)  # the service's task resumes on the node's thread
 
     def _srv_restore(self, request, response):
         vertex_count = self.session.sim.model.vertex_count

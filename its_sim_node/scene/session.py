@@ -248,6 +248,11 @@ class Session:
         """A scene file, or a mesh file put into the running scene's experiments (its
         rotation, translation and the pins that still exist are kept). On any error the
         running scene is untouched."""
+        return self.apply_load(path, *self.build(path))
+
+    def build(self, path: str) -> tuple[SceneSpec, Simulation]:
+        """What loading `path` would run (the slow half of `load`, which reads nothing the
+        running scene changes: it may run beside the frames, on another thread)."""
         if pathlib.Path(path).suffix.lower() in MESH_SUFFIXES:
             mesh = load_mesh(path)
             m = self.spec.mesh
@@ -257,10 +262,12 @@ class Session:
             spec = dataclasses.replace(
                 self.spec, pins=tuple(p for p in self.spec.pins if p.vertex < mesh.vertex_count)
             )
-            sim = build_simulation(spec, mesh)
-        else:
-            spec = load_scene(path)
-            sim = build_simulation(spec)
+            return spec, build_simulation(spec, mesh)
+        spec = load_scene(path)
+        return spec, build_simulation(spec)
+
+    def apply_load(self, path: str, spec: SceneSpec, sim: Simulation) -> str:
+        """Run what `build(path)` made, between two frames."""
         self.spec, self.sim = spec, sim
         self._forget()
         self._record("load_scene", name=path)

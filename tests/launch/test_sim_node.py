@@ -249,3 +249,33 @@ def test_cli_reports_a_missing_simulation_in_one_line():
     )
     assert result.returncode == 1
     assert result.stderr.count("\n") == 1 and "no node answers /its/pause" in result.stderr
+
+
+def test_a_large_scene_loads_while_the_node_goes_on_answering(probe, scene_file, tmp_path):
+    big = tmp_path / "big.yaml"
+    big.write_text(
+        "name: big\nmesh: {generator: sheet, columns: 400}\n"
+        "experiments:\n  - {name: springs}\n  - {name: shells}\n"
+    )
+    loader = probe.node.create_client(LoadScene, "/its/load_scene")
+    assert probe.spin_until(loader.service_is_ready)
+    probe.get_parameters(["time_step"])  # its client discovered before the load starts
+    before = collect(probe, frames=1)["springs"][-1].frame
+    loading = loader.call_async(LoadScene.Request(path=str(big)))
+    # while 160,000 vertices are built (seconds): frames go on, requests are answered
+    second = loader.call_async(LoadScene.Request(path=str(big)))
+    assert probe.spin_until(second.done)
+    assert not loading.done(), f"finished before it was asked anything: {loading.result()}"
+    assert not second.result().success and "is loading" in second.result().message
+    answered = time.monotonic()
+    assert probe.get_parameters(["time_step"])["time_step"] == pytest.approx(0.01)
+    assert time.monotonic() - answered < 1.0
+    during = collect(probe, frames=3)["springs"]
+    assert during[-1].frame > before and not loading.done()
+    assert probe.spin_until(loading.done, timeout=60)
+    reply = loading.result()
+    assert reply.success and reply.vertex_count == 160_000, reply.message
+    probe.call(Trigger, "/its/pause")
+    probe.call(LoadScene, "/its/load_scene", LoadScene.Request(path=str(scene_file)))
+    probe.node.destroy_client(loader)
+    assert probe.topology().vertex_count == 36
