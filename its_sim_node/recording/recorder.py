@@ -49,6 +49,7 @@ class RecorderNode(Node):
         super().__init__("its_recorder", context=context)
         self.writer = writer
         self.last_write = time.monotonic()  # [monotonic s] when a message was last written
+        self._draining_since = None  # [monotonic s] when the first drained() was asked
         self.failed: str | None = None
         self._recorded: dict[str, object] = {}
         self._scene_attached = False
@@ -142,6 +143,15 @@ class RecorderNode(Node):
         except RecordingError as error:
             self._fail(error)
 
+    def drained(self) -> bool:
+        """Asked while the node spins on after a stop request: True once no message has come
+        for QUIET seconds of that spinning (a quiet spell before it, while a callback held the
+        node, does not count)."""
+        now = time.monotonic()
+        if self._draining_since is None:
+            self._draining_since = now
+        return now - max(self.last_write, self._draining_since) >= QUIET
+
     def _writer_for(self, channel: int):
         def write(data: bytes, info):
             # log time: when received (rosbag2 does the same); publish time: the publisher's
@@ -222,6 +232,6 @@ def main(argv=None) -> int:
         argv,
         done=lambda node: node.failed,
         # asked to stop: first write what is still arriving (the simulation stops first)
-        settled=lambda node: node.failed or time.monotonic() - node.last_write >= QUIET,
+        settled=lambda node: node.failed or node.drained(),
         after=finish,
     )
