@@ -14,7 +14,8 @@ from .conversions import frame_input
 
 
 def _states(path):
-    for record in bag.read_records(path):
+    # fill_cache checks the file whole before anything else reads it
+    for record in bag.read_records(path, checked=True):
         if topics.is_state(record.topic):
             yield record.decode(ExperimentState)
 
@@ -22,8 +23,9 @@ def _states(path):
 def fill_cache(node, path) -> int:
     """Load the recording's topology and frames into the node's cache; the newest frames stay
     when the file holds more than the ring. Returns the frames stored."""
+    bag.check(path)  # once: every CRC; the reads below then only decode
     topology = None
-    for record in bag.read_records(path):
+    for record in bag.read_records(path, checked=True):
         if record.topic == topics.TOPOLOGY:
             topology = record.decode(MeshTopology)
             break

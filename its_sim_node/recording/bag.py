@@ -299,12 +299,13 @@ def check(source) -> None:
         raise error
 
 
-def read_records(source, *, truncated_ok: bool = False):
+def read_records(source, *, truncated_ok: bool = False, checked: bool = False):
     """Yield every message as a Record, in file order (log time order for ITS recordings).
 
     A file that is not whole and intact raises (check) before anything is yielded, unless
-    truncated_ok: then every intact record is yielded, around any damage."""
-    if not truncated_ok:
+    truncated_ok: then every intact record is yielded, around any damage. checked: the caller
+    has just checked the file whole (check, summarize, attachments), so it is not read twice."""
+    if not (truncated_ok or checked):
         check(source)
     with _bytes(source) as (data, name):
         if len(data) < len(MAGIC) and MAGIC.startswith(bytes(data)):

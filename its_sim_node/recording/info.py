@@ -20,7 +20,7 @@ def info(path) -> str:
     first_states: dict[str, ExperimentState] = {}
     changes = []
     frames: dict[str, list[int]] = {}
-    for record in bag.read_records(path, truncated_ok=True):  # summarize checked it whole
+    for record in bag.read_records(path, checked=True):  # summarize checked it
         if record.topic == topics.TOPOLOGY and topology is None:
             topology = record.decode(MeshTopology)
         elif topics.is_state(record.topic):

@@ -41,7 +41,7 @@ class ReplayNode(Node):
         self.path, self.rate, self.loop, self.clock, self.out = path, rate, loop, clock, out
         self.start_ns, self.end_ns = summary["start"], summary["end"]
         self.duration = summary["duration"]
-        self._records = list(bag.read_records(path))
+        self._records = list(bag.read_records(path, checked=True))  # summarize checked it
         if not self._records:
             raise bag.RecordingError(f"{path} holds no messages; nothing to replay")
         self._latched = set()

@@ -16,7 +16,7 @@ from its_msgs.msg import ExperimentState, Interaction
 from ..ros import messages, topics
 from ..scene.options import RunOptions
 from ..scene.session import Session
-from ..scene.spec import parse_scene
+from ..scene.spec import parse_scene, yaml_problem
 from . import bag
 
 
@@ -48,11 +48,13 @@ def resim(path, *, progress=None) -> ResimReport:
     try:
         data = yaml.safe_load(files["scene.yaml"])
     except yaml.YAMLError as error:
-        raise bag.RecordingError(f"{path}: its scene.yaml is not valid YAML: {error}") from None
+        raise bag.RecordingError(
+            f"{path}: its scene.yaml is not valid YAML: {yaml_problem(error)}"
+        ) from None
     session = Session(parse_scene(data, source=source), RunOptions(scene=source))
     interactions: dict[int, Interaction] = {}
     states: list[ExperimentState] = []
-    for record in bag.read_records(path):
+    for record in bag.read_records(path, checked=True):  # attachments checked it
         if record.topic == topics.INTERACTIONS:
             i = record.decode(Interaction)
             interactions[i.sequence] = i

@@ -178,16 +178,11 @@ class SimNode(Node):
             threading.Thread(target=self._build, args=(request.path, built), daemon=True).start()
             outcome = await built
             self._loading = None
-            if isinstance(outcome, BaseException):
-                error = outcome
 
-                def load():
-                    raise error
-
-            else:
-
-                def load():
-                    return self.session.apply_load(request.path, *outcome)
+            def load():
+                if isinstance(outcome, BaseException):
+                    raise outcome
+                return self.session.apply_load(request.path, *outcome)
 
             self._carry_out(response, load)
         sim = self.session.sim
@@ -379,18 +374,15 @@ class SimNode(Node):
     def delivered(self) -> bool:
         """Whether every reliable reader has acknowledged every frame and interaction sent:
         what the node waits for when asked to stop, so that a recording ends complete."""
-        publishers = [*self._state_pubs, self._interactions_pub]
-        instant = Duration(nanoseconds=1_000_000)
-        return all(
-            not p.get_subscription_count() or p.wait_for_all_acked(instant) for p in publishers
-        )
+        everything = [*self._state_pubs, self._interactions_pub]
+        return not self._lagging(Duration(nanoseconds=1_000_000), everything)
 
-    def _lagging(self, timeout: Duration) -> list[str]:
-        """The state topics whose reliable readers have not acknowledged every frame sent
-        within timeout (each waited for in turn)."""
+    def _lagging(self, timeout: Duration, publishers=None) -> list[str]:
+        """The topics (of `publishers`, the state topics by default) whose reliable readers
+        have not acknowledged everything sent within timeout (each waited for in turn)."""
         return [
             p.topic_name
-            for p in self._state_pubs
+            for p in (self._state_pubs if publishers is None else publishers)
             if p.get_subscription_count() and not p.wait_for_all_acked(timeout)
         ]
 

@@ -11,6 +11,7 @@ import dataclasses
 import math
 import os
 import pathlib
+import subprocess
 import sys
 import time
 
@@ -532,8 +533,6 @@ def test_a_bad_recording_is_refused_in_one_line(system, recordings, case, capsys
 
 
 def _run_process(argv):
-    import subprocess
-
     its = os.path.join(os.path.dirname(sys.executable), "its")
     result = subprocess.run([its, *argv], capture_output=True, text=True, timeout=60)
     return result.returncode, result.stderr.strip()
