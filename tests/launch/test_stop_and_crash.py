@@ -95,7 +95,7 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
         text=True,
         start_new_session=True,
     )
-    # [s] after the first frame is on disk
+    # [s] after a frame sent live is on disk
     moments = random.Random(18).sample([0.2 * k for k in range(1, 16)], 10)
     try:
         with Client("its_test_kill", timeout=20.0) as client:
@@ -115,6 +115,12 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
                 # and the frames reach it: one is on disk (the simulation's side of the
                 # subscription can be discovered a moment later than the recorder's)
                 assert client.spin_until(lambda out=out: _recorded(out)["springs"], timeout=30)
+                # the first frames it gets are the latched backlog, all at once: wait until a
+                # flush after them holds a frame sent live, then the flush interval is wall time
+                live = seen["springs"][-1]
+                assert client.spin_until(
+                    lambda out=out, live=live: max(_recorded(out)["springs"]) >= live, timeout=30
+                )
                 started = seen["springs"][-1]
                 client.spin_until(lambda: False, timeout=moment)  # the random moment
                 at_kill = seen["springs"][-1]
