@@ -61,10 +61,12 @@ test: setup $(BROWSER)
 demo: setup
 	$(VENV)/bin/its demo --out $(DEMO_OUT)
 
-# Performance measurements, pinned to one core; tables and plots go to docs/benchmarks/.
+# Performance measurements, pinned to one core (numba may start a kernel thread per core for
+# the two-core figures); tables and plots go to docs/benchmarks/.
 bench: setup $(BROWSER)
 	@$(PY) -m pip install -q -c constraints.txt -e '.[bench]'  # editable, like setup
-	cd benchmarks && taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py
+	cd benchmarks && export NUMBA_NUM_THREADS=$$(nproc --all) && \
+	  taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py
 
 clean:
 	rm -rf $(VENV) build out

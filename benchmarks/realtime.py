@@ -12,11 +12,12 @@ from __future__ import annotations
 import os
 import time
 
+import numba
 import numpy as np
 
 import end_to_end
 import work_precision as wp
-from its_sim_node.physics import Evaluation, PhaseTimer, kernels, multigrid
+from its_sim_node.physics import Evaluation, PhaseTimer, kernels, multigrid, threads
 from its_sim_node.physics import simulation as simulation_module
 from its_sim_node.physics.integrator import constraint_filter, stiffness_ratio, uses_multigrid
 from scenes import sampled_run, swinging_sheet
@@ -28,6 +29,7 @@ LADDER = (11, 16, 21, 26, 31, 36, 41, 51, 61, 71, 81, 91, 101)  # N tried for re
 REAL_TIME_STEPS = (1.0 / 60.0, 1.0 / 240.0)
 REAL_TIME_WINDOW = 2.0  # [s] simulated per real-time run: falling, hanging and swinging
 PRECONDITIONERS = ("block_jacobi", "multigrid")
+THREAD_SIZES = (41, 61, 81, 101)  # N of the one-thread-against-two table
 
 
 def _label(dt: float) -> str:
@@ -132,8 +134,9 @@ def real_time_table(progress, headline) -> list[str]:
         f"The largest benchmark sheet (N x N from {', '.join(map(str, LADDER))}) whose wall "
         f"time per simulated second over {REAL_TIME_WINDOW:g} s (falling, hanging, swinging) is "
         "at most 1, at the default settings (`auto` preconditioner). Alone: the step loop in "
-        "one process, the experiments in threads when it may use both cores (one experiment's "
-        "step is single-threaded: its kernels are sequential). Full system: `its launch "
+        "one process; on two cores several experiments step in threads, one experiment runs "
+        "its parallel kernels on both (the multigrid's; block Jacobi's are sequential). "
+        "Full system: `its launch "
         "--headless --fast --record` with simulation, analysis and recorder on both cores; "
         "real time there is at least 1/dt recorded frames per second. In brackets: the "
         "measured wall time per simulated second at that N and at the next size tried.",
@@ -183,6 +186,72 @@ def real_time_table(progress, headline) -> list[str]:
     return lines + [""]
 
 
+def start_kernel_threads() -> None:
+    """Start numba's kernel threads while the process may use every core: they keep the
+    affinity they are born with, and make bench pins the process to one core (only the main
+    thread is pinned after this)."""
+    pinned = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    threads.use()
+    multigrid.dot(np.ones(6), np.ones(6), np.array([0, 1, 2]))  # a parallel loop of two parts
+    os.sched_setaffinity(0, pinned)
+
+
+def threads_table(progress, headline) -> list[str]:
+    """One experiment on one kernel thread and on two, at the interactive steps: wall time per
+    simulated second over the real-time window, and whether both end on the same numbers."""
+    pinned = os.sched_getaffinity(0)
+    available = min(os.cpu_count() or 1, numba.config.NUMBA_NUM_THREADS)
+    lines = [
+        "## One thread against two",
+        "",
+        f"One experiment of the benchmark sheet, {REAL_TIME_WINDOW:g} s simulated, `auto` "
+        "preconditioner: its step's kernels on one thread (pinned to one core) and on two (both "
+        "cores). The multigrid's smoother, products and sums run in parallel over parts fixed "
+        "by the mesh, so the two runs must end on the same positions and velocities, bit for "
+        "bit (last column). Block Jacobi's step (where `auto` takes it) is sequential.",
+        "",
+    ]
+    if available < 2:
+        return lines + [
+            f"Not measured: this run may start {available} kernel thread(s) "
+            "(NUMBA_NUM_THREADS; make bench sets it to the machine's cores).",
+            "",
+        ]
+    lines += [
+        "| N x N | dt | preconditioner | 1 thread [s/s] | 2 threads [s/s] | speed-up | "
+        "same numbers |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for n in THREAD_SIZES:
+        for dt in REAL_TIME_STEPS:
+            runs = []
+            for count, cores in ((1, pinned), (2, set(range(os.cpu_count() or 1)))):
+                progress(f"bench: {n} x {n} dt {_label(dt)} on {count} thread(s)")
+                os.sched_setaffinity(0, cores)
+                sim = swinging_sheet(n, time_step=dt)
+                sim.threads = count
+                _, wall, _ = sampled_run(sim, REAL_TIME_WINDOW)
+                state = sim.experiments[0].state
+                runs.append((wall, state.positions.copy(), state.velocities.copy()))
+            os.sched_setaffinity(0, pinned)
+            (one, x1, v1), (two, x2, v2) = runs
+            same = np.array_equal(x1, x2) and np.array_equal(v1, v2)
+            chosen = _auto(n, dt)[1]
+            lines.append(
+                f"| {n} x {n} | {_label(dt)} | {chosen} | {one:.3g} | {two:.3g} | "
+                f"{one / two:.2f} x | {'yes' if same else '**no**'} |"
+            )
+            if n == 101:
+                headline(
+                    "real time",
+                    f"- 101 x 101, dt = {_label(dt)}, one experiment: {one:.2f} s per simulated "
+                    f"second on one thread, {two:.2f} on two ({one / two:.2f}x), "
+                    f"{'the same numbers' if same else 'DIFFERENT numbers'} bit for bit",
+                )
+    return lines + [""]
+
+
 def _size(n: int | None) -> str:
     return f"{n} x {n} ({n * n} vertices)" if n else "none of the sizes tried"
 
@@ -201,10 +270,11 @@ def bandwidth(megabytes: float, repeats: int = 20) -> float:
 
 
 def iteration_bytes(sim, name: str) -> float:
-    """The bytes one CG iteration reads and writes at least on the sheet's current step:
-    the element terms of the matrix-free product, the CG vectors, and for multigrid the
-    V-cycle's passes over each level's blocks (two forward and two backward sweeps and a
-    residual a level, as multigrid.SWEEPS says) and vectors."""
+    """The bytes one CG iteration reads and writes at least on the sheet's current step: the
+    product's (block Jacobi: the element terms, matrix-free; multigrid: the filtered fine
+    matrix), the CG vectors, and for multigrid the V-cycle's passes over each level's blocks
+    (two forward and two backward sweeps and a residual a level, as multigrid.SWEEPS says)
+    and vectors."""
     e = sim.experiments[0]
     dt = sim.settings.time_step
     evaluation = _evaluation(sim)
@@ -214,14 +284,15 @@ def iteration_bytes(sim, name: str) -> float:
     vector = 3 * n * 8
     # product (read d, write q), d.q, the fused pass (read x, d, r, q and the preconditioner's
     # result; write x, r), the direction update (read s, d; write d)
-    total = terms + 12 * vector
     if name == "block_jacobi":
-        return total + 9 * n * 8  # the inverse blocks
+        return terms + 12 * vector + 9 * n * 8  # and the inverse blocks
     grid = multigrid.Multigrid(
         sim.model.pattern,
         evaluation.matrix(dt),
         constraint_filter(sim.control(0), e.state.contacts),
     )
+    fine = grid.patterns[0]
+    total = grid.values[0].nbytes + fine.indices.nbytes + fine.indptr.nbytes + 12 * vector
     passes = 2 * multigrid.SWEEPS + 1
     for pattern, values, inverse in zip(grid.patterns, grid.values, grid.inverses):
         index = pattern.indices.nbytes + pattern.indptr.nbytes
@@ -321,6 +392,7 @@ def section(progress, headline) -> list[str]:
             f"({bj_wall:.2f} s per simulated second), multigrid {mg_it:.0f} ({mg_wall:.2f} s): "
             f"{bj_wall / mg_wall:.1f}x",
         )
+    lines += threads_table(progress, headline)
     lines += real_time_table(progress, headline)
     lines += physical_limit(progress, headline)
     lines += accuracy_at_the_interactive_step(progress)

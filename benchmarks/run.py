@@ -81,6 +81,7 @@ def machine() -> str:
 
 def main() -> int:
     OUT.mkdir(parents=True, exist_ok=True)
+    realtime.start_kernel_threads()
     lines = [
         "# Benchmarks",
         "",

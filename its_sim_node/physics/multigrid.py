@@ -21,6 +21,13 @@ correction times OVER_CORRECTION (piecewise constant prolongation underestimates
 fields' energy; the factor is the classic remedy, and below 2 keeps the cycle symmetric
 positive definite), as many backward sweeps, and a dense Cholesky solve on the coarsest
 level. See docs/physics.md, "The multigrid preconditioner", for what was measured and tried.
+
+Both cores: the smoother, the products and CG's sums run their loops in parallel (threads.py).
+Gauss-Seidel is sequential, so each level's rows are cut into PARTS strips smoothed side by side,
+each reading the others' values from before the sweep (hybrid Gauss-Seidel); sums are taken
+strip by strip and then in strip order. The strips are fixed by the level's size, not by the
+threads, so one thread and two give the same numbers. CG applies A from the assembled, filtered
+fine matrix (rows in parallel) rather than from the element terms, which would scatter.
 """
 
 from __future__ import annotations
@@ -38,7 +45,10 @@ from .solver import BlockPattern, CgResult, ConstraintFilter
 COARSEST = 64  # [vertices] a level this small is solved directly
 SWEEPS = 2  # block Gauss-Seidel sweeps before and after the coarse correction
 OVER_CORRECTION = 1.5  # factor on the coarse correction
+PARTS = 4  # row parts smoothed side by side (fixed: results do not depend on the threads)
+PART_ROWS = 1000  # [vertices] at least this many a part
 _OPTIONS = dict(nopython=True, cache=True, nogil=True, fastmath=False)  # IEEE, deterministic
+_PARALLEL = dict(_OPTIONS, parallel=True)
 
 
 class NotPositiveDefinite(ArithmeticError):
@@ -192,11 +202,12 @@ def get_diagonal(data, diagonal, out):
                 out[i, r, c] = data[base + 3 * r + c]
 
 
-@numba.jit(**_OPTIONS)
+@numba.jit(**_PARALLEL)
 def bsr_matvec(indptr, indices, data, x, out):
-    """out = A x for 3 x 3 blocks."""
+    """out = A x for 3 x 3 blocks, rows in parallel (each row's sum in one order: the result
+    does not depend on the thread count)."""
     n = indptr.shape[0] - 1
-    for i in range(n):
+    for i in numba.prange(n):
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
@@ -212,26 +223,59 @@ def bsr_matvec(indptr, indices, data, x, out):
         out[3 * i + 2] = a2
 
 
-@numba.jit(**_OPTIONS)
-def gauss_seidel(indptr, indices, data, inverse, b, x, forward):
-    """One block Gauss-Seidel sweep on A x = b, in place, forward or backward."""
-    n = indptr.shape[0] - 1
-    for step in range(n):
-        i = step if forward else n - 1 - step
-        r0, r1, r2 = b[3 * i], b[3 * i + 1], b[3 * i + 2]
-        for k in range(indptr[i], indptr[i + 1]):
-            j = indices[k]
-            if j == i:
-                continue
-            base = 9 * k
-            x0, x1, x2 = x[3 * j], x[3 * j + 1], x[3 * j + 2]
-            r0 -= data[base] * x0 + data[base + 1] * x1 + data[base + 2] * x2
-            r1 -= data[base + 3] * x0 + data[base + 4] * x1 + data[base + 5] * x2
-            r2 -= data[base + 6] * x0 + data[base + 7] * x1 + data[base + 8] * x2
-        m = inverse[i]
-        x[3 * i] = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
-        x[3 * i + 1] = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
-        x[3 * i + 2] = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
+@numba.jit(**_PARALLEL)
+def gauss_seidel(indptr, indices, data, inverse, b, x, forward, starts):
+    """One block Gauss-Seidel sweep on A x = b, in place, forward or backward, within each of
+    the parts [starts[p], starts[p + 1]) of the rows at once; a row reads the other parts'
+    values from before the sweep (hybrid Gauss-Seidel, as in hypre). The parts are fixed by
+    the matrix (`partition`), not by the threads, so the result is the same on any number."""
+    before = x.copy()
+    for part in numba.prange(starts.shape[0] - 1):
+        lower, upper = starts[part], starts[part + 1]
+        for step in range(upper - lower):
+            i = lower + step if forward else upper - 1 - step
+            r0, r1, r2 = b[3 * i], b[3 * i + 1], b[3 * i + 2]
+            for k in range(indptr[i], indptr[i + 1]):
+                j = indices[k]
+                if j == i:
+                    continue
+                base = 9 * k
+                if lower <= j < upper:
+                    x0, x1, x2 = x[3 * j], x[3 * j + 1], x[3 * j + 2]
+                else:
+                    x0, x1, x2 = before[3 * j], before[3 * j + 1], before[3 * j + 2]
+                r0 -= data[base] * x0 + data[base + 1] * x1 + data[base + 2] * x2
+                r1 -= data[base + 3] * x0 + data[base + 4] * x1 + data[base + 5] * x2
+                r2 -= data[base + 6] * x0 + data[base + 7] * x1 + data[base + 8] * x2
+            m = inverse[i]
+            x[3 * i] = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
+            x[3 * i + 1] = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
+            x[3 * i + 2] = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
+
+
+@numba.jit(**_PARALLEL)
+def dot(a, b, starts):
+    """a . b summed part by part over the vertex ranges of `starts` and then over the parts in
+    order: the same sum on any number of threads."""
+    parts = starts.shape[0] - 1
+    partial = np.zeros(parts)
+    for part in numba.prange(parts):
+        total = 0.0
+        for k in range(3 * starts[part], 3 * starts[part + 1]):
+            total += a[k] * b[k]
+        partial[part] = total
+    total = 0.0
+    for part in range(parts):
+        total += partial[part]
+    return total
+
+
+def partition(n: int, part_rows: int = PART_ROWS) -> np.ndarray:
+    """The row parts of an n-vertex level: PARTS equal ranges of consecutive vertices (strips
+    of the mesh, which numbers its vertices row by row), fewer where a part would have less
+    than part_rows vertices. (parts + 1,) boundaries."""
+    parts = max(1, min(PARTS, n // part_rows))
+    return np.linspace(0, n, parts + 1).round().astype(np.int64)
 
 
 @numba.jit(**_OPTIONS)
@@ -259,9 +303,11 @@ class Multigrid:
     """The V-cycle preconditioner of one step's system.
 
     pattern, values: A assembled in the mesh's block pattern (Evaluation.matrix; consumed);
-    constraints: the step's filter S; coarsest: see hierarchy. The fine matrix is
-    S A S + (I - S): the constrained directions decouple, so the cycle maps the free
-    directions to themselves."""
+    constraints: the step's filter S; coarsest: see hierarchy; part_rows: see partition. The
+    smoother works on each level's parts side by side (hybrid Gauss-Seidel, see gauss_seidel):
+    forward and backward sweeps stay each other's transposes, so the cycle stays symmetric. The
+    fine matrix is S A S + (I - S): the constrained directions decouple, so the cycle maps the
+    free directions to themselves."""
 
     def __init__(
         self,
@@ -270,6 +316,7 @@ class Multigrid:
         constraints: ConstraintFilter,
         *,
         coarsest: int = COARSEST,
+        part_rows: int = PART_ROWS,
     ):
         n = pattern.vertex_count
         self.levels = hierarchy(pattern, coarsest)
@@ -283,6 +330,7 @@ class Multigrid:
             np.ascontiguousarray(constraints.projector),
         )
         self.patterns = [pattern] + [level.pattern for level in self.levels]
+        self.parts = [partition(p.vertex_count, part_rows) for p in self.patterns]
         self.values = [values]
         for level in self.levels:
             coarse = np.empty(level.pattern.block_count * 9)
@@ -312,11 +360,11 @@ class Multigrid:
         if depth == len(self.patterns) - 1:
             return _cholesky_solve(self.factor, b)
         pattern, data, inverse = self.patterns[depth], self.values[depth], self.inverses[depth]
-        level = self.levels[depth]
+        level, parts = self.levels[depth], self.parts[depth]
         indptr, indices = pattern.indptr, pattern.indices
         x = np.zeros_like(b)
         for _ in range(SWEEPS):
-            gauss_seidel(indptr, indices, data, inverse, b, x, True)
+            gauss_seidel(indptr, indices, data, inverse, b, x, True, parts)
         residual = np.empty_like(b)
         bsr_matvec(indptr, indices, data, x, residual)
         np.subtract(b, residual, out=residual)
@@ -326,8 +374,20 @@ class Multigrid:
         correction *= OVER_CORRECTION
         prolong_add(level.aggregate, correction, x)
         for _ in range(SWEEPS):
-            gauss_seidel(indptr, indices, data, inverse, b, x, False)
+            gauss_seidel(indptr, indices, data, inverse, b, x, False, parts)
         return x
+
+    def product(self, d: np.ndarray) -> np.ndarray:
+        """S A d for d = S d: the filtered fine matrix applied, rows in parallel (its
+        (I - S) part is zero on such a d)."""
+        pattern = self.patterns[0]
+        out = np.empty_like(d)
+        bsr_matvec(pattern.indptr, pattern.indices, self.values[0], d, out)
+        return out
+
+    def dot(self, a: np.ndarray, b: np.ndarray) -> float:
+        """a . b over the fine level's parts (the same sum on any number of threads)."""
+        return float(dot(a, b, self.parts[0]))
 
 
 def _cholesky_solve(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -348,8 +408,9 @@ def solve(
     max_iterations: int,
 ) -> CgResult:
     """A dv = b as solver.solve solves it (the modified PCG of Baraff & Witkin with the same
-    start, stopping rule and result; A applied matrix-free from `elements`), preconditioned by
-    the V-cycle instead of block Jacobi. Raises NotPositiveDefinite if the cycle is not."""
+    start, stopping rule and result), preconditioned by the V-cycle instead of block Jacobi: A
+    applied from `elements` to the start and the prescribed part, and within the iterations
+    from the cycle's filtered fine matrix. Raises NotPositiveDefinite if the cycle is not."""
 
     def product(d: np.ndarray) -> np.ndarray:
         out = np.empty_like(d)
@@ -361,18 +422,18 @@ def solve(
     x = constraints.apply(x0 - z) + z
     r = constraints.apply(b) - product(x)
     reference_vector = constraints.apply(b) - product(z) if z.any() else constraints.apply(b)
-    reference = float(np.sqrt(reference_vector @ reference_vector))
+    reference = float(np.sqrt(multigrid.dot(reference_vector, reference_vector)))
     if reference == 0.0:
         return CgResult(z.copy(), 0, 0.0, True)
     threshold = tolerance * reference
-    r_norm = float(np.sqrt(r @ r))
+    r_norm = float(np.sqrt(multigrid.dot(r, r)))
     d = constraints.apply(multigrid.apply(r))
-    delta = float(r @ d)
+    delta = multigrid.dot(r, d)
     iterations = 0
     indefinite = False
     while r_norm > threshold and iterations < max_iterations:
-        q = product(d)
-        curvature = float(d @ q)
+        q = multigrid.product(d)
+        curvature = multigrid.dot(d, q)
         if not delta > 0.0:
             raise NotPositiveDefinite("the V-cycle met r . B r <= 0")
         if curvature <= 0.0:
@@ -381,9 +442,9 @@ def solve(
         alpha = delta / curvature
         x += alpha * d
         r -= alpha * q
-        r_norm = float(np.sqrt(r @ r))
+        r_norm = float(np.sqrt(multigrid.dot(r, r)))
         s = constraints.apply(multigrid.apply(r))
-        delta_new = float(r @ s)
+        delta_new = multigrid.dot(r, s)
         d = s + (delta_new / delta) * d
         delta = delta_new
         iterations += 1

@@ -11,7 +11,6 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import functools
-import os
 
 import numpy as np
 
@@ -19,6 +18,7 @@ from ..errors import ControlError, ParameterError
 from .integrator import advance, force_breakdown
 from .mesh import COORDINATE_LIMIT, Mesh
 from .model import Bounds, Cube, Material, Model, Settings, Sphere
+from . import threads
 from .parameters import check, spec
 from .state import Control, Environment, ForceBreakdown, State, StepReport, Workspace
 
@@ -26,11 +26,14 @@ from .state import Control, Environment, ForceBreakdown, State, StepReport, Work
 @functools.lru_cache(maxsize=1)
 def _pool() -> concurrent.futures.ThreadPoolExecutor | None:
     """Threads for stepping experiments side by side: one per core this process may use
-    (none when that is one core, e.g. under `taskset -c 0`)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    if not cores or cores < 2:
+    (none when that is one core, e.g. under `taskset -c 0`), each running its experiment's
+    kernels on one thread."""
+    cores = threads.cores()
+    if cores < 2:
         return None
-    return concurrent.futures.ThreadPoolExecutor(cores, thread_name_prefix="its-experiment")
+    return concurrent.futures.ThreadPoolExecutor(
+        cores, thread_name_prefix="its-experiment", initializer=threads.use, initargs=(1,)
+    )
 
 
 @dataclasses.dataclass
@@ -97,6 +100,10 @@ class Simulation:
         self._pins: dict[int, int] = {}
         self._drag: _Drag | None = None
         self._initial = self.save()
+        # None: experiments in threads, one per core the process may use, or one experiment's
+        # kernels on those cores; a count: the experiments one after another, each step's
+        # kernels on that many threads (the results are the same, only the time differs)
+        self.threads: int | None = None
 
     # -- stepping --------------------------------------------------------------------------
 
@@ -104,7 +111,8 @@ class Simulation:
         """Advance every experiment by one frame (settings.time_step simulated seconds).
 
         The experiments are independent within a frame, so with several of them and more than
-        one core available they step in threads (the compiled kernels release the GIL); each
+        one core available they step in threads (the compiled kernels release the GIL); one
+        experiment alone runs its parallel kernels on those cores instead (`threads`). Each
         experiment's arithmetic is the same either way, so runs repeat bit for bit.
         timer: a state.PhaseTimer for the phases of the first experiment's steps."""
         environment = Environment(self.colliders, self.bounds)
@@ -125,8 +133,9 @@ class Simulation:
             return experiment.report
 
         indices = range(len(self.experiments))
-        pool = _pool() if len(self.experiments) > 1 else None
+        pool = _pool() if len(self.experiments) > 1 and self.threads is None else None
         if pool is None:
+            threads.use(self.threads)
             return [one(index) for index in indices]
         return list(pool.map(one, indices))
 

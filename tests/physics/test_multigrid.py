@@ -5,6 +5,7 @@ Jacobi's, repeats bit for bit, and "auto" chooses it only for large stiff system
 
 import dataclasses
 
+import numba
 import numpy as np
 import pytest
 import scipy.sparse
@@ -102,17 +103,25 @@ def test_filtered_matrix_decouples_the_removed_directions(model, system):
     np.testing.assert_allclose(filtered, expected, atol=1e-12 * abs(A).max())
 
 
-def test_v_cycle_is_symmetric_positive_definite(model, system):
+@pytest.mark.parametrize("part_rows", [multigrid.PART_ROWS, 10])
+def test_v_cycle_is_symmetric_positive_definite(model, system, part_rows):
+    """Also with the smoother's rows cut into parts (10 rows a part: 4 parts on the fine
+    level of 289, 2 on the next of 25)."""
     evaluation, h, S = system
-    grid = multigrid.Multigrid(model.pattern, evaluation.matrix(h), S, coarsest=COARSEST)
+    grid = multigrid.Multigrid(
+        model.pattern, evaluation.matrix(h), S, coarsest=COARSEST, part_rows=part_rows
+    )
+    if part_rows < multigrid.PART_ROWS:
+        assert [len(p) - 1 for p in grid.parts[:2]] == [multigrid.PARTS, 2]
     size = 3 * model.vertex_count
     B = np.column_stack([grid.apply(column) for column in np.eye(size)])
     np.testing.assert_allclose(B, B.T, atol=1e-10 * abs(B).max())
     assert np.linalg.eigvalsh(0.5 * (B + B.T)).min() > 0
 
 
+@pytest.mark.parametrize("part_rows", [multigrid.PART_ROWS, 10])
 @pytest.mark.parametrize("prescribed", [False, True])
-def test_multigrid_cg_equals_the_dense_constrained_solve(model, system, prescribed):
+def test_multigrid_cg_equals_the_dense_constrained_solve(model, system, prescribed, part_rows):
     evaluation, h, S = system
     rng = np.random.default_rng(13)
     values = evaluation.matrix(h)
@@ -120,7 +129,7 @@ def test_multigrid_cg_equals_the_dense_constrained_solve(model, system, prescrib
     b = evaluation.rhs(h, evaluation.elements())
     z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
     guess = rng.normal(size=(model.vertex_count, 3))
-    grid = multigrid.Multigrid(model.pattern, values, S, coarsest=COARSEST)
+    grid = multigrid.Multigrid(model.pattern, values, S, coarsest=COARSEST, part_rows=part_rows)
     result = multigrid.solve(
         evaluation.elements(), h, b, S, z, guess, grid, tolerance=1e-12, max_iterations=200
     )
@@ -171,6 +180,35 @@ def test_steps_with_multigrid_agree_with_block_jacobi_and_repeat_bit_for_bit():
     scale = np.ptp(runs["block_jacobi"], axis=0).max()
     np.testing.assert_allclose(runs["multigrid"], runs["block_jacobi"], atol=1e-7 * scale)
     assert np.array_equal(runs["multigrid"], runs["multigrid again"])
+
+
+def test_partition_cuts_a_level_into_equal_strips_by_its_size_alone():
+    assert multigrid.partition(10201).tolist() == [0, 2550, 5100, 7651, 10201]
+    assert multigrid.partition(2500).tolist() == [0, 1250, 2500]
+    assert multigrid.partition(999).tolist() == [0, 999]
+    assert multigrid.partition(7, part_rows=1).tolist() == [0, 2, 4, 5, 7]
+
+
+@pytest.mark.skipif(
+    numba.config.NUMBA_NUM_THREADS < 2, reason="numba may start one thread only in this process"
+)
+def test_a_step_is_the_same_on_one_thread_as_on_two():
+    """A sheet large enough for the smoother's four parts (4,096 vertices), forced to the
+    multigrid, stepped on one thread and on two: the same numbers, bit for bit."""
+    runs = []
+    for threads in (1, 2):
+        material = Material(5e3, 0.0, 1e-3, 0.0, "discrete_shells")
+        settings = Settings(time_step=1.0 / 60.0, preconditioner="multigrid")
+        sim = Simulation(generators.sheet(1.0, 1.0, columns=64), {"a": material}, settings)
+        sim.pin(0)
+        sim.pin(63)
+        sim.threads = threads
+        for _ in range(4):
+            sim.step()
+        assert numba.get_num_threads() == threads
+        state = sim.experiments[0].state
+        runs.append((state.positions.copy(), state.velocities.copy()))
+    assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
 
 
 def test_auto_chooses_multigrid_only_for_large_stiff_systems():
