@@ -118,6 +118,66 @@ def spring_energy(x, pairs, rest_length, stiffness) -> float:
 # -- assembling element blocks with numpy scatters (the kernels' add_*_system) ---------------
 
 
+@dataclasses.dataclass
+class TriangleTerms:
+    """St. Venant-Kirchhoff triangles, m of them.
+
+    force: (m, 3, 3) force on each of a triangle's vertices [N]
+    stiffness: (m, 3, 3, 3, 3) the blocks d f_k / d x_l (k, l) of the implicit system's
+        Jacobian: the material stiffness and the geometric one with the stress's positive part
+    damping: (m, 3, 3, 3, 3) d f_k / d v_l, -beta times the material stiffness
+    """
+
+    force: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+
+def _psd_part(s: np.ndarray) -> np.ndarray:
+    w, q = np.linalg.eigh(s)
+    return np.einsum("mij,mj,mkj->mik", q, np.maximum(w, 0.0), q)
+
+
+def stvk_terms(x, v, triangles, gradients, area, mu, lam, beta) -> TriangleTerms:
+    """Plane-stress St. Venant-Kirchhoff constant-strain triangles, as the equations read.
+
+    F = sum_k x_k g_k^T, E = (F^T F - I) / 2, S = 2 mu E + lam tr(E) I, f_k = -a F S g_k; with
+    Rayleigh damping S += beta (2 mu sym(F^T dF/dt) + lam tr(F^T dF/dt) I).
+    """
+    g = gradients
+    xs, vs = x[triangles], v[triangles]  # (m, 3 vertices, 3)
+    f = np.einsum("mkr,mka->mra", xs, g)
+    fdot = np.einsum("mkr,mka->mra", vs, g)
+    e = 0.5 * (np.einsum("mra,mrb->mab", f, f) - np.eye(2))
+    s = 2 * mu * e + lam * np.trace(e, axis1=1, axis2=2)[:, None, None] * np.eye(2)
+    rate = np.einsum("mra,mrb->mab", f, fdot)
+    rate = 0.5 * (rate + rate.transpose(0, 2, 1))
+    s_total = s + beta * (
+        2 * mu * rate + lam * np.trace(rate, axis1=1, axis2=2)[:, None, None] * np.eye(2)
+    )
+    force = -area[:, None, None] * np.einsum("mra,mab,mkb->mkr", f, s_total, g)
+    fg = np.einsum("mra,mka->mkr", f, g)  # F g_k
+    gg = np.einsum("mka,mla->mkl", g, g)
+    ff = np.einsum("mra,mca->mrc", f, f)
+    material = (
+        lam * np.einsum("mkr,mlc->mklrc", fg, fg)
+        + mu * np.einsum("mkl,mrc->mklrc", gg, ff)
+        + mu * np.einsum("mlr,mkc->mklrc", fg, fg)
+    )
+    gsg = np.einsum("mka,mab,mlb->mkl", g, _psd_part(s), g)
+    geometric = gsg[:, :, :, None, None] * np.eye(3)
+    a = area[:, None, None, None, None]
+    return TriangleTerms(force, -a * (material + geometric), -beta * a * material)
+
+
+def stvk_energy(x, triangles, gradients, area, mu, lam) -> float:
+    """sum of a (mu E:E + lam tr(E)^2 / 2) [J]."""
+    f = np.einsum("mkr,mka->mra", x[triangles], gradients)
+    e = 0.5 * (np.einsum("mra,mrb->mab", f, f) - np.eye(2))
+    trace = np.trace(e, axis1=1, axis2=2)
+    return float(np.sum(area * (mu * np.einsum("mab,mab->m", e, e) + 0.5 * lam * trace**2)))
+
+
 def scatter_index(pattern: BlockPattern, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Flat positions in the (blocks, 9) value array of each pair's nine entries."""
     return (pattern.slots(rows, cols)[..., None] * 9 + np.arange(9)).reshape(-1)

@@ -117,12 +117,14 @@ class AnalysisNode(Node):
         self._histogram_pubs = {
             e: self.create_publisher(ForceHistogram, topics.histogram(e), LIVE) for e in names
         }
-        self._state_subs = [
-            self.create_subscription(ExperimentState, topics.state(e), self._on_state, LIVE)
-            for e in names
-        ]
+        # the display's subscriptions first: the executor takes ready subscriptions in the order
+        # they were made, so a frame is shown before the slower caching of it
         self._display_subs = [
             self.create_subscription(ExperimentState, topics.state(e), self._on_newest, NEWEST)
+            for e in names
+        ]
+        self._state_subs = [
+            self.create_subscription(ExperimentState, topics.state(e), self._on_state, LIVE)
             for e in names
         ]
         self.get_logger().info(

@@ -29,12 +29,16 @@ class _Elements:
         self.edge_weight = np.ones(model.edge_count)
         self.opposite = np.ascontiguousarray(model.hinges[:, 2:])
         self.hinges = np.ascontiguousarray(model.hinges)
+        self.triangles = np.ascontiguousarray(model.triangles, np.int64)
 
 
 @functools.lru_cache(maxsize=8)
 def helpers(model: Model) -> tuple[Scatter, _Elements]:
     """The block slots and element arrays of a model, built on first use and kept with it."""
-    return (Scatter(model.pattern, model.edges, model.hinges), _Elements(model))
+    return (
+        Scatter(model.pattern, model.edges, model.hinges, model.triangles),
+        _Elements(model),
+    )
 
 
 _NO_SPRINGS = (
@@ -46,6 +50,16 @@ _NO_SPRINGS = (
     0.0,
 )
 _NO_HINGES = (np.zeros((0, 4), np.int64), np.zeros((0, 4, 3)), np.zeros(0), np.zeros(0))
+_NO_TRIANGLES = (
+    np.zeros((0, 3), np.int64),
+    np.zeros((0, 3, 2)),
+    np.zeros(0),
+    0.0,
+    0.0,
+    0.0,
+    np.zeros((0, 3, 2)),
+    np.zeros((0, 2, 2)),
+)
 
 
 @dataclasses.dataclass
@@ -101,20 +115,54 @@ class Evaluation:
         n = model.vertex_count
         clamp = settings.clamp_compression
         f_membrane = np.zeros((n, 3))
-        self.springs = [
-            self._springs(
+        self.springs = []
+        self.triangle_terms = None
+        if material.membrane_model == "stvk":
+            count = model.triangle_count if jacobian else 0
+            deformation, stress = np.empty((count, 3, 2)), np.empty((count, 2, 2))
+            mu, lam = material.lame
+            beta = material.membrane_damping
+            triangles = elements.triangles
+            kernels.stvk_forces(
                 x,
                 v,
-                model.edges,
-                model.edge_rest_length,
-                elements.edge_weight,
-                material.membrane_stiffness,
-                material.membrane_damping,
-                scatter.edge_slots if jacobian else None,
-                clamp,
+                triangles,
+                model.triangle_gradients,
+                model.triangle_area,
+                mu,
+                lam,
+                beta,
+                jacobian,
                 f_membrane,
+                deformation,
+                stress,
             )
-        ]
+            if jacobian:
+                self.triangle_terms = (
+                    triangles,
+                    model.triangle_gradients,
+                    model.triangle_area,
+                    float(mu),
+                    float(lam),
+                    float(beta),
+                    deformation,
+                    stress,
+                )
+        else:
+            self.springs.append(
+                self._springs(
+                    x,
+                    v,
+                    model.edges,
+                    model.edge_rest_length,
+                    elements.edge_weight,
+                    material.membrane_stiffness,
+                    material.membrane_damping,
+                    scatter.edge_slots if jacobian else None,
+                    clamp,
+                    f_membrane,
+                )
+            )
         self.hinge_terms = None
         f_bending = None
         if material.has_bending and model.hinge_count:
@@ -194,7 +242,7 @@ class Evaluation:
 
     def elements(self) -> tuple:
         """The element terms the matrix-free kernels read: (masses, spring set, spring set,
-        hinge set, drag), as kernels.element_product takes them."""
+        hinge set, drag, triangle set), as kernels.element_product takes them."""
         sets = [
             (t.pairs, t.u, t.b, t.weight, float(t.k_scale), float(t.c_scale)) for t in self.springs
         ]
@@ -202,7 +250,8 @@ class Evaluation:
             sets.append(_NO_SPRINGS)
         hinges = _NO_HINGES if self.hinge_terms is None else self.hinge_terms
         drag = (int(self.drag_vertex), float(self.drag_stiffness))
-        return (self.masses, sets[0], sets[1], hinges, drag)
+        triangles = _NO_TRIANGLES if self.triangle_terms is None else self.triangle_terms
+        return (self.masses, sets[0], sets[1], hinges, drag, triangles)
 
     def rhs(self, h: float, elements: tuple) -> np.ndarray:
         """b = h (f0 + h df/dx v0) (3n,) without the matrix (Baraff & Witkin 1998, eq. 15)."""
@@ -227,6 +276,8 @@ class Evaluation:
         if self.hinge_terms is not None:
             _, gradient, s_k, s_c = self.hinge_terms
             kernels.add_hinge_system(values, s.hinge_slots, gradient, s_k, s_c, h)
+        if self.triangle_terms is not None:
+            kernels.add_triangle_system(values, s.triangle_slots, self.triangle_terms, h)
         if self.drag_vertex >= 0:
             d = self.model.pattern.diagonal[self.drag_vertex] * 9
             values[d + np.array([0, 4, 8])] += h * h * self.drag_stiffness

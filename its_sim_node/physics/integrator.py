@@ -335,9 +335,19 @@ def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:
     tests/oracles.py)."""
     _, elements = helpers(model)
     x = np.ascontiguousarray(x, float)
-    energy = kernels.spring_energy(
-        x, model.edges, model.edge_rest_length, elements.edge_weight, material.membrane_stiffness
-    )
+    if material.membrane_model == "stvk":
+        mu, lam = material.lame
+        energy = kernels.stvk_energy(
+            x, elements.triangles, model.triangle_gradients, model.triangle_area, mu, lam
+        )
+    else:
+        energy = kernels.spring_energy(
+            x,
+            model.edges,
+            model.edge_rest_length,
+            elements.edge_weight,
+            material.membrane_stiffness,
+        )
     if material.bending_stiffness > 0 and model.hinge_count:
         if material.bending_model == "spring":
             energy += kernels.spring_energy(

@@ -314,6 +314,222 @@ def add_hinge_system(values, slots, gradient, s_k, s_c, h):
                             values[mirror + 3 * q + p] += value
 
 
+# -- St. Venant-Kirchhoff triangles: the continuum membrane ------------------------------------
+# A triangle's deformation gradient F = sum_k x_k g_k^T (3 x 2) from its rest shape gradients
+# g_k (the gradients of its barycentric coordinates in its rest plane), Green strain
+# E = (F^T F - I) / 2, second Piola-Kirchhoff stress S = 2 mu E + lam tr(E) I (plane stress,
+# mu and lam times the thickness), energy a (mu E:E + lam tr(E)^2 / 2) with a the rest area.
+# The force on vertex k is -a F S g_k; its Jacobian's blocks (k, l) are minus
+#   a [lam (F g_k)(F g_l)^T + mu (g_k . g_l) F F^T + mu (F g_l)(F g_k)^T] + a (g_k^T S g_l) I,
+# the material and the geometric stiffness. The geometric part is indefinite where S has a
+# negative eigenvalue (compression); the implicit system takes it with S's positive part S+
+# (exact in tension, positive semi-definite always, as the springs' compression clamp).
+# Damping is stiffness-proportional (Rayleigh): -beta times the material stiffness times v.
+
+
+@numba.jit(**_OPTIONS)
+def _deformation(x, t, g, e):
+    """F (3 x 2) of triangle e at positions x."""
+    f = np.zeros((3, 2))
+    for k in range(3):
+        vk = t[e, k]
+        for r in range(3):
+            f[r, 0] += x[vk, r] * g[e, k, 0]
+            f[r, 1] += x[vk, r] * g[e, k, 1]
+    return f
+
+
+@numba.jit(**_OPTIONS)
+def _stress(f, mu, lam):
+    """Green strain E and stress S (2 x 2 each) of a deformation gradient."""
+    e = np.empty((2, 2))
+    for a in range(2):
+        for b in range(2):
+            e[a, b] = 0.5 * (f[0, a] * f[0, b] + f[1, a] * f[1, b] + f[2, a] * f[2, b])
+    e[0, 0] -= 0.5
+    e[1, 1] -= 0.5
+    trace = e[0, 0] + e[1, 1]
+    s = np.empty((2, 2))
+    for a in range(2):
+        for b in range(2):
+            s[a, b] = 2.0 * mu * e[a, b]
+    s[0, 0] += lam * trace
+    s[1, 1] += lam * trace
+    return e, s
+
+
+@numba.jit(**_OPTIONS)
+def _positive_part(s, out):
+    """out = the positive semi-definite part of the symmetric 2 x 2 s."""
+    p, q, r = s[0, 0], s[0, 1], s[1, 1]
+    mean = 0.5 * (p + r)
+    radius = np.sqrt(0.25 * (p - r) * (p - r) + q * q)
+    high, low = mean + radius, mean - radius
+    if low >= 0.0:
+        out[0, 0], out[0, 1], out[1, 0], out[1, 1] = p, q, q, r
+    elif high <= 0.0:
+        out[:] = 0.0
+    else:  # high times the projector onto its eigenvector: (s - low I) / (high - low)
+        c = high / (high - low)
+        out[0, 0], out[0, 1], out[1, 0], out[1, 1] = c * (p - low), c * q, c * q, c * (r - low)
+
+
+@numba.jit(**_OPTIONS)
+def _material_differential(f, df, mu, lam, out):
+    """out (2 x 2) = the stress change for a change df of F: mu (F^T df + df^T F) + lam tr(F^T
+    df) I."""
+    trace = 0.0
+    for r in range(3):
+        trace += f[r, 0] * df[r, 0] + f[r, 1] * df[r, 1]
+    for a in range(2):
+        for b in range(2):
+            out[a, b] = mu * (
+                f[0, a] * df[0, b]
+                + f[1, a] * df[1, b]
+                + f[2, a] * df[2, b]
+                + df[0, a] * f[0, b]
+                + df[1, a] * f[1, b]
+                + df[2, a] * f[2, b]
+            )
+    out[0, 0] += lam * trace
+    out[1, 1] += lam * trace
+
+
+@numba.jit(**_OPTIONS)
+def stvk_forces(x, v, triangles, g, area, mu, lam, beta, jacobian, force, f_out, s_out):
+    """The St. Venant-Kirchhoff forces (above) summed into force (n, 3) in triangle order, with
+    Rayleigh damping beta [s]; with jacobian, F (m, 3, 2) and S+ (m, 2, 2) of every triangle."""
+    rate = np.empty((2, 2))
+    fdot = np.zeros((3, 2))
+    for e in range(triangles.shape[0]):
+        f = _deformation(x, triangles, g, e)
+        _, s = _stress(f, mu, lam)
+        if beta > 0.0:
+            fdot[:] = 0.0
+            for k in range(3):
+                vk = triangles[e, k]
+                for r in range(3):
+                    fdot[r, 0] += v[vk, r] * g[e, k, 0]
+                    fdot[r, 1] += v[vk, r] * g[e, k, 1]
+            _material_differential(f, fdot, mu, lam, rate)
+            for a in range(2):
+                for b in range(2):
+                    s[a, b] += beta * rate[a, b]
+        a_e = area[e]
+        for k in range(3):
+            vk = triangles[e, k]
+            s0 = s[0, 0] * g[e, k, 0] + s[0, 1] * g[e, k, 1]
+            s1 = s[1, 0] * g[e, k, 0] + s[1, 1] * g[e, k, 1]
+            for r in range(3):
+                force[vk, r] -= a_e * (f[r, 0] * s0 + f[r, 1] * s1)
+        if jacobian:
+            f_out[e] = f
+            _, s_elastic = _stress(f, mu, lam)
+            _positive_part(s_elastic, s_out[e])
+
+
+@numba.jit(**_OPTIONS)
+def stvk_energy(x, triangles, g, area, mu, lam):
+    """sum of a (mu E:E + lam tr(E)^2 / 2) [J]."""
+    energy = 0.0
+    for e in range(triangles.shape[0]):
+        strain, _ = _stress(_deformation(x, triangles, g, e), mu, lam)
+        trace = strain[0, 0] + strain[1, 1]
+        frobenius = (
+            strain[0, 0] * strain[0, 0]
+            + 2.0 * strain[0, 1] * strain[0, 1]
+            + strain[1, 1] * strain[1, 1]
+        )
+        energy += area[e] * (mu * frobenius + 0.5 * lam * trace * trace)
+    return energy
+
+
+@numba.jit(**_OPTIONS)
+def _stvk_block(f, s_plus, g, e, k, m, mu, lam, material, geometric, out):
+    """out (3 x 3) = material times the material stiffness block (k, m) plus geometric times
+    the geometric one (with S+), without the area."""
+    fk0 = f[0, 0] * g[e, k, 0] + f[0, 1] * g[e, k, 1]
+    fk1 = f[1, 0] * g[e, k, 0] + f[1, 1] * g[e, k, 1]
+    fk2 = f[2, 0] * g[e, k, 0] + f[2, 1] * g[e, k, 1]
+    fl0 = f[0, 0] * g[e, m, 0] + f[0, 1] * g[e, m, 1]
+    fl1 = f[1, 0] * g[e, m, 0] + f[1, 1] * g[e, m, 1]
+    fl2 = f[2, 0] * g[e, m, 0] + f[2, 1] * g[e, m, 1]
+    fk = (fk0, fk1, fk2)
+    fl = (fl0, fl1, fl2)
+    gg = g[e, k, 0] * g[e, m, 0] + g[e, k, 1] * g[e, m, 1]
+    gsg = g[e, k, 0] * (s_plus[0, 0] * g[e, m, 0] + s_plus[0, 1] * g[e, m, 1]) + g[e, k, 1] * (
+        s_plus[1, 0] * g[e, m, 0] + s_plus[1, 1] * g[e, m, 1]
+    )
+    for r in range(3):
+        for c in range(3):
+            ffT = f[r, 0] * f[c, 0] + f[r, 1] * f[c, 1]
+            value = lam * fk[r] * fl[c] + mu * gg * ffT + mu * fl[r] * fk[c]
+            out[r, c] = material * value + (geometric * gsg if r == c else 0.0)
+
+
+@numba.jit(**_OPTIONS)
+def _stvk_product(triangle_set, damping, stiffness, d, out):
+    """out += (damping beta K_material + stiffness (K_material + K_geometric)) d, the triangles'
+    part of -(damping df/dv + stiffness df/dx) d."""
+    triangles, g, area, mu, lam, beta, f_all, s_all = triangle_set
+    df = np.empty((3, 2))
+    ds = np.empty((2, 2))
+    material = damping * beta + stiffness
+    for e in range(triangles.shape[0]):
+        f = f_all[e]
+        s_plus = s_all[e]
+        df[:] = 0.0
+        for k in range(3):
+            vk = triangles[e, k]
+            for r in range(3):
+                df[r, 0] += d[3 * vk + r] * g[e, k, 0]
+                df[r, 1] += d[3 * vk + r] * g[e, k, 1]
+        _material_differential(f, df, mu, lam, ds)
+        a_e = area[e]
+        for k in range(3):
+            vk = triangles[e, k]
+            g0, g1 = g[e, k, 0], g[e, k, 1]
+            m0 = ds[0, 0] * g0 + ds[0, 1] * g1
+            m1 = ds[1, 0] * g0 + ds[1, 1] * g1
+            p0 = s_plus[0, 0] * g0 + s_plus[0, 1] * g1
+            p1 = s_plus[1, 0] * g0 + s_plus[1, 1] * g1
+            for r in range(3):
+                out[3 * vk + r] += a_e * (
+                    material * (f[r, 0] * m0 + f[r, 1] * m1)
+                    + stiffness * (df[r, 0] * p0 + df[r, 1] * p1)
+                )
+
+
+@numba.jit(**_OPTIONS)
+def _stvk_diagonal(triangle_set, h, out):
+    """out (n, 3, 3) += the triangles' part of A's diagonal blocks (full, both triangles)."""
+    triangles, g, area, mu, lam, beta, f_all, s_all = triangle_set
+    block = np.empty((3, 3))
+    for e in range(triangles.shape[0]):
+        for k in range(3):
+            _stvk_block(f_all[e], s_all[e], g, e, k, k, mu, lam, h * beta + h * h, h * h, block)
+            vk = triangles[e, k]
+            for r in range(3):
+                for c in range(3):
+                    out[vk, r, c] += area[e] * block[r, c]
+
+
+@numba.jit(**_OPTIONS)
+def add_triangle_system(values, slots, triangle_set, h):
+    """values += (h beta K_material + h^2 K) block by block for every triangle, slots (m, 9)
+    the block of vertex pair (k, m) at 3 k + m."""
+    triangles, g, area, mu, lam, beta, f_all, s_all = triangle_set
+    block = np.empty((3, 3))
+    for e in range(triangles.shape[0]):
+        for k in range(3):
+            for m in range(3):
+                _stvk_block(f_all[e], s_all[e], g, e, k, m, mu, lam, h * beta + h * h, h * h, block)
+                base = slots[e, 3 * k + m] * 9
+                for r in range(3):
+                    for c in range(3):
+                        values[base + 3 * r + c] += area[e] * block[r, c]
+
+
 # -- the implicit system without assembling it: A d from the elements --------------------------
 
 
@@ -345,8 +561,8 @@ def _spring_product(pairs, u, b, weight, k_scale, c_scale, damping, stiffness, d
 def element_product(elements, mass, damping, stiffness, d, out):
     """out = (mass M - damping df/dv - stiffness df/dx) d straight from the element terms, no
     matrix: (1, h, h^2) gives A d, (0, 0, -1) gives df/dx d. elements = (masses, spring set,
-    spring set, hinge set, drag) as _Evaluation.elements()."""
-    masses, springs_a, springs_b, hinge_set, drag = elements
+    spring set, hinge set, drag, triangle set) as Evaluation.elements()."""
+    masses, springs_a, springs_b, hinge_set, drag, triangle_set = elements
     for i in range(masses.shape[0]):
         m = mass * masses[i]
         out[3 * i] = m * d[3 * i]
@@ -376,6 +592,7 @@ def element_product(elements, mass, damping, stiffness, d, out):
     if vertex >= 0:
         for r in range(3):
             out[3 * vertex + r] += stiffness * drag_stiffness * d[3 * vertex + r]
+    _stvk_product(triangle_set, damping, stiffness, d, out)
 
 
 @numba.jit(**_OPTIONS)
@@ -407,8 +624,8 @@ def _spring_blocks(pairs, u, b, weight, k_scale, c_scale, h, out):
 @numba.jit(**_OPTIONS)
 def element_blocks(elements, h, out):
     """out = the 3 x 3 diagonal blocks of A (n, 3, 3), for the block Jacobi preconditioner
-    (summed on the lower triangle, then mirrored)."""
-    masses, springs_a, springs_b, hinge_set, drag = elements
+    (summed on the lower triangle, then mirrored; the triangles' full blocks added after)."""
+    masses, springs_a, springs_b, hinge_set, drag, triangle_set = elements
     out[:] = 0.0
     for i in range(masses.shape[0]):
         for r in range(3):
@@ -432,6 +649,7 @@ def element_blocks(elements, h, out):
         out[i, 0, 1] = out[i, 1, 0]
         out[i, 0, 2] = out[i, 2, 0]
         out[i, 1, 2] = out[i, 2, 1]
+    _stvk_diagonal(triangle_set, h, out)
 
 
 @numba.jit(**_OPTIONS)

@@ -19,6 +19,7 @@ from .parameters import parameter, validate
 from .solver import BlockPattern
 
 BENDING_MODELS = ("spring", "discrete_shells")
+MEMBRANE_MODELS = ("spring", "stvk")
 INTEGRATORS = ("implicit", "explicit")
 PRECONDITIONERS = ("auto", "block_jacobi", "multigrid")
 STIFFNESS_LIMIT = 1e11  # [N/m] beyond it float64 rounding of a stretch outweighs any load
@@ -30,12 +31,16 @@ class Material:
     """One experiment's material constants (units, ranges and help: each field's Spec)."""
 
     membrane_stiffness: float = parameter(
-        1.0e4, "spring constant of every edge", unit="N/m", minimum=0.0, maximum=STIFFNESS_LIMIT
+        1.0e4,
+        "spring model: spring constant of every edge",
+        unit="N/m",
+        minimum=0.0,
+        maximum=STIFFNESS_LIMIT,
     )
     membrane_damping: float = parameter(
         1.0,
-        "damping of every edge along its direction",
-        unit="N s/m",
+        "spring model: damping of every edge along its direction [N s/m]; stvk: the Rayleigh "
+        "time beta [s] of the damping stress beta dS/dt",
         minimum=0.0,
         maximum=DAMPING_LIMIT,
     )
@@ -57,6 +62,21 @@ class Material:
         "spring (the thesis, Fig. 3) or discrete_shells (Grinspun et al. 2003)",
         choices=BENDING_MODELS,
     )
+    membrane_model: str = parameter(
+        "spring",
+        "spring (the thesis: a spring on every edge, membrane_stiffness) or stvk (St. "
+        "Venant-Kirchhoff triangles from young_modulus, poisson_ratio and thickness)",
+        choices=MEMBRANE_MODELS,
+    )
+    young_modulus: float = parameter(
+        1.0e7, "stvk: Young's modulus E", unit="Pa", above=0.0, maximum=1e13
+    )
+    poisson_ratio: float = parameter(
+        0.3, "stvk: Poisson's ratio nu (plane stress)", unit="1", minimum=-0.99, maximum=0.5
+    )
+    thickness: float = parameter(
+        1.0e-3, "stvk: shell thickness t", unit="m", above=0.0, maximum=1e3
+    )
 
     def __post_init__(self):
         validate(self)
@@ -64,6 +84,13 @@ class Material:
     @property
     def has_bending(self) -> bool:
         return self.bending_stiffness > 0 or self.bending_damping > 0
+
+    @property
+    def lame(self) -> tuple[float, float]:
+        """(mu t, lambda t) of the plane-stress St. Venant-Kirchhoff membrane [N/m]:
+        mu = E / (2 (1 + nu)), lambda = E nu / (1 - nu^2)."""
+        e, nu, t = self.young_modulus, self.poisson_ratio, self.thickness
+        return e * t / (2.0 * (1.0 + nu)), e * t * nu / (1.0 - nu * nu)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,6 +245,28 @@ class Bounds:
             )
 
 
+def rest_gradients(x: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(m, 3, 2) the gradients g_k of every triangle's barycentric coordinates in an
+    orthonormal frame of its plane (first axis along its first edge): with D the 2 x 2 matrix
+    of its edges from vertex 0 in that frame, g_1 and g_2 are the rows of D^-1 and g_0 = -g_1 -
+    g_2, so that F = sum_k x_k g_k^T is the identity map of the plane at rest."""
+    p0, p1, p2 = (x[triangles[:, k]] for k in range(3))
+    u, w = p1 - p0, p2 - p0
+    length = np.linalg.norm(u, axis=1)
+    e1 = u / length[:, None]
+    normal = np.cross(u, w)
+    e2 = np.cross(normal / np.linalg.norm(normal, axis=1)[:, None], e1)
+    d = np.zeros((len(triangles), 2, 2))
+    d[:, 0, 0] = length
+    d[:, 0, 1] = np.einsum("ij,ij->i", w, e1)
+    d[:, 1, 1] = np.einsum("ij,ij->i", w, e2)
+    inverse = np.linalg.inv(d)
+    g = np.empty((len(triangles), 3, 2))
+    g[:, 1], g[:, 2] = inverse[:, 0], inverse[:, 1]
+    g[:, 0] = -g[:, 1] - g[:, 2]
+    return g
+
+
 @dataclasses.dataclass(frozen=True, eq=False)  # identity equality: holds arrays
 class Model:
     """Everything about a mesh that does not change while it is simulated.
@@ -228,6 +277,8 @@ class Model:
     hinges: (h, 4) [i, j, a, b]; hinge_rest_angle: (h,) [rad]; hinge_weight: (h,) |e|/h_e [1]
         with h_e a third of the mean height of the two triangles (Grinspun et al. 2003)
     hinge_rest_length: (h,) rest distance of a and b, the bending springs' rest length [m]
+    triangle_area: (m,) rest areas [m^2]; triangle_gradients: (m, 3, 2) the gradients of each
+        triangle's barycentric coordinates in its rest plane [1/m] (F = sum_k x_k g_k^T)
     pattern: the block sparsity pattern of the system matrix
     """
 
@@ -242,6 +293,8 @@ class Model:
     hinge_rest_angle: np.ndarray
     hinge_weight: np.ndarray
     hinge_rest_length: np.ndarray
+    triangle_area: np.ndarray
+    triangle_gradients: np.ndarray
     pattern: BlockPattern
 
     @classmethod
@@ -274,6 +327,8 @@ class Model:
             frozen(rest_angle),
             frozen(weight),
             frozen(np.linalg.norm(x[a] - x[b], axis=1)),
+            frozen(area),
+            frozen(rest_gradients(x, t)),
             pattern,
         )
 
@@ -288,6 +343,10 @@ class Model:
     @property
     def hinge_count(self) -> int:
         return len(self.hinges)
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.triangles)
 
     def masses(self, total_mass: float) -> np.ndarray:
         """(n,) vertex masses [kg] for a mesh of total_mass [kg]."""

@@ -65,9 +65,11 @@ class Scatter:
     """The block slots of every element in a pattern, for the assembling kernels (built lazily
     per element set)."""
 
-    def __init__(self, pattern: BlockPattern, edges: np.ndarray, hinges: np.ndarray):
+    def __init__(
+        self, pattern: BlockPattern, edges: np.ndarray, hinges: np.ndarray, triangles: np.ndarray
+    ):
         self.pattern = pattern
-        self._edges, self._hinges = edges, hinges
+        self._edges, self._hinges, self._triangles = edges, hinges, triangles
 
     @functools.cached_property
     def edge_slots(self) -> np.ndarray:
@@ -85,6 +87,14 @@ class Scatter:
         rows = np.repeat(h[:, :, None], 4, axis=2)
         cols = np.repeat(h[:, None, :], 4, axis=1)
         return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 16))
+
+    @functools.cached_property
+    def triangle_slots(self) -> np.ndarray:
+        """(m, 9) slot of the block of vertex pair (k, l) of every triangle at 3k + l."""
+        t = np.asarray(self._triangles, np.int64)
+        rows = np.repeat(t[:, :, None], 3, axis=2)
+        cols = np.repeat(t[:, None, :], 3, axis=1)
+        return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 9))
 
 
 def _pair_slots(pattern: BlockPattern, pairs: np.ndarray) -> np.ndarray:

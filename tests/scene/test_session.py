@@ -171,6 +171,9 @@ def test_replaying_the_interactions_reproduces_the_run_bit_for_bit():
         5: lambda s: s.drag(24, (1.2, 1.0, 0.4), experiment="springs"),
         8: lambda s: s.move_drag((1.0, 1.3, 0.6)),
         9: lambda s: s.set_parameters({"experiments.springs.membrane_stiffness": 3500.0}),
+        10: lambda s: s.set_parameters(
+            {"experiments.shells.membrane_model": "stvk", "experiments.shells.thickness": 2e-4}
+        ),
         12: lambda s: s.release(),
         14: lambda s: s.reset(),
         16: lambda s: s.set_parameters({"gravity": [0.0, 1.0, -9.81]}),
