@@ -98,6 +98,23 @@ def test_mesh_file_is_relative_to_the_scene(tmp_path):
         ),
         ({"pins": [{"vertex": 1, "dof": "xq"}]}, r"pins\[0\].dof: dof 'xq' invalid"),
         ({"duration": -2}, r"duration = -2; must be >= 0"),
+        (
+            {"globals": {"density": 1000, "total_mass": 2}},
+            r"globals gives both density and total_mass; give one",
+        ),
+        ({"globals": {"density": 0}}, r"globals.density = 0; must be > 0 and <= 100000 kg/m\^3"),
+        (
+            {
+                "globals": {"density": 1000},
+                "experiments": [{"name": "a", "thickness": 0.01}, {"name": "b"}],
+            },
+            r"globals.density needs one thickness for every experiment .* 0.001, 0.01 m",
+        ),
+        (
+            {"experiments": [{"name": "a", "young_modulus": 1e6, "bending_model": "spring"}]},
+            r"experiments\[0\] bending_stiffness follows from young_modulus, poisson_ratio and "
+            r"thickness only for bending_model discrete_shells",
+        ),
         ({"gravity": 3}, r"unknown key gravity; allowed: bounds"),
     ],
 )
@@ -116,3 +133,25 @@ def test_unparsable_yaml_and_missing_file_are_named(tmp_path):
         load_scene(path)
     with pytest.raises(SceneError, match="no such scene file; shipped scenes: cylinder_drop"):
         load_scene(tmp_path / "absent.yaml")
+
+
+def test_a_material_by_its_constants_bends_as_its_plate_and_weighs_by_its_density():
+    """young_modulus, poisson_ratio and thickness without bending_stiffness: k_b from the plate's
+    D = E t^3 / (12 (1 - nu^2)) on the scene's mesh; density instead of total_mass."""
+    from its_sim_node.physics.statics import plate_bending_stiffness
+
+    scene = {
+        "mesh": {"generator": "sheet", "width": 2.0, "height": 1.0, "columns": 9, "rows": 5},
+        "globals": {"density": 1200.0},
+        "experiments": [
+            {"name": "plate", "membrane_model": "stvk", "young_modulus": 3e9, "thickness": 0.002},
+            {"name": "given", "thickness": 0.002, "bending_stiffness": 0.5},
+        ],
+    }
+    sim = build_simulation(parse_scene(scene, source="plate.yaml"))
+    plate, given = (e.material for e in sim.experiments)
+    rigidity = 3e9 * 0.002**3 / (12 * (1 - 0.3**2))
+    assert plate.plate_rigidity == pytest.approx(rigidity)
+    assert plate.bending_stiffness == pytest.approx(plate_bending_stiffness(sim.model, rigidity))
+    assert given.bending_stiffness == 0.5
+    assert sim.settings.total_mass == pytest.approx(1200.0 * 2.0 * 0.002)

@@ -92,6 +92,13 @@ class Material:
         e, nu, t = self.young_modulus, self.poisson_ratio, self.thickness
         return e * t / (2.0 * (1.0 + nu)), e * t * nu / (1.0 - nu * nu)
 
+    @property
+    def plate_rigidity(self) -> float:
+        """D = E t^3 / (12 (1 - nu^2)) [N m], the bending stiffness of a plate of the
+        membrane's constants."""
+        nu = self.poisson_ratio
+        return self.young_modulus * self.thickness**3 / (12.0 * (1.0 - nu * nu))
+
 
 @dataclasses.dataclass(frozen=True)
 class Settings:

@@ -192,6 +192,49 @@ def curvature_tensor(model: Model) -> np.ndarray:
     return np.einsum("h,hi,hj->ij", model.hinge_weight, g, g)
 
 
+def plate_bending_stiffness(model: Model, rigidity: float) -> float:
+    """The Discrete Shells k_b [N m] of a plate of bending stiffness D = `rigidity` [N m] on this
+    mesh, flat or curved: the k_b whose energy under cylindrical bending, averaged over its
+    direction, is the plate's D/2 kappa^2 per area, hinge by hinge.
+
+    Each hinge is unfolded into a plane and bent by the three uniform curvatures of
+    `curvature_tensor` in that plane: its dihedral angle is G . k to first order (from the
+    angle's exact gradient). Cylindrical bending of curvature kappa along a direction at angle
+    phi has k = kappa (cos^2, sin^2, cos sin) and the plate's energy D/2 kappa^2 whatever phi;
+    the mean over phi of (G . k)^2 is kappa^2 (3 G_0^2 + 3 G_1^2 + 2 G_0 G_1 + G_2^2) / 8,
+    which no frame changes. With A_e = (A_1 + A_2) / 3 a hinge's share of the area, k_b =
+    4 D sum A_e / sum w_e (3 G_0^2 + 3 G_1^2 + 2 G_0 G_1 + G_2^2): D/6 on equilateral meshes
+    (tested), as the tensor gives; boundary hinges are not compensated for."""
+    if not model.hinge_count:
+        raise MeshError("the mesh has no interior edges: nothing bends")
+    x = np.array(model.rest_positions, float)
+    i, j, a, b = model.hinges.T
+    edge = x[j] - x[i]
+    length = np.linalg.norm(edge, axis=1)
+    along = edge / length[:, None]
+    flat = np.zeros((model.hinge_count, 4, 3))
+    flat[:, 1, 0] = length
+    for slot, vertex, side in ((2, a, 1.0), (3, b, -1.0)):
+        d = x[vertex] - x[i]
+        s = np.einsum("ij,ij->i", d, along)
+        flat[:, slot, 0] = s
+        flat[:, slot, 1] = side * np.linalg.norm(d - s[:, None] * along, axis=1)
+    index = np.arange(4 * model.hinge_count).reshape(-1, 4)
+    normal = hinge_geometry(flat.reshape(-1, 3), index).gradient[:, :, 2]  # d theta / d z_k
+    px, py = flat[:, :, 0] - 0.5 * length[:, None], flat[:, :, 1]
+    g = np.stack(
+        [
+            np.sum(normal * 0.5 * px * px, axis=1),
+            np.sum(normal * 0.5 * py * py, axis=1),
+            np.sum(normal * px * py, axis=1),
+        ],
+        axis=1,
+    )
+    mean_square = 3 * g[:, 0] ** 2 + 3 * g[:, 1] ** 2 + 2 * g[:, 0] * g[:, 1] + g[:, 2] ** 2
+    share = length**2 / model.hinge_weight  # (A_1 + A_2) / 3, as Model.build's weights say
+    return 4.0 * rigidity * float(share.sum()) / float(np.sum(model.hinge_weight * mean_square))
+
+
 def beam_bending_coefficient(tensor: np.ndarray, length: float) -> float:
     """EI / k_b [m] of a strip along x of this length: the energy per length of curvature k_xx
     with the other two curvatures free to relax (the anticlastic and twist modes a narrow

@@ -19,10 +19,13 @@ from ..errors import ControlError, MeshError, ParameterError, SceneError
 from ..physics import Bounds, Cube, Material, Settings, Simulation, Sphere, generators, load_mesh
 from ..physics import parameters as specs
 from ..physics.mesh import Mesh, rotation_from_degrees
+from ..physics.model import Model
+from ..physics.statics import plate_bending_stiffness
 
 SCENES_DIR = pathlib.Path(__file__).resolve().parents[2] / "scenes"
 NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 DOF_LETTERS = {"x": 1, "y": 2, "z": 4}
+DENSITY_LIMIT = 1e5  # [kg/m^3]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,10 +40,18 @@ class MeshSpec:
     translate: tuple[float, float, float]
 
 
+PLATE_CONSTANTS = ("young_modulus", "poisson_ratio", "thickness")
+
+
 @dataclasses.dataclass(frozen=True)
 class ExperimentSpec:
+    """plate_bending: the entry gives the material's constants (young_modulus, poisson_ratio,
+    thickness) and no bending_stiffness, which then follows from them on the scene's mesh
+    (statics.plate_bending_stiffness of the plate's D)."""
+
     name: str
     material: Material
+    plate_bending: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +75,7 @@ class SceneSpec:
     pins: tuple[PinSpec, ...]
     spacing: tuple[float, float, float]  # display offset between experiments [m]
     duration: float  # simulated seconds a run of the scene lasts; 0: until stopped [s]
+    density: float | None = None  # [kg/m^3] instead of total_mass: density * area * thickness
 
 
 def resolve_path(path: str | pathlib.Path) -> pathlib.Path:
@@ -126,14 +138,30 @@ def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
     stem = pathlib.Path(source).stem
     name = r.name(top.get("name", stem if NAME.match(stem) else "scene"), "name")
     mesh = _mesh_spec(r, top.get("mesh"), "mesh")
-    settings = r.build(
-        Settings,
+    globals_ = dict(
         r.mapping(
-            top.get("globals", {}), "globals", {f.name for f in dataclasses.fields(Settings)}
-        ),
-        "globals",
+            top.get("globals", {}),
+            "globals",
+            {f.name for f in dataclasses.fields(Settings)} | {"density"},
+        )
     )
+    density = None
+    if "density" in globals_:
+        if "total_mass" in globals_:
+            r.fail("globals", "gives both density and total_mass; give one")
+        density = r.number(globals_.pop("density"), "globals.density", minimum=0.0)
+        if not 0.0 < density <= DENSITY_LIMIT:
+            r.fail("globals.density", f"= {density:g}; must be > 0 and <= {DENSITY_LIMIT:g} kg/m^3")
+    settings = r.build(Settings, globals_, "globals")
     experiments = _experiments(r, top.get("experiments"))
+    if density is not None:
+        thicknesses = {e.material.thickness for e in experiments}
+        if len(thicknesses) > 1:
+            r.fail(
+                "globals.density",
+                "needs one thickness for every experiment (the experiments share their "
+                f"masses); they give {', '.join(f'{t:g}' for t in sorted(thicknesses))} m",
+            )
     colliders = tuple(
         _collider(r, item, f"colliders[{i}]")
         for i, item in enumerate(r.sequence(top.get("colliders", []), "colliders"))
@@ -167,6 +195,7 @@ def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
         pins,
         spacing,
         duration,
+        density,
     )
 
 
@@ -187,12 +216,31 @@ def build_mesh(spec: SceneSpec) -> Mesh:
 
 
 def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
-    """Compile a scene into a Simulation with its initial pins; reset returns here."""
+    """Compile a scene into a Simulation with its initial pins; reset returns here. Bending
+    stiffnesses given by the material's constants and a mass given by a density are worked
+    out on the mesh here."""
     mesh = build_mesh(spec) if mesh is None else mesh
+    try:
+        model = Model.build(mesh)
+    except MeshError as error:
+        raise SceneError(f"{spec.path}: mesh: {error}") from None
+    materials = {}
+    for e in spec.experiments:
+        material = e.material
+        if e.plate_bending:
+            k_b = plate_bending_stiffness(model, material.plate_rigidity)
+            material = dataclasses.replace(material, bending_stiffness=k_b)
+        materials[e.name] = material
+    settings = spec.settings
+    if spec.density is not None:
+        area = float(model.triangle_area.sum())
+        settings = dataclasses.replace(
+            settings, total_mass=spec.density * area * spec.experiments[0].material.thickness
+        )
     sim = Simulation(
-        mesh,
-        {e.name: e.material for e in spec.experiments},
-        spec.settings,
+        model,
+        materials,
+        settings,
         colliders=spec.colliders,
         bounds=spec.bounds,
     )
@@ -346,7 +394,16 @@ def _experiments(r: _Reader, value) -> tuple[ExperimentSpec, ...]:
             r.fail(f"{key}.name", f"= {name!r} is used twice; names must be unique")
         names.add(name)
         values = {k: v for k, v in item.items() if k != "name"}
-        result.append(ExperimentSpec(name, r.build(Material, values, key)))
+        material = r.build(Material, values, key)
+        plate = "bending_stiffness" not in values and any(c in values for c in PLATE_CONSTANTS)
+        if plate and material.bending_model != "discrete_shells":
+            r.fail(
+                key,
+                "bending_stiffness follows from young_modulus, poisson_ratio and thickness only "
+                f"for bending_model discrete_shells, not {material.bending_model}; give "
+                "bending_stiffness",
+            )
+        result.append(ExperimentSpec(name, material, plate))
     return tuple(result)
 
 

@@ -6,7 +6,7 @@ import pytest
 import cantilever
 from its_sim_node.physics import Mesh, Model, generators
 from oracles import discrete_shell_energy
-from its_sim_node.physics.statics import curvature_tensor
+from its_sim_node.physics.statics import curvature_tensor, plate_bending_stiffness
 
 
 def _equilateral(rows: int, columns: int) -> Model:
@@ -54,6 +54,28 @@ def test_on_equilateral_meshes_kb_is_d_over_6_with_nu_minus_one_third():
     per_area = curvature_tensor(model) / hinge_area
     expected = 3.0 * np.array([[1, -1 / 3, 0], [-1 / 3, 1, 0], [0, 0, 8 / 3]])
     np.testing.assert_allclose(per_area, expected, rtol=0.02, atol=0.03)
+
+
+def test_the_plate_calibration_gives_d_over_6_on_equilateral_meshes_and_ignores_curving():
+    """plate_bending_stiffness: D/6 on the equilateral patch; about the same on a right-triangle
+    grid flat and rolled onto a cylinder (the unfolded hinges differ only by the chords being
+    shorter than the arcs), and there the mean over directions of the tensor's cylindrical
+    bending."""
+    assert plate_bending_stiffness(_equilateral(21, 21), 6.0) == pytest.approx(1.0, rel=1e-12)
+    flat = Model.build(generators.sheet(1.0, 0.5, columns=21, rows=11))
+    x = np.array(flat.rest_positions)
+    radius = 0.4
+    rolled = np.stack(
+        [radius * np.sin(x[:, 1] / radius), x[:, 0], radius * (1 - np.cos(x[:, 1] / radius))], 1
+    )
+    curved = Model.build(Mesh(rolled, flat.triangles))
+    k_flat = plate_bending_stiffness(flat, 1.0)
+    assert plate_bending_stiffness(curved, 1.0) == pytest.approx(k_flat, rel=1e-4)
+    s = curvature_tensor(flat)
+    edges = np.linalg.norm(x[flat.hinges[:, 1]] - x[flat.hinges[:, 0]], axis=1)
+    hinge_area = float(np.sum(edges**2 / flat.hinge_weight))  # sum of (A_1 + A_2) / 3
+    mean = (3 * s[0, 0] + 3 * s[1, 1] + 2 * s[0, 1] + s[2, 2]) / 8
+    assert k_flat * mean == pytest.approx(0.5 * hinge_area, rel=1e-6)
 
 
 def test_the_calibration_depends_on_the_triangulation():
