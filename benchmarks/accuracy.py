@@ -1,7 +1,7 @@
 """`make bench` (accuracy part): validation, run time against error, CG's tolerance, stress.
 
 Writes docs/benchmarks/accuracy.md, work-precision.png and stress.png. Progress goes to
-stderr. `python accuracy.py validation|precision|tolerance|stress` runs those sections and
+stderr. `python accuracy.py validation|shells|precision|tolerance|stress` runs those sections and
 keeps the page's others as they were.
 """
 
@@ -14,6 +14,7 @@ import numpy as np
 
 import cantilever
 import cg_tolerance
+import shells
 import stress
 import work_precision as wp
 import readme
@@ -350,6 +351,7 @@ def _merged(old: str, new: str) -> str:
 
 SECTIONS = {  # name on the command line: (the page's heading, what writes it)
     "validation": ("Physics validation: cantilever strip", lambda: cantilever.report(progress)),
+    "shells": ("Physics validation: the shell obstacle course", lambda: shells.report(progress)),
     "precision": ("Run time against error", precision_section),
     "tolerance": ("CG's tolerance at the benchmark sizes", cg_tolerance.section),
     "stress": ("Stress matrix", stress_section),

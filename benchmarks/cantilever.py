@@ -66,11 +66,13 @@ def tip_path(
     *,
     bending_model: str = "discrete_shells",
     bending_stiffness: float | None = None,
+    membrane_model: str = "spring",
     tolerance: float = 1e-9,
     max_iterations: int = 300,
 ) -> list[Tip]:
     """Tip displacement at each load of the increasing sequence `loads` [N], each equilibrium
-    started from the previous one (load stepping)."""
+    started from the previous one (load stepping). The membrane: springs of E t per edge, or
+    either model of the material's constants (E, nu = 0, t)."""
     h = LENGTH / columns
     model = strip(columns + 1, h, rows, x0=-h)
     if bending_stiffness is None:
@@ -81,6 +83,10 @@ def tip_path(
         bending_stiffness=bending_stiffness,
         bending_damping=0.0,
         bending_model=bending_model,
+        membrane_model=membrane_model,
+        young_modulus=YOUNG,
+        poisson_ratio=0.0,
+        thickness=THICKNESS,
     )
     settings = Settings(gravity=(0.0, 0.0, 0.0), clamp_compression=False)
     x = model.rest_positions
@@ -174,6 +180,32 @@ def report(progress) -> list[str]:
                 "validation",
                 f"- cantilever strip, {columns} x {rows} cells: large deflections within "
                 f"{100 * worst:.1f} % of Sze, Liu & Lo (2004)",
+            )
+    lines += [
+        "",
+        "### Each membrane model (40 x 2)",
+        "",
+        "The same strip and calibrated bending with the membrane of the material's constants "
+        "(E = 1.2e6, nu = 0, t = 0.1) instead of edge springs of E t: the strip bends almost "
+        "without stretching, so the membrane model should barely matter.",
+        "",
+        "| membrane | small deflection / Euler-Bernoulli | worst large-deflection error |",
+        "|---|---|---|",
+    ]
+    for membrane in ("spring", "discrete_shells", "stvk"):
+        progress(f"bench: cantilever with the {membrane} membrane")
+        ratio = small_deflection_ratio(40, 3, membrane_model=membrane)
+        worst = 0.0
+        for fraction, tip in large_deflection(40, 3, membrane_model=membrane).items():
+            u, w = SZE[fraction]
+            worst = max(worst, abs(tip.shortening / u - 1), abs(tip.deflection / w - 1))
+        lines.append(f"| {membrane} | {ratio:.4f} | {100 * worst:.1f} % |")
+        if membrane == "stvk":
+            readme.headline(
+                "validation",
+                f"- cantilever strip, 40 x 2 cells, stvk membrane: small deflection "
+                f"{100 * (ratio - 1):+.2f} % of Euler-Bernoulli, large deflections within "
+                f"{100 * worst:.1f} % of Sze, Liu & Lo",
             )
     lines += [
         "",

@@ -178,6 +178,22 @@ def stvk_energy(x, triangles, gradients, area, mu, lam) -> float:
     return float(np.sum(area * (mu * np.einsum("mab,mab->m", e, e) + 0.5 * lam * trace**2)))
 
 
+def area_terms(x, v, triangles, rest_area, k_a, beta):
+    """Discrete Shells' area energy k_A (1 - A/A0)^2 A0 per triangle: (force (m, 3, 3) on each
+    vertex, grad A (m, 3, 3), the Gauss-Newton coefficient 2 k_A / A0 (m,)). grad_k A = 1/2
+    n x (x_{k+2} - x_{k+1}) with n the unit normal; f_k = 2 k_A (A0 - A)/A0 grad_k A, damped by
+    -beta 2 k_A / A0 (grad A . v) grad_k A."""
+    p = x[triangles]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    twice = _norm(normal)
+    unit = normal / twice[:, None]
+    grad = 0.5 * np.cross(unit[:, None, :], np.roll(p, -2, axis=1) - np.roll(p, -1, axis=1))
+    coefficient = 2.0 * k_a / rest_area
+    rate = np.einsum("mkr,mkr->m", grad, v[triangles])
+    magnitude = coefficient * (rest_area - 0.5 * twice) - beta * coefficient * rate
+    return magnitude[:, None, None] * grad, grad, coefficient
+
+
 def scatter_index(pattern: BlockPattern, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Flat positions in the (blocks, 9) value array of each pair's nine entries."""
     return (pattern.slots(rows, cols)[..., None] * 9 + np.arange(9)).reshape(-1)

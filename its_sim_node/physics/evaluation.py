@@ -30,6 +30,10 @@ class _Elements:
         self.opposite = np.ascontiguousarray(model.hinges[:, 2:])
         self.hinges = np.ascontiguousarray(model.hinges)
         self.triangles = np.ascontiguousarray(model.triangles, np.int64)
+        # each triangle as a hinge (a, b, c, a) whose last gradient is zero: the area energy
+        self.area_hinges = np.ascontiguousarray(
+            np.concatenate([self.triangles, self.triangles[:, :1]], axis=1)
+        )
 
 
 @functools.lru_cache(maxsize=8)
@@ -117,6 +121,7 @@ class Evaluation:
         f_membrane = np.zeros((n, 3))
         self.springs = []
         self.triangle_terms = None
+        self.area_terms = None  # Discrete Shells' area energy, as a hinge set
         if material.membrane_model == "stvk":
             count = model.triangle_count if jacobian else 0
             deformation, stress = np.empty((count, 3, 2)), np.empty((count, 2, 2))
@@ -149,6 +154,11 @@ class Evaluation:
                     stress,
                 )
         else:
+            k_scale, c_scale = material.membrane_stiffness, material.membrane_damping
+            if material.membrane_model == "discrete_shells":
+                k_scale, k_a = material.discrete_shells_membrane
+                c_scale = material.membrane_damping * k_scale  # Rayleigh: beta k
+                self.area_terms = self._area(x, v, elements, k_a, jacobian, f_membrane)
             self.springs.append(
                 self._springs(
                     x,
@@ -156,8 +166,8 @@ class Evaluation:
                     model.edges,
                     model.edge_rest_length,
                     elements.edge_weight,
-                    material.membrane_stiffness,
-                    material.membrane_damping,
+                    k_scale,
+                    c_scale,
                     scatter.edge_slots if jacobian else None,
                     clamp,
                     f_membrane,
@@ -227,6 +237,24 @@ class Evaluation:
         )
         return SpringSet(pairs, weight, k_scale, c_scale, slots, u, b)
 
+    def _area(self, x, v, elements, k_a, jacobian, force):
+        count = self.model.triangle_count if jacobian else 0
+        gradient, s_k, s_c = np.empty((count, 4, 3)), np.empty(count), np.empty(count)
+        kernels.area_forces(
+            x,
+            v,
+            elements.triangles,
+            self.model.triangle_area,
+            k_a,
+            self.material.membrane_damping,
+            jacobian,
+            force,
+            gradient,
+            s_k,
+            s_c,
+        )
+        return (elements.area_hinges, gradient, s_k, s_c) if jacobian else None
+
     def clamped(self) -> "Evaluation":
         """The same evaluation with the compression clamp on (a positive definite system)."""
         return Evaluation(
@@ -248,7 +276,13 @@ class Evaluation:
         ]
         while len(sets) < 2:
             sets.append(_NO_SPRINGS)
-        hinges = _NO_HINGES if self.hinge_terms is None else self.hinge_terms
+        parts = [t for t in (self.hinge_terms, self.area_terms) if t is not None]
+        if not parts:
+            hinges = _NO_HINGES
+        elif len(parts) == 1:
+            hinges = parts[0]
+        else:
+            hinges = tuple(np.concatenate(arrays) for arrays in zip(*parts))
         drag = (int(self.drag_vertex), float(self.drag_stiffness))
         triangles = _NO_TRIANGLES if self.triangle_terms is None else self.triangle_terms
         return (self.masses, sets[0], sets[1], hinges, drag, triangles)
@@ -276,6 +310,9 @@ class Evaluation:
         if self.hinge_terms is not None:
             _, gradient, s_k, s_c = self.hinge_terms
             kernels.add_hinge_system(values, s.hinge_slots, gradient, s_k, s_c, h)
+        if self.area_terms is not None:
+            _, gradient, s_k, s_c = self.area_terms
+            kernels.add_hinge_system(values, s.area_slots, gradient, s_k, s_c, h)
         if self.triangle_terms is not None:
             kernels.add_triangle_system(values, s.triangle_slots, self.triangle_terms, h)
         if self.drag_vertex >= 0:

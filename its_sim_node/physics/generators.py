@@ -1,7 +1,8 @@
 """Meshes of the thesis's shapes, sizes in metres and a resolution in vertices.
 
 sheet (Figs. 10, 15), open cylinder (Figs. 13, 14, 16), v-beam (Figs. 11, 17), hollow
-half-sphere and half-torus (Fig. 9). Each returns a validated `Mesh`.
+half-sphere and half-torus (Fig. 9), and the Scordelis-Lo roof's cylindrical panel. Each
+returns a validated `Mesh`.
 """
 
 from __future__ import annotations
@@ -275,9 +276,47 @@ def half_torus(
     )
 
 
+def cylindrical_panel(
+    radius: float = 25.0,
+    length: float = 50.0,
+    angle: float = 80.0,
+    *,
+    along: int = 17,
+    across: int = 17,
+    diagonal: str = "alternate",
+) -> Mesh:
+    """A cylindrical roof panel (the Scordelis-Lo roof's shape by default): axis along x from
+    x = 0 to x = length, an arc of `angle` degrees about the top, z up.
+
+    Vertex i*along + j rests at (j*length/(along-1), radius sin(phi_i), radius cos(phi_i)) with
+    phi_i from -angle/2 to angle/2 [m]; the quads split as `diagonal` says (see sheet)."""
+    radius, length = _positive("radius", radius), _positive("length", length)
+    if not np.isfinite(angle) or not 0.0 < angle < 360.0:
+        raise MeshError(f"angle = {angle} degrees; must be > 0 and < 360")
+    along = _at_least("along", along, 2)
+    across = _at_least("across", across, 2)
+    _not_too_many(along * across, f"a panel of {along} along x {across} across")
+    half = math.radians(angle) / 2
+    phi, x = np.meshgrid(
+        np.linspace(-half, half, across), np.linspace(0, length, along), indexing="ij"
+    )
+    positions = np.column_stack(
+        [x.ravel(), radius * np.sin(phi).ravel(), radius * np.cos(phi).ravel()]
+    )
+    return _checked(
+        Mesh(
+            positions,
+            _grid_triangles(across, along, diagonal),
+            source=f"cylindrical_panel(radius={radius}, length={length}, angle={angle}, "
+            f"along={along}, across={across}, diagonal={diagonal})",
+        )
+    )
+
+
 GENERATORS = {
     "sheet": sheet,
     "cylinder": cylinder,
+    "cylindrical_panel": cylindrical_panel,
     "v_beam": v_beam,
     "half_sphere": half_sphere,
     "half_torus": half_torus,

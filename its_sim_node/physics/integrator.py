@@ -340,6 +340,11 @@ def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:
         energy = kernels.stvk_energy(
             x, elements.triangles, model.triangle_gradients, model.triangle_area, mu, lam
         )
+    elif material.membrane_model == "discrete_shells":
+        k_scale, k_a = material.discrete_shells_membrane
+        energy = kernels.spring_energy(
+            x, model.edges, model.edge_rest_length, elements.edge_weight, k_scale
+        ) + kernels.area_energy(x, elements.triangles, model.triangle_area, k_a)
     else:
         energy = kernels.spring_energy(
             x,

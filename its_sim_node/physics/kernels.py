@@ -314,6 +314,73 @@ def add_hinge_system(values, slots, gradient, s_k, s_c, h):
                             values[mirror + 3 * q + p] += value
 
 
+# -- Discrete Shells' area energy (Grinspun et al. 2003): k_A (1 - A / A0)^2 A0 per triangle ------
+# Its force is 2 k_A (A0 - A) / A0 grad A; the implicit system takes its Gauss-Newton part
+# (2 k_A / A0) grad A grad A^T (exact at rest, positive semi-definite always), in the form of a
+# hinge set whose fourth vertex has no gradient, so that the hinges' products and blocks serve.
+
+
+@numba.jit(**_OPTIONS)
+def _area_gradient(x, a, b, c, g):
+    """The triangle's area and its gradient for a, b, c into g[0:3]; g[3] = 0."""
+    u0, u1, u2 = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
+    w0, w1, w2 = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
+    n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+    twice = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    g[:] = 0.0
+    if twice <= _FLOAT_TINY:
+        return 0.0  # a collapsed triangle: no direction, no force
+    n0, n1, n2 = n0 / twice, n1 / twice, n2 / twice
+    vertices = (a, b, c)
+    for k in range(3):
+        p, q = vertices[(k + 1) % 3], vertices[(k + 2) % 3]
+        e0, e1, e2 = x[q, 0] - x[p, 0], x[q, 1] - x[p, 1], x[q, 2] - x[p, 2]
+        g[k, 0] = 0.5 * (n1 * e2 - n2 * e1)
+        g[k, 1] = 0.5 * (n2 * e0 - n0 * e2)
+        g[k, 2] = 0.5 * (n0 * e1 - n1 * e0)
+    return 0.5 * twice
+
+
+@numba.jit(**_OPTIONS)
+def area_forces(x, v, triangles, rest_area, k_a, beta, jacobian, force, gradient, s_k, s_c):
+    """The area energy's forces (above) summed into force (n, 3) in triangle order, with
+    Rayleigh damping beta [s] on its Gauss-Newton stiffness; with jacobian the gradient
+    (m, 4, 3) and the coefficients s_k = 2 k_A / A0, s_c = beta s_k (m,) as a hinge set."""
+    g = np.empty((4, 3))
+    for e in range(triangles.shape[0]):
+        a, b, c = triangles[e, 0], triangles[e, 1], triangles[e, 2]
+        area = _area_gradient(x, a, b, c, g)
+        stiffness = 2.0 * k_a / rest_area[e]
+        rate = 0.0
+        vertices = (a, b, c)
+        for k in range(3):
+            vk = vertices[k]
+            rate += g[k, 0] * v[vk, 0] + g[k, 1] * v[vk, 1] + g[k, 2] * v[vk, 2]
+        magnitude = stiffness * (rest_area[e] - area) - beta * stiffness * rate
+        for k in range(3):
+            vk = vertices[k]
+            for r in range(3):
+                force[vk, r] += magnitude * g[k, r]
+        if jacobian:
+            for k in range(4):
+                for r in range(3):
+                    gradient[e, k, r] = g[k, r]
+            s_k[e] = stiffness
+            s_c[e] = beta * stiffness
+
+
+@numba.jit(**_OPTIONS)
+def area_energy(x, triangles, rest_area, k_a):
+    """sum of k_A (A0 - A)^2 / A0 [J]."""
+    g = np.empty((4, 3))
+    energy = 0.0
+    for e in range(triangles.shape[0]):
+        a, b, c = triangles[e, 0], triangles[e, 1], triangles[e, 2]
+        d = rest_area[e] - _area_gradient(x, a, b, c, g)
+        energy += k_a * d * d / rest_area[e]
+    return energy
+
+
 # -- St. Venant-Kirchhoff triangles: the continuum membrane ------------------------------------
 # A triangle's deformation gradient F = sum_k x_k g_k^T (3 x 2) from its rest shape gradients
 # g_k (the gradients of its barycentric coordinates in its rest plane), Green strain

@@ -19,11 +19,11 @@ from .parameters import parameter, validate
 from .solver import BlockPattern
 
 BENDING_MODELS = ("spring", "discrete_shells")
-MEMBRANE_MODELS = ("spring", "stvk")
+MEMBRANE_MODELS = ("spring", "discrete_shells", "stvk")
 INTEGRATORS = ("implicit", "explicit")
 PRECONDITIONERS = ("auto", "block_jacobi", "multigrid")
 STIFFNESS_LIMIT = 1e11  # [N/m] beyond it float64 rounding of a stretch outweighs any load
-DAMPING_LIMIT = 1e6  # [N s/m]
+DAMPING_LIMIT = 1e9  # [N s/m]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,8 +39,8 @@ class Material:
     )
     membrane_damping: float = parameter(
         1.0,
-        "spring model: damping of every edge along its direction [N s/m]; stvk: the Rayleigh "
-        "time beta [s] of the damping stress beta dS/dt",
+        "spring model: damping of every edge along its direction [N s/m]; discrete_shells and "
+        "stvk: the Rayleigh time beta [s], damping beta times the stiffness times the velocity",
         minimum=0.0,
         maximum=DAMPING_LIMIT,
     )
@@ -64,8 +64,9 @@ class Material:
     )
     membrane_model: str = parameter(
         "spring",
-        "spring (the thesis: a spring on every edge, membrane_stiffness) or stvk (St. "
-        "Venant-Kirchhoff triangles from young_modulus, poisson_ratio and thickness)",
+        "spring (the thesis: a spring on every edge, membrane_stiffness), discrete_shells "
+        "(Grinspun et al. 2003: edge-length and triangle-area energies) or stvk (St. "
+        "Venant-Kirchhoff triangles); the last two from young_modulus, poisson_ratio, thickness",
         choices=MEMBRANE_MODELS,
     )
     young_modulus: float = parameter(
@@ -91,6 +92,18 @@ class Material:
         mu = E / (2 (1 + nu)), lambda = E nu / (1 - nu^2)."""
         e, nu, t = self.young_modulus, self.poisson_ratio, self.thickness
         return e * t / (2.0 * (1.0 + nu)), e * t * nu / (1.0 - nu * nu)
+
+    @property
+    def discrete_shells_membrane(self) -> tuple[float, float]:
+        """(k_s, k_A): the edge springs' constant [N/m] and the area energy's k_A [N/m] of the
+        Discrete Shells membrane for these constants. Its edge-length energy k_L (1 - l/L)^2 L
+        is a spring of constant 2 k_L / L, which a triangle lattice needs to be 4 mu t / sqrt 3
+        for the continuum's shear modulus whatever the edge length (so k_L = 2 mu t L / sqrt 3
+        per edge); the lattice's lambda is then mu, and the area energy adds 2 k_A:
+        k_A = (lambda t - mu t) / 2, which is negative below nu = 1/3 and is then 0 (the
+        lattice's bulk stiffness is the least these two energies can have)."""
+        mu, lam = self.lame
+        return 4.0 * mu / np.sqrt(3.0), max(0.0, 0.5 * (lam - mu))
 
     @property
     def plate_rigidity(self) -> float:
@@ -126,7 +139,7 @@ class Settings:
         "mass of the whole mesh, lumped to vertices by area",
         unit="kg",
         above=0.0,
-        maximum=1e4,
+        maximum=1e8,
     )
     integrator: str = parameter(
         "implicit",

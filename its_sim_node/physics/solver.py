@@ -89,6 +89,15 @@ class Scatter:
         return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 16))
 
     @functools.cached_property
+    def area_slots(self) -> np.ndarray:
+        """(m, 16) the hinge_slots of every triangle taken as the hinge (a, b, c, a)."""
+        t = np.asarray(self._triangles, np.int64)
+        h = np.concatenate([t, t[:, :1]], axis=1)
+        rows = np.repeat(h[:, :, None], 4, axis=2)
+        cols = np.repeat(h[:, None, :], 4, axis=1)
+        return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 16))
+
+    @functools.cached_property
     def triangle_slots(self) -> np.ndarray:
         """(m, 9) slot of the block of vertex pair (k, l) of every triangle at 3k + l."""
         t = np.asarray(self._triangles, np.int64)

@@ -91,25 +91,55 @@ def equilibrium(
     settings: Settings,
     fixed: np.ndarray,
     *,
+    held: np.ndarray | None = None,
     loads: np.ndarray | None = None,
     start: np.ndarray | None = None,
     tolerance: float = 1e-9,
     max_iterations: int = 200,
+    load_steps: int = 1,
 ) -> Equilibrium:
     """The static shape under gravity and `loads` (n, 3) [N] with the `fixed` vertices held
-    where `start` (default: the rest shape) has them.
+    where `start` (default: the rest shape) has them, and the directions `held` (n, 3) bool
+    (a diaphragm, a symmetry plane) held too.
 
-    Converged when the largest free vertex force is below tolerance times the largest applied
-    force (loads and weights), or when a full Newton step moves no vertex by more than 1e-13 of
-    the mesh's size (the residual is then rounding: stiff springs times the positions'
-    last digits). Raises EquilibriumError otherwise."""
-    material = _static(material)
+    Load stepping: gravity and the loads are applied in `load_steps` equal increments, each
+    solved from the last one's shape. Converged when the largest free force is below tolerance
+    times the largest applied force (loads and weights), or when a full Newton step moves no
+    vertex by more than 1e-13 of the mesh's size (the residual is then rounding: stiff springs
+    times the positions' last digits). Raises EquilibriumError naming the load step otherwise.
+    """
+    if load_steps < 1:
+        raise ValueError(f"load_steps = {load_steps}; must be at least 1")
     n = model.vertex_count
     x = np.array(model.rest_positions if start is None else start, float)
     loads = np.zeros((n, 3)) if loads is None else np.asarray(loads, float)
     free = np.ones((n, 3), bool)
     free[np.asarray(fixed, np.int64)] = False
-    free = free.ravel()
+    if held is not None:
+        free &= ~np.asarray(held, bool).reshape(n, 3)
+    gravity = np.asarray(settings.gravity, float)
+    iterations = 0
+    for step in range(1, load_steps + 1):
+        factor = step / load_steps
+        scaled = dataclasses.replace(settings, gravity=tuple(factor * gravity))
+        try:
+            result = _newton(
+                model, material, scaled, free.ravel(), factor * loads, x, tolerance, max_iterations
+            )
+        except EquilibriumError as error:
+            if load_steps == 1:
+                raise
+            raise EquilibriumError(
+                f"load step {step} of {load_steps} (load factor {factor:.3g}): {error}"
+            ) from None
+        x, iterations = result.positions, iterations + result.iterations
+    return Equilibrium(x, result.residual, iterations)
+
+
+def _newton(model, material, settings, free, loads, x, tolerance, max_iterations) -> Equilibrium:
+    """Newton's method for one load level, from x (see equilibrium)."""
+    material = _static(material)
+    n = model.vertex_count
     weights = model.masses(settings.total_mass)[:, None] * np.asarray(settings.gravity)
     scale = max(float(np.abs(loads).max()), float(np.abs(weights).max()), 1e-300)
     size_floor = 1e-13 * float(np.ptp(x, axis=0).max())

@@ -234,9 +234,11 @@ def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
     settings = spec.settings
     if spec.density is not None:
         area = float(model.triangle_area.sum())
-        settings = dataclasses.replace(
-            settings, total_mass=spec.density * area * spec.experiments[0].material.thickness
-        )
+        mass = spec.density * area * spec.experiments[0].material.thickness
+        try:
+            settings = dataclasses.replace(settings, total_mass=mass)
+        except ParameterError as error:
+            raise SceneError(f"{spec.path}: globals.density gives a mesh of {error}") from None
     sim = Simulation(
         model,
         materials,

@@ -1,7 +1,9 @@
-"""The St. Venant-Kirchhoff membrane (`membrane_model: stvk`): its forces against its energy,
-its Jacobians against finite differences (exact in tension, positive semi-definite always), the
-compiled kernels against their numpy twin, the continuum's answers to uniform strains, and a
-simulation that steps with it on either preconditioner and repeats bit for bit."""
+"""The membranes of a material's constants: St. Venant-Kirchhoff triangles (`stvk`) and Discrete
+Shells' edge-length and area energies (`discrete_shells`). Their forces against their energies,
+their Jacobians against finite differences (exact in tension or at rest, positive semi-definite
+always), the compiled kernels against their numpy twins, the continuum's answers to uniform
+strains, and a simulation that steps with each on either preconditioner and repeats bit for
+bit."""
 
 import dataclasses
 
@@ -20,7 +22,7 @@ from its_sim_node.physics import (
 )
 from its_sim_node.physics.integrator import elastic_energy
 from its_sim_node.physics.model import Model
-from oracles import stvk_energy, stvk_terms
+from oracles import area_terms, stvk_energy, stvk_terms
 
 EPS = 1e-6
 E, NU, T = 2.0e6, 0.3, 2.0e-3
@@ -221,12 +223,17 @@ def test_a_pulled_strip_narrows_by_poissons_ratio():
     assert lateral == pytest.approx(-NU * stretch, rel=0.05)
 
 
+@pytest.mark.parametrize("membrane", ["stvk", "discrete_shells"])
 @pytest.mark.parametrize("preconditioner", ["block_jacobi", "multigrid"])
-def test_a_sheet_with_the_continuum_membrane_swings_and_repeats_bit_for_bit(preconditioner):
+def test_a_sheet_with_each_membrane_swings_and_repeats_bit_for_bit(preconditioner, membrane):
     runs = []
     for _ in range(2):
         material = dataclasses.replace(
-            STVK, bending_stiffness=1e-4, bending_damping=0.0, membrane_damping=1e-3
+            STVK,
+            membrane_model=membrane,
+            bending_stiffness=1e-4,
+            bending_damping=0.0,
+            membrane_damping=1e-3,
         )
         settings = Settings(time_step=1.0 / 60.0, preconditioner=preconditioner)
         sim = Simulation(generators.sheet(1.0, 1.0, columns=17), {"a": material}, settings)
@@ -251,3 +258,75 @@ def test_the_membrane_constants_are_checked_by_range():
         Material(young_modulus=-1.0)
     with pytest.raises(ParameterError, match="membrane_model"):
         Material(membrane_model="neo_hookean")
+
+
+DISCRETE_SHELLS = dataclasses.replace(STVK, membrane_model="discrete_shells", poisson_ratio=0.45)
+
+
+def test_discrete_shells_membrane_constants_follow_from_e_nu_t():
+    mu, lam = DISCRETE_SHELLS.lame
+    k_s, k_a = DISCRETE_SHELLS.discrete_shells_membrane
+    assert k_s == pytest.approx(4 * mu / np.sqrt(3)) and k_a == pytest.approx(0.5 * (lam - mu))
+    assert dataclasses.replace(DISCRETE_SHELLS, poisson_ratio=0.2).discrete_shells_membrane[1] == 0
+
+
+def test_discrete_shells_membrane_force_energy_and_oracle():
+    model = _model()
+    x, v = _crushed(model)
+    beta = 0.01
+    material = dataclasses.replace(DISCRETE_SHELLS, membrane_damping=beta)
+    still = dataclasses.replace(material, membrane_damping=0.0)
+    gradient = np.zeros_like(x)
+    for index in np.ndindex(x.shape):
+        xp, xm = x.copy(), x.copy()
+        xp[index] += EPS
+        xm[index] -= EPS
+        gradient[index] = (elastic_energy(model, still, xp) - elastic_energy(model, still, xm)) / (
+            2 * EPS
+        )
+    force = Evaluation(model, still, STILL, Control(), x, v, jacobian=False).force
+    np.testing.assert_allclose(force, -gradient, atol=1e-6 * np.abs(gradient).max())
+    # the area part against its numpy twin, damping included
+    k_s, k_a = material.discrete_shells_membrane
+    area_force, _, _ = area_terms(x, v, model.triangles, model.triangle_area, k_a, beta)
+    expected = np.zeros_like(x)
+    np.add.at(expected, model.triangles.reshape(-1), area_force.reshape(-1, 3))
+    pairs, rest = model.edges, model.edge_rest_length
+    from oracles import spring_terms
+
+    springs = spring_terms(x, v, pairs, rest, k_s, beta * k_s)
+    np.add.at(expected, pairs[:, 0], springs.force)
+    np.add.at(expected, pairs[:, 1], -springs.force)
+    damped = Evaluation(model, material, STILL, Control(), x, v, jacobian=False).force
+    np.testing.assert_allclose(damped, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
+
+
+def test_discrete_shells_membrane_jacobian_is_exact_at_rest_and_semidefinite_crushed():
+    model = _model()
+    h = 1.0 / 60.0
+    rng = np.random.default_rng(4)
+    at_rest = np.array(model.rest_positions)
+    v = rng.normal(size=at_rest.shape)
+    force_of_x = lambda y: (
+        Evaluation(  # noqa: E731
+            model, DISCRETE_SHELLS, STILL, Control(), y, v, jacobian=False
+        ).force
+    )
+    evaluation = Evaluation(model, DISCRETE_SHELLS, STILL, Control(), at_rest, v, jacobian=True)
+    mass = np.kron(np.diag(evaluation.masses), np.eye(3))
+    stiffness = -(model.pattern.matrix(evaluation.matrix(h)).toarray() - mass) / (h * h)
+    numeric = _numeric_jacobian(force_of_x, at_rest)
+    np.testing.assert_allclose(stiffness, numeric, atol=1e-6 * np.abs(numeric).max())
+    x, _ = _crushed(model)
+    crushed = Evaluation(model, DISCRETE_SHELLS, STILL, Control(), x, v, jacobian=True)
+    a = model.pattern.matrix(crushed.matrix(h)).toarray()
+    np.testing.assert_allclose(a, a.T, atol=1e-12 * np.abs(a).max())
+    assert np.linalg.eigvalsh(a - mass).min() > -1e-9 * np.abs(a).max()
+    d = rng.normal(size=3 * model.vertex_count)
+    product = np.empty_like(d)
+    kernels.element_product(crushed.elements(), 1.0, h, h * h, d, product)
+    np.testing.assert_allclose(product, a @ d, atol=1e-12 * np.abs(product).max())
+    blocks = np.empty((model.vertex_count, 3, 3))
+    kernels.element_blocks(crushed.elements(), h, blocks)
+    diagonal = [a[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(model.vertex_count)]
+    np.testing.assert_allclose(blocks, np.array(diagonal), atol=1e-12 * np.abs(a).max())

@@ -203,9 +203,12 @@ def test_divergence_is_reported_never_a_silent_nan():
 def test_no_nan_in_any_shape_with_every_collider(shape, integrator_name):
     rng = np.random.default_rng(5)
     mesh = generators.GENERATORS[shape]()
-    mesh = mesh.transformed(translation=-mesh.positions.mean(axis=0) + [0, 0, 0.6])
+    mesh = mesh.transformed(translation=-mesh.positions.mean(axis=0))
+    extent = float(np.ptp(mesh.positions, axis=0).max())
+    scale = min(1.0, 1.5 / extent)  # the roof panel's default is 50 m long: among the colliders
     mesh = type(mesh)(
-        mesh.positions + rng.normal(scale=0.01, size=mesh.positions.shape), mesh.triangles
+        scale * mesh.positions + [0, 0, 0.6] + rng.normal(scale=0.01, size=mesh.positions.shape),
+        mesh.triangles,
     )
     sim = Simulation(
         mesh,
