@@ -90,7 +90,11 @@ def scene_arrays(sim, path: pathlib.Path):
     )
 
 
-def run_peer(python, engine, substeps, iterations, scene, *, duration, sample=0.0, dt=1e-3):
+def run_peer(
+    python, engine, substeps, iterations, scene, *, duration, sample=0.0, dt=1e-3, limit=3600.0
+):
+    """(samples, wall per simulated second) of a peer's run; subprocess.TimeoutExpired after
+    `limit` seconds."""
     with tempfile.TemporaryDirectory() as folder:
         out = pathlib.Path(folder) / "out.npy"
         command = ["taskset", "-c", CORE, str(python), str(RUNNER), str(scene), str(out)]
@@ -98,7 +102,7 @@ def run_peer(python, engine, substeps, iterations, scene, *, duration, sample=0.
         command += ["--dt", repr(dt)]
         command += ["--substeps", str(substeps_of(engine, substeps, dt))]
         command += ["--iterations", str(iterations)]
-        subprocess.run(command, check=True, capture_output=True, timeout=3600, cwd=folder)
+        subprocess.run(command, check=True, capture_output=True, timeout=limit, cwd=folder)
         info = json.loads(pathlib.Path(str(out) + ".json").read_text())
         log = pathlib.Path(folder) / "MUJOCO_LOG.TXT"  # MuJoCo's warnings, if it had any
         if log.exists():
@@ -123,6 +127,7 @@ SIMULATED = 1.0  # [s] per timed run (Newton's solvers: SHORT from 41 x 41 on)
 SHORT = 0.05
 INTERACTIVE_SHORT = 0.25  # [s] Newton's solvers at the interactive step: 15 steps
 RUN_BUDGET = 120.0  # [s] a peer's run that takes longer is not repeated on larger sheets
+RUN_LIMIT = 300.0  # [s] a peer's timed run still going then is stopped and counts as inf
 # the steps each engine's accuracy is measured at: the Radau reference's samples (1/30 s
 # apart) fall on them; ours also at 1/120 s, where it may still match the peers' best; every
 # engine at the interactive 1/60 s too
@@ -183,7 +188,12 @@ def _wall(python, name, n, scene, dt, duration) -> float:
     if name == OURS:
         return ours(n, duration=duration, dt=dt)[1]
     engine, substeps, iterations = PEERS[name]
-    samples, wall = run_peer(python, engine, substeps, iterations, scene, duration=duration, dt=dt)
+    try:
+        samples, wall = run_peer(
+            python, engine, substeps, iterations, scene, duration=duration, dt=dt, limit=RUN_LIMIT
+        )
+    except subprocess.TimeoutExpired:  # seconds a step: not a speed worth waiting for
+        return float("inf")
     return wall if np.isfinite(samples).all() else float("inf")
 
 
@@ -238,7 +248,8 @@ def report(progress) -> list[str]:
         "",
         f"The benchmark sheet released horizontal, {SIMULATED:g} s simulated (Newton's solvers, "
         f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on). inf: the run went "
-        f"non-finite, or one at a smaller sheet did or took over {RUN_BUDGET:g} s (larger "
+        f"non-finite or was stopped after {RUN_LIMIT:g} s, or one at a smaller sheet did or "
+        f"took over {RUN_BUDGET:g} s (larger "
         "sheets are then not run).",
         "",
         "| N x N | " + " | ".join(names) + " | best peer / ours |",
@@ -309,7 +320,8 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         f"semi-implicit one {SHORT:g} s); "
         "below each engine, its error at this step over the first 0.4 s at 11 x 11 / 21 x 21 "
         "[mm] (the accuracy table). The ratio is to the fastest peer at least as accurate as "
-        "ours at both sizes; inf: the run went non-finite, or it (or the one at a smaller sheet) "
+        f"ours at both sizes; inf: the run went non-finite or was stopped after {RUN_LIMIT:g} s, "
+        "or it (or the one at a smaller sheet) "
         f"did, or took over {RUN_BUDGET:g} s, so larger sheets are not run.",
         "",
         "| N x N | " + " | ".join(names) + " | fastest as accurate peer / ours |",
