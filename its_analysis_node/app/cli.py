@@ -33,6 +33,7 @@ examples:
 
 
 VERTEX_LIMIT = 2**32  # vertex indices travel as uint32
+LAUNCHED = ("sim", "analysis", "recorder", "viewer", "ui")  # the processes of `its launch`
 
 
 def _vertex(text: str) -> int:
@@ -106,6 +107,16 @@ def _parser() -> argparse.ArgumentParser:
         metavar="MODE",
         help="Rerun view: spawn (a viewer; the default without --headless), save FILE.rrd, "
         "or serve (gRPC)",
+    )
+    p.add_argument(
+        "--only",
+        nargs="+",
+        choices=LAUNCHED,
+        metavar="NODE",
+        help="start only these of the session's processes on this host ("
+        + ", ".join(LAUNCHED)
+        + "): give every host the same command with its own --only; the simulation waits for "
+        "the others wherever they run (README, Running on several machines)",
     )
 
     for name, text in (
@@ -321,12 +332,26 @@ def _launch_specs(args) -> list:
         nodes.append("its_viewer")
     ui = getattr(args, "ui", None)
     if ui is None:
-        ui = _display() and not args.headless
+        ui = "ui" in (getattr(args, "only", None) or ()) or (_display() and not args.headless)
     if ui:
         where = ["--host", args.ui_host, "--port", str(args.ui_port)]
         specs.append(ProcessSpec("ui", [*module, "ui", *where, "--ws-port", str(args.ui_ws_port)]))
     # no frame before all listen; at the end it stops first, so the others get all it sent
     specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes], stops_first=True))
+    only = getattr(args, "only", None)
+    if only:
+        missing = [name for name in only if name not in {s.name for s in specs}]
+        if missing:
+            needs = {
+                "recorder": "--record FILE.mcap",
+                "viewer": "--rerun save FILE.rrd or --rerun serve",
+                "ui": "--ui",
+            }
+            raise UsageError(
+                f"--only {missing[0]}: this session has no {missing[0]}; it needs "
+                f"{needs.get(missing[0], 'another option')}"
+            )
+        specs = [s for s in specs if s.name in only]
     return specs
 
 
@@ -381,6 +406,8 @@ def cmd_launch(args) -> int:
     from .launcher import Launcher
 
     specs = _launch_specs(args)
+    if not any(s.name == "sim" for s in specs):  # joining a system whose simulation runs elsewhere
+        return Launcher(specs).run()
     with _one_system_per_domain():
         return Launcher(specs).run()
 

@@ -138,6 +138,7 @@ class Evaluation:
                 lam,
                 beta,
                 jacobian,
+                clamp,
                 f_membrane,
                 deformation,
                 stress,

@@ -463,9 +463,11 @@ def _material_differential(f, df, mu, lam, out):
 
 
 @numba.jit(**_OPTIONS)
-def stvk_forces(x, v, triangles, g, area, mu, lam, beta, jacobian, force, f_out, s_out):
+def stvk_forces(x, v, triangles, g, area, mu, lam, beta, jacobian, clamp, force, f_out, s_out):
     """The St. Venant-Kirchhoff forces (above) summed into force (n, 3) in triangle order, with
-    Rayleigh damping beta [s]; with jacobian, F (m, 3, 2) and S+ (m, 2, 2) of every triangle."""
+    Rayleigh damping beta [s]; with jacobian, F (m, 3, 2) and the stress of the geometric
+    stiffness (m, 2, 2) of every triangle: S+ if clamp, else S itself (the exact Jacobian,
+    indefinite under compression, as the springs' without their clamp)."""
     rate = np.empty((2, 2))
     fdot = np.zeros((3, 2))
     for e in range(triangles.shape[0]):
@@ -492,7 +494,10 @@ def stvk_forces(x, v, triangles, g, area, mu, lam, beta, jacobian, force, f_out,
         if jacobian:
             f_out[e] = f
             _, s_elastic = _stress(f, mu, lam)
-            _positive_part(s_elastic, s_out[e])
+            if clamp:
+                _positive_part(s_elastic, s_out[e])
+            else:
+                s_out[e] = s_elastic
 
 
 @numba.jit(**_OPTIONS)

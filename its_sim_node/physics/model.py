@@ -184,7 +184,9 @@ class Settings:
         choices=PRECONDITIONERS,
     )
     clamp_compression: bool = parameter(
-        True, "clamp spring Jacobians under compression (keeps A positive definite)"
+        True,
+        "clamp spring Jacobians and the stvk geometric stiffness under compression (keeps A "
+        "positive definite)",
     )
     contact_release_force: float = parameter(
         0.0,

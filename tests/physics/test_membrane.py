@@ -330,3 +330,18 @@ def test_discrete_shells_membrane_jacobian_is_exact_at_rest_and_semidefinite_cru
     kernels.element_blocks(crushed.elements(), h, blocks)
     diagonal = [a[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(model.vertex_count)]
     np.testing.assert_allclose(blocks, np.array(diagonal), atol=1e-12 * np.abs(a).max())
+
+
+def test_without_the_clamp_the_system_takes_the_exact_jacobian_in_compression():
+    model = _model()
+    x, v = _crushed(model)
+    h = 1.0 / 60.0
+    exact = Settings(gravity=(0.0, 0.0, 0.0), clamp_compression=False)
+    evaluation = Evaluation(model, STVK, exact, Control(), x, v, jacobian=True)
+    mass = np.kron(np.diag(evaluation.masses), np.eye(3))
+    stiffness = -(model.pattern.matrix(evaluation.matrix(h)).toarray() - mass) / (h * h)
+    force_of_x = lambda y: Evaluation(  # noqa: E731
+        model, STVK, exact, Control(), y, v, jacobian=False
+    ).force
+    numeric = _numeric_jacobian(force_of_x, x)
+    np.testing.assert_allclose(stiffness, numeric, atol=1e-6 * np.abs(numeric).max())

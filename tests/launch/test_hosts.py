@@ -1,0 +1,237 @@
+"""Separate hosts: the simulation, the analysis node and the recorder each in its own network
+namespace (a host with its own interface and address, joined to the others by a virtual bridge),
+a fourth one pinning and dragging from the command line. Once with multicast discovery, once with
+a bridge that carries no multicast (checked with a datagram of our own) and the hosts named by
+ROS_STATIC_PEERS. Each host runs the same `its launch` command with its own --only. Data goes over UDP as between machines
+(FASTDDS_BUILTIN_TRANSPORTS=UDPv4: without it Fast DDS would use shared memory, which the
+namespaces share)."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from its_msgs.msg import ExperimentState
+from its_sim_node.recording import bag
+from its_sim_node.recording.resim import resim
+
+from .conftest import NodeProcess, wait_for
+
+ITS = os.path.join(os.path.dirname(sys.executable), "its")
+HOSTS = ("sim", "analysis", "recorder", "user")
+DURATION = 1.0  # [s] simulated after play
+STEP = 0.01  # [s] the probe scene's time step
+DRAGGED, PINNED = 30, 0
+pytestmark = pytest.mark.usefixtures("stop_leftovers")
+
+
+def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    return subprocess.run(["ip", *args], capture_output=True, text=True, check=check)
+
+
+def _unavailable() -> str | None:
+    """Why this machine cannot make network namespaces, or None."""
+    if shutil.which("ip") is None or shutil.which("bridge") is None:
+        return "no `ip` and `bridge` commands (iproute2) to make network namespaces"
+    if os.geteuid() != 0:
+        return "making network namespaces needs root"
+    probe = f"its-probe-{os.getpid()}"
+    made = _ip("netns", "add", probe, check=False)
+    if made.returncode != 0:
+        return f"this machine cannot make network namespaces: {made.stderr.strip()}"
+    _ip("netns", "delete", probe, check=False)
+    return None
+
+
+class Hosts:
+    """Four namespaces on one bridge, 10.213.<tag>.1-4/24: the hosts of HOSTS, in order."""
+
+    def __init__(self):
+        tag = os.getpid() % 10000
+        self.bridge = f"itsbr{tag}"
+        self.names = {h: f"its-{tag}-{h}" for h in HOSTS}
+        self.addresses = {h: f"10.213.{tag % 250}.{k + 1}" for k, h in enumerate(HOSTS)}
+        self._made: list[str] = []
+        self.veths: list[str] = []
+        _ip("link", "add", self.bridge, "type", "bridge")
+        _ip("link", "set", self.bridge, "type", "bridge", "mcast_snooping", "0")
+        _ip("link", "set", self.bridge, "up")
+        for k, host in enumerate(HOSTS):
+            ns, veth = self.names[host], f"itsv{tag}{k}"
+            _ip("netns", "add", ns)
+            self._made.append(ns)
+            _ip("link", "add", veth, "type", "veth", "peer", "name", "eth0", "netns", ns)
+            self.veths.append(veth)
+            _ip("link", "set", veth, "master", self.bridge, "up")
+            _ip("-n", ns, "link", "set", "lo", "up")
+            _ip("-n", ns, "addr", "add", f"{self.addresses[host]}/24", "dev", "eth0")
+            _ip("-n", ns, "link", "set", "eth0", "up")
+            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")
+
+    def multicast(self, on: bool) -> None:
+        """Let the bridge carry multicast, or no multicast datagram to any host (flags on the
+        hosts' interfaces and routes would not stop it: DDS names the interface it sends on)."""
+        for veth in self.veths:
+            flood = "on" if on else "off"
+            subprocess.run(["bridge", "link", "set", "dev", veth, "mcast_flood", flood], check=True)
+
+    def command(self, host: str, argv: list[str]) -> list[str]:
+        return ["ip", "netns", "exec", self.names[host], *argv]
+
+    def close(self) -> None:
+        for ns in self._made:  # deleting a namespace deletes its end of the veth, and so both
+            _ip("netns", "delete", ns, check=False)
+        _ip("link", "delete", self.bridge, check=False)
+
+
+@pytest.fixture(scope="module")
+def hosts():
+    reason = _unavailable()
+    if reason:
+        pytest.skip(reason)
+    made = Hosts()
+    try:
+        yield made
+    finally:
+        made.close()
+
+
+def _environment(hosts: Hosts, static: bool) -> dict[str, str]:
+    env = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+    if static:  # the system's hosts name each other; the user's host names them, not they it
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env["ROS_STATIC_PEERS"] = ";".join(a for h, a in hosts.addresses.items() if h != "user")
+    else:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    return env
+
+
+RECEIVE = """
+import socket, struct, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("", 7399))
+try:
+    s.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                 struct.pack("4s4s", socket.inet_aton("239.255.0.1"),
+                             socket.inet_aton(sys.argv[1])))
+except OSError:
+    print("no group"); sys.exit()
+print("listening", flush=True)
+s.settimeout(3.0)
+try:
+    print(s.recv(64).decode())
+except socket.timeout:
+    print("nothing")
+"""
+SEND = """
+import socket, sys, time
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+try:
+    s.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(sys.argv[1]))
+    for _ in range(20):
+        s.sendto(b"hello", ("239.255.0.1", 7399)); time.sleep(0.1)
+except OSError:
+    pass
+"""
+
+
+def _multicast_passes(hosts: Hosts) -> bool:
+    """Whether a multicast datagram from the simulation's host reaches the analysis host's."""
+    receiver = subprocess.Popen(
+        hosts.command("analysis", [sys.executable, "-c", RECEIVE, hosts.addresses["analysis"]]),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    first = receiver.stdout.readline().strip()
+    if first == "no group":
+        receiver.wait(timeout=10)
+        return False
+    subprocess.run(
+        hosts.command("sim", [sys.executable, "-c", SEND, hosts.addresses["sim"]]), timeout=30
+    )
+    return receiver.communicate(timeout=10)[0].strip() == "hello"
+
+
+def _run_user(hosts: Hosts, env: dict, *argv: str) -> str:
+    done = subprocess.run(
+        hosts.command("user", [ITS, "--timeout", "30", *argv]),
+        capture_output=True,
+        text=True,
+        env={**os.environ, **env},
+        timeout=60,
+    )
+    assert done.returncode == 0, f"its {' '.join(argv)}: {done.stdout}{done.stderr}"
+    return done.stdout
+
+
+@pytest.mark.parametrize("discovery", ["multicast", "static peers"])
+def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scene_file, tmp_path):
+    static = discovery == "static peers"
+    hosts.multicast(not static)
+    assert _multicast_passes(hosts) == (not static)
+    env = _environment(hosts, static)
+    out = tmp_path / "session.mcap"
+    launch = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
+    run = ["--paused", "--fast", "--duration", str(DURATION)]
+    os.environ.update(env)  # the namespaced processes inherit it (restored below)
+    nodes = {}
+    try:
+        for host, only in (("analysis", "analysis"), ("recorder", "recorder"), ("sim", "sim")):
+            nodes[host] = NodeProcess(
+                hosts.command(host, [*launch, *run, "--only", only]), tmp_path / f"{host}.log"
+            )
+        if static:  # the control: multicast is off, so a host no one names, naming no one, is alone
+            blind = {**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": ""}
+            done = subprocess.run(
+                hosts.command("user", [ITS, "--timeout", "3", "status"]),
+                capture_output=True,
+                text=True,
+                env={**os.environ, **blind},
+                timeout=60,
+            )
+            assert done.returncode != 0, done.stdout
+        # from the fourth host, while the run waits paused: pin, grab in the second experiment,
+        # move the target, play
+        _run_user(hosts, env, "pin", str(PINNED))
+        _run_user(hosts, env, "drag", str(DRAGGED), "0.2", "1.0", "1.6", "--experiment", "shells")
+        _run_user(hosts, env, "drag", str(DRAGGED), "0.3", "1.1", "1.8", "--experiment", "shells")
+        _run_user(hosts, env, "play")
+        assert wait_for(lambda: not nodes["sim"].alive(), timeout=90), nodes["sim"].output()
+        assert nodes["sim"].process.returncode == 0, nodes["sim"].output()
+    finally:
+        for key in env:
+            os.environ.pop(key, None)
+        codes = {host: node.stop(timeout=20) for host, node in nodes.items()}
+    assert codes == {"analysis": 0, "recorder": 0, "sim": 0}, {
+        h: n.output()[-2000:] for h, n in nodes.items()
+    }
+
+    # the recording holds every frame of both experiments, the pin held and the drag pulled
+    # in each of them, and it re-simulates bit for bit
+    states = {}
+    for record in bag.read_records(out, checked=True):
+        if record.topic.startswith("/its/experiments/") and record.topic.endswith("/state"):
+            message = record.decode(ExperimentState)
+            states.setdefault(message.experiment, []).append(message)
+    assert sorted(states) == ["shells", "springs"]
+    for name, frames in states.items():
+        # a paused frame is published again after each change (the pin, the drags)
+        numbers = sorted({m.frame for m in frames})
+        assert numbers == list(range(numbers[-1] + 1)), f"{name}: a frame is missing"
+        assert numbers[-1] >= round(DURATION / STEP)
+        first, last = frames[0], frames[-1]
+        assert PINNED in list(last.constrained_vertices)
+        x0 = np.reshape(first.positions, (-1, 3))[PINNED]
+        np.testing.assert_array_equal(np.reshape(last.positions, (-1, 3))[PINNED], x0)
+        assert last.drag_vertex == DRAGGED
+        pulled = np.reshape(last.positions, (-1, 3))[DRAGGED]
+        start = np.reshape(first.positions, (-1, 3))[DRAGGED]
+        target = np.asarray(last.drag_target)
+        assert np.linalg.norm(pulled - target) < 0.8 * np.linalg.norm(start - target), name
+    shells_target = np.asarray(states["shells"][-1].drag_target)
+    np.testing.assert_allclose(shells_target, [0.3, 1.1, 1.8])
+    report = resim(out)
+    assert report.skipped == "" and report.deviation == 0.0
