@@ -2,9 +2,9 @@
 namespace (a host with its own interface and address, joined to the others by a virtual bridge),
 a fourth one pinning and dragging from the command line. Once with multicast discovery, once with
 a bridge that carries no multicast (checked with a datagram of our own) and the hosts named by
-ROS_STATIC_PEERS. Each host runs the same `its launch` command with its own --only. Data goes over UDP as between machines
-(FASTDDS_BUILTIN_TRANSPORTS=UDPv4: without it Fast DDS would use shared memory, which the
-namespaces share)."""
+ROS_STATIC_PEERS. Each host runs the same `its launch` command with its own --only. Data goes
+over UDP as between machines (FASTDDS_BUILTIN_TRANSPORTS=UDPv4: without it Fast DDS would use
+shared memory, which the namespaces share)."""
 
 import os
 import shutil

@@ -110,3 +110,32 @@ def test_unknown_scene_is_one_clear_line():
     result = subprocess.run([ITS, "launch", "no_such_scene"], capture_output=True, text=True)
     assert result.returncode == 2
     assert result.stderr.startswith("its launch: no_such_scene: no such scene file; shipped")
+
+
+def test_only_starts_the_named_processes_and_refuses_one_the_session_lacks():
+    """--only: the sim still waits for the nodes that run elsewhere; a process the options do
+    not make is refused with the option it needs."""
+    import argparse
+
+    from its_analysis_node.app.cli import _launch_specs
+    from its_sim_node.errors import UsageError
+
+    def specs(**options):
+        args = dict(scene="cylinder_drop", headless=True, duration=None, fast=False, paused=False)
+        args.update(record=None, rerun=None, ui=None, only=None, ui_host="127.0.0.1")
+        args.update(ui_port=0, ui_ws_port=0)
+        args.update(options)
+        return _launch_specs(argparse.Namespace(**args))
+
+    (sim,) = specs(record="run.mcap", only=["sim"])
+    assert sim.name == "sim" and sim.argv[-2:] == ["its_analysis", "its_recorder"]
+    assert [s.name for s in specs(record="run.mcap", only=["recorder", "analysis"])] == [
+        "analysis",
+        "recorder",
+    ]
+    assert [s.name for s in specs(only=["ui"])] == ["ui"]  # --only ui implies --ui
+    for only, needs in (("recorder", "--record FILE.mcap"), ("viewer", "--rerun")):
+        with pytest.raises(
+            UsageError, match=f"--only {only}: this session has no {only}; .*{needs}"
+        ):
+            specs(only=[only])

@@ -340,8 +340,10 @@ def test_without_the_clamp_the_system_takes_the_exact_jacobian_in_compression():
     evaluation = Evaluation(model, STVK, exact, Control(), x, v, jacobian=True)
     mass = np.kron(np.diag(evaluation.masses), np.eye(3))
     stiffness = -(model.pattern.matrix(evaluation.matrix(h)).toarray() - mass) / (h * h)
-    force_of_x = lambda y: Evaluation(  # noqa: E731
-        model, STVK, exact, Control(), y, v, jacobian=False
-    ).force
+    force_of_x = lambda y: (
+        Evaluation(  # noqa: E731
+            model, STVK, exact, Control(), y, v, jacobian=False
+        ).force
+    )
     numeric = _numeric_jacobian(force_of_x, x)
     np.testing.assert_allclose(stiffness, numeric, atol=1e-6 * np.abs(numeric).max())
