@@ -263,7 +263,7 @@ def test_a_value_the_node_refuses_shows_its_reason_and_changes_nothing(page, run
     field.fill("0.02")
     field.dispatch_event("change")
     _until(lambda: client.get_parameters(["time_step"])["time_step"] == 0.02, what="the change")
-    field.fill("0.01")
+    field.fill("0.01")  # typed before the reply to 0.02 is back, perhaps: it must not undo this
     field.dispatch_event("change")
     _until(lambda: client.get_parameters(["time_step"])["time_step"] == 0.01, what="the change")
 

@@ -401,15 +401,18 @@ function parameterField(p) {
     row.append(field);
   }
   show(p.value);
+  row.addEventListener("input", () => (row.edits = (row.edits ?? 0) + 1));
   if (p.read_only) for (const input of row.querySelectorAll("input, select")) input.disabled = true;
   row.append(Object.assign(document.createElement("div"), { className: "help", textContent: p.description }));
   return row;
 }
 
 async function set(p, row, value, show) {
+  const edits = row.edits ?? 0;
   const reply = await call("/its/ui/set_parameter", { name: p.name, value });
   row.classList.toggle("refused", !reply.success);
-  if (reply.value !== undefined) show(reply.value); // what the node holds now
+  // what the node holds now, unless the user has typed on since (a late reply must not undo it)
+  if (reply.value !== undefined && (row.edits ?? 0) === edits) show(reply.value);
 }
 
 connection.connect();
