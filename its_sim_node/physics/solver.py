@@ -83,27 +83,27 @@ class Scatter:
     @functools.cached_property
     def hinge_slots(self) -> np.ndarray:
         """(h, 16) slot of the block of vertex pair (k, l) of every hinge at 4k + l."""
-        h = self._hinges
-        rows = np.repeat(h[:, :, None], 4, axis=2)
-        cols = np.repeat(h[:, None, :], 4, axis=1)
-        return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 16))
+        return _element_slots(self.pattern, self._hinges)
 
     @functools.cached_property
     def area_slots(self) -> np.ndarray:
         """(m, 16) the hinge_slots of every triangle taken as the hinge (a, b, c, a)."""
         t = np.asarray(self._triangles, np.int64)
-        h = np.concatenate([t, t[:, :1]], axis=1)
-        rows = np.repeat(h[:, :, None], 4, axis=2)
-        cols = np.repeat(h[:, None, :], 4, axis=1)
-        return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 16))
+        return _element_slots(self.pattern, np.concatenate([t, t[:, :1]], axis=1))
 
     @functools.cached_property
     def triangle_slots(self) -> np.ndarray:
         """(m, 9) slot of the block of vertex pair (k, l) of every triangle at 3k + l."""
-        t = np.asarray(self._triangles, np.int64)
-        rows = np.repeat(t[:, :, None], 3, axis=2)
-        cols = np.repeat(t[:, None, :], 3, axis=1)
-        return np.ascontiguousarray(self.pattern.slots(rows, cols).reshape(-1, 9))
+        return _element_slots(self.pattern, self._triangles)
+
+
+def _element_slots(pattern: BlockPattern, elements: np.ndarray) -> np.ndarray:
+    """(e, k * k) slot of the block of vertex pair (a, b) of every k-vertex element at k a + b."""
+    e = np.asarray(elements, np.int64)
+    k = e.shape[1]
+    rows = np.repeat(e[:, :, None], k, axis=2)
+    cols = np.repeat(e[:, None, :], k, axis=1)
+    return np.ascontiguousarray(pattern.slots(rows, cols).reshape(-1, k * k))
 
 
 def _pair_slots(pattern: BlockPattern, pairs: np.ndarray) -> np.ndarray:

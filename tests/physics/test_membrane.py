@@ -87,6 +87,19 @@ def _numeric_jacobian(f, x):
     return np.array(columns).T
 
 
+def _assert_kernels_apply(evaluation, assembled, h, rng, scale):
+    """The matrix-free product and the diagonal blocks of the kernels equal the assembled A."""
+    n = evaluation.model.vertex_count
+    d = rng.normal(size=3 * n)
+    product = np.empty_like(d)
+    kernels.element_product(evaluation.elements(), 1.0, h, h * h, d, product)
+    np.testing.assert_allclose(product, assembled @ d, atol=1e-12 * np.abs(product).max())
+    blocks = np.empty((n, 3, 3))
+    kernels.element_blocks(evaluation.elements(), h, blocks)
+    diagonal = [assembled[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(n)]
+    np.testing.assert_allclose(blocks, np.array(diagonal), atol=1e-12 * scale)
+
+
 def _stretched(model, factor=1.3, seed=5):
     """Positions stretched in every direction (every triangle in tension) and velocities."""
     rng = np.random.default_rng(seed)
@@ -162,14 +175,7 @@ def test_the_compiled_system_equals_the_oracle(shape):
     scale = np.abs(expected).max()
     assembled = model.pattern.matrix(evaluation.matrix(h)).toarray()
     np.testing.assert_allclose(assembled, expected, atol=1e-12 * scale)
-    d = np.random.default_rng(2).normal(size=3 * model.vertex_count)
-    product = np.empty_like(d)
-    kernels.element_product(evaluation.elements(), 1.0, h, h * h, d, product)
-    np.testing.assert_allclose(product, assembled @ d, atol=1e-12 * np.abs(product).max())
-    blocks = np.empty((model.vertex_count, 3, 3))
-    kernels.element_blocks(evaluation.elements(), h, blocks)
-    diagonal = [assembled[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(model.vertex_count)]
-    np.testing.assert_allclose(blocks, np.array(diagonal), atol=1e-12 * scale)
+    _assert_kernels_apply(evaluation, assembled, h, np.random.default_rng(2), scale)
 
 
 def test_rigid_motion_and_spin_produce_no_force():
@@ -322,14 +328,7 @@ def test_discrete_shells_membrane_jacobian_is_exact_at_rest_and_semidefinite_cru
     a = model.pattern.matrix(crushed.matrix(h)).toarray()
     np.testing.assert_allclose(a, a.T, atol=1e-12 * np.abs(a).max())
     assert np.linalg.eigvalsh(a - mass).min() > -1e-9 * np.abs(a).max()
-    d = rng.normal(size=3 * model.vertex_count)
-    product = np.empty_like(d)
-    kernels.element_product(crushed.elements(), 1.0, h, h * h, d, product)
-    np.testing.assert_allclose(product, a @ d, atol=1e-12 * np.abs(product).max())
-    blocks = np.empty((model.vertex_count, 3, 3))
-    kernels.element_blocks(crushed.elements(), h, blocks)
-    diagonal = [a[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(model.vertex_count)]
-    np.testing.assert_allclose(blocks, np.array(diagonal), atol=1e-12 * np.abs(a).max())
+    _assert_kernels_apply(crushed, a, h, rng, np.abs(a).max())
 
 
 def test_without_the_clamp_the_system_takes_the_exact_jacobian_in_compression():
