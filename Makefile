@@ -62,11 +62,12 @@ demo: setup
 	$(VENV)/bin/its demo --out $(DEMO_OUT)
 
 # Performance measurements, pinned to one core (numba may start a kernel thread per core for
-# the two-core figures); tables and plots go to docs/benchmarks/.
+# the two-core figures; the launched systems unpin themselves); tables and plots go to
+# docs/benchmarks/.
 bench: setup $(BROWSER)
 	@$(PY) -m pip install -q -c constraints.txt -e '.[bench]'  # editable, like setup
 	cd benchmarks && export NUMBA_NUM_THREADS=$$(nproc --all) && \
-	  taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py
+	  taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py && ../$(PY) sim_nodes.py
 
 clean:
 	rm -rf $(VENV) build out

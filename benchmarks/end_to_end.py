@@ -64,10 +64,11 @@ def launch_rate(
     cg_tolerance: float = Settings.cg_tolerance,
     time_step: float = 0.001,
     experiments: int = 1,
+    sim_nodes: int = 1,
 ) -> dict:
-    """Run `its launch` to `duration` simulated seconds; frames per second of the recording
-    (of the first experiment's state: every experiment steps once a frame)."""
-    record = WORK / f"sheet{n}-{experiments}-{time_step:g}.mcap"
+    """Run `its launch` to `duration` simulated seconds (with --sim-nodes); frames per second
+    of the recording (of the first experiment's state: every experiment steps once a frame)."""
+    record = WORK / f"sheet{n}-{experiments}-{time_step:g}-{sim_nodes}.mcap"
     record.unlink(missing_ok=True)
     its = pathlib.Path(sys.executable).with_name("its")
     every_core = f"0-{(os.cpu_count() or 1) - 1}"  # make bench pins itself to one core
@@ -84,6 +85,8 @@ def launch_rate(
         str(duration),
         "--record",
         str(record),
+        "--sim-nodes",
+        str(sim_nodes),
     ]
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, timeout=1800)

@@ -15,6 +15,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ForceHistogram.msg"
   "msg/Interaction.msg"
   "msg/MeshTopology.msg"
+  "msg/PartCommand.msg"
+  "msg/PartReport.msg"
   "srv/Drag.srv"
   "srv/LoadScene.srv"
   "srv/NavigateCache.srv"

@@ -17,7 +17,7 @@ import tempfile
 
 from its_sim_node.errors import ITSError, UsageError
 from its_sim_node.ros import topics
-from its_sim_node.scene.options import add_run_arguments
+from its_sim_node.scene.options import add_run_arguments, sim_node_count
 
 from ..ui.options import add_ui_arguments
 
@@ -109,14 +109,22 @@ def _parser() -> argparse.ArgumentParser:
         "or serve (gRPC)",
     )
     p.add_argument(
+        "--sim-nodes",
+        type=sim_node_count,
+        default=1,
+        metavar="N",
+        help="share the experiments among N simulation nodes stepping in lock step (processes "
+        "sim, sim1, ..., sim<N-1>; experiment i is stepped by node i mod N)",
+    )
+    p.add_argument(
         "--only",
         nargs="+",
-        choices=LAUNCHED,
         metavar="NODE",
         help="start only these of the session's processes on this host ("
         + ", ".join(LAUNCHED)
-        + "): give every host the same command with its own --only; the simulation waits for "
-        "the others wherever they run (README, Running on several machines)",
+        + ", and sim1 ... with --sim-nodes): give every host the same command with its own "
+        "--only; the simulation waits for the others wherever they run (README, Running on "
+        "several machines)",
     )
 
     for name, text in (
@@ -312,15 +320,21 @@ def _launch_specs(args) -> list:
         if rerun[0] == "spawn" and args.headless:
             raise UsageError("--rerun spawn starts a viewer; --headless allows save or serve")
     module = [sys.executable, "-m", "its_analysis_node.app.cli"]
-    sim = [*module, "sim", scene]
+    run = []
     if args.duration is not None:
-        sim += ["--duration", str(args.duration), "--exit-at-end"]
+        run += ["--duration", str(args.duration)]
     if args.fast:
-        sim.append("--fast")
+        run.append("--fast")
     if getattr(args, "speed", 1.0) != 1.0:
-        sim += ["--speed", str(args.speed)]
+        run += ["--speed", str(args.speed)]
     if args.paused:
-        sim.append("--paused")
+        run.append("--paused")
+    count = getattr(args, "sim_nodes", 1)
+    sim = [*module, "sim", scene, *run]
+    if args.duration is not None:
+        sim.append("--exit-at-end")
+    if count > 1:
+        sim += ["--sim-nodes", str(count)]
     specs = [ProcessSpec("analysis", [*module, "analysis"])]
     nodes = ["its_analysis"]
     if getattr(args, "record", None):
@@ -338,6 +352,9 @@ def _launch_specs(args) -> list:
         specs.append(ProcessSpec("ui", [*module, "ui", *where, "--ws-port", str(args.ui_ws_port)]))
     # no frame before all listen; at the end it stops first, so the others get all it sent
     specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes], stops_first=True))
+    for part in range(1, count):  # the others of --sim-nodes (ros/parts.py)
+        argv = [*module, "sim", scene, *run, "--part", str(part), "--sim-nodes", str(count)]
+        specs.append(ProcessSpec(f"sim{part}", argv, stops_first=True))
     only = getattr(args, "only", None)
     if only:
         missing = [name for name in only if name not in {s.name for s in specs}]
@@ -347,9 +364,13 @@ def _launch_specs(args) -> list:
                 "viewer": "--rerun save FILE.rrd or --rerun serve",
                 "ui": "--ui",
             }
+            name = missing[0]
+            if name.startswith("sim") and name[3:].isdigit():
+                needs[name] = f"--sim-nodes {int(name[3:]) + 1} or more"
+            allowed = ", ".join(s.name for s in specs)
             raise UsageError(
-                f"--only {missing[0]}: this session has no {missing[0]}; it needs "
-                f"{needs.get(missing[0], 'another option')}"
+                f"--only {name}: this session has no {name}; it needs "
+                f"{needs.get(name, 'another option')} (this one has {allowed})"
             )
         specs = [s for s in specs if s.name in only]
     return specs

@@ -52,8 +52,17 @@ class Experiment:
 class _Drag:
     vertex: int
     anchors: np.ndarray  # (experiments, 3) each experiment's vertex position at grab time [m]
-    offset: np.ndarray  # target - anchor of the experiment the target is given in [m]
+    point: np.ndarray  # the target [m] ...
+    given_in: int  # ... in this experiment's frame
     stiffness: float
+
+    @property
+    def offset(self) -> np.ndarray:
+        """target - anchor of the experiment the target is given in [m]"""
+        return self.point - self.anchors[self.given_in]
+
+    def copy(self) -> "_Drag":
+        return dataclasses.replace(self, anchors=self.anchors.copy(), point=self.point.copy())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,6 +108,9 @@ class Simulation:
         ]
         self._pins: dict[int, int] = {}
         self._drag: _Drag | None = None
+        # the experiments this process steps (None: all); the others are stepped by other
+        # simulation nodes (ros/parts.py) and here only keep their frame count and clock
+        self.own: tuple[int, ...] | None = None
         self._initial = self.save()
         # None: experiments in threads, one per core the process may use, or one experiment's
         # kernels on those cores; a count: the experiments one after another, each step's
@@ -132,12 +144,21 @@ class Simulation:
             )
             return experiment.report
 
-        indices = range(len(self.experiments))
-        pool = _pool() if len(self.experiments) > 1 and self.threads is None else None
+        indices = range(len(self.experiments)) if self.own is None else self.own
+        reports: list[StepReport | None] = [None] * len(self.experiments)
+        for index in set(range(len(self.experiments))) - set(indices):
+            state = self.experiments[index].state  # another node's: only its clock moves
+            state.time += self.settings.time_step
+            state.frame += 1
+        pool = _pool() if len(indices) > 1 and self.threads is None else None
         if pool is None:
             threads.use(self.threads)
-            return [one(index) for index in indices]
-        return list(pool.map(one, indices))
+            done = [one(index) for index in indices]
+        else:
+            done = list(pool.map(one, indices))
+        for index, report in zip(indices, done):
+            reports[index] = report
+        return reports
 
     def control(self, index: int) -> Control:
         """The controls as experiment `index` sees them."""
@@ -231,7 +252,7 @@ class Simulation:
             except ParameterError as error:
                 raise ControlError(str(error)) from None
         anchors = np.array([e.state.positions[vertex] for e in self.experiments])
-        self._drag = _Drag(vertex, anchors, target - anchors[index], k)
+        self._drag = _Drag(vertex, anchors, target, index, k)
         self._drag_frame = index
 
     def move_drag(self, target, *, experiment: int | str | None = None) -> None:
@@ -239,7 +260,27 @@ class Simulation:
         if self._drag is None:
             raise ControlError("no vertex is being dragged; grab one first")
         index = self._drag_frame if experiment is None else self.experiment_index(experiment)
-        self._drag.offset = _finite_point(target, "drag target") - self._drag.anchors[index]
+        self._drag.point = _finite_point(target, "drag target")
+        self._drag.given_in = index
+
+    @property
+    def drag_anchors(self) -> np.ndarray | None:
+        """(experiments, 3) the dragged vertex's position in each experiment when it was
+        grabbed [m], or None."""
+        return None if self._drag is None else self._drag.anchors.copy()
+
+    def set_drag_anchors(self, anchors) -> None:
+        """Take the grab-time positions of the dragged vertex from the simulation nodes that
+        step the experiments this one does not (ros/parts.py)."""
+        if self._drag is None:
+            raise ControlError("no vertex is being dragged; no anchors to set")
+        anchors = np.asarray(anchors, float)
+        if anchors.shape != self._drag.anchors.shape or not np.isfinite(anchors).all():
+            raise ControlError(
+                f"drag anchors of shape {anchors.shape}; the drag needs "
+                f"{self._drag.anchors.shape}, finite"
+            )
+        self._drag.anchors = anchors.copy()
 
     def release(self) -> None:
         self._drag = None
@@ -288,13 +329,7 @@ class Simulation:
 
     def save(self) -> Snapshot:
         """An exact copy of everything that determines the next frames."""
-        drag = (
-            None
-            if self._drag is None
-            else dataclasses.replace(
-                self._drag, anchors=self._drag.anchors.copy(), offset=self._drag.offset.copy()
-            )
-        )
+        drag = None if self._drag is None else self._drag.copy()
         return Snapshot(
             tuple(e.state.copy() for e in self.experiments),
             tuple(e.material for e in self.experiments),
@@ -333,15 +368,7 @@ class Simulation:
                 snapshot.bounds,
             )
             self._pins = dict(snapshot.pins)
-            self._drag = (
-                None
-                if snapshot.drag is None
-                else dataclasses.replace(
-                    snapshot.drag,
-                    anchors=snapshot.drag.anchors.copy(),
-                    offset=snapshot.drag.offset.copy(),
-                )
-            )
+            self._drag = None if snapshot.drag is None else snapshot.drag.copy()
 
     def reset(self) -> None:
         """Back to the initial conditions: rest positions, no motion, the initial pins and

@@ -33,6 +33,8 @@ RECORDED_TOPICS = ("/parameter_events",)
 # the analysis node's views repeat the states (a replay through it recreates them);
 # /its/ready carries no message, only subscriptions
 DERIVED_SUFFIXES = ("/view", topics.READY)
+# between the simulation nodes of one scene: the interactions and the states say it all
+INTERNAL_PREFIXES = (topics.PARTS,)
 
 
 def message_class(type_name: str):
@@ -65,7 +67,7 @@ class RecorderNode(Node):
                 continue
             if not (topic.startswith(RECORDED_PREFIXES) or topic in RECORDED_TOPICS):
                 continue
-            if topic.endswith(DERIVED_SUFFIXES):
+            if topic.endswith(DERIVED_SUFFIXES) or topic.startswith(INTERNAL_PREFIXES):
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:

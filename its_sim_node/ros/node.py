@@ -26,10 +26,10 @@ from std_srvs.srv import Trigger
 from its_msgs.msg import ColliderArray, ExperimentState, Interaction, MeshTopology
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 
-from ..errors import ITSError
+from ..errors import ITSError, UsageError
 from ..physics.parameters import specs
 from ..scene import parameters as scene_parameters
-from ..scene.options import RunOptions, add_run_arguments
+from ..scene.options import RunOptions, add_run_arguments, sim_node_count
 from ..scene.session import Session
 from . import messages, runner, topics
 from .parameters import descriptor, plain, ros_value
@@ -40,7 +40,112 @@ NODE_NAME = "its_sim"
 FAST_PERIOD = 1e-4  # [s] the timer's period when stepping as fast as possible
 
 
-class SimNode(Node):
+class StateNode(Node):
+    """What every simulation node does with its experiments' frames: a state topic per
+    experiment it steps, publishing each frame to the topics that have readers, and waiting
+    for them when running as fast as possible."""
+
+    def __init__(self, name: str, session: Session, *, context=None):
+        super().__init__(name, context=context)
+        self.session = session
+        self._state_pubs: dict[int, object] = {}  # experiment position -> publisher
+        self._unacknowledged = 0  # frames published since the readers last acknowledged all
+        self._behind_since = None  # when the simulation began waiting for them [monotonic s]
+        self._make_state_publishers()
+
+    def fewest_subscribers(self) -> int:
+        """The fewest subscribers any of this node's state topics has (0 with none)."""
+        counts = [p.get_subscription_count() for p in self._state_pubs.values()]
+        return min(counts, default=0)
+
+    def _publish_states(self, *, latch: bool = False):
+        """Publish the frame to the experiments' state topics that have subscribers; with
+        latch, to all (a paused frame stays available to late subscribers)."""
+        session = self.session
+        sim = session.sim
+        mode = session.options.forces
+        pins = sim.pins
+        for index, publisher in self._state_pubs.items():
+            experiment = sim.experiments[index]
+            listeners = publisher.get_subscription_count()
+            if listeners == 0 and not latch:
+                continue  # nobody to send it to: not even built
+            wanted = mode == "always" or (mode == "auto" and listeners > 0)
+            control = sim.control(index)
+            drag = None if control.drag_vertex < 0 else (control.drag_vertex, control.drag_target)
+            publisher.publish(
+                messages.state_message(
+                    name=experiment.name,
+                    index=index,
+                    state=experiment.state,
+                    report=session.reports[index],
+                    forces=sim.forces(index) if wanted else None,
+                    paused=session.paused,
+                    material=experiment.material,
+                    settings=sim.settings,
+                    pins=pins,
+                    drag=drag,
+                    interaction_count=session.interaction_count,
+                )
+            )
+        self._unacknowledged += 1
+
+    def _readers_caught_up(self) -> bool:
+        """Whether the next frame may be stepped. As fast as possible (real_time off), the
+        simulation can outrun its readers, and the state topics keep only STATES.depth frames
+        for them: so every ACKNOWLEDGE_EVERY frames it waits until the reliable readers (the
+        recorder, the analysis node) have acknowledged every frame sent, polling a few
+        milliseconds per timer tick so that services stay answered, and after
+        ACKNOWLEDGE_TIMEOUT goes on and says which topic lags. In real time the frames come far
+        slower than any reader takes them, and a wait would only make the run stutter."""
+        if self._unacknowledged < ACKNOWLEDGE_EVERY or self.session.options.real_time:
+            return True
+        now = time.monotonic()
+        if self._behind_since is None:
+            self._behind_since = now
+        lagging = self._lagging(Duration(nanoseconds=5_000_000))
+        if lagging and now - self._behind_since < ACKNOWLEDGE_TIMEOUT:
+            return False
+        for topic in lagging:
+            self.get_logger().warn(
+                f"a reader of {topic} has not acknowledged the last {self._unacknowledged} "
+                f"frames within {ACKNOWLEDGE_TIMEOUT:g} s; it may miss frames",
+                throttle_duration_sec=10.0,
+            )
+        self._unacknowledged, self._behind_since = 0, None
+        return True
+
+    def delivered(self) -> bool:
+        """Whether every reliable reader has acknowledged every frame and interaction sent:
+        what the node waits for when asked to stop, so that a recording ends complete."""
+        everything = [*self._state_pubs.values(), *self._also_delivered()]
+        return not self._lagging(Duration(nanoseconds=1_000_000), everything)
+
+    def _also_delivered(self) -> list:
+        """Publishers besides the state topics whose readers must have everything at a stop."""
+        return []
+
+    def _lagging(self, timeout: Duration, publishers=None) -> list[str]:
+        """The topics (of `publishers`, the state topics by default) whose reliable readers
+        have not acknowledged everything sent within timeout (each waited for in turn)."""
+        return [
+            p.topic_name
+            for p in (self._state_pubs.values() if publishers is None else publishers)
+            if p.get_subscription_count() and not p.wait_for_all_acked(timeout)
+        ]
+
+    def _make_state_publishers(self):
+        """A state topic for each experiment this node steps (again after a scene load)."""
+        for publisher in self._state_pubs.values():
+            self.destroy_publisher(publisher)
+        names = [e.name for e in self.session.sim.experiments]
+        self._state_pubs = {
+            index: self.create_publisher(ExperimentState, topics.state(names[index]), STATES)
+            for index in self.session.own
+        }
+
+
+class SimNode(StateNode):
     """Steps a `Session` on a timer and answers requests.
 
     wait_for: when given, the first frame waits until every state topic has a subscriber and
@@ -55,8 +160,7 @@ class SimNode(Node):
         wait_for: tuple[str, ...] | None = None,
         wait_seconds: float = 30.0,
     ):
-        super().__init__(NODE_NAME, context=context)
-        self.session = session
+        super().__init__(NODE_NAME, session, context=context)
         self._wait_for = None if wait_for is None else set(wait_for)
         self._wait_until = time.monotonic() + wait_seconds if wait_for is not None else None
         self._syncing = False  # the node itself is setting parameters: accept as they are
@@ -71,20 +175,29 @@ class SimNode(Node):
         )
         # a readiness barrier: no message is ever sent, the subscriber count is what counts
         self._ready_pub = self.create_publisher(Empty, topics.READY, 1)
-        self._state_pubs: list = []
-        self._unacknowledged = 0  # frames published since the readers last acknowledged all
-        self._behind_since = None  # when the simulation began waiting for them [monotonic s]
         self._loading = None  # the path of a scene being built on a worker thread
-        self._make_state_publishers()
+        self._restored = []  # the ExperimentState messages of a restore, for the parts
+        self._parts = None  # the other simulation nodes stepping this scene's experiments
+        if session.part[1] > 1:
+            from .parts import PartLink
+
+            self._parts = PartLink(self)
         self.create_subscription(PointStamped, topics.DRAG_TARGET, self._on_drag_target, 10)
 
         for name, request in (
             ("play", session.play),
             ("pause", session.pause),
-            ("step", session.step),
             ("reset", session.reset),
         ):
             self.create_service(Trigger, topics.trigger(name), self._trigger(request))
+        # its own group: with parts, a step waits for them to carry out everything sent
+        self._tick_waiters: list[Future] = []
+        self.create_service(
+            Trigger,
+            topics.trigger("step"),
+            self._srv_step,
+            callback_group=ReentrantCallbackGroup(),
+        )
         self.create_service(PinVertex, topics.PIN, self._srv_pin)
         self.create_service(Drag, topics.DRAG, self._srv_drag)
         # its own group: while a load awaits its worker, the frames and the other requests
@@ -107,7 +220,9 @@ class SimNode(Node):
 
     @property
     def finished(self) -> bool:
-        return self.session.finished
+        """A scripted run reached its end (and every other part has stepped its last frame)."""
+        parts = self._parts
+        return self.session.finished and (parts is None or parts.coordinator.caught_up)
 
     # -- requests: the session decides, the node publishes what changed ---------------------
 
@@ -132,6 +247,18 @@ class SimNode(Node):
 
     def _trigger(self, request):
         return lambda _, response: self._carry_out(response, request)
+
+    async def _srv_step(self, _, response):
+        parts = self._parts
+        while parts is not None and not parts.ready_for_frame():
+            if parts.failed:
+                response.success = False
+                response.message = f"the parts are out of step ({parts.failed}); no more frames"
+                return response
+            tick = Future()
+            self._tick_waiters.append(tick)
+            await tick
+        return self._carry_out(response, self.session.step)
 
     def _srv_pin(self, request, response):
         session = self.session
@@ -206,7 +333,9 @@ class SimNode(Node):
             if not request.states:
                 return self.session.restore(frame=request.frame)
             states = [messages.state_from_message(s, vertex_count) for s in request.states]
-            return self.session.restore(states=states)
+            message = self.session.restore(states=states)
+            self._restored = request.states
+            return message
 
         return self._carry_out(response, restore)
 
@@ -222,12 +351,21 @@ class SimNode(Node):
         self._publish_changes()
         return SetParametersResult(successful=True)
 
-    def _publish_changes(self):
+    def _publish_changes(self, *, forwarded: bool = False):
         """Publish the interactions carried out, then what they changed, in that order (a
-        frame counts the interactions before it)."""
+        frame counts the interactions before it); forward them to the other parts unless
+        `forwarded` (a frame stepped: its command went out before)."""
         interactions, changes = self.session.take()
         for interaction in interactions:
             self._interactions_pub.publish(messages.interaction_message(interaction))
+        if self._parts is not None and not forwarded and (interactions or changes):
+            restored, self._restored = self._restored, []
+            self._parts.send(
+                interactions,
+                frame=self.session.frame,
+                publish="frame" in changes,
+                states=restored if any(i.value == "states" for i in interactions) else (),
+            )
         for change in changes:
             if change == "declarations":
                 self._declare_parameters()
@@ -284,22 +422,39 @@ class SimNode(Node):
         self._timer = self.create_timer(period, self._tick)
 
     def _tick(self):
+        waiters, self._tick_waiters = self._tick_waiters, []
+        for waiter in waiters:
+            waiter.set_result(None)
         if self._wait_until is not None:
             # each node subscribes to /its/ready once its own inputs are connected
             ready = self._ready_pub.get_subscription_count() >= len(self._wait_for)
-            if ready and all(p.get_subscription_count() for p in self._state_pubs):
+            if ready and self._subscribed():
                 self.get_logger().info("every node is ready; starting")
                 self._wait_until = None
             elif time.monotonic() > self._wait_until:
                 self.get_logger().warn("no subscriber on some state topics; starting anyway")
                 self._wait_until = None
             return
+        if self._parts is not None and not self._parts.ready_for_frame():
+            return  # lock step: a part has not carried out everything sent yet
         if self.session.running and self._readers_caught_up():
             self.advance()
+
+    def _subscribed(self) -> bool:
+        """Whether every state topic has a subscriber, the other parts' as many as this one's."""
+        fewest = self.fewest_subscribers()
+        if not fewest:
+            return False
+        parts = self._parts
+        return parts is None or (
+            parts.connected and all(n >= fewest for n in parts.subscribers.values())
+        )
 
     def advance(self):
         """One frame of every experiment, then publish it."""
         session = self.session
+        if self._parts is not None:  # the other parts step theirs meanwhile
+            self._parts.send([], frame=session.frame + 1, publish=True)
         result = session.advance()
         if result.diverged:
             self.get_logger().warn(
@@ -310,89 +465,13 @@ class SimNode(Node):
             self.get_logger().info(
                 f"duration {session.options.duration:g} s reached at frame {session.frame}"
             )
-        self._publish_changes()
+        self._publish_changes(forwarded=True)
         if session.finished:  # the last frame reaches the recorder before the node exits
             for topic in self._lagging(Duration(seconds=ACKNOWLEDGE_TIMEOUT)):
                 self.get_logger().warn(f"a reader of {topic} may miss the last frame")
 
-    def _publish_states(self, *, latch: bool = False):
-        """Publish the frame to the experiments' state topics that have subscribers; with
-        latch, to all (a paused frame stays available to late subscribers)."""
-        session = self.session
-        sim = session.sim
-        mode = session.options.forces
-        pins = sim.pins
-        for index, (experiment, publisher) in enumerate(zip(sim.experiments, self._state_pubs)):
-            listeners = publisher.get_subscription_count()
-            if listeners == 0 and not latch:
-                continue  # nobody to send it to: not even built
-            wanted = mode == "always" or (mode == "auto" and listeners > 0)
-            control = sim.control(index)
-            drag = None if control.drag_vertex < 0 else (control.drag_vertex, control.drag_target)
-            publisher.publish(
-                messages.state_message(
-                    name=experiment.name,
-                    index=index,
-                    state=experiment.state,
-                    report=session.reports[index],
-                    forces=sim.forces(index) if wanted else None,
-                    paused=session.paused,
-                    material=experiment.material,
-                    settings=sim.settings,
-                    pins=pins,
-                    drag=drag,
-                    interaction_count=session.interaction_count,
-                )
-            )
-        self._unacknowledged += 1
-
-    def _readers_caught_up(self) -> bool:
-        """Whether the next frame may be stepped. As fast as possible (real_time off), the
-        simulation can outrun its readers, and the state topics keep only STATES.depth frames
-        for them: so every ACKNOWLEDGE_EVERY frames it waits until the reliable readers (the
-        recorder, the analysis node) have acknowledged every frame sent, polling a few
-        milliseconds per timer tick so that services stay answered, and after
-        ACKNOWLEDGE_TIMEOUT goes on and says which topic lags. In real time the frames come far
-        slower than any reader takes them, and a wait would only make the run stutter."""
-        if self._unacknowledged < ACKNOWLEDGE_EVERY or self.session.options.real_time:
-            return True
-        now = time.monotonic()
-        if self._behind_since is None:
-            self._behind_since = now
-        lagging = self._lagging(Duration(nanoseconds=5_000_000))
-        if lagging and now - self._behind_since < ACKNOWLEDGE_TIMEOUT:
-            return False
-        for topic in lagging:
-            self.get_logger().warn(
-                f"a reader of {topic} has not acknowledged the last {self._unacknowledged} "
-                f"frames within {ACKNOWLEDGE_TIMEOUT:g} s; it may miss frames",
-                throttle_duration_sec=10.0,
-            )
-        self._unacknowledged, self._behind_since = 0, None
-        return True
-
-    def delivered(self) -> bool:
-        """Whether every reliable reader has acknowledged every frame and interaction sent:
-        what the node waits for when asked to stop, so that a recording ends complete."""
-        everything = [*self._state_pubs, self._interactions_pub]
-        return not self._lagging(Duration(nanoseconds=1_000_000), everything)
-
-    def _lagging(self, timeout: Duration, publishers=None) -> list[str]:
-        """The topics (of `publishers`, the state topics by default) whose reliable readers
-        have not acknowledged everything sent within timeout (each waited for in turn)."""
-        return [
-            p.topic_name
-            for p in (self._state_pubs if publishers is None else publishers)
-            if p.get_subscription_count() and not p.wait_for_all_acked(timeout)
-        ]
-
-    def _make_state_publishers(self):
-        for publisher in self._state_pubs:
-            self.destroy_publisher(publisher)
-        self._state_pubs = [
-            self.create_publisher(ExperimentState, topics.state(e.name), STATES)
-            for e in self.session.sim.experiments
-        ]
+    def _also_delivered(self) -> list:
+        return [self._interactions_pub]
 
     def _publish_scene(self):
         session = self.session
@@ -440,11 +519,32 @@ def _parser():
         help="hold the first frame until every state topic has a subscriber and these nodes "
         "report ready on /its/ready, at most 30 s",
     )
+    parser.add_argument(
+        "--sim-nodes",
+        type=sim_node_count,
+        default=1,
+        metavar="N",
+        help="share the experiments among N simulation nodes stepping in lock step: this one "
+        "(its_sim, part 0) steps experiments 0, N, 2N, ...; start the others with --part",
+    )
+    parser.add_argument(
+        "--part",
+        type=int,
+        default=0,
+        metavar="J",
+        help="be part J (1..N-1) of --sim-nodes N: node its_sim_J, stepping experiments J, "
+        "J + N, ... as its_sim commands (same scene and run options as its_sim)",
+    )
     return parser
 
 
 def main(argv=None) -> int:
     def build(args):
+        if not 0 <= args.part < args.sim_nodes:
+            raise UsageError(
+                f"--part {args.part} of --sim-nodes {args.sim_nodes}: "
+                f"allowed 0..{args.sim_nodes - 1}"
+            )
         session = Session.of(
             args.scene,
             paused=args.paused,
@@ -453,7 +553,12 @@ def main(argv=None) -> int:
             duration=args.duration,
             exit_at_end=args.exit_at_end,
             forces=args.forces,
+            part=(args.part, args.sim_nodes),
         )
+        if args.part:
+            from .parts import PartNode
+
+            return PartNode(session)
         wait = None if args.wait_for is None else tuple(args.wait_for)
         return SimNode(session, wait_for=wait)
 
@@ -464,4 +569,5 @@ def main(argv=None) -> int:
         argv,
         done=lambda node: node.finished,
         settled=lambda node: node.delivered(),
+        after=lambda node: 1 if getattr(node, "failed", "") else 0,
     )

@@ -30,3 +30,6 @@ ACKNOWLEDGE_EVERY = STATES.depth // 2  # frames
 ACKNOWLEDGE_TIMEOUT = 2.0  # [s]
 # New frames only: the analysis node's inputs and outputs, and the viewer's.
 LIVE = _reliable(100, DurabilityPolicy.VOLATILE)
+# Between the simulation nodes of one scene: a lost command would leave the parts out of step,
+# so every one is kept until acknowledged (part 0 never runs far ahead: it waits for answers).
+PARTS = _reliable(1000, DurabilityPolicy.VOLATILE)

@@ -49,3 +49,9 @@ CACHE_NAVIGATE = "/its/cache/navigate"
 def trigger(name: str) -> str:
     """/its/play, /its/pause, /its/step, /its/reset."""
     return f"{PREFIX}/{name}"
+
+
+# Between the simulation nodes of a scene whose experiments several step (ros/parts.py)
+PARTS = "/its/parts/"
+PART_COMMAND = "/its/parts/command"
+PART_REPORT = "/its/parts/report"

@@ -12,6 +12,7 @@ from ..physics.parameters import parameter, specs, validate
 
 FORCE_MODES = ("auto", "always", "never")
 HISTORY_LIMIT = 100_000  # [frames]
+SIM_NODE_LIMIT = 64  # simulation nodes one scene's experiments may be shared among
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +57,19 @@ class RunOptions:
 
     def __post_init__(self):
         validate(self)
+
+
+def sim_node_count(text: str) -> int:
+    """--sim-nodes as argparse reads it: a whole number 1..SIM_NODE_LIMIT."""
+    import argparse
+
+    try:
+        count = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 1 <= count <= SIM_NODE_LIMIT:
+        raise argparse.ArgumentTypeError(f"{count} simulation nodes; allowed 1..{SIM_NODE_LIMIT}")
+    return count
 
 
 def add_run_arguments(parser) -> None:

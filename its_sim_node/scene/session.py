@@ -79,29 +79,59 @@ class FrameResult:
 class Session:
     """A scene being run: spec and simulation, options, pause, history, interactions.
 
-    spec: the parsed scene; options: how it runs (its `scene` is the file's path).
+    spec: the parsed scene; options: how it runs (its `scene` is the file's path); part:
+    (index, count) when the experiments are shared among `count` simulation nodes and this
+    is the `index`th (0: the one users talk to): it steps experiments index, index + count, ...
+    and keeps only the clock of the others (`Simulation.own`, ros/parts.py).
     """
 
-    def __init__(self, spec: SceneSpec, options: RunOptions, *, paused: bool = False):
+    def __init__(
+        self,
+        spec: SceneSpec,
+        options: RunOptions,
+        *,
+        paused: bool = False,
+        part: tuple[int, int] = (0, 1),
+    ):
+        index, count = part
+        if not 0 <= index < count:
+            raise ControlError(f"part {index} of {count}: must be 0 <= part < count")
+        self.part = part
         self.spec = spec
-        self.sim = build_simulation(spec)
+        self.sim = self._share(build_simulation(spec))
         self.options = options
         self.paused = paused
         self.finished = False  # a scripted run (exit_at_end) reached its duration
         self.history: collections.deque = collections.deque(maxlen=options.history_frames)
         self.reports: list[StepReport | None] = [None] * len(self.sim.experiments)
         self.interaction_count = 0
+        self.drag_sequence = -1  # the interaction that grabbed the vertex dragged now
         self.outbox: list[Interaction] = []  # carried out, not yet published
         self.changes: set[str] = set()
 
     @classmethod
     def of(cls, path, **options) -> "Session":
-        """A session of the scene file `path` with RunOptions fields as keywords (paused too;
-        a duration of None: run until stopped, whatever the scene's scripted duration)."""
+        """A session of the scene file `path` with RunOptions fields as keywords (paused and
+        part too; a duration of None: run until stopped, whatever the scene's scripted
+        duration)."""
         paused = options.pop("paused", False)
+        part = options.pop("part", (0, 1))
         if options.get("duration") is None:
             options["duration"] = 0.0
-        return cls(load_scene(path), RunOptions(scene=str(path), **options), paused=paused)
+        options = RunOptions(scene=str(path), **options)
+        return cls(load_scene(path), options, paused=paused, part=part)
+
+    def _share(self, sim: Simulation) -> Simulation:
+        index, count = self.part
+        if count > 1:
+            sim.own = tuple(range(index, len(sim.experiments), count))
+        return sim
+
+    @property
+    def own(self) -> tuple[int, ...]:
+        """The experiments this session steps (every one unless it is a part)."""
+        own = self.sim.own
+        return tuple(range(len(self.sim.experiments))) if own is None else own
 
     # -- what the node reads ---------------------------------------------------------------
 
@@ -140,7 +170,7 @@ class Session:
         self.reports = sim.step()
         if self.history.maxlen:
             self.history.append((self.frame, sim.save()))
-        diverged = [e.name for e, r in zip(sim.experiments, self.reports) if r.diverged]
+        diverged = [e.name for e, r in zip(sim.experiments, self.reports) if r and r.diverged]
         duration = self.options.duration
         ended = duration > 0 and self.time >= duration - 1e-9 and not self.paused
         if ended:
@@ -201,6 +231,7 @@ class Session:
         else:
             sim.grab(vertex, target, experiment=name, stiffness=stiffness)
             kind = "drag_start"
+            self.drag_sequence = self.interaction_count
         target = tuple(float(c) for c in target)
         # the resolved experiment, so that a re-simulation applies exactly this
         self._record(kind, vertex=int(vertex), point=target, experiment=name, stiffness=sim.drag[1])
@@ -268,7 +299,7 @@ class Session:
 
     def apply_load(self, path: str, spec: SceneSpec, sim: Simulation) -> str:
         """Run what `build(path)` made, between two frames."""
-        self.spec, self.sim = spec, sim
+        self.spec, self.sim = spec, self._share(sim)
         self._forget()
         self._record("load_scene", name=path)
         self.changes |= {"declarations", "publishers", "topology", "pacing", "frame"}

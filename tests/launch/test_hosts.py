@@ -21,7 +21,7 @@ from its_sim_node.recording.resim import resim
 from .conftest import NodeProcess, wait_for
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
-HOSTS = ("sim", "analysis", "recorder", "user")
+HOSTS = ("sim", "analysis", "recorder", "user", "sim1")
 DURATION = 1.0  # [s] simulated after play
 STEP = 0.01  # [s] the probe scene's time step
 DRAGGED, PINNED = 30, 0
@@ -47,7 +47,7 @@ def _unavailable() -> str | None:
 
 
 class Hosts:
-    """Four namespaces on one bridge, 10.213.<tag>.1-4/24: the hosts of HOSTS, in order."""
+    """Namespaces on one bridge, 10.213.<tag>.1-5/24: the hosts of HOSTS, in order."""
 
     def __init__(self):
         tag = os.getpid() % 10000
@@ -167,6 +167,27 @@ def _run_user(hosts: Hosts, env: dict, *argv: str) -> str:
     return done.stdout
 
 
+def _run_session(hosts: Hosts, env: dict, tmp_path, command: list[str], processes: dict, drive):
+    """Start `command --only PROCESS` on each host of `processes` ({host: process}) with `env`,
+    drive() them, wait for the simulation to end its scripted run, stop the rest: every one
+    must exit 0."""
+    os.environ.update(env)  # the namespaced processes inherit it (restored below)
+    nodes = {}
+    try:
+        for host, only in processes.items():
+            nodes[host] = NodeProcess(
+                hosts.command(host, [*command, "--only", only]), tmp_path / f"{host}.log"
+            )
+        drive()
+        assert wait_for(lambda: not nodes["sim"].alive(), timeout=90), nodes["sim"].output()
+        assert nodes["sim"].process.returncode == 0, nodes["sim"].output()
+    finally:
+        for key in env:
+            os.environ.pop(key, None)
+        codes = {host: node.stop(timeout=20) for host, node in nodes.items()}
+    assert set(codes.values()) == {0}, {h: n.output()[-2000:] for h, n in nodes.items()}
+
+
 @pytest.mark.parametrize("discovery", ["multicast", "static peers"])
 def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scene_file, tmp_path):
     static = discovery == "static peers"
@@ -176,13 +197,9 @@ def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scen
     out = tmp_path / "session.mcap"
     launch = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
     run = ["--paused", "--fast", "--duration", str(DURATION)]
-    os.environ.update(env)  # the namespaced processes inherit it (restored below)
-    nodes = {}
-    try:
-        for host, only in (("analysis", "analysis"), ("recorder", "recorder"), ("sim", "sim")):
-            nodes[host] = NodeProcess(
-                hosts.command(host, [*launch, *run, "--only", only]), tmp_path / f"{host}.log"
-            )
+    processes = {"analysis": "analysis", "recorder": "recorder", "sim": "sim"}
+
+    def drive():
         if static:  # the control: multicast is off, so a host no one names, naming no one, is alone
             blind = {**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": ""}
             done = subprocess.run(
@@ -199,15 +216,8 @@ def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scen
         _run_user(hosts, env, "drag", str(DRAGGED), "0.2", "1.0", "1.6", "--experiment", "shells")
         _run_user(hosts, env, "drag", str(DRAGGED), "0.3", "1.1", "1.8", "--experiment", "shells")
         _run_user(hosts, env, "play")
-        assert wait_for(lambda: not nodes["sim"].alive(), timeout=90), nodes["sim"].output()
-        assert nodes["sim"].process.returncode == 0, nodes["sim"].output()
-    finally:
-        for key in env:
-            os.environ.pop(key, None)
-        codes = {host: node.stop(timeout=20) for host, node in nodes.items()}
-    assert codes == {"analysis": 0, "recorder": 0, "sim": 0}, {
-        h: n.output()[-2000:] for h, n in nodes.items()
-    }
+
+    _run_session(hosts, env, tmp_path, [*launch, *run], processes, drive)
 
     # the recording holds every frame of both experiments, the pin held and the drag pulled
     # in each of them, and it re-simulates bit for bit
@@ -233,5 +243,55 @@ def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scen
         assert np.linalg.norm(pulled - target) < 0.8 * np.linalg.norm(start - target), name
     shells_target = np.asarray(states["shells"][-1].drag_target)
     np.testing.assert_allclose(shells_target, [0.3, 1.1, 1.8])
+    report = resim(out)
+    assert report.skipped == "" and report.deviation == 0.0
+
+
+def test_four_experiments_on_two_sim_nodes_on_two_hosts(hosts, tmp_path):
+    """--sim-nodes 2 with each simulation node on its own host (static peers, no multicast):
+    frames in lock step, a drag given in the second node's experiment pulls every experiment
+    at the same offset, the recording is complete and re-simulates bit for bit."""
+    from .test_sim_nodes import NAMES, SCENE
+
+    hosts.multicast(False)
+    env = _environment(hosts, static=True)
+    scene = tmp_path / "four.yaml"
+    scene.write_text(SCENE)
+    out = tmp_path / "shared.mcap"
+    launch = [ITS, "launch", str(scene), "--headless", "--record", str(out), "--sim-nodes", "2"]
+    run = ["--paused", "--fast", "--duration", str(DURATION)]
+
+    def drive():
+        _run_user(hosts, env, "pin", "5", "--dof", "z")
+        _run_user(hosts, env, "drag", str(DRAGGED), "0.9", "0.2", "1.6", "--experiment", "e1")
+        _run_user(hosts, env, "play")
+
+    processes = {host: host for host in ("analysis", "recorder", "sim1", "sim")}
+    _run_session(hosts, env, tmp_path, [*launch, *run], processes, drive)
+
+    frames: dict[str, dict[int, ExperimentState]] = {name: {} for name in NAMES}
+    for record in bag.read_records(out, checked=True):
+        if record.topic.startswith("/its/experiments/") and record.topic.endswith("/state"):
+            message = record.decode(ExperimentState)
+            frames[message.experiment][message.frame] = message  # the last of a repeat
+    last = round(DURATION / STEP)
+    for name in NAMES:
+        assert sorted(frames[name]) == list(range(last + 1)), f"{name}: a frame is missing"
+    # lock step: every frame of every experiment carries the same time (each its own sum of
+    # its adaptive steps, equal to rounding) and the same interactions
+    for frame in range(last + 1):
+        seen = [frames[n][frame] for n in NAMES]
+        assert len({m.interaction_count for m in seen}) == 1, frame
+        np.testing.assert_allclose([m.sim_time for m in seen], frame * STEP, atol=1e-12)
+    # the linked drag: each experiment pulled at the offset given in e1, from its own vertex
+    start = {n: np.reshape(frames[n][0].positions, (-1, 3))[DRAGGED] for n in NAMES}
+    offset = np.array([0.9, 0.2, 1.6]) - start["e1"]
+    for name in NAMES:
+        end = frames[name][last]
+        target = np.asarray(end.drag_target)
+        np.testing.assert_allclose(target - start[name], offset, atol=1e-6)
+        pulled = np.reshape(end.positions, (-1, 3))[DRAGGED]
+        assert np.linalg.norm(pulled - target) < 0.8 * np.linalg.norm(start[name] - target)
+        assert list(end.constrained_vertices) == [0, 5]
     report = resim(out)
     assert report.skipped == "" and report.deviation == 0.0

@@ -139,3 +139,13 @@ def test_only_starts_the_named_processes_and_refuses_one_the_session_lacks():
             UsageError, match=f"--only {only}: this session has no {only}; .*{needs}"
         ):
             specs(only=[only])
+    # --sim-nodes: the other parts are processes of their own, each startable on its own host
+    shared = specs(sim_nodes=3, fast=True)
+    assert [s.name for s in shared] == ["analysis", "sim", "sim1", "sim2"]
+    assert all(s.stops_first for s in shared[1:])  # every producer before the readers
+    assert shared[1].argv[-4:] == ["--sim-nodes", "3", "--wait-for", "its_analysis"]
+    assert shared[3].argv[-5:] == ["--fast", "--part", "2", "--sim-nodes", "3"]
+    (part,) = specs(sim_nodes=3, only=["sim2"])
+    assert part.name == "sim2"
+    with pytest.raises(UsageError, match="--only sim3: .*needs --sim-nodes 4 or more"):
+        specs(sim_nodes=3, only=["sim3"])

@@ -1,0 +1,159 @@
+"""A scene's experiments shared among several simulation nodes, without ROS: part 0 carries
+out the requests and forwards them as commands, the other parts carry the commands out, and
+every experiment ends exactly where one session stepping all of them puts it."""
+
+import numpy as np
+import pytest
+
+from its_sim_node.errors import ControlError
+from its_sim_node.scene.options import RunOptions
+from its_sim_node.scene.parts import Coordinator, carry_out
+from its_sim_node.scene.session import Session
+from its_sim_node.scene.spec import parse_scene
+
+SCENE = {
+    "name": "parts",
+    "mesh": {"generator": "sheet", "width": 1.0, "height": 1.0, "columns": 6},
+    "globals": {"time_step": 0.01, "total_mass": 0.5},
+    "experiments": [
+        {"name": f"e{k}", "membrane_stiffness": 1000.0 * (k + 1), "bending_stiffness": 0.02}
+        for k in range(5)
+    ],
+    "colliders": [{"name": "ball", "shape": "sphere", "center": [0.5, 0.5, -0.6], "radius": 0.4}],
+    "pins": [{"vertex": 0}],
+}
+
+
+def _session(part=(0, 1)) -> Session:
+    return Session(parse_scene(SCENE, source="parts.yaml"), RunOptions(), part=part)
+
+
+class Shared:
+    """Part 0 and its parts, exchanging commands in process as the nodes do over ROS."""
+
+    def __init__(self, count: int):
+        self.first = _session((0, count))
+        self.others = [_session((j, count)) for j in range(1, count)]
+        self.coordinator = Coordinator(self.first)
+        for j in range(1, count):
+            self.coordinator.answer(j, -1)  # each says it is there
+
+    def request(self, call, *args, states=None, **kwargs):
+        getattr(self.first, call)(*args, **kwargs)
+        interactions, changes = self.first.take()
+        self._send(interactions, self.first.frame, states)
+
+    def advance(self):
+        assert self.coordinator.caught_up
+        self._send([], self.first.frame + 1, None)
+        self.first.advance()
+        self.first.take()
+
+    def _send(self, interactions, frame, states):
+        command = self.coordinator.command(interactions, frame=frame, publish=True, states=states)
+        for j, part in enumerate(self.others, start=1):
+            outcome = carry_out(part, command)
+            self.coordinator.answer(j, command.sequence, part.own, outcome.anchors)
+
+    def positions(self):
+        """Each experiment's positions from the part that steps it."""
+        out = {}
+        for session in (self.first, *self.others):
+            for index in session.own:
+                out[index] = session.sim.experiments[index].state.positions.copy()
+        return [out[i] for i in sorted(out)]
+
+
+def _script(run):
+    """The same requests for a shared run and a single session (the same methods)."""
+    for _ in range(3):
+        run.advance()
+    run.request("pin", 7, 4)
+    run.request("drag", 20, (0.8, 0.6, 0.4), experiment="e3")  # e3: not part 0's
+    for k in range(6):
+        run.advance()
+        run.request("move_drag", (0.8, 0.6 + 0.02 * k, 0.45), experiment="")
+    run.request("move_drag", (0.1, 0.2, 0.3), experiment="e1")  # given in another frame
+    run.advance()
+    changes = {"experiments.e2.membrane_stiffness": 4000.0, "gravity": [0, 1, -9]}
+    run.request("set_parameters", changes)
+    run.request("pause")
+    run.request("step")
+    run.request("play")
+    run.advance()
+    run.request("restore", frame=run.first.frame - 3)
+    run.advance()
+    run.request("release")
+    run.request("unpin", 7)
+    run.advance()
+    run.request("reset")
+    run.advance()
+    run.request("drag", 30, (0.2, 0.9, 0.3), experiment="e4")
+    run.request("release")  # released in the same frame as grabbed
+    run.request("drag", 25, (0.5, 0.9, 0.3), experiment="e1")
+    run.advance()
+    run.advance()
+
+
+class Single:
+    def __init__(self):
+        self.first = _session()
+
+    def request(self, call, *args, states=None, **kwargs):
+        getattr(self.first, call)(*args, **kwargs)
+        self.first.take()
+
+    def advance(self):
+        self.first.advance()
+        self.first.take()
+
+    def positions(self):
+        return [e.state.positions.copy() for e in self.first.sim.experiments]
+
+
+@pytest.mark.parametrize("count", [2, 3, 7])
+def test_parts_in_lock_step_are_bit_for_bit_one_session(count):
+    shared, single = Shared(count), Single()
+    _script(shared)
+    _script(single)
+    assert shared.first.frame == single.first.frame
+    for mine, theirs in zip(shared.positions(), single.positions(), strict=True):
+        assert np.array_equal(mine, theirs)
+    # every part counts the interactions as part 0 (the frames it publishes say so)
+    assert {s.interaction_count for s in shared.others} == {single.first.interaction_count}
+    assert all(s.frame == single.first.frame for s in shared.others)
+
+
+def test_a_part_steps_only_its_share_and_keeps_the_others_clock():
+    part = _session((1, 2))
+    assert part.own == (1, 3)
+    rest = part.sim.experiments[0].state.positions.copy()
+    part.advance()
+    e0, e1 = part.sim.experiments[0].state, part.sim.experiments[1].state
+    assert np.array_equal(e0.positions, rest) and e0.frame == 1 and e0.time == pytest.approx(0.01)
+    assert not np.array_equal(e1.positions, rest) and e1.frame == 1
+    assert part.reports[0] is None and part.reports[1] is not None
+
+
+def test_no_step_before_every_part_has_the_grab_anchors():
+    shared = Shared(2)
+    shared.advance()
+    coordinator = shared.coordinator
+    shared.first.drag(20, (0.8, 0.6, 0.4), experiment="e1")
+    interactions, _ = shared.first.take()
+    command = coordinator.command(interactions, frame=shared.first.frame, publish=True)
+    assert command.report_anchors and not coordinator.caught_up
+    outcome = carry_out(shared.others[0], command)
+    assert outcome.anchors.shape == (2, 3)  # e1, e3
+    coordinator.answer(1, command.sequence, (1, 3), outcome.anchors)
+    assert coordinator.caught_up and coordinator.holds_anchors
+    step = coordinator.command([], frame=shared.first.frame + 1, publish=True)
+    assert step.anchors_for == shared.first.drag_sequence
+    assert np.array_equal(step.drag_anchors[1], shared.others[0].sim.drag_anchors[1])
+
+
+def test_a_part_outside_the_count_is_refused():
+    with pytest.raises(ControlError, match="part 2 of 2"):
+        _session((2, 2))
+    with pytest.raises(ControlError, match="part 3 reported"):
+        Coordinator(_session((0, 2))).answer(3, 0)
