@@ -65,7 +65,6 @@ demo: setup
 # the two-core figures; the launched systems unpin themselves); tables and plots go to
 # docs/benchmarks/.
 bench: setup $(BROWSER)
-	@$(PY) -m pip install -q -c constraints.txt -e '.[bench]'  # editable, like setup
 	cd benchmarks && export NUMBA_NUM_THREADS=$$(nproc --all) && \
 	  taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py && ../$(PY) sim_nodes.py
 

@@ -240,6 +240,37 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--markdown", action="store_true", help="as the README's Markdown table")
     p = sub.add_parser(
+        "sweep",
+        help="every combination of experiment parameters, side by side, summarised",
+        description="Run every combination of the given experiment parameter values as the "
+        "experiments of one recorded run (the scene's first experiment, or --base, with each "
+        "combination), spread over --sim-nodes simulation nodes, with a progress bar; then "
+        "write per experiment its parameters, frames, steps, CG iterations, divergence and "
+        "final energy as a CSV table and a plot.",
+        epilog="example: its sweep sheet_on_sphere membrane_stiffness=500,2000,8000 "
+        "bending_model=spring,discrete_shells --duration 2",
+    )
+    p.add_argument("scene", help="scene file or shipped scene name")
+    p.add_argument("axes", nargs="+", metavar="NAME=V1,V2,...", help="an experiment parameter")
+    p.add_argument(
+        "--duration",
+        type=_seconds,
+        default=None,
+        help="simulated seconds (default: the scene's duration)",
+    )
+    p.add_argument(
+        "--sim-nodes",
+        type=sim_node_count,
+        default=1,
+        metavar="N",
+        help="simulation nodes to spread the experiments over (default 1)",
+    )
+    p.add_argument(
+        "--base", default=None, help="the experiment the sweep varies (default: the first)"
+    )
+    p.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
+
+    p = sub.add_parser(
         "demo",
         help="run the default scene headless and write its outputs",
         description="What `make demo` runs.",
@@ -613,6 +644,32 @@ def cmd_scenes(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from its_sim_node.scene.spec import load_scene, resolve_path
+
+    from . import sweep
+
+    scene = resolve_path(args.scene)
+    axes = sweep.parse_axes(args.axes)
+    duration = args.duration or load_scene(scene).duration
+    if not duration:
+        raise UsageError(f"{scene.name} has no duration; give --duration T (simulated seconds)")
+    result = sweep.run(  # its launch refuses a second system on the domain
+        scene,
+        axes,
+        duration=duration,
+        out=pathlib.Path(args.out),
+        sim_nodes=args.sim_nodes,
+        base=args.base,
+    )
+    print(sweep.table(result["rows"], axes))
+    print(
+        f"its sweep: {len(result['rows'])} experiments; table {result['csv']}, plot "
+        f"{result['png']}, recording {result['mcap']} (its info, its resim), scene {result['yaml']}"
+    )
+    return 0
+
+
 def cmd_demo(args) -> int:
     from its_sim_node.scene.spec import load_scene, resolve_path
 
@@ -672,6 +729,7 @@ COMMANDS = {
     "scenes": cmd_scenes,
     "parameters": cmd_parameters,
     "demo": cmd_demo,
+    "sweep": cmd_sweep,
     "info": cmd_info,
     "recover": cmd_recover,
     "resim": cmd_resim,
