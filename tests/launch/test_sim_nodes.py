@@ -16,7 +16,7 @@ from geometry_msgs.msg import Point
 from std_srvs.srv import Trigger
 
 from its_msgs.msg import ExperimentState
-from its_msgs.srv import Drag, PinVertex
+from its_msgs.srv import Drag, PinVertex, RestoreFrame
 from its_sim_node.recording import bag
 from its_sim_node.recording.resim import resim
 from its_sim_node.ros import topics
@@ -138,6 +138,17 @@ def test_four_experiments_on_two_sim_nodes_act_as_one_system(tmp_path):
             "every experiment paused at one frame",
         )
         last = frames.last["e0"].frame
+        # a restore from states given by the user reaches the other node's experiments too
+        client.call(
+            RestoreFrame, "/its/restore_frame", RestoreFrame.Request(states=list(stepped.values()))
+        )
+        frames.wait(
+            lambda: all(
+                frames.last[n].frame == 5 and frames.last[n].positions == stepped[n].positions
+                for n in NAMES
+            ),
+            "every experiment back at the given frame 5",
+        )
     launcher.send_signal(signal.SIGINT)
     output, _ = launcher.communicate(timeout=30)
     assert launcher.returncode == 0, output

@@ -4,6 +4,7 @@ every experiment ends exactly where one session stepping all of them puts it."""
 
 import numpy as np
 import pytest
+import yaml
 
 from its_sim_node.errors import ControlError
 from its_sim_node.scene.options import RunOptions
@@ -38,10 +39,10 @@ class Shared:
         for j in range(1, count):
             self.coordinator.answer(j, -1)  # each says it is there
 
-    def request(self, call, *args, states=None, **kwargs):
+    def request(self, call, *args, **kwargs):
         getattr(self.first, call)(*args, **kwargs)
         interactions, changes = self.first.take()
-        self._send(interactions, self.first.frame, states)
+        self._send(interactions, self.first.frame, kwargs.get("states"))
 
     def advance(self):
         assert self.coordinator.caught_up
@@ -64,7 +65,7 @@ class Shared:
         return [out[i] for i in sorted(out)]
 
 
-def _script(run):
+def _script(run, other_scene):
     """The same requests for a shared run and a single session (the same methods)."""
     for _ in range(3):
         run.advance()
@@ -93,13 +94,24 @@ def _script(run):
     run.request("drag", 25, (0.5, 0.9, 0.3), experiment="e1")
     run.advance()
     run.advance()
+    # a restore from given states (as a RestoreFrame carries them): every experiment's own
+    states = [e.state.copy() for e in _session().sim.experiments]
+    for k, state in enumerate(states):
+        state.positions[:, 2] += 0.01 * k
+    run.request("restore", states=states)
+    run.advance()
+    # another scene with another number of experiments: a new share of them
+    run.request("load", str(other_scene))
+    run.request("drag", 8, (0.4, 0.4, 0.6), experiment="f2")
+    for _ in range(3):
+        run.advance()
 
 
 class Single:
     def __init__(self):
         self.first = _session()
 
-    def request(self, call, *args, states=None, **kwargs):
+    def request(self, call, *args, **kwargs):
         getattr(self.first, call)(*args, **kwargs)
         self.first.take()
 
@@ -112,10 +124,23 @@ class Single:
 
 
 @pytest.mark.parametrize("count", [2, 3, 7])
-def test_parts_in_lock_step_are_bit_for_bit_one_session(count):
+def test_parts_in_lock_step_are_bit_for_bit_one_session(count, tmp_path):
+    other = tmp_path / "other.yaml"
+    other.write_text(
+        yaml.safe_dump(
+            {
+                **SCENE,
+                "name": "other",
+                "experiments": [
+                    {"name": f"f{k}", "membrane_stiffness": 500.0 * (k + 1)} for k in range(3)
+                ],
+            }
+        )
+    )
     shared, single = Shared(count), Single()
-    _script(shared)
-    _script(single)
+    _script(shared, other)
+    _script(single, other)
+    assert [e.name for e in shared.others[0].sim.experiments] == ["f0", "f1", "f2"]
     assert shared.first.frame == single.first.frame
     for mine, theirs in zip(shared.positions(), single.positions(), strict=True):
         assert np.array_equal(mine, theirs)
