@@ -558,7 +558,8 @@ def cmd_status(args) -> int:
     from its_sim_node.ros.client import Client
 
     with Client(timeout=args.timeout) as client:
-        experiments = list(client.topology().experiments)
+        topology = client.topology()
+        experiments = list(topology.experiments)
         states = client.latest_states(experiments)
     print(
         f"{'experiment':16s} {'frame':>7s} {'time [s]':>9s} {'step [s]':>10s} "
@@ -573,11 +574,14 @@ def cmd_status(args) -> int:
             flags.append("CG not converged")
         if s.rejected_step_count:
             flags.append(f"{s.rejected_step_count} steps rejected")
+        if s.session != topology.session:
+            flags.append(f"OF ANOTHER ITS SYSTEM ({s.session}): two share this ROS domain")
         print(
             f"{name:16s} {s.frame:7d} {s.sim_time:9.3f} {s.time_step:10.3g} "
             f"{s.requested_time_step:10.3g} {s.cg_iterations:6d} {s.cg_residual:9.2e}  "
             f"{', '.join(flags)}"
         )
+    print(f"session {topology.session}")
     return 0
 
 
@@ -620,6 +624,13 @@ def cmd_resim(args) -> int:
         f"its resim: {report.frames} frames compared; largest deviation "
         f"{report.deviation:.3g} m (frame {report.worst_frame})"
     )
+    if report.ignored:
+        print(
+            f"its resim: the recording also holds {len(report.ignored)} other ITS session(s) "
+            f"({', '.join(report.ignored)}: two systems shared its ROS domain); re-simulated "
+            "the first recorded, only",
+            file=sys.stderr,
+        )
     if report.skipped:
         print(f"its resim: stopped early: {report.skipped}", file=sys.stderr)
         return 1

@@ -82,7 +82,8 @@ class AnalysisNode(Node):
         """A scene: a new cache (unless it is the same scene again), topics for its
         experiments."""
         if self.topology is not None and (
-            list(msg.experiments) == list(self.topology.experiments)
+            msg.session == self.topology.session
+            and list(msg.experiments) == list(self.topology.experiments)
             and msg.vertex_count == self.topology.vertex_count
             and bytes(msg.triangles) == bytes(self.topology.triangles)
         ):
@@ -143,21 +144,31 @@ class AnalysisNode(Node):
         ):
             self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
 
-    def _belongs(self, msg: ExperimentState) -> bool:
-        """A state of the present scene (not one of a previous scene still in flight)."""
+    def belongs(self, msg: ExperimentState) -> bool:
+        """A state of the present scene (not one of a previous scene still in flight) of the
+        system whose topology came last (another system's is named and dropped)."""
         analysis = self.analysis
+        if analysis is None:
+            return False
+        if msg.session != self.topology.session:
+            self.get_logger().warn(
+                f"states of ITS session {msg.session!r} ignored: this node follows session "
+                f"{self.topology.session!r} (two ITS systems on one ROS domain, or an old one's "
+                "last frames)",
+                throttle_duration_sec=5.0,
+            )
+            return False
         return (
-            analysis is not None
-            and msg.experiment in analysis.cache.experiments
+            msg.experiment in analysis.cache.experiments
             and len(msg.positions) == 3 * analysis.cache.vertex_count
         )
 
     def _on_state(self, msg: ExperimentState):
-        if self._belongs(msg):
+        if self.belongs(msg):
             self.analysis.add(msg.experiment, convert.frame_input(msg))
 
     def _on_newest(self, msg: ExperimentState):
-        if not self._belongs(msg):
+        if not self.belongs(msg):
             return
         self._newest[msg.experiment] = msg
         if self.analysis.navigator.live:
@@ -165,7 +176,7 @@ class AnalysisNode(Node):
 
     def _show_live(self, msg: ExperimentState):
         kind = self.analysis.policy.choice.force
-        self._view_pubs[msg.experiment].publish(convert.live_view(msg, kind))
+        self._view_pubs[msg.experiment].publish(convert.live_view(msg, kind))  # named as msg
         vectors = convert.force_vectors(msg, kind)
         if vectors is not None:
             self._publish_histogram(msg.experiment, msg.frame, msg.header.stamp, vectors)
@@ -177,6 +188,7 @@ class AnalysisNode(Node):
         kind = self.analysis.policy.choice.force
         for index, name, frame in self.analysis.shown():
             msg = convert.view_message(name, index, frame, paused=paused, kind=kind)
+            msg.session = self.topology.session
             self._view_pubs[name].publish(msg)
             vectors = getattr(frame, self.analysis.policy.choice.force)
             if vectors is not None:
@@ -185,7 +197,9 @@ class AnalysisNode(Node):
     def _publish_histogram(self, name: str, frame: int, stamp, vectors: np.ndarray):
         h = self.analysis.histogram(name, vectors, now=self.clock())
         choice = self.analysis.policy.choice
-        self._histogram_pubs[name].publish(convert.histogram_message(name, frame, stamp, choice, h))
+        msg = convert.histogram_message(name, frame, stamp, choice, h)
+        msg.session = self.topology.session
+        self._histogram_pubs[name].publish(msg)
 
     # -- services ---------------------------------------------------------------------------
 

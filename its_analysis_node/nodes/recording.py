@@ -35,9 +35,7 @@ def fill_cache(node, path) -> int:
     analysis = node.analysis
     stored = 0
     for state in _states(path):
-        if state.experiment in analysis.cache.experiments and (
-            len(state.positions) == 3 * analysis.cache.vertex_count
-        ):
+        if node.belongs(state):  # the topology's session and scene
             stored += analysis.add(state.experiment, frame_input(state))
     return stored
 

@@ -34,3 +34,5 @@ int64 drag_vertex              # vertex held by the drag spring, -1 if none
 float64[3] drag_target         # the drag spring's fixed end in this experiment's frame [m]
 
 ExperimentParameters parameters  # everything this frame was stepped with
+
+string session  # the ITS system this belongs to: its_sim names one when it starts (its launch); readers drop what another names

@@ -24,3 +24,5 @@ float64 maximum           # upper range value [N]; values at or above fall into 
 float64[] boundaries      # segment boundaries [N], segment_count + 1 values, ascending
 uint32[] counts           # number of values in each segment, segment_count values
 uint16[] vertex_segments  # segment index of each vertex of this experiment, vertex_count values
+
+string session  # the ITS system this belongs to: its_sim names one when it starts (its launch); readers drop what another names

@@ -25,3 +25,5 @@ float64[3] point         # drag target [m]
 float64 stiffness        # drag spring constant [N/m]
 string name              # set_parameter: parameter name; load_scene: the scene path
 string value             # set_parameter: the new value, YAML; restore: how (history or states)
+
+string session  # the ITS system this belongs to: its_sim names one when it starts (its launch); readers drop what another names

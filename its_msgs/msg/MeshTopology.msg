@@ -14,3 +14,5 @@ string[] experiments       # experiment names in order; state topics are /its/ex
 float64[3] experiment_offsets  # layout: experiment i is displayed shifted by i * offsets [m]
 float64[3] world_min       # world bound box, lower corner [m]
 float64[3] world_max       # world bound box, upper corner [m]
+
+string session  # the ITS system this belongs to: its_sim names one when it starts (its launch); readers drop what another names

@@ -13,3 +13,5 @@ bool publish                 # publish the frame even when it was not stepped (i
 bool report_anchors          # a grab among them: report the grabbed vertex's positions
 int64 anchors_for            # sequence of the grab (drag_start) drag_anchors belong to; -1: none
 float64[] drag_anchors       # that grab's vertex position in every experiment, xyz [m]
+
+string session  # the ITS system this belongs to: its_sim names one when it starts (its launch); readers drop what another names

@@ -9,3 +9,5 @@ uint32 subscribers           # the fewest subscribers any of its state topics ha
 uint32[] experiments         # the experiments it steps (0-based positions in the scene)
 float64[] anchors            # report_anchors: the grabbed vertex in each of them, xyz [m]
 string error                 # a command it could not carry out (it stops)
+
+string session               # the session of the commands it carries out; empty before the first

@@ -223,7 +223,15 @@ class Record:
         """The message, deserialized as `cls` (its_msgs.msg.ExperimentState, ...)."""
         from rclpy.serialization import deserialize_message
 
-        return deserialize_message(self.data, cls)
+        try:
+            return deserialize_message(self.data, cls)
+        except Exception as error:  # rclpy raises its RMWError for bytes that are not a cls
+            raise RecordingError(
+                f"a {self.type_name} message on {self.topic} cannot be read as this ITS's "
+                f"{cls.__name__} ({type(error).__name__}): the recording was made by an ITS "
+                "whose messages differ (before every message named its session, for one), or "
+                "the record is damaged"
+            ) from None
 
 
 def _open(source):

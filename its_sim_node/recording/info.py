@@ -20,11 +20,13 @@ def info(path) -> str:
     first_states: dict[str, ExperimentState] = {}
     changes = []
     frames: dict[str, list[int]] = {}
+    sessions: dict[str, int] = {}  # messages of each ITS system, in the order first recorded
     for record in bag.read_records(path, checked=True):  # summarize checked it
         if record.topic == topics.TOPOLOGY and topology is None:
             topology = record.decode(MeshTopology)
         elif topics.is_state(record.topic):
             state = record.decode(ExperimentState)
+            sessions[state.session] = sessions.get(state.session, 0) + 1
             first_states.setdefault(state.experiment, state)
             frames.setdefault(state.experiment, []).append(state.frame)
         elif record.topic == topics.INTERACTIONS:
@@ -45,6 +47,14 @@ def info(path) -> str:
             f"scene:      {topology.scene}: {topology.vertex_count} vertices, mesh "
             f"{topology.mesh_source}"
         )
+    if len(sessions) == 1:
+        lines.append(f"session:    {next(iter(sessions))}")
+    elif sessions:
+        lines.append(
+            f"sessions:   {len(sessions)} ITS systems shared the ROS domain while recording "
+            "(states per session; its resim re-runs the first):"
+        )
+        lines += [f"  {name}  {count} states" for name, count in sessions.items()]
     lines.append("experiments:" if first_states else "experiments: none")
     for name, state in first_states.items():
         p = state.parameters

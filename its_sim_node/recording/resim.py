@@ -23,12 +23,14 @@ from . import bag
 @dataclasses.dataclass
 class ResimReport:
     """frames: frames compared (all experiments); deviation: largest |x - x_recorded| [m];
-    worst_frame: where; skipped: why comparison stopped early, if it did."""
+    worst_frame: where; skipped: why comparison stopped early, if it did; ignored: sessions
+    of other ITS systems recorded beside the one re-simulated (the first recorded)."""
 
     frames: int
     deviation: float
     worst_frame: int
     skipped: str = ""
+    ignored: tuple = ()  # the other ITS sessions whose messages the recording also holds
 
 
 def resim(path, *, progress=None) -> ResimReport:
@@ -54,18 +56,28 @@ def resim(path, *, progress=None) -> ResimReport:
     session = Session(parse_scene(data, source=source), RunOptions(scene=source))
     interactions: dict[int, Interaction] = {}
     states: list[ExperimentState] = []
+    sessions: list[str] = []  # in the order first recorded: the first is re-simulated
     for record in bag.read_records(path, checked=True):  # attachments checked it
         if record.topic == topics.INTERACTIONS:
-            i = record.decode(Interaction)
-            interactions[i.sequence] = i
+            message = record.decode(Interaction)
         elif topics.is_state(record.topic):
-            states.append(record.decode(ExperimentState))
+            message = record.decode(ExperimentState)
+        else:
+            continue
+        if message.session not in sessions:
+            sessions.append(message.session)
+        if message.session != sessions[0]:
+            continue
+        if isinstance(message, Interaction):
+            interactions[message.sequence] = message
+        else:
+            states.append(message)
     # The node's timeline: within one interaction count frames only grow, and every reset,
     # restore or load is an interaction; file order interleaves experiments arbitrarily.
     order = {e.name: i for i, e in enumerate(session.sim.experiments)}
     states.sort(key=lambda s: (s.interaction_count, s.frame, order.get(s.experiment, -1)))
     applied = 0
-    report = ResimReport(0, 0.0, -1)
+    report = ResimReport(0, 0.0, -1, ignored=tuple(sessions[1:]))
     seen = set()
     pending_restore = None
     for count, state in enumerate(states):

@@ -80,6 +80,20 @@ def parameters_dict(p: ExperimentParameters) -> dict:
     return {k: v if isinstance(v, scalar) else tuple(v) for k, v in values.items()}
 
 
+def session_id() -> str:
+    """A name for one ITS system, made by its_sim when it starts and carried by every message
+    the system publishes, so that a reader can tell two systems apart: the host, the process
+    and the start time (UTC), e.g. lab-4711-20261216T161100."""
+    import datetime
+    import os
+    import re
+    import socket
+
+    host = re.sub(r"[^A-Za-z0-9.-]", "", socket.gethostname())[:32] or "host"
+    start = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S")
+    return f"{host}-{os.getpid()}-{start}"
+
+
 def state_message(
     *,
     name: str,

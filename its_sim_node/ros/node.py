@@ -48,6 +48,7 @@ class StateNode(Node):
     def __init__(self, name: str, session: Session, *, context=None):
         super().__init__(name, context=context)
         self.session = session
+        self.session_id = ""  # the ITS system's name, in every message (messages.session_id)
         self._state_pubs: dict[int, object] = {}  # experiment position -> publisher
         self._unacknowledged = 0  # frames published since the readers last acknowledged all
         self._behind_since = None  # when the simulation began waiting for them [monotonic s]
@@ -73,21 +74,21 @@ class StateNode(Node):
             wanted = mode == "always" or (mode == "auto" and listeners > 0)
             control = sim.control(index)
             drag = None if control.drag_vertex < 0 else (control.drag_vertex, control.drag_target)
-            publisher.publish(
-                messages.state_message(
-                    name=experiment.name,
-                    index=index,
-                    state=experiment.state,
-                    report=session.reports[index],
-                    forces=sim.forces(index) if wanted else None,
-                    paused=session.paused,
-                    material=experiment.material,
-                    settings=sim.settings,
-                    pins=pins,
-                    drag=drag,
-                    interaction_count=session.interaction_count,
-                )
+            msg = messages.state_message(
+                name=experiment.name,
+                index=index,
+                state=experiment.state,
+                report=session.reports[index],
+                forces=sim.forces(index) if wanted else None,
+                paused=session.paused,
+                material=experiment.material,
+                settings=sim.settings,
+                pins=pins,
+                drag=drag,
+                interaction_count=session.interaction_count,
             )
+            msg.session = self.session_id
+            publisher.publish(msg)
         self._unacknowledged += 1
 
     def _readers_caught_up(self) -> bool:
@@ -161,6 +162,7 @@ class SimNode(StateNode):
         wait_seconds: float = 30.0,
     ):
         super().__init__(NODE_NAME, session, context=context)
+        self.session_id = messages.session_id()
         self._wait_for = None if wait_for is None else set(wait_for)
         self._wait_until = time.monotonic() + wait_seconds if wait_for is not None else None
         self._syncing = False  # the node itself is setting parameters: accept as they are
@@ -357,7 +359,9 @@ class SimNode(StateNode):
         `forwarded` (a frame stepped: its command went out before)."""
         interactions, changes = self.session.take()
         for interaction in interactions:
-            self._interactions_pub.publish(messages.interaction_message(interaction))
+            msg = messages.interaction_message(interaction)
+            msg.session = self.session_id
+            self._interactions_pub.publish(msg)
         if self._parts is not None and not forwarded and (interactions or changes):
             restored, self._restored = self._restored, []
             self._parts.send(
@@ -376,10 +380,7 @@ class SimNode(StateNode):
             elif change == "topology":
                 self._publish_scene()
             elif change == "colliders":
-                sim = self.session.sim
-                self._colliders_pub.publish(
-                    messages.colliders_message(sim.colliders, self.session.time)
-                )
+                self._publish_colliders()
             elif change == "pacing":
                 self._restart_timer()
             elif change == "frame":
@@ -476,18 +477,23 @@ class SimNode(StateNode):
     def _publish_scene(self):
         session = self.session
         sim = session.sim
-        self._topology_pub.publish(
-            messages.topology_message(
-                scene=session.spec.name,
-                model=sim.model,
-                total_mass=sim.settings.total_mass,
-                experiments=[e.name for e in sim.experiments],
-                spacing=session.spec.spacing,
-                bounds=sim.bounds,
-                when=session.time,
-            )
+        topology = messages.topology_message(
+            scene=session.spec.name,
+            model=sim.model,
+            total_mass=sim.settings.total_mass,
+            experiments=[e.name for e in sim.experiments],
+            spacing=session.spec.spacing,
+            bounds=sim.bounds,
+            when=session.time,
         )
-        self._colliders_pub.publish(messages.colliders_message(sim.colliders, session.time))
+        topology.session = self.session_id
+        self._topology_pub.publish(topology)
+        self._publish_colliders()
+
+    def _publish_colliders(self):
+        msg = messages.colliders_message(self.session.sim.colliders, self.session.time)
+        msg.session = self.session_id
+        self._colliders_pub.publish(msg)
 
 
 def _parser():

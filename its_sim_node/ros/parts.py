@@ -13,6 +13,7 @@ one interaction log.
 from __future__ import annotations
 
 import collections
+import os
 import time
 
 import numpy as np
@@ -34,12 +35,16 @@ def node_name(part: int) -> str:
     return "its_sim" if part == 0 else f"its_sim_{part}"
 
 
-def command_message(command: Command, states=()) -> PartCommand:
-    """states: the ExperimentState messages of a restore among the interactions."""
+def command_message(command: Command, session: str, states=()) -> PartCommand:
+    """session: the system's name (messages.session_id); states: the ExperimentState
+    messages of a restore among the interactions."""
     anchors = command.drag_anchors
     return PartCommand(
+        session=session,
         sequence=command.sequence,
-        interactions=[messages.interaction_message(i) for i in command.interactions],
+        interactions=[
+            _named(messages.interaction_message(i), session) for i in command.interactions
+        ],
         states=list(states),
         frame=command.frame,
         publish=command.publish,
@@ -47,6 +52,11 @@ def command_message(command: Command, states=()) -> PartCommand:
         anchors_for=command.anchors_for,
         drag_anchors=[] if anchors is None else np.asarray(anchors, float).reshape(-1).tolist(),
     )
+
+
+def _named(msg, session: str):
+    msg.session = session
+    return msg
 
 
 def command_from_message(msg: PartCommand, vertex_count: int) -> Command:
@@ -77,6 +87,9 @@ class PartLink:
         self._failed = ""
         self._pub = node.create_publisher(PartCommand, topics.PART_COMMAND, PARTS)
         node.create_subscription(PartReport, topics.PART_REPORT, self._on_report, PARTS)
+        # the first command: publish the initial frame (a part names the system's session in
+        # every message, and learns it from the commands)
+        self.send([], frame=node.session.frame, publish=True)
 
     @property
     def failed(self) -> str:
@@ -92,7 +105,7 @@ class PartLink:
             publish=publish,
             states=[messages.state_from_message(s, vertex_count) for s in states] or None,
         )
-        self._backlog.append(command_message(command, states))
+        self._backlog.append(command_message(command, self.node.session_id, states))
         self.flush()
 
     def flush(self) -> None:
@@ -130,6 +143,13 @@ class PartLink:
         return False
 
     def _on_report(self, msg: PartReport) -> None:
+        if msg.session and msg.session != self.node.session_id:
+            self.node.get_logger().warn(
+                f"a report of {msg.node} of another ITS session ({msg.session!r}) ignored: two "
+                "ITS systems share this ROS domain",
+                throttle_duration_sec=5.0,
+            )
+            return
         if msg.error:
             self._failed = f"{msg.node}: {msg.error}"
             self.node.get_logger().error(
@@ -163,8 +183,7 @@ class PartNode(StateNode):
         self.create_subscription(PartCommand, topics.PART_COMMAND, self._on_command, PARTS)
         self._hello = self.create_timer(HELLO_PERIOD, self._say_hello)
         self._retry = self.create_timer(0.002, self._drain)
-        self._retry.cancel()
-        self._publish_states(latch=True)  # frame 0, the initial conditions
+        self._retry.cancel()  # (frame 0 is published on part 0's first command, named)
         shares = ", ".join(session.sim.experiments[i].name for i in session.own) or "none"
         self.get_logger().info(f"part {part} of {count}: {session.describe()}; steps {shares}")
 
@@ -184,6 +203,7 @@ class PartNode(StateNode):
         self._report_pub.publish(
             PartReport(
                 node=self.get_name(),
+                session=self.session_id,
                 part=session.part[0],
                 sequence=self._sequence,
                 frame=session.frame,
@@ -217,8 +237,15 @@ class PartNode(StateNode):
     def _carry_out(self, msg: PartCommand):
         session = self.session
         try:
+            if self.session_id and msg.session != self.session_id:
+                raise ITSError(
+                    f"a command of ITS session {msg.session!r} reached this part of session "
+                    f"{self.session_id!r}: two ITS systems share ROS_DOMAIN_ID "
+                    f"{os.environ.get('ROS_DOMAIN_ID', '0')}"
+                )
             if msg.sequence != self._sequence + 1:
                 raise ITSError(f"command {msg.sequence} came after {self._sequence}; one is lost")
+            self.session_id = msg.session
             command = command_from_message(msg, session.sim.model.vertex_count)
             outcome = carry_out(session, command)
         except ITSError as error:

@@ -3,9 +3,11 @@ with the analysis node and the recorder, seen by every reader as one system: a p
 a parameter change reach every experiment in the same frame, and the recording re-simulates
 bit for bit in one process."""
 
+import array
 import collections
 import os
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -15,9 +17,12 @@ import pytest
 from geometry_msgs.msg import Point
 from std_srvs.srv import Trigger
 
-from its_msgs.msg import ExperimentState
+from rclpy.serialization import serialize_message
+
+from its_msgs.msg import ExperimentState, MeshTopology
 from its_msgs.srv import Drag, PinVertex, RestoreFrame
 from its_sim_node.recording import bag
+from its_sim_node.recording.info import info
 from its_sim_node.recording.resim import resim
 from its_sim_node.ros import topics
 from its_sim_node.ros.client import Client
@@ -160,4 +165,31 @@ def test_four_experiments_on_two_sim_nodes_act_as_one_system(tmp_path):
     assert {n: recorded[n] for n in NAMES} == {n: set(range(last + 1)) for n in NAMES}
     report = resim(out)
     assert report.skipped == "" and report.frames >= 4 * (last + 1)
-    assert report.deviation == 0.0
+    assert report.deviation == 0.0 and report.ignored == ()
+
+    # every message names the system's session, the other node's states too; a recording
+    # that also holds another system's states (two on one domain) re-simulates its first
+    topology = next(
+        r.decode(MeshTopology) for r in bag.read_records(out) if r.topic == topics.TOPOLOGY
+    )
+    assert topology.session.startswith(socket.gethostname()[:8])
+    mixed = tmp_path / "mixed.mcap"
+    with bag.BagWriter(mixed) as writer:
+        for name, data in bag.attachments(out).items():
+            writer.attach(name, data)
+        for record in bag.read_records(out):
+            channel = writer.channel(record.topic, record.type_name, [bag.qos_dict()])
+            copies = [record.data]
+            if topics.is_state(record.topic):
+                state = record.decode(ExperimentState)
+                assert state.session == topology.session, state.experiment
+                state.session = "another-system"
+                state.positions = array.array("f", [p + 1.0 for p in state.positions])
+                copies.append(serialize_message(state))
+            for data in copies:
+                writer.write(
+                    channel, data, log_time=record.log_time, publish_time=record.publish_time
+                )
+    report = resim(mixed)
+    assert report.deviation == 0.0 and report.ignored == ("another-system",)
+    assert "2 ITS systems shared the ROS domain" in info(mixed)

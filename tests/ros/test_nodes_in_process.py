@@ -130,3 +130,33 @@ def test_the_analysis_node_answers_before_any_frame():
     finally:
         client.close()
         running.close()
+
+
+def test_the_analysis_node_follows_one_session_and_names_the_other():
+    """Two ITS systems on one domain: the analysis node keeps the frames of the system whose
+    topology came last and drops (and names) the other's."""
+    from its_analysis_node.nodes.analysis import AnalysisNode
+    from its_msgs.msg import ExperimentState
+    from its_sim_node.physics import generators
+    from its_sim_node.physics.model import Model
+    from its_sim_node.ros import messages
+
+    model = Model.build(generators.sheet(1.0, 1.0, columns=4))
+    topology = messages.topology_message(
+        scene="s", model=model, total_mass=1.0, experiments=["a"], spacing=(1, 0, 0), bounds=None
+    )
+    topology.session = "lab-1-20261216T000000"
+    running = InProcess(lambda c: AnalysisNode(context=c))
+    try:
+        node = running.node
+        node.on_topology(topology)
+        state = ExperimentState(experiment="a", session=topology.session)
+        state.positions = [0.0] * (3 * model.vertex_count)
+        assert node.belongs(state)
+        state.session = "lab-2-20261216T000001"
+        assert not node.belongs(state)
+        topology.session = state.session  # the other system's topology, after: followed now
+        node.on_topology(topology)
+        assert node.belongs(state)
+    finally:
+        running.close()
