@@ -294,6 +294,23 @@ def test_the_cache_navigation_shows_the_cached_frame(page, running):
     page.wait_for_function(f"its.shownFrame('{name}') > {paused_at}", timeout=10_000)
 
 
+def test_the_page_draws_only_when_something_changed(page, running):
+    """Software rendering shares the cores with the simulation: a still scene is not drawn
+    again and again; a camera move is drawn at once."""
+    page.click("#pause")
+    page.wait_for_function("its.paused()", timeout=10_000)
+    time.sleep(0.5)  # the last frames in flight
+    before = page.evaluate("its.draws")
+    time.sleep(1.0)  # ~60 animation frames: the analysis node repeats the view twice a second
+    assert page.evaluate("its.draws") - before <= 4
+    box = page.locator("canvas").bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    drawn = page.evaluate("its.draws")
+    page.mouse.wheel(0, -120)  # zoom in
+    page.wait_for_function(f"its.draws > {drawn}", timeout=5_000)
+    page.click("#play")
+
+
 def test_bad_input_from_a_browser_is_refused_and_the_simulation_runs_on(page, running, system):
     client = running
     launched, _ = system

@@ -27,6 +27,7 @@ const hooks = {
   received: 0, // view messages received
   rendered: 0, // view messages drawn
   renderedFrames: 0, // animation frames that drew something new
+  draws: 0, // times the canvas was drawn (new data, the camera, a setting, the window)
   latency: [], // [ms] from a drag target sent to the first frame that carries it
   pending: () => probes.length + (pendingTarget ? 1 : 0), // targets not yet seen in a frame
   experiments: () => view.experiments.map((e) => e.name),
@@ -75,6 +76,7 @@ connection.onOpen = async () => {
   connection.listen("/its/colliders", (data) => {
     colliders = connection.decode("/its/colliders", data).colliders;
     for (const e of view.experiments) e.setColliders(colliders, view.display.colliders);
+    redraw = true;
   });
   // a client that falls behind loses its oldest messages: ask again until the scene is here
   const retry = setInterval(() => {
@@ -115,6 +117,7 @@ function setTopology(msg) {
   if (sameScene(topology, next)) return; // a reset sends the scene again: keep the view as it is
   topology = next;
   view.setTopology(topology);
+  redraw = true;
   $("radius").value = Math.log10((10 * view.display.pointRadius) / view.display.extent).toFixed(2);
   for (const e of view.experiments) e.setColliders(colliders, view.display.colliders);
   latest.view.clear();
@@ -150,6 +153,16 @@ function measure(state, at) {
 
 // -- drawing: only the newest message of each topic --------------------------------------------
 
+// Draw only when something new is to be seen: a frame, the camera moved, a setting or the
+// window changed. With software rendering (no GPU) a frame drawn for nothing takes the cores
+// the simulation and the bridges need.
+let redraw = true;
+view.controls.addEventListener("change", () => (redraw = true));
+window.addEventListener("resize", () => (redraw = true));
+for (const kind of ["input", "change", "click", "pointerdown", "pointerup", "keydown"]) {
+  document.addEventListener(kind, () => (redraw = true), true);
+}
+
 function animate() {
   requestAnimationFrame(animate);
   let drew = false;
@@ -158,6 +171,7 @@ function animate() {
     histograms.set(name, h);
     forceKind = ["membrane", "bending", "total"][h.force] ?? "total";
     view.experiment(name)?.setSegments(h.vertex_segments, h.counts.length);
+    redraw = true;
   }
   latest.histogram.clear();
   for (const [name, data] of latest.view) {
@@ -173,7 +187,11 @@ function animate() {
     showStatus();
     hooks.ready = true;
   }
-  view.render();
+  if (drew || redraw) {
+    redraw = false;
+    view.render();
+    hooks.draws++;
+  }
 }
 requestAnimationFrame(animate);
 
