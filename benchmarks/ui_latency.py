@@ -22,19 +22,9 @@ import threading
 import time
 
 from end_to_end import scene_file
+from its_analysis_node.ui.options import CHROMIUM, HEADLESS_CHROMIUM_ARGS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-CHROMIUM = "/usr/bin/chromium"
-BROWSER_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 STEP = 1.0 / 60.0
 MOVES = 40
 
@@ -72,7 +62,9 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
     process, url = _launch(scene_file(n, time_step=STEP, experiments=experiments))
     try:
         with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+            browser = playwright.chromium.launch(
+                executable_path=CHROMIUM, args=list(HEADLESS_CHROMIUM_ARGS)
+            )
             page = browser.new_page(viewport={"width": 1600, "height": 900})
             page.goto(url)
             page.wait_for_function("window.its && window.its.ready", timeout=120_000)

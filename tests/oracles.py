@@ -194,6 +194,17 @@ def area_terms(x, v, triangles, rest_area, k_a, beta):
     return magnitude[:, None, None] * grad, grad, coefficient
 
 
+def numeric_jacobian(f, x, eps: float = 1e-6) -> np.ndarray:
+    """d f(x) / d x for f: (n, 3) -> (n, 3) by central differences, as a (3n, 3n) matrix."""
+    columns = []
+    for index in np.ndindex(x.shape):
+        xp, xm = x.copy(), x.copy()
+        xp[index] += eps
+        xm[index] -= eps
+        columns.append(((f(xp) - f(xm)) / (2 * eps)).reshape(-1))
+    return np.array(columns).T
+
+
 def scatter_index(pattern: BlockPattern, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """Flat positions in the (blocks, 9) value array of each pair's nine entries."""
     return (pattern.slots(rows, cols)[..., None] * 9 + np.arange(9)).reshape(-1)

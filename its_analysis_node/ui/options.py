@@ -27,3 +27,18 @@ def add_ui_arguments(parser, *, prefix: str = "") -> None:
         default=DEFAULT_WS_PORT,
         help=f"the Foxglove WebSocket port (default {DEFAULT_WS_PORT}; 0: any free one)",
     )
+
+
+# The page in a headless Chromium on a machine without a GPU (the tests' and the benchmarks'):
+# Debian's chromium, software WebGL2 (SwiftShader), nothing fetched beside the page.
+CHROMIUM = "/usr/bin/chromium"
+HEADLESS_CHROMIUM_ARGS = (
+    "--no-sandbox",  # run as root
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+)

@@ -7,7 +7,13 @@ from its_sim_node.physics import generators
 from its_sim_node.physics.geometry import hinge_geometry
 from its_sim_node.physics.mesh import rotation_from_degrees
 from its_sim_node.physics.model import Model
-from oracles import discrete_shell_energy, discrete_shell_terms, spring_energy, spring_terms
+from oracles import (
+    discrete_shell_energy,
+    discrete_shell_terms,
+    numeric_jacobian,
+    spring_energy,
+    spring_terms,
+)
 
 EPS = 1e-6
 
@@ -20,17 +26,6 @@ def _numeric_gradient(f, x):
         xm[index] -= EPS
         g[index] = (f(xp) - f(xm)) / (2 * EPS)
     return g
-
-
-def _numeric_jacobian(f, x):
-    """d f(x) / d x for f: (n, 3) -> (n, 3), as a (3n, 3n) matrix."""
-    columns = []
-    for index in np.ndindex(x.shape):
-        xp, xm = x.copy(), x.copy()
-        xp[index] += EPS
-        xm[index] -= EPS
-        columns.append(((f(xp) - f(xm)) / (2 * EPS)).reshape(-1))
-    return np.array(columns).T
 
 
 def _spring_forces(terms, pairs, n):
@@ -93,10 +88,10 @@ def test_spring_jacobians_match_finite_differences_unclamped(curved):
     # damping's dependence on x is left out of df/dx (Baraff & Witkin 1998); check it without
     fx0 = lambda y: _spring_forces(spring_terms(y, v, pairs, rest, 300.0, 0.0), pairs, n)
     np.testing.assert_allclose(
-        _spring_dense(terms.stiffness, pairs, n), _numeric_jacobian(fx0, x), atol=1e-4
+        _spring_dense(terms.stiffness, pairs, n), numeric_jacobian(fx0, x), atol=1e-4
     )
     np.testing.assert_allclose(
-        _spring_dense(terms.damping, pairs, n), _numeric_jacobian(fv, v), atol=1e-6
+        _spring_dense(terms.damping, pairs, n), numeric_jacobian(fv, v), atol=1e-6
     )
 
 
@@ -144,7 +139,7 @@ def test_discrete_shell_jacobian_is_exact_at_rest_and_positive_semidefinite(curv
         discrete_shell_terms(y, np.zeros_like(y), *args, 0.0), model.hinges, n
     )
     dense = _hinge_dense(terms.stiffness, terms.gradient, model.hinges, n)
-    np.testing.assert_allclose(dense, _numeric_jacobian(f, rest), atol=1e-5)
+    np.testing.assert_allclose(dense, numeric_jacobian(f, rest), atol=1e-5)
     # away from rest the Gauss-Newton Hessian stays positive semi-definite
     away = discrete_shell_terms(x, v, *args, 0.3)
     stiffness = -_hinge_dense(away.stiffness, away.gradient, model.hinges, n)
@@ -153,7 +148,7 @@ def test_discrete_shell_jacobian_is_exact_at_rest_and_positive_semidefinite(curv
     fv = lambda w: _hinge_forces(discrete_shell_terms(x, w, *args, 0.3), model.hinges, n)
     np.testing.assert_allclose(
         _hinge_dense(away.damping, away.gradient, model.hinges, n),
-        _numeric_jacobian(fv, v),
+        numeric_jacobian(fv, v),
         atol=1e-6,
     )
 

@@ -22,7 +22,7 @@ from its_sim_node.physics import (
 )
 from its_sim_node.physics.integrator import elastic_energy
 from its_sim_node.physics.model import Model
-from oracles import area_terms, stvk_energy, stvk_terms
+from oracles import area_terms, numeric_jacobian, stvk_energy, stvk_terms
 
 EPS = 1e-6
 E, NU, T = 2.0e6, 0.3, 2.0e-3
@@ -75,16 +75,6 @@ def _dense(blocks, model):
             for m in range(3):
                 J[3 * t[k] : 3 * t[k] + 3, 3 * t[m] : 3 * t[m] + 3] += b[k, m]
     return J
-
-
-def _numeric_jacobian(f, x):
-    columns = []
-    for index in np.ndindex(x.shape):
-        xp, xm = x.copy(), x.copy()
-        xp[index] += EPS
-        xm[index] -= EPS
-        columns.append(((f(xp) - f(xm)) / (2 * EPS)).reshape(-1))
-    return np.array(columns).T
 
 
 def _assert_kernels_apply(evaluation, assembled, h, rng, scale):
@@ -141,9 +131,9 @@ def test_jacobians_are_exact_in_tension():
     force_of_x = lambda y: _vertex_forces(_terms(model, STVK, y, v), model)  # noqa: E731
     force_of_v = lambda w: _vertex_forces(_terms(model, damped, x, w), model)  # noqa: E731
     stiffness = _dense(terms.stiffness, model)
-    numeric = _numeric_jacobian(force_of_x, x)
+    numeric = numeric_jacobian(force_of_x, x)
     np.testing.assert_allclose(stiffness, numeric, atol=1e-6 * np.abs(numeric).max())
-    numeric_v = _numeric_jacobian(force_of_v, v)
+    numeric_v = numeric_jacobian(force_of_v, v)
     np.testing.assert_allclose(
         _dense(terms.damping, model), numeric_v, atol=1e-6 * np.abs(numeric_v).max()
     )
@@ -154,7 +144,7 @@ def test_jacobian_is_positive_semidefinite_in_compression_where_the_exact_one_is
     x, v = _crushed(model)
     stiffness = _dense(_terms(model, STVK, x, v).stiffness, model)
     force_of_x = lambda y: _vertex_forces(_terms(model, STVK, y, v), model)  # noqa: E731
-    exact = _numeric_jacobian(force_of_x, x)
+    exact = numeric_jacobian(force_of_x, x)
     scale = np.abs(exact).max()
     assert np.linalg.eigvalsh(-0.5 * (exact + exact.T)).min() < -1e-3 * scale
     assert np.linalg.eigvalsh(-stiffness).min() > -1e-9 * scale
@@ -321,7 +311,7 @@ def test_discrete_shells_membrane_jacobian_is_exact_at_rest_and_semidefinite_cru
     evaluation = Evaluation(model, DISCRETE_SHELLS, STILL, Control(), at_rest, v, jacobian=True)
     mass = np.kron(np.diag(evaluation.masses), np.eye(3))
     stiffness = -(model.pattern.matrix(evaluation.matrix(h)).toarray() - mass) / (h * h)
-    numeric = _numeric_jacobian(force_of_x, at_rest)
+    numeric = numeric_jacobian(force_of_x, at_rest)
     np.testing.assert_allclose(stiffness, numeric, atol=1e-6 * np.abs(numeric).max())
     x, _ = _crushed(model)
     crushed = Evaluation(model, DISCRETE_SHELLS, STILL, Control(), x, v, jacobian=True)
@@ -344,5 +334,5 @@ def test_without_the_clamp_the_system_takes_the_exact_jacobian_in_compression():
             model, STVK, exact, Control(), y, v, jacobian=False
         ).force
     )
-    numeric = _numeric_jacobian(force_of_x, x)
+    numeric = numeric_jacobian(force_of_x, x)
     np.testing.assert_allclose(stiffness, numeric, atol=1e-6 * np.abs(numeric).max())

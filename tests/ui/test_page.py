@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from std_srvs.srv import Trigger
 
+from its_analysis_node.ui.options import CHROMIUM, HEADLESS_CHROMIUM_ARGS
 from its_sim_node.ros.client import Client
 from its_sim_node.ros.messages import vertices
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
-CHROMIUM = "/usr/bin/chromium"
 EXPERIMENTS = ["soft", "medium", "stiff"]
 CORNER = 48  # the free far corner of the 7 x 7 sheet
 CENTER = 24
@@ -36,16 +36,6 @@ SCENE = textwrap.dedent("""\
     pins: [{vertex: 0}, {vertex: 6}]
     display: {spacing: [1.5, 0.0, 0.0]}
     """)
-BROWSER_ARGS = [
-    "--no-sandbox",  # the tests run as root
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 class Launched:
@@ -116,7 +106,9 @@ def page(system):
     launched, _ = system
     url = launched.url()
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+        browser = playwright.chromium.launch(
+            executable_path=CHROMIUM, args=list(HEADLESS_CHROMIUM_ARGS)
+        )
         page = browser.new_page(viewport={"width": 1400, "height": 800})
         errors = []
         page.on("pageerror", lambda error: errors.append(str(error)))
