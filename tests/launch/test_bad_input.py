@@ -452,6 +452,17 @@ CLI_CASES = {
     "get an unknown name": (["get", "stiffness"], "unknown parameter"),
     "timeout -1": (["--timeout", "-1", "status"], "timeout"),
     "timeout nan": (["--timeout", "nan", "status"], "timeout"),
+    "launch on 0 sim nodes": (["launch", "cylinder_drop", "--sim-nodes", "0"], "--sim-nodes"),
+    "launch a part it lacks": (
+        ["launch", "cylinder_drop", "--headless", "--sim-nodes", "2", "--only", "sim5"],
+        "needs --sim-nodes 6",
+    ),
+    "sweep a setting": (["sweep", "cylinder_drop", "time_step=0.1,0.2"], "not an experiment"),
+    "sweep an empty value": (["sweep", "cylinder_drop", "membrane_stiffness=1,,2"], "empty value"),
+    "sweep a negative stiffness": (
+        ["sweep", "cylinder_drop", "membrane_stiffness=-1", "--duration", "0.1"],
+        "membrane_stiffness = -1",
+    ),
 }
 
 
