@@ -3,9 +3,11 @@
 The benchmark sheet with four experiments, dt = 1/60 s in real time, all processes on both
 cores as a user runs them, and headless Debian chromium (software rendering: this machine has
 no GPU) driven by Playwright. A vertex of the second experiment is grabbed and the pointer
-moved 40 times at 30 Hz; the latency of a move is the time from the page sending its drag
-target to the page receiving the first view that carries it (simulation, analysis node and
-bridge in between). The page's frame rate is the frames it drew with new data per second; the
+moved 40 times at 30 Hz. The latency of a move to the published frame is the time from the
+page sending its drag target to the first state the simulation publishes with it (received by a
+ROS probe beside the system; both clocks are this machine's); the round trip adds the way back,
+to the page receiving the first view that carries it (the analysis node and the bridge in
+between). The page's frame rate is the frames it drew with new data per second; the
 simulation's is the frames it advanced per second of wall time, as the page saw them.
 """
 
@@ -95,6 +97,7 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
                 raise RuntimeError(
                     f"could not grab vertex {corner}: {page.evaluate('its.message()')}"
                 )
+            published = _Published(name)
             for k in range(1, MOVES + 1):
                 page.mouse.move(p["x"] + 2 * k, p["y"] - 4 * k)
                 time.sleep(1 / 30)
@@ -102,6 +105,7 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             # seconds) only a few went; the last comes back a frame or two later
             page.wait_for_function("its.latency.length > 0 && its.pending() === 0", timeout=120_000)
             latency = page.evaluate("its.latency.slice()")
+            to_frame = published.latencies(page.evaluate("its.sent.slice()"))
             if screenshot is not None:
                 screenshot.parent.mkdir(parents=True, exist_ok=True)
                 page.screenshot(path=str(screenshot))
@@ -113,16 +117,66 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             process.wait(timeout=30)
         except subprocess.TimeoutExpired:
             os.killpg(process.pid, signal.SIGKILL)
-    if not latency:
+    if not latency or not to_frame:
         raise RuntimeError("no drag target came back in a frame")
     latency.sort()
+    to_frame.sort()
     return {
         "moves": len(latency),
         "median": statistics.median(latency),
         "p90": latency[int(0.9 * (len(latency) - 1))],
+        "frame_median": statistics.median(to_frame),
+        "frame_p90": to_frame[int(0.9 * (len(to_frame) - 1))],
         "page_fps": (after["drawn"] - before["drawn"]) / seconds,
         "sim_fps": (after["frame"] - before["frame"]) / seconds,
     }
+
+
+class _Published:
+    """A ROS probe on an experiment's state topic, on a thread of its own: when each drag
+    target was first published in a frame (this machine's wall clock)."""
+
+    def __init__(self, experiment: str):
+        from its_msgs.msg import ExperimentState
+        from its_sim_node.ros import topics
+        from its_sim_node.ros.client import Client
+        from its_sim_node.ros.qos import LIVE
+
+        self.received: list[tuple[float, tuple]] = []  # (wall time [s], drag target [m])
+        self._client = Client("its_bench_latency", timeout=5.0)
+        self._client.node.create_subscription(
+            ExperimentState, topics.state(experiment), self._keep, LIVE
+        )
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _keep(self, msg):
+        self.received.append((time.time(), tuple(msg.drag_target)))
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self._client.spin_until(lambda: self._stop.is_set(), timeout=0.05)
+
+    def latencies(self, sent: list[dict]) -> list[float]:
+        """[ms] from each target sent (the page's {target, wall}) to its first frame."""
+        time.sleep(0.5)  # the last frames
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self._client.close()
+        out = []
+        for s in sent:  # the first frame with it (as the page matches: to rounding)
+            at = next(
+                (
+                    t
+                    for t, target in self.received
+                    if sum(abs(a - b) for a, b in zip(target, s["target"])) < 1e-9
+                ),
+                None,
+            )
+            if at is not None:
+                out.append(1e3 * at - s["wall"])
+        return out
 
 
 def section(progress, headline) -> list[str]:
@@ -133,8 +187,9 @@ def section(progress, headline) -> list[str]:
         __doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
         "",
         "| N x N | experiments | simulation [frames/s, 60 is real time] | page [frames/s] | "
-        "moves | latency median [ms] | latency 90th percentile [ms] |",
-        "|---|---|---|---|---|---|---|",
+        "moves | to the published frame: median [ms] | 90th percentile | round trip to the "
+        "page: median [ms] | 90th percentile |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for n in (21, 41, 101):
         progress(f"bench: the interaction page at {n} x {n}")
@@ -142,13 +197,16 @@ def section(progress, headline) -> list[str]:
         r = measure(n, screenshot=shot)
         lines.append(
             f"| {n} x {n} | 4 | {r['sim_fps']:.1f} | {r['page_fps']:.1f} | {r['moves']} | "
-            f"{r['median']:.0f} | {r['p90']:.0f} |"
+            f"{r['frame_median']:.0f} | {r['frame_p90']:.0f} | {r['median']:.0f} | "
+            f"{r['p90']:.0f} |"
         )
         headline(
             "interaction page",
             f"- {n} x {n}, four experiments, dt = 1/60 s: the simulation at {r['sim_fps']:.0f} "
-            f"frames/s (60: real time), the page drawing {r['page_fps']:.0f}; pointer to frame "
-            f"{r['median']:.0f} ms median, {r['p90']:.0f} ms at the 90th percentile",
+            f"frames/s (60: real time), the page drawing {r['page_fps']:.0f}; pointer to the "
+            f"published frame {r['frame_median']:.0f} ms median ({r['frame_p90']:.0f} at the "
+            f"90th percentile), round trip to the page {r['median']:.0f} ms "
+            f"({r['p90']:.0f})",
         )
     return lines + ["", "![the interaction page, 41 x 41](../images/ui.png)", ""]
 

@@ -29,6 +29,7 @@ const hooks = {
   renderedFrames: 0, // animation frames that drew something new
   draws: 0, // times the canvas was drawn (new data, the camera, a setting, the window)
   latency: [], // [ms] from a drag target sent to the first frame that carries it
+  sent: [], // every drag target sent: {target, wall [ms since the epoch]} (the latency benchmark)
   pending: () => probes.length + (pendingTarget ? 1 : 0), // targets not yet seen in a frame
   experiments: () => view.experiments.map((e) => e.name),
   vertexScreen: (name, vertex) => view.project(view.experiment(name).world(vertex)),
@@ -297,6 +298,8 @@ function flushTarget() {
     point: { x, y, z },
   });
   probes.push({ target: pendingTarget, sent: performance.now() });
+  hooks.sent.push({ target: pendingTarget, wall: Date.now() });
+  if (hooks.sent.length > 1000) hooks.sent.shift();
   if (probes.length > 100) probes.shift();
   pendingTarget = null;
   sentThisFrame = true;
