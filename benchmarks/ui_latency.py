@@ -5,7 +5,8 @@ cores as a user runs them, and headless Debian chromium (software rendering: thi
 no GPU) driven by Playwright. A vertex of the second experiment is grabbed and the pointer
 moved 40 times at 30 Hz. The latency of a move to the published frame is the time from the
 page sending its drag target to the first state the simulation publishes with it (received by a
-ROS probe beside the system; both clocks are this machine's); the round trip adds the way back,
+ROS probe beside the system; both clocks are this machine's), and to the bridge's target reaching
+ROS (the same probe, on the drag target topic); the round trip adds the way back,
 to the page receiving the first view that carries it (the analysis node and the bridge in
 between). The page's frame rate is the frames it drew with new data per second; the
 simulation's is the frames it advanced per second of wall time, as the page saw them.
@@ -105,7 +106,7 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             # seconds) only a few went; the last comes back a frame or two later
             page.wait_for_function("its.latency.length > 0 && its.pending() === 0", timeout=120_000)
             latency = page.evaluate("its.latency.slice()")
-            to_frame = published.latencies(page.evaluate("its.sent.slice()"))
+            to_frame, to_ros = published.latencies(page.evaluate("its.sent.slice()"))
             if screenshot is not None:
                 screenshot.parent.mkdir(parents=True, exist_ok=True)
                 page.screenshot(path=str(screenshot))
@@ -122,6 +123,7 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
     latency.sort()
     to_frame.sort()
     return {
+        "ros_median": statistics.median(to_ros) if to_ros else float("nan"),
         "moves": len(latency),
         "median": statistics.median(latency),
         "p90": latency[int(0.9 * (len(latency) - 1))],
@@ -142,10 +144,19 @@ class _Published:
         from its_sim_node.ros.client import Client
         from its_sim_node.ros.qos import LIVE
 
+        from geometry_msgs.msg import PointStamped
+
         self.received: list[tuple[float, tuple]] = []  # (wall time [s], drag target [m])
+        self.targets: list[tuple[float, tuple]] = []  # the bridge's, as they reach ROS
         self._client = Client("its_bench_latency", timeout=5.0)
         self._client.node.create_subscription(
             ExperimentState, topics.state(experiment), self._keep, LIVE
+        )
+        self._client.node.create_subscription(
+            PointStamped,
+            topics.DRAG_TARGET,
+            lambda m: self.targets.append((time.time(), (m.point.x, m.point.y, m.point.z))),
+            10,
         )
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -158,25 +169,24 @@ class _Published:
         while not self._stop.is_set():
             self._client.spin_until(lambda: self._stop.is_set(), timeout=0.05)
 
-    def latencies(self, sent: list[dict]) -> list[float]:
-        """[ms] from each target sent (the page's {target, wall}) to its first frame."""
+    def latencies(self, sent: list[dict]) -> tuple[list[float], list[float]]:
+        """[ms] from each target sent (the page's {target, wall}) to its first frame, and to
+        its reaching ROS from the bridge."""
         time.sleep(0.5)  # the last frames
         self._stop.set()
         self._thread.join(timeout=5)
         self._client.close()
-        out = []
-        for s in sent:  # the first frame with it (as the page matches: to rounding)
-            at = next(
-                (
-                    t
-                    for t, target in self.received
-                    if sum(abs(a - b) for a, b in zip(target, s["target"])) < 1e-9
-                ),
-                None,
-            )
-            if at is not None:
-                out.append(1e3 * at - s["wall"])
-        return out
+        to_frame, to_ros = [], []
+        for s in sent:  # the first with it (as the page matches: to rounding)
+            for received, out in ((self.received, to_frame), (self.targets, to_ros)):
+                at = next((t for t, p in received if _near(p, s["target"])), None)
+                if at is not None:
+                    out.append(1e3 * at - s["wall"])
+        return to_frame, to_ros
+
+
+def _near(a, b) -> bool:
+    return sum(abs(x - y) for x, y in zip(a, b)) < 1e-9
 
 
 def section(progress, headline) -> list[str]:
@@ -187,9 +197,9 @@ def section(progress, headline) -> list[str]:
         __doc__.split("\n\n", 1)[1].replace("\n", " ").strip(),
         "",
         "| N x N | experiments | simulation [frames/s, 60 is real time] | page [frames/s] | "
-        "moves | to the published frame: median [ms] | 90th percentile | round trip to the "
-        "page: median [ms] | 90th percentile |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "moves | to ROS (the bridge's target): median [ms] | to the published frame: median "
+        "[ms] | 90th percentile | round trip to the page: median [ms] | 90th percentile |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for n in (21, 41, 101):
         progress(f"bench: the interaction page at {n} x {n}")
@@ -197,8 +207,8 @@ def section(progress, headline) -> list[str]:
         r = measure(n, screenshot=shot)
         lines.append(
             f"| {n} x {n} | 4 | {r['sim_fps']:.1f} | {r['page_fps']:.1f} | {r['moves']} | "
-            f"{r['frame_median']:.0f} | {r['frame_p90']:.0f} | {r['median']:.0f} | "
-            f"{r['p90']:.0f} |"
+            f"{r['ros_median']:.0f} | {r['frame_median']:.0f} | {r['frame_p90']:.0f} | "
+            f"{r['median']:.0f} | {r['p90']:.0f} |"
         )
         headline(
             "interaction page",
