@@ -184,7 +184,9 @@ class SimNode(StateNode):
             from .parts import PartLink
 
             self._parts = PartLink(self)
-        self.create_subscription(PointStamped, topics.DRAG_TARGET, self._on_drag_target, 10)
+        self._drag_sub = self.create_subscription(
+            PointStamped, topics.DRAG_TARGET, self._on_drag_target, 10
+        )
 
         for name, request in (
             ("play", session.play),
@@ -291,6 +293,19 @@ class SimNode(StateNode):
             self.get_logger().warn(f"drag target ignored: {error}", throttle_duration_sec=2.0)
             return
         self._publish_changes()
+
+    def _take_drag_targets(self):
+        """Carry out the drag targets that arrived while the last frame was stepped, now,
+        before the next: the executor would get to them only after that frame's step (a
+        timer due goes first), a frame later on a machine where a step takes most of the
+        period. The same requests in the same place between two frames, only sooner."""
+        sub = self._drag_sub
+        while True:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            self._on_drag_target(taken[0])
 
     async def _srv_load_scene(self, request, response):
         """Build the new scene on a worker thread while the frames and every other request go
@@ -439,6 +454,7 @@ class SimNode(StateNode):
         if self._parts is not None and not self._parts.ready_for_frame():
             return  # lock step: a part has not carried out everything sent yet
         if self.session.running and self._readers_caught_up():
+            self._take_drag_targets()
             self.advance()
 
     def _subscribed(self) -> bool:
