@@ -94,8 +94,11 @@ def test_four_experiments_on_two_sim_nodes_act_as_one_system(tmp_path):
         frames = Frames(client)
         start = frames.at(0)
         assert {m.experiment_index for m in start.values()} == {0, 1, 2, 3}
-        nodes = set(client.node.get_node_names())
-        assert {"its_sim", "its_sim_1"} <= nodes, nodes
+        # the graph's names travel apart from the data: wait for them, do not take a snapshot
+        frames.wait(
+            lambda: {"its_sim", "its_sim_1"} <= set(client.node.get_node_names()),
+            "both simulation nodes in the ROS graph",
+        )
 
         # a pin while paused shows at once in every experiment, on both nodes
         client.call(PinVertex, "/its/pin", PinVertex.Request(vertex=5, dof_mask=4, pin=True))
