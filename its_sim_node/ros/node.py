@@ -217,10 +217,12 @@ class SimNode(StateNode):
 
         self._timer = None
         self._restart_timer()
-        self._publish_scene()
-        self._publish_states(latch=True)  # frame 0, the initial conditions
+        # said before anything is published: whoever sees the topology knows this line is out
+        # (in its launcher's pipe even if the node is killed the next moment)
         state = "paused" if session.paused else "running"
         self.get_logger().info(f"{session.describe()}; {state}")
+        self._publish_scene()
+        self._publish_states(latch=True)  # frame 0, the initial conditions
 
     @property
     def finished(self) -> bool:
