@@ -59,6 +59,7 @@ def measure(n: int = 101, typical_step: float | None = None) -> str:
             settings=sim.settings,
             pins=sim.pins,
             drag=None,
+            session="publish-cost",
         )
 
     message = build()

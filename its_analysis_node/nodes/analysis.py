@@ -187,8 +187,9 @@ class AnalysisNode(Node):
         paused = not self.analysis.navigator.playing
         kind = self.analysis.policy.choice.force
         for index, name, frame in self.analysis.shown():
-            msg = convert.view_message(name, index, frame, paused=paused, kind=kind)
-            msg.session = self.topology.session
+            msg = convert.view_message(
+                name, index, frame, paused=paused, kind=kind, session=self.topology.session
+            )
             self._view_pubs[name].publish(msg)
             vectors = getattr(frame, self.analysis.policy.choice.force)
             if vectors is not None:
@@ -197,8 +198,7 @@ class AnalysisNode(Node):
     def _publish_histogram(self, name: str, frame: int, stamp, vectors: np.ndarray):
         h = self.analysis.histogram(name, vectors, now=self.clock())
         choice = self.analysis.policy.choice
-        msg = convert.histogram_message(name, frame, stamp, choice, h)
-        msg.session = self.topology.session
+        msg = convert.histogram_message(name, frame, stamp, choice, h, self.topology.session)
         self._histogram_pubs[name].publish(msg)
 
     # -- services ---------------------------------------------------------------------------

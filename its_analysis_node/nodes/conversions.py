@@ -60,10 +60,14 @@ def live_view(state: ExperimentState, kind: str) -> ExperimentState:
     return view
 
 
-def view_message(name: str, index: int, f: Frame, *, paused: bool, kind: str) -> ExperimentState:
+def view_message(
+    name: str, index: int, f: Frame, *, paused: bool, kind: str, session: str
+) -> ExperimentState:
     """An ExperimentState for a cached frame as `live_view` would have made it from the
-    simulation's state: positions and the force of `kind` (the histograms' kind)."""
+    simulation's state: positions and the force of `kind` (the histograms' kind); session: the
+    system's name the frame came from."""
     msg = ExperimentState(
+        session=session,
         experiment=name,
         experiment_index=index,
         frame=f.frame,
@@ -90,9 +94,10 @@ def view_message(name: str, index: int, f: Frame, *, paused: bool, kind: str) ->
 
 
 def histogram_message(
-    name: str, frame: int, stamp, choice: HistogramChoice, h: Histogram
+    name: str, frame: int, stamp, choice: HistogramChoice, h: Histogram, session: str
 ) -> ForceHistogram:
     msg = ForceHistogram(
+        session=session,
         experiment=name,
         all_experiments=choice.all_experiments,
         frame=frame,

@@ -107,11 +107,13 @@ def state_message(
     pins: dict[int, int],
     drag,
     interaction_count: int = 0,
+    session: str,
 ) -> ExperimentState:
     """The ExperimentState of one experiment; forces None leaves the force fields empty.
 
-    drag: None or (vertex, target in this experiment [m])."""
-    msg = ExperimentState()
+    drag: None or (vertex, target in this experiment [m]); session: the system's name
+    (session_id)."""
+    msg = ExperimentState(session=session)
     msg.header.stamp = stamp(state.time)
     msg.header.frame_id = "world"
     msg.experiment, msg.experiment_index = name, index
@@ -153,8 +155,9 @@ def topology_message(
     spacing,
     bounds,
     when: float = 0.0,
+    session: str,
 ) -> MeshTopology:
-    msg = MeshTopology()
+    msg = MeshTopology(session=session)
     msg.header.stamp = stamp(when)
     msg.header.frame_id = "world"
     msg.scene, msg.mesh_source = scene, model.source
@@ -171,8 +174,8 @@ def topology_message(
     return msg
 
 
-def colliders_message(colliders, when: float) -> ColliderArray:
-    msg = ColliderArray()
+def colliders_message(colliders, when: float, session: str) -> ColliderArray:
+    msg = ColliderArray(session=session)
     msg.header.stamp = stamp(when)
     msg.header.frame_id = "world"
     for c in colliders:
@@ -199,9 +202,10 @@ def colliders_from_message(msg: ColliderArray) -> list:
     return out
 
 
-def interaction_message(record: InteractionRecord) -> Interaction:
+def interaction_message(record: InteractionRecord, session: str) -> Interaction:
     """The Interaction message of a request the session carried out."""
     msg = Interaction(
+        session=session,
         kind=record.kind,
         sequence=record.sequence,
         frame=record.frame,

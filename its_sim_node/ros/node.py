@@ -86,8 +86,8 @@ class StateNode(Node):
                 pins=pins,
                 drag=drag,
                 interaction_count=session.interaction_count,
+                session=self.session_id,
             )
-            msg.session = self.session_id
             publisher.publish(msg)
         self._unacknowledged += 1
 
@@ -375,14 +375,14 @@ class SimNode(StateNode):
         frame counts the interactions before it); forward them to the other parts unless
         `forwarded` (a frame stepped: its command went out before)."""
         interactions, changes = self.session.take()
-        for interaction in interactions:
-            msg = messages.interaction_message(interaction)
-            msg.session = self.session_id
+        built = [messages.interaction_message(i, self.session_id) for i in interactions]
+        for msg in built:
             self._interactions_pub.publish(msg)
         if self._parts is not None and not forwarded and (interactions or changes):
             restored, self._restored = self._restored, []
             self._parts.send(
                 interactions,
+                built,
                 frame=self.session.frame,
                 publish="frame" in changes,
                 states=restored if any(i.value == "states" for i in interactions) else (),
@@ -473,7 +473,7 @@ class SimNode(StateNode):
         """One frame of every experiment, then publish it."""
         session = self.session
         if self._parts is not None:  # the other parts step theirs meanwhile
-            self._parts.send([], frame=session.frame + 1, publish=True)
+            self._parts.send([], [], frame=session.frame + 1, publish=True)
         result = session.advance()
         if result.diverged:
             self.get_logger().warn(
@@ -503,14 +503,15 @@ class SimNode(StateNode):
             spacing=session.spec.spacing,
             bounds=sim.bounds,
             when=session.time,
+            session=self.session_id,
         )
-        topology.session = self.session_id
         self._topology_pub.publish(topology)
         self._publish_colliders()
 
     def _publish_colliders(self):
-        msg = messages.colliders_message(self.session.sim.colliders, self.session.time)
-        msg.session = self.session_id
+        msg = messages.colliders_message(
+            self.session.sim.colliders, self.session.time, self.session_id
+        )
         self._colliders_pub.publish(msg)
 
 

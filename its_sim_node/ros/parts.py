@@ -24,7 +24,7 @@ from ..errors import ITSError, UsageError
 from ..scene.parts import Command, Coordinator, carry_out
 from ..scene.session import Session
 from . import messages, topics
-from .node import StateNode
+from .node import NODE_NAME, StateNode
 from .qos import PARTS
 
 LAG_WARNING = 5.0  # [s] part 0 names the parts it has waited for this long
@@ -32,19 +32,18 @@ HELLO_PERIOD = 0.1  # [s] how often a part says it is there until it steps its f
 
 
 def node_name(part: int) -> str:
-    return "its_sim" if part == 0 else f"its_sim_{part}"
+    return NODE_NAME if part == 0 else f"{NODE_NAME}_{part}"
 
 
-def command_message(command: Command, session: str, states=()) -> PartCommand:
-    """session: the system's name (messages.session_id); states: the ExperimentState
-    messages of a restore among the interactions."""
+def command_message(command: Command, session: str, interactions, states=()) -> PartCommand:
+    """session: the system's name (messages.session_id); interactions: the Interaction
+    messages of command.interactions, as published; states: the ExperimentState messages of a
+    restore among them."""
     anchors = command.drag_anchors
     return PartCommand(
         session=session,
         sequence=command.sequence,
-        interactions=[
-            _named(messages.interaction_message(i), session) for i in command.interactions
-        ],
+        interactions=list(interactions),
         states=list(states),
         frame=command.frame,
         publish=command.publish,
@@ -52,11 +51,6 @@ def command_message(command: Command, session: str, states=()) -> PartCommand:
         anchors_for=command.anchors_for,
         drag_anchors=[] if anchors is None else np.asarray(anchors, float).reshape(-1).tolist(),
     )
-
-
-def _named(msg, session: str):
-    msg.session = session
-    return msg
 
 
 def command_from_message(msg: PartCommand, vertex_count: int) -> Command:
@@ -89,14 +83,15 @@ class PartLink:
         node.create_subscription(PartReport, topics.PART_REPORT, self._on_report, PARTS)
         # the first command: publish the initial frame (a part names the system's session in
         # every message, and learns it from the commands)
-        self.send([], frame=node.session.frame, publish=True)
+        self.send([], [], frame=node.session.frame, publish=True)
 
     @property
     def failed(self) -> str:
         """A part's reason for stopping, or empty."""
         return self._failed
 
-    def send(self, interactions, *, frame: int, publish: bool, states=()) -> None:
+    def send(self, interactions, published, *, frame: int, publish: bool, states=()) -> None:
+        """interactions: the records the session carried out; published: their messages."""
         session = self.node.session
         vertex_count = session.sim.model.vertex_count
         command = self.coordinator.command(
@@ -105,7 +100,7 @@ class PartLink:
             publish=publish,
             states=[messages.state_from_message(s, vertex_count) for s in states] or None,
         )
-        self._backlog.append(command_message(command, self.node.session_id, states))
+        self._backlog.append(command_message(command, self.node.session_id, published, states))
         self.flush()
 
     def flush(self) -> None:

@@ -143,9 +143,14 @@ def test_the_analysis_node_follows_one_session_and_names_the_other():
 
     model = Model.build(generators.sheet(1.0, 1.0, columns=4))
     topology = messages.topology_message(
-        scene="s", model=model, total_mass=1.0, experiments=["a"], spacing=(1, 0, 0), bounds=None
+        scene="s",
+        model=model,
+        total_mass=1.0,
+        experiments=["a"],
+        spacing=(1, 0, 0),
+        bounds=None,
+        session="lab-1-20261216T000000",
     )
-    topology.session = "lab-1-20261216T000000"
     running = InProcess(lambda c: AnalysisNode(context=c))
     try:
         node = running.node

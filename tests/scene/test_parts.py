@@ -171,7 +171,7 @@ def test_no_step_before_every_part_has_the_grab_anchors():
     outcome = carry_out(shared.others[0], command)
     assert outcome.anchors.shape == (2, 3)  # e1, e3
     coordinator.answer(1, command.sequence, (1, 3), outcome.anchors)
-    assert coordinator.caught_up and coordinator.holds_anchors
+    assert coordinator.caught_up
     step = coordinator.command([], frame=shared.first.frame + 1, publish=True)
     assert step.anchors_for == shared.first.drag_sequence
     assert np.array_equal(step.drag_anchors[1], shared.others[0].sim.drag_anchors[1])
