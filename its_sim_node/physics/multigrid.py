@@ -202,55 +202,96 @@ def get_diagonal(data, diagonal, out):
                 out[i, r, c] = data[base + 3 * r + c]
 
 
+@numba.jit(**_OPTIONS)
+def _row_product(indptr, indices, data, x, out, i):
+    """out[row i] = (A x)[row i], summed in the row's order."""
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    for k in range(indptr[i], indptr[i + 1]):
+        j = 3 * indices[k]
+        b = 9 * k
+        x0, x1, x2 = x[j], x[j + 1], x[j + 2]
+        a0 += data[b] * x0 + data[b + 1] * x1 + data[b + 2] * x2
+        a1 += data[b + 3] * x0 + data[b + 4] * x1 + data[b + 5] * x2
+        a2 += data[b + 6] * x0 + data[b + 7] * x1 + data[b + 8] * x2
+    out[3 * i] = a0
+    out[3 * i + 1] = a1
+    out[3 * i + 2] = a2
+
+
 @numba.jit(**_PARALLEL)
 def bsr_matvec(indptr, indices, data, x, out):
     """out = A x for 3 x 3 blocks, rows in parallel (each row's sum in one order: the result
     does not depend on the thread count)."""
-    n = indptr.shape[0] - 1
-    for i in numba.prange(n):
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
+    for i in numba.prange(indptr.shape[0] - 1):
+        _row_product(indptr, indices, data, x, out, i)
+
+
+@numba.jit(**_OPTIONS)
+def bsr_matvec_serial(indptr, indices, data, x, out):
+    """bsr_matvec on one thread, the same numbers: for the coarse levels, too small to be
+    worth starting threads for."""
+    for i in range(indptr.shape[0] - 1):
+        _row_product(indptr, indices, data, x, out, i)
+
+
+@numba.jit(**_OPTIONS)
+def _sweep_part(indptr, indices, data, inverse, b, x, before, lower, upper, forward, zero):
+    """One block Gauss-Seidel sweep over rows [lower, upper); a row reads the values of rows
+    outside them from `before`. zero: x and before are zero on entry (a forward sweep's first
+    from a zero guess): only the blocks left of the diagonal within the part can contribute,
+    and the row's blocks are sorted by column, so the rest are not even read."""
+    for step in range(upper - lower):
+        i = lower + step if forward else upper - 1 - step
+        r0, r1, r2 = b[3 * i], b[3 * i + 1], b[3 * i + 2]
         for k in range(indptr[i], indptr[i + 1]):
-            j = 3 * indices[k]
-            b = 9 * k
-            x0, x1, x2 = x[j], x[j + 1], x[j + 2]
-            a0 += data[b] * x0 + data[b + 1] * x1 + data[b + 2] * x2
-            a1 += data[b + 3] * x0 + data[b + 4] * x1 + data[b + 5] * x2
-            a2 += data[b + 6] * x0 + data[b + 7] * x1 + data[b + 8] * x2
-        out[3 * i] = a0
-        out[3 * i + 1] = a1
-        out[3 * i + 2] = a2
+            j = indices[k]
+            if zero:
+                if j >= i:
+                    break
+                if j < lower:
+                    continue
+            elif j == i:
+                continue
+            base = 9 * k
+            if lower <= j < upper:
+                x0, x1, x2 = x[3 * j], x[3 * j + 1], x[3 * j + 2]
+            else:
+                x0, x1, x2 = before[3 * j], before[3 * j + 1], before[3 * j + 2]
+            r0 -= data[base] * x0 + data[base + 1] * x1 + data[base + 2] * x2
+            r1 -= data[base + 3] * x0 + data[base + 4] * x1 + data[base + 5] * x2
+            r2 -= data[base + 6] * x0 + data[base + 7] * x1 + data[base + 8] * x2
+        m = inverse[i]
+        x[3 * i] = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
+        x[3 * i + 1] = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
+        x[3 * i + 2] = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
 
 
 @numba.jit(**_PARALLEL)
-def gauss_seidel(indptr, indices, data, inverse, b, x, forward, starts):
+def gauss_seidel(indptr, indices, data, inverse, b, x, forward, starts, zero=False):
     """One block Gauss-Seidel sweep on A x = b, in place, forward or backward, within each of
     the parts [starts[p], starts[p + 1]) of the rows at once; a row reads the other parts'
     values from before the sweep (hybrid Gauss-Seidel, as in hypre). The parts are fixed by
-    the matrix (`partition`), not by the threads, so the result is the same on any number."""
-    before = x.copy()
+    the matrix (`partition`), not by the threads, so the result is the same on any number.
+    zero: x is zero on entry (see _sweep_part; forward only)."""
+    before = x if zero else x.copy()
     for part in numba.prange(starts.shape[0] - 1):
-        lower, upper = starts[part], starts[part + 1]
-        for step in range(upper - lower):
-            i = lower + step if forward else upper - 1 - step
-            r0, r1, r2 = b[3 * i], b[3 * i + 1], b[3 * i + 2]
-            for k in range(indptr[i], indptr[i + 1]):
-                j = indices[k]
-                if j == i:
-                    continue
-                base = 9 * k
-                if lower <= j < upper:
-                    x0, x1, x2 = x[3 * j], x[3 * j + 1], x[3 * j + 2]
-                else:
-                    x0, x1, x2 = before[3 * j], before[3 * j + 1], before[3 * j + 2]
-                r0 -= data[base] * x0 + data[base + 1] * x1 + data[base + 2] * x2
-                r1 -= data[base + 3] * x0 + data[base + 4] * x1 + data[base + 5] * x2
-                r2 -= data[base + 6] * x0 + data[base + 7] * x1 + data[base + 8] * x2
-            m = inverse[i]
-            x[3 * i] = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
-            x[3 * i + 1] = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
-            x[3 * i + 2] = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
+        _sweep_part(
+            indptr, indices, data, inverse, b, x, before, starts[part], starts[part + 1],
+            forward, zero,
+        )  # fmt: skip
+
+
+@numba.jit(**_OPTIONS)
+def gauss_seidel_serial(indptr, indices, data, inverse, b, x, forward, starts, zero=False):
+    """gauss_seidel on one thread, the same numbers (the coarse levels)."""
+    before = x if zero else x.copy()
+    for part in range(starts.shape[0] - 1):
+        _sweep_part(
+            indptr, indices, data, inverse, b, x, before, starts[part], starts[part + 1],
+            forward, zero,
+        )  # fmt: skip
 
 
 @numba.jit(**_PARALLEL)
@@ -362,11 +403,13 @@ class Multigrid:
         pattern, data, inverse = self.patterns[depth], self.values[depth], self.inverses[depth]
         level, parts = self.levels[depth], self.parts[depth]
         indptr, indices = pattern.indptr, pattern.indices
+        parallel = len(parts) > 2  # one part: too small a level to start threads for
+        sweep = gauss_seidel if parallel else gauss_seidel_serial
         x = np.zeros_like(b)
-        for _ in range(SWEEPS):
-            gauss_seidel(indptr, indices, data, inverse, b, x, True, parts)
+        for k in range(SWEEPS):
+            sweep(indptr, indices, data, inverse, b, x, True, parts, k == 0)
         residual = np.empty_like(b)
-        bsr_matvec(indptr, indices, data, x, residual)
+        (bsr_matvec if parallel else bsr_matvec_serial)(indptr, indices, data, x, residual)
         np.subtract(b, residual, out=residual)
         coarse = np.empty(3 * level.pattern.vertex_count)
         restrict(level.aggregate, residual, coarse)
@@ -374,7 +417,7 @@ class Multigrid:
         correction *= OVER_CORRECTION
         prolong_add(level.aggregate, correction, x)
         for _ in range(SWEEPS):
-            gauss_seidel(indptr, indices, data, inverse, b, x, False, parts)
+            sweep(indptr, indices, data, inverse, b, x, False, parts)
         return x
 
     def product(self, d: np.ndarray) -> np.ndarray:
