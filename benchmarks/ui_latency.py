@@ -30,6 +30,8 @@ from its_analysis_node.ui.options import CHROMIUM, HEADLESS_CHROMIUM_ARGS
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STEP = 1.0 / 60.0
 MOVES = 40
+RATE_WINDOW = 4.0  # [s] the frame rates are counted over at least this long
+RATE_FRAMES = 5  # and at least this many simulated frames
 
 
 def _launch(scene: pathlib.Path):
@@ -77,8 +79,17 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
                 "t: performance.now()})"
             )
             before = page.evaluate(probe)
-            time.sleep(4.0)
-            after = page.evaluate(probe)
+            # at least RATE_WINDOW seconds and RATE_FRAMES frames (at 101 x 101 a frame can
+            # take seconds: a fixed window would count none)
+            deadline = time.monotonic() + 180
+            while True:
+                time.sleep(0.25)
+                after = page.evaluate(probe)
+                enough = after["frame"] - before["frame"] >= RATE_FRAMES
+                if (enough and after["t"] - before["t"] >= 1e3 * RATE_WINDOW) or (
+                    time.monotonic() > deadline
+                ):
+                    break
             seconds = (after["t"] - before["t"]) / 1e3
             name = page.evaluate("its.experiments()[1]")
             corner = n * n - 1  # the free far corner
@@ -189,6 +200,11 @@ def _near(a, b) -> bool:
     return sum(abs(x - y) for x, y in zip(a, b)) < 1e-9
 
 
+def _rate(per_second: float) -> str:
+    """A frame rate to its tenths, or to two figures below one a second."""
+    return f"{per_second:.1f}" if per_second >= 1 else f"{per_second:.2g}"
+
+
 def section(progress, headline) -> list[str]:
     """The benchmark page's section (and its headlines through `headline(section, text)`)."""
     lines = [
@@ -206,14 +222,15 @@ def section(progress, headline) -> list[str]:
         shot = ROOT / "docs" / "images" / "ui.png" if n == 41 else None
         r = measure(n, screenshot=shot)
         lines.append(
-            f"| {n} x {n} | 4 | {r['sim_fps']:.1f} | {r['page_fps']:.1f} | {r['moves']} | "
+            f"| {n} x {n} | 4 | {_rate(r['sim_fps'])} | {_rate(r['page_fps'])} | {r['moves']} | "
             f"{r['ros_median']:.0f} | {r['frame_median']:.0f} | {r['frame_p90']:.0f} | "
             f"{r['median']:.0f} | {r['p90']:.0f} |"
         )
         headline(
             "interaction page",
-            f"- {n} x {n}, four experiments, dt = 1/60 s: the simulation at {r['sim_fps']:.0f} "
-            f"frames/s (60: real time), the page drawing {r['page_fps']:.0f}; pointer to the "
+            f"- {n} x {n}, four experiments, dt = 1/60 s: the simulation at "
+            f"{_rate(r['sim_fps'])} frames/s (60: real time), the page drawing "
+            f"{_rate(r['page_fps'])}; pointer to the "
             f"published frame {r['frame_median']:.0f} ms median ({r['frame_p90']:.0f} at the "
             f"90th percentile), round trip to the page {r['median']:.0f} ms "
             f"({r['p90']:.0f})",
