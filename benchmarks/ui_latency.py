@@ -9,7 +9,7 @@ ROS probe beside the system; both clocks are this machine's), and to the bridge'
 ROS (the same probe, on the drag target topic); the round trip adds the way back,
 to the page receiving the first view that carries it (the analysis node and the bridge in
 between). The page's frame rate is the frames it drew with new data per second; the
-simulation's is the frames it advanced per second of wall time, as the page saw them.
+simulation's is the frames it published per second of wall time, as the ROS probe saw them.
 """
 
 from __future__ import annotations
@@ -74,24 +74,30 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             page.goto(url)
             page.wait_for_function("window.its && window.its.ready", timeout=120_000)
             time.sleep(2.0)  # past the start
-            probe = (
-                "({drawn: its.renderedFrames, frame: its.shownFrame(its.experiments()[0]), "
-                "t: performance.now()})"
-            )
-            before = page.evaluate(probe)
-            # at least RATE_WINDOW seconds and RATE_FRAMES frames (at 101 x 101 a frame can
-            # take seconds: a fixed window would count none)
+            probe = "({drawn: its.renderedFrames, t: performance.now()})"
+            name = page.evaluate("its.experiments()[1]")
+            published = _Published(name)
+            # at least RATE_WINDOW seconds and RATE_FRAMES published frames (at 101 x 101 a
+            # frame can take seconds: a fixed window would count none); the simulation's rate
+            # from what it published (the page's shown frame can lag at the start)
             deadline = time.monotonic() + 180
+            while published.newest() is None and time.monotonic() < deadline:
+                time.sleep(0.05)  # the probe's subscription matched and a frame came
+            before, first = page.evaluate(probe), published.newest()
             while True:
                 time.sleep(0.25)
-                after = page.evaluate(probe)
-                enough = after["frame"] - before["frame"] >= RATE_FRAMES
+                after, last = page.evaluate(probe), published.newest()
+                enough = (
+                    first is not None and last is not None and last[1] - first[1] >= RATE_FRAMES
+                )
                 if (enough and after["t"] - before["t"] >= 1e3 * RATE_WINDOW) or (
                     time.monotonic() > deadline
                 ):
                     break
             seconds = (after["t"] - before["t"]) / 1e3
-            name = page.evaluate("its.experiments()[1]")
+            if first is None or last is None or last[0] <= first[0]:
+                raise RuntimeError(f"the simulation published no frames of {name} in 180 s")
+            sim_fps = (last[1] - first[1]) / (last[0] - first[0])
             corner = n * n - 1  # the free far corner
             grabbed = False
             for _ in range(20):
@@ -109,7 +115,6 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
                 raise RuntimeError(
                     f"could not grab vertex {corner}: {page.evaluate('its.message()')}"
                 )
-            published = _Published(name)
             for k in range(1, MOVES + 1):
                 page.mouse.move(p["x"] + 2 * k, p["y"] - 4 * k)
                 time.sleep(1 / 30)
@@ -141,7 +146,7 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
         "frame_median": statistics.median(to_frame),
         "frame_p90": to_frame[int(0.9 * (len(to_frame) - 1))],
         "page_fps": (after["drawn"] - before["drawn"]) / seconds,
-        "sim_fps": (after["frame"] - before["frame"]) / seconds,
+        "sim_fps": sim_fps,
     }
 
 
@@ -157,7 +162,7 @@ class _Published:
 
         from geometry_msgs.msg import PointStamped
 
-        self.received: list[tuple[float, tuple]] = []  # (wall time [s], drag target [m])
+        self.received: list[tuple[float, tuple, int]] = []  # (wall time [s], target [m], frame)
         self.targets: list[tuple[float, tuple]] = []  # the bridge's, as they reach ROS
         self._client = Client("its_bench_latency", timeout=5.0)
         self._client.node.create_subscription(
@@ -174,7 +179,11 @@ class _Published:
         self._thread.start()
 
     def _keep(self, msg):
-        self.received.append((time.time(), tuple(msg.drag_target)))
+        self.received.append((time.time(), tuple(msg.drag_target), msg.frame))
+
+    def newest(self) -> tuple[float, int] | None:
+        """(wall time [s], frame) of the newest state received, or None."""
+        return (self.received[-1][0], self.received[-1][2]) if self.received else None
 
     def _spin(self):
         while not self._stop.is_set():
@@ -190,7 +199,7 @@ class _Published:
         to_frame, to_ros = [], []
         for s in sent:  # the first with it (as the page matches: to rounding)
             for received, out in ((self.received, to_frame), (self.targets, to_ros)):
-                at = next((t for t, p in received if _near(p, s["target"])), None)
+                at = next((r[0] for r in received if _near(r[1], s["target"])), None)
                 if at is not None:
                     out.append(1e3 * at - s["wall"])
         return to_frame, to_ros
