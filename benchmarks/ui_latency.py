@@ -81,22 +81,22 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             # frame can take seconds: a fixed window would count none); the simulation's rate
             # from what it published (the page's shown frame can lag at the start)
             deadline = time.monotonic() + 180
-            while published.newest() is None and time.monotonic() < deadline:
-                time.sleep(0.05)  # the probe's subscription matched and a frame came
+            while published.newest() is None:  # the probe's subscription matched, a frame came
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the simulation published no frame of {name} in 180 s")
+                time.sleep(0.05)
             before, first = page.evaluate(probe), published.newest()
             while True:
                 time.sleep(0.25)
                 after, last = page.evaluate(probe), published.newest()
-                enough = (
-                    first is not None and last is not None and last[1] - first[1] >= RATE_FRAMES
-                )
+                enough = last[1] - first[1] >= RATE_FRAMES
                 if (enough and after["t"] - before["t"] >= 1e3 * RATE_WINDOW) or (
                     time.monotonic() > deadline
                 ):
                     break
             seconds = (after["t"] - before["t"]) / 1e3
-            if first is None or last is None or last[0] <= first[0]:
-                raise RuntimeError(f"the simulation published no frames of {name} in 180 s")
+            if last[0] <= first[0]:
+                raise RuntimeError(f"the simulation published no new frame of {name} in 180 s")
             sim_fps = (last[1] - first[1]) / (last[0] - first[0])
             corner = n * n - 1  # the free far corner
             grabbed = False
