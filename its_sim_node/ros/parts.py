@@ -252,6 +252,10 @@ class PartNode(StateNode):
         if "publishers" in outcome.changes:  # a new scene: a new share of it
             self._make_state_publishers()
         if outcome.publish:
-            self._publish_states(latch=session.paused)
+            # the initial conditions go to every state topic, listened to yet or not, as part
+            # 0's frame 0 does (its readers may match after the first command: they read it
+            # from the topic's history)
+            initial = not (self._stepped or outcome.stepped)
+            self._publish_states(latch=session.paused or initial)
         self._stepped |= outcome.stepped
         self._report(anchors=outcome.anchors)
