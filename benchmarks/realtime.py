@@ -271,10 +271,10 @@ def bandwidth(megabytes: float, repeats: int = 20) -> float:
 
 def iteration_bytes(sim, name: str) -> float:
     """The bytes one CG iteration reads and writes at least on the sheet's current step: the
-    product's (block Jacobi: the element terms, matrix-free; multigrid: the filtered fine
+    product's (block Jacobi: the element terms, matrix-free; multigrid: the filtered system
     matrix), the CG vectors, and for multigrid the V-cycle's passes over each level's blocks
-    (two forward and two backward sweeps and a residual a level, as multigrid.SWEEPS says)
-    and vectors."""
+    (the fine level's the system lumped onto the edges; two forward and two backward sweeps
+    and a residual a level, as multigrid.SWEEPS says) and vectors."""
     e = sim.experiments[0]
     dt = sim.settings.time_step
     evaluation = _evaluation(sim)
@@ -290,9 +290,10 @@ def iteration_bytes(sim, name: str) -> float:
         sim.model.pattern,
         evaluation.matrix(dt),
         constraint_filter(sim.control(0), e.state.contacts),
+        smoothing=sim.model.edge_pattern,
     )
-    fine = grid.patterns[0]
-    total = grid.values[0].nbytes + fine.indices.nbytes + fine.indptr.nbytes + 12 * vector
+    system, values = grid.system
+    total = values.nbytes + system.indices.nbytes + system.indptr.nbytes + 12 * vector
     passes = 2 * multigrid.SWEEPS + 1
     for pattern, values, inverse in zip(grid.patterns, grid.values, grid.inverses):
         index = pattern.indices.nbytes + pattern.indptr.nbytes

@@ -78,16 +78,25 @@ def _solve_step(
     kernels.element_blocks(elements, h, blocks)
     options = dict(tolerance=settings.cg_tolerance, max_iterations=settings.cg_max_iterations)
     result = None
-    if uses_multigrid(settings, blocks, evaluation.masses):
+    model = evaluation.model
+    # The cycle smooths A lumped onto the edges; should that not be positive definite, A
+    # itself; should A not be, block Jacobi's CG finds and reports the indefinite direction.
+    smoothings = (
+        (model.edge_pattern, None) if uses_multigrid(settings, blocks, evaluation.masses) else ()
+    )
+    for smoothing in smoothings:
         try:
-            grid = multigrid.Multigrid(evaluation.model.pattern, evaluation.matrix(h), constraints)
+            grid = multigrid.Multigrid(
+                model.pattern, evaluation.matrix(h), constraints, smoothing=smoothing
+            )
             if timer:
                 timer.mark("preconditioner")
             result = multigrid.solve(
                 elements, h, b, constraints, prescribed, guess, grid, **options
             )
+            break
         except multigrid.NotPositiveDefinite:
-            pass  # block Jacobi's CG finds and reports the indefinite direction, if any
+            continue
     if result is None:
         kernels.invert_blocks(blocks)
         if timer:

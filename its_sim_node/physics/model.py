@@ -302,6 +302,7 @@ class Model:
     triangle_area: (m,) rest areas [m^2]; triangle_gradients: (m, 3, 2) the gradients of each
         triangle's barycentric coordinates in its rest plane [1/m] (F = sum_k x_k g_k^T)
     pattern: the block sparsity pattern of the system matrix
+    edge_pattern: its blocks of the mesh's edges alone, the matrix the multigrid smooths
     """
 
     rest_positions: np.ndarray
@@ -318,6 +319,7 @@ class Model:
     triangle_area: np.ndarray
     triangle_gradients: np.ndarray
     pattern: BlockPattern
+    edge_pattern: BlockPattern
 
     @classmethod
     def build(cls, mesh: Mesh) -> "Model":
@@ -352,6 +354,7 @@ class Model:
             frozen(area),
             frozen(rest_gradients(x, t)),
             pattern,
+            BlockPattern(len(x), edges),
         )
 
     @property

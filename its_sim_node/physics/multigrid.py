@@ -9,10 +9,15 @@ resolve them. A coarse space that holds smooth fields removes them.
 
 The preconditioner is built from A assembled (the membrane alone, with bending's couplings left
 out, takes several times the iterations on the hanging sheet: its smooth out-of-plane fields
-are held by bending and tension). The hierarchy is built once per mesh: vertices are grouped
-into aggregates of neighbours on the graph of A's pattern (each vertex whose neighbours are all
-free takes them, the rest join the aggregate most of their neighbours are in), and again on the
-coarse graph, down to COARSEST vertices. Each level's prolongation is piecewise constant (a
+are held by bending and tension). The cycle smooths A', A's blocks on the mesh's edges with each
+other block (the couplings of the two vertices opposite an edge, bending's alone, half of A's
+blocks) lumped into its row's diagonal block: its symmetric part added there, so A' is
+symmetric and gives every translation the energy A gives it, and a sweep reads half the bytes
+(`lump`). The hierarchy is
+built once per mesh: vertices are grouped into aggregates of neighbours on the graph of the
+smoothed pattern (each vertex whose neighbours are all free takes them, the rest join the
+aggregate most of their neighbours are in), and again on the coarse graph, down to COARSEST
+vertices. Each level's prolongation is piecewise constant (a
 vertex takes its aggregate's displacement), so a step's coarse matrices are sums of the fine 3
 x 3 blocks into precomputed slots: re-valued every step in one pass, never rebuilt.
 
@@ -27,7 +32,8 @@ Gauss-Seidel is sequential, so each level's rows are cut into PARTS strips smoot
 each reading the others' values from before the sweep (hybrid Gauss-Seidel); sums are taken
 strip by strip and then in strip order. The strips are fixed by the level's size, not by the
 threads, so one thread and two give the same numbers. CG applies A from the assembled, filtered
-fine matrix (rows in parallel) rather than from the element terms, which would scatter.
+fine matrix (rows in parallel) rather than from the element terms, which would scatter: A
+itself, not A', since A' only preconditions.
 """
 
 from __future__ import annotations
@@ -139,6 +145,53 @@ def _aggregate(indptr, indices):
 
 
 # -- the per-step work --------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Sparsification:
+    """How a system's matrix becomes the matrix the cycle smooths, a sub-pattern of its blocks:
+    `kept` (sub-pattern blocks,) the system's slot of each of them; `dropped` the system's
+    other slots and `target` the sub-pattern's diagonal slot of each one's row."""
+
+    pattern: BlockPattern
+    kept: np.ndarray
+    dropped: np.ndarray
+    target: np.ndarray
+
+
+@functools.lru_cache(maxsize=8)
+def sparsification(pattern: BlockPattern, smoothing: BlockPattern) -> Sparsification:
+    """The lumping of `pattern`'s blocks outside `smoothing` (a sub-pattern of it with the same
+    vertices: every block of it must be in `pattern`), built once per pair."""
+    if smoothing.vertex_count != pattern.vertex_count:
+        raise ValueError("the smoothing pattern has other vertices than the system's")
+    rows = np.repeat(np.arange(smoothing.vertex_count), np.diff(smoothing.indptr))
+    kept = pattern.slots(rows, smoothing.indices)
+    outside = np.ones(pattern.block_count, bool)
+    outside[kept] = False
+    dropped = np.flatnonzero(outside)
+    system_rows = np.repeat(np.arange(pattern.vertex_count), np.diff(pattern.indptr))
+    target = smoothing.diagonal[system_rows[dropped]]
+    return Sparsification(smoothing, kept, dropped, np.ascontiguousarray(target))
+
+
+@numba.jit(**_OPTIONS)
+def lump(values, kept, dropped, target, out):
+    """out = the smoothing matrix of `values` (see Sparsification): the kept blocks copied,
+    each dropped block's symmetric part added to its row's diagonal block, in slot order. It
+    stays symmetric, and x^T A x is unchanged for every translation x (x^T B x is the same
+    whichever vertex pair's block B is, and B's antisymmetric part adds nothing to it)."""
+    for k in range(kept.shape[0]):
+        source, base = 9 * kept[k], 9 * k
+        for m in range(9):
+            out[base + m] = values[source + m]
+    for k in range(dropped.shape[0]):
+        source, base = 9 * dropped[k], 9 * target[k]
+        for r in range(3):
+            for c in range(3):
+                out[base + 3 * r + c] += 0.5 * (
+                    values[source + 3 * r + c] + values[source + 3 * c + r]
+                )
 
 
 @numba.jit(**_OPTIONS)
@@ -344,11 +397,13 @@ class Multigrid:
     """The V-cycle preconditioner of one step's system.
 
     pattern, values: A assembled in the mesh's block pattern (Evaluation.matrix; consumed);
-    constraints: the step's filter S; coarsest: see hierarchy; part_rows: see partition. The
-    smoother works on each level's parts side by side (hybrid Gauss-Seidel, see gauss_seidel):
-    forward and backward sweeps stay each other's transposes, so the cycle stays symmetric. The
-    fine matrix is S A S + (I - S): the constrained directions decouple, so the cycle maps the
-    free directions to themselves."""
+    constraints: the step's filter S; smoothing: the sub-pattern the cycle smooths A lumped into
+    (Model.edge_pattern; see Sparsification), or None for A itself; coarsest: see hierarchy;
+    part_rows: see partition. The smoother works on each level's parts side by side (hybrid
+    Gauss-Seidel, see gauss_seidel): forward and backward sweeps stay each other's transposes,
+    so the cycle stays symmetric. The fine matrices are filtered, S A S + (I - S) (`system`,
+    which CG's product applies) and the same of A' (`patterns[0]`, `values[0]`): the
+    constrained directions decouple, so the cycle maps the free directions to themselves."""
 
     def __init__(
         self,
@@ -356,23 +411,26 @@ class Multigrid:
         values: np.ndarray,
         constraints: ConstraintFilter,
         *,
+        smoothing: BlockPattern | None = None,
         coarsest: int = COARSEST,
         part_rows: int = PART_ROWS,
     ):
         n = pattern.vertex_count
-        self.levels = hierarchy(pattern, coarsest)
         constrained = np.full(n, -1, np.int64)
         constrained[constraints.index] = np.arange(constraints.count)
-        filter_blocks(
-            pattern.indptr,
-            pattern.indices,
-            values,
-            constrained,
-            np.ascontiguousarray(constraints.projector),
-        )
-        self.patterns = [pattern] + [level.pattern for level in self.levels]
+        projector = np.ascontiguousarray(constraints.projector)
+        fine_pattern, fine = pattern, values
+        if smoothing is not None and smoothing is not pattern:
+            lumping = sparsification(pattern, smoothing)
+            fine_pattern, fine = smoothing, np.empty(smoothing.block_count * 9)
+            lump(values, lumping.kept, lumping.dropped, lumping.target, fine)
+            filter_blocks(smoothing.indptr, smoothing.indices, fine, constrained, projector)
+        filter_blocks(pattern.indptr, pattern.indices, values, constrained, projector)
+        self.system = (pattern, values)
+        self.levels = hierarchy(fine_pattern, coarsest)
+        self.patterns = [fine_pattern] + [level.pattern for level in self.levels]
         self.parts = [partition(p.vertex_count, part_rows) for p in self.patterns]
-        self.values = [values]
+        self.values = [fine]
         for level in self.levels:
             coarse = np.empty(level.pattern.block_count * 9)
             galerkin(self.values[-1], level.slot, coarse)
@@ -423,9 +481,9 @@ class Multigrid:
     def product(self, d: np.ndarray) -> np.ndarray:
         """S A d for d = S d: the filtered fine matrix applied, rows in parallel (its
         (I - S) part is zero on such a d)."""
-        pattern = self.patterns[0]
+        pattern, values = self.system
         out = np.empty_like(d)
-        bsr_matvec(pattern.indptr, pattern.indices, self.values[0], d, out)
+        bsr_matvec(pattern.indptr, pattern.indices, values, d, out)
         return out
 
     def dot(self, a: np.ndarray, b: np.ndarray) -> float:

@@ -1,7 +1,9 @@
 """The multigrid preconditioner: its hierarchy partitions the mesh, its coarse matrices are
-Galerkin products, its V-cycle is symmetric positive definite, and CG preconditioned by it
-solves the constrained system as the dense solve does; the step that uses it agrees with block
-Jacobi's, repeats bit for bit, and "auto" chooses it only for large stiff systems."""
+Galerkin products, the matrix it smooths is the system lumped onto the edges, its V-cycle is
+symmetric positive definite, and CG preconditioned by it solves the constrained system as the
+dense solve does; the step that uses it agrees with block Jacobi's, repeats bit for bit, falls
+back to the system's own matrix where the lumped one is not positive definite, and "auto"
+chooses it only for large stiff systems."""
 
 import dataclasses
 
@@ -26,7 +28,7 @@ from its_sim_node.physics import (
 from its_sim_node.physics.contacts import Contacts
 from its_sim_node.physics.integrator import constraint_filter
 from its_sim_node.physics.model import Model
-from its_sim_node.physics.solver import solve
+from its_sim_node.physics.solver import ConstraintFilter, solve
 from oracles import dense_constrained_solve
 
 COLUMNS = 17  # 289 vertices
@@ -103,25 +105,86 @@ def test_filtered_matrix_decouples_the_removed_directions(model, system):
     np.testing.assert_allclose(filtered, expected, atol=1e-12 * abs(A).max())
 
 
+def test_the_smoothed_matrix_is_the_system_lumped_onto_the_edges(model, system):
+    """A' keeps A's blocks of the mesh's edges, adds the symmetric part of every other block
+    (the bending couplings across an edge) to its row's diagonal, and so gives every
+    translation the energy A gives it; filtered as A is."""
+    evaluation, h, S = system
+    values = evaluation.matrix(h)
+    A = model.pattern.matrix(values).toarray()
+    edges = model.edge_pattern
+    assert edges.block_count < model.pattern.block_count
+    n = model.vertex_count
+    expected = np.zeros_like(A)
+    for i in range(n):
+        for k in range(model.pattern.indptr[i], model.pattern.indptr[i + 1]):
+            j = model.pattern.indices[k]
+            block = A[3 * i : 3 * i + 3, 3 * j : 3 * j + 3]
+            if _has(edges, i, j):
+                expected[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] += block
+            else:
+                expected[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += 0.5 * (block + block.T)
+    unfiltered = multigrid.Multigrid(
+        model.pattern, values.copy(), ConstraintFilter.none(), smoothing=edges,
+        coarsest=COARSEST,
+    )  # fmt: skip
+    lumped = edges.matrix(unfiltered.values[0]).toarray()
+    np.testing.assert_allclose(lumped, expected, rtol=1e-14, atol=1e-14 * abs(A).max())
+    np.testing.assert_allclose(lumped, lumped.T, atol=1e-14 * abs(A).max())
+    for axis in np.eye(3):
+        translation = np.tile(axis, n)
+        assert translation @ lumped @ translation == pytest.approx(
+            translation @ A @ translation, rel=1e-12
+        )
+    grid = multigrid.Multigrid(model.pattern, values, S, smoothing=edges, coarsest=COARSEST)
+    full = np.eye(A.shape[0])
+    for k, P in zip(S.index, S.projector):
+        full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = P
+    filtered = edges.matrix(grid.values[0]).toarray()
+    np.testing.assert_allclose(
+        filtered, full @ expected @ full + np.eye(len(A)) - full, atol=1e-12 * abs(A).max()
+    )
+    system_pattern, system_values = grid.system  # CG's product: the system itself, filtered
+    np.testing.assert_allclose(
+        system_pattern.matrix(system_values).toarray(),
+        full @ A @ full + np.eye(len(A)) - full,
+        atol=1e-12 * abs(A).max(),
+    )
+
+
+def _has(pattern, i, j) -> bool:
+    row = pattern.indices[pattern.indptr[i] : pattern.indptr[i + 1]]
+    return bool(np.isin(j, row))
+
+
+@pytest.mark.parametrize("smoothing", [False, True])
 @pytest.mark.parametrize("part_rows", [multigrid.PART_ROWS, 10])
-def test_v_cycle_is_symmetric_positive_definite(model, system, part_rows):
+def test_v_cycle_is_symmetric_positive_definite(model, system, part_rows, smoothing):
     """Also with the smoother's rows cut into parts (10 rows a part: 4 parts on the fine
-    level of 289, 2 on the next of 25)."""
+    level of 289, 2 or more on the next), smoothing the system or its lumping onto the edges."""
     evaluation, h, S = system
     grid = multigrid.Multigrid(
-        model.pattern, evaluation.matrix(h), S, coarsest=COARSEST, part_rows=part_rows
+        model.pattern,
+        evaluation.matrix(h),
+        S,
+        smoothing=model.edge_pattern if smoothing else None,
+        coarsest=COARSEST,
+        part_rows=part_rows,
     )
     if part_rows < multigrid.PART_ROWS:
-        assert [len(p) - 1 for p in grid.parts[:2]] == [multigrid.PARTS, 2]
+        assert len(grid.parts[0]) - 1 == multigrid.PARTS and len(grid.parts[1]) - 1 >= 2
     size = 3 * model.vertex_count
     B = np.column_stack([grid.apply(column) for column in np.eye(size)])
     np.testing.assert_allclose(B, B.T, atol=1e-10 * abs(B).max())
     assert np.linalg.eigvalsh(0.5 * (B + B.T)).min() > 0
 
 
+@pytest.mark.parametrize("smoothing", [False, True])
 @pytest.mark.parametrize("part_rows", [multigrid.PART_ROWS, 10])
 @pytest.mark.parametrize("prescribed", [False, True])
-def test_multigrid_cg_equals_the_dense_constrained_solve(model, system, prescribed, part_rows):
+def test_multigrid_cg_equals_the_dense_constrained_solve(
+    model, system, prescribed, part_rows, smoothing
+):
     evaluation, h, S = system
     rng = np.random.default_rng(13)
     values = evaluation.matrix(h)
@@ -129,7 +192,14 @@ def test_multigrid_cg_equals_the_dense_constrained_solve(model, system, prescrib
     b = evaluation.rhs(h, evaluation.elements())
     z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
     guess = rng.normal(size=(model.vertex_count, 3))
-    grid = multigrid.Multigrid(model.pattern, values, S, coarsest=COARSEST, part_rows=part_rows)
+    grid = multigrid.Multigrid(
+        model.pattern,
+        values,
+        S,
+        smoothing=model.edge_pattern if smoothing else None,
+        coarsest=COARSEST,
+        part_rows=part_rows,
+    )
     result = multigrid.solve(
         evaluation.elements(), h, b, S, z, guess, grid, tolerance=1e-12, max_iterations=200
     )
@@ -144,15 +214,19 @@ def test_multigrid_takes_far_fewer_iterations_than_block_jacobi_when_stiff(model
     elements = evaluation.elements()
     b = evaluation.rhs(h, elements)
     z = np.zeros_like(b)
-    grid = multigrid.Multigrid(model.pattern, evaluation.matrix(h), S, coarsest=COARSEST)
     options = dict(tolerance=1e-8, max_iterations=2000)
-    with_grid = multigrid.solve(elements, h, b, S, z, None, grid, **options)
     blocks = np.empty((model.vertex_count, 3, 3))
     kernels.element_blocks(elements, h, blocks)
     kernels.invert_blocks(blocks)
     with_blocks = solve(elements, h, b, S, z, None, inverse_blocks=blocks, **options)
-    assert with_grid.converged and with_blocks.converged
-    assert with_grid.iteration_count * 4 < with_blocks.iteration_count
+    assert with_blocks.converged
+    for smoothing in (None, model.edge_pattern):
+        grid = multigrid.Multigrid(
+            model.pattern, evaluation.matrix(h), S, smoothing=smoothing, coarsest=COARSEST
+        )
+        with_grid = multigrid.solve(elements, h, b, S, z, None, grid, **options)
+        assert with_grid.converged
+        assert with_grid.iteration_count * 4 < with_blocks.iteration_count
 
 
 def _sheet(preconditioner: str, tolerance: float = 1e-10) -> Simulation:
@@ -180,6 +254,45 @@ def test_steps_with_multigrid_agree_with_block_jacobi_and_repeat_bit_for_bit():
     scale = np.ptp(runs["block_jacobi"], axis=0).max()
     np.testing.assert_allclose(runs["multigrid"], runs["block_jacobi"], atol=1e-7 * scale)
     assert np.array_equal(runs["multigrid"], runs["multigrid again"])
+
+
+def test_a_step_smooths_the_system_itself_where_its_lumping_is_not_positive_definite(
+    monkeypatch,
+):
+    """Lumping could in principle lower a diagonal block below positive definite; the step then
+    smooths A itself and takes exactly the steps that smoothing A from the start takes."""
+
+    def run(smooths_edges: bool, lump) -> tuple:
+        monkeypatch.setattr(multigrid, "lump", lump)
+        monkeypatch.setattr(multigrid.Multigrid, "__init__", _forcing_smoothing(smooths_edges))
+        sim = _sheet("multigrid", tolerance=1e-6)
+        iterations = [sim.step()[0].cg_iterations for _ in range(6)]
+        return iterations, sim.experiments[0].state.positions.copy()
+
+    def indefinite(values, kept, dropped, target, out):
+        original(values, kept, dropped, target, out)
+        out *= -1.0  # every block negated: the coarsest matrix has no Cholesky factor
+
+    original = multigrid.lump
+    expected = run(False, original)
+    monkeypatch.undo()
+    fell_back = run(True, indefinite)
+    assert fell_back[0] == expected[0]
+    assert np.array_equal(fell_back[1], expected[1])
+
+
+def _forcing_smoothing(smooths_edges: bool):
+    """Multigrid.__init__ with smoothing forced to None unless smooths_edges (so the first run
+    measures smoothing A from the start)."""
+    original = multigrid.Multigrid.__init__
+
+    def init(self, pattern, values, constraints, *, smoothing=None, **options):
+        original(
+            self, pattern, values, constraints, smoothing=smoothing if smooths_edges else None,
+            **options,
+        )  # fmt: skip
+
+    return init
 
 
 def test_partition_cuts_a_level_into_equal_strips_by_its_size_alone():
