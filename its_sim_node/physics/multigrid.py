@@ -364,6 +364,44 @@ def dot(a, b, starts):
     return total
 
 
+@numba.jit(**_PARALLEL)
+def product_dot(indptr, indices, data, d, out, starts):
+    """out = A d as bsr_matvec computes it, part by part, and d . out summed as `dot` sums it:
+    CG's product and its curvature in one pass."""
+    parts = starts.shape[0] - 1
+    partial = np.zeros(parts)
+    for part in numba.prange(parts):
+        total = 0.0
+        for i in range(starts[part], starts[part + 1]):
+            _row_product(indptr, indices, data, d, out, i)
+            for k in range(3 * i, 3 * i + 3):
+                total += d[k] * out[k]
+        partial[part] = total
+    total = 0.0
+    for part in range(parts):
+        total += partial[part]
+    return total
+
+
+@numba.jit(**_PARALLEL)
+def step_along(x, r, d, q, alpha, starts):
+    """x += alpha d and r -= alpha q in place; returns r . r summed as `dot` sums it: CG's
+    update and its residual's norm in one pass."""
+    parts = starts.shape[0] - 1
+    partial = np.zeros(parts)
+    for part in numba.prange(parts):
+        total = 0.0
+        for k in range(3 * starts[part], 3 * starts[part + 1]):
+            x[k] += alpha * d[k]
+            r[k] -= alpha * q[k]
+            total += r[k] * r[k]
+        partial[part] = total
+    total = 0.0
+    for part in range(parts):
+        total += partial[part]
+    return total
+
+
 def partition(n: int, part_rows: int = PART_ROWS) -> np.ndarray:
     """The row parts of an n-vertex level: PARTS equal ranges of consecutive vertices (strips
     of the mesh, which numbers its vertices row by row), fewer where a part would have less
@@ -486,6 +524,15 @@ class Multigrid:
         bsr_matvec(pattern.indptr, pattern.indices, values, d, out)
         return out
 
+    def product_dot(self, d: np.ndarray, out: np.ndarray) -> float:
+        """out = S A d (as `product`); returns d . out (as `dot`)."""
+        pattern, values = self.system
+        return float(product_dot(pattern.indptr, pattern.indices, values, d, out, self.parts[0]))
+
+    def step_along(self, x, r, d, q, alpha: float) -> float:
+        """x += alpha d, r -= alpha q; returns r . r (as `dot`)."""
+        return float(step_along(x, r, d, q, alpha, self.parts[0]))
+
     def dot(self, a: np.ndarray, b: np.ndarray) -> float:
         """a . b over the fine level's parts (the same sum on any number of threads)."""
         return float(dot(a, b, self.parts[0]))
@@ -532,21 +579,20 @@ def solve(
     delta = multigrid.dot(r, d)
     iterations = 0
     indefinite = False
+    q = np.empty_like(d)
     while r_norm > threshold and iterations < max_iterations:
-        q = multigrid.product(d)
-        curvature = multigrid.dot(d, q)
+        curvature = multigrid.product_dot(d, q)
         if not delta > 0.0:
             raise NotPositiveDefinite("the V-cycle met r . B r <= 0")
         if curvature <= 0.0:
             indefinite = True
             break
         alpha = delta / curvature
-        x += alpha * d
-        r -= alpha * q
-        r_norm = float(np.sqrt(multigrid.dot(r, r)))
+        r_norm = float(np.sqrt(multigrid.step_along(x, r, d, q, alpha)))
         s = constraints.apply(multigrid.apply(r))
         delta_new = multigrid.dot(r, s)
-        d = s + (delta_new / delta) * d
+        d *= delta_new / delta
+        d += s
         delta = delta_new
         iterations += 1
     return CgResult(x, iterations, r_norm / reference, r_norm <= threshold, indefinite)
