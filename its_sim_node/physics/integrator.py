@@ -36,6 +36,11 @@ ENERGY_GROWTH_LIMIT = 1.0
 # below: where each is the faster on the benchmark sheet (docs/physics.md)
 MULTIGRID_MIN_VERTICES = 2000
 MULTIGRID_MIN_RATIO = 1500.0
+# From this stiffness ratio on, CG starts from the combination of the last two steps' velocity
+# changes closest to the solution (`_projected_guess`), below from their linear extrapolation:
+# where each took the fewer iterations on the benchmark sheet, counting the projection's two
+# products (docs/physics.md)
+PROJECTION_MIN_RATIO = 1000.0
 
 
 def constraint_filter(control: Control, contacts: contact.Contacts) -> ConstraintFilter:
@@ -67,9 +72,10 @@ def _filter_of(constrained, masks, contact_vertices, normals) -> ConstraintFilte
 
 
 def _solve_step(
-    evaluation: Evaluation, h, constraints, prescribed, guess, settings, timer
+    evaluation: Evaluation, h, constraints, prescribed, history, settings, timer
 ) -> CgResult:
-    """The implicit step's solve, matrix-free, from an evaluation."""
+    """The implicit step's solve, matrix-free, from an evaluation. history: the last two
+    implicit steps' velocity changes, newest first, or None (see _first_guess)."""
     elements = evaluation.elements()
     b = evaluation.rhs(h, elements)
     if timer:
@@ -77,6 +83,12 @@ def _solve_step(
     blocks = np.empty((evaluation.model.vertex_count, 3, 3))
     kernels.element_blocks(elements, h, blocks)
     options = dict(tolerance=settings.cg_tolerance, max_iterations=settings.cg_max_iterations)
+    project = (
+        history is not None
+        and len(history) == 2
+        and stiffness_ratio(blocks, evaluation.masses) >= PROJECTION_MIN_RATIO
+    )
+    guess = None if project else _first_guess(history)
     result = None
     model = evaluation.model
     # The cycle smooths A lumped onto the edges; should that not be positive definite, A
@@ -91,6 +103,10 @@ def _solve_step(
             )
             if timer:
                 timer.mark("preconditioner")
+            if project:
+                guess = _projected_guess(
+                    grid.product, grid.dot, history, elements, h, b, constraints, prescribed
+                )
             result = multigrid.solve(
                 elements, h, b, constraints, prescribed, guess, grid, **options
             )
@@ -101,6 +117,24 @@ def _solve_step(
         kernels.invert_blocks(blocks)
         if timer:
             timer.mark("preconditioner")
+        if project:
+
+            def product(v: np.ndarray) -> np.ndarray:
+                out = np.empty_like(v)
+                kernels.element_product(elements, 1.0, h, h * h, v, out)
+                return constraints.apply(out)
+
+            parts = multigrid.partition(model.vertex_count)
+            guess = _projected_guess(
+                product,
+                lambda u, v: float(multigrid.dot(u, v, parts)),
+                history,
+                elements,
+                h,
+                b,
+                constraints,
+                prescribed,
+            )
         result = solve(
             elements, h, b, constraints, prescribed, guess, inverse_blocks=blocks, **options
         )
@@ -240,16 +274,18 @@ def _advance(model, material, settings, environment, control, state, workspace, 
             if h == state.time_step:
                 smallest = min(smallest, h)
             if implicit:
-                guess = _first_guess(state, h)
+                history = _history(state, h)
                 if timer:
                     timer.mark("other")
-                result = _solve_step(evaluation, h, constraints, prescribed, guess, settings, timer)
+                result = _solve_step(
+                    evaluation, h, constraints, prescribed, history, settings, timer
+                )
                 if result.indefinite and not settings.clamp_compression:
                     # Compression turned the exact Jacobian indefinite: backward Euler's
                     # linearisation has no meaning there; solve this step with the clamp.
                     evaluation = evaluation.clamped()
                     result = _solve_step(
-                        evaluation, h, constraints, prescribed, guess, settings, timer
+                        evaluation, h, constraints, prescribed, history, settings, timer
                     )
                     clamped += 1
                 dv = result.x.reshape(-1, 3)
@@ -328,14 +364,52 @@ def _same_inputs(inputs: tuple, model, material, settings, control) -> bool:
     )
 
 
-def _first_guess(state: State, h: float):
-    """CG's first guess for dv: the acceleration extrapolated linearly from the last two
-    implicit steps, times h (a quarter fewer iterations than the last one alone on the
-    swinging sheet); any guess is safe, CG converges from anywhere."""
+def _history(state: State, h: float) -> tuple | None:
+    """The last two implicit steps' accelerations times this step's h, newest first (the
+    last one alone after the first such step), or None before any: velocity changes of this
+    step's size, from which CG's first guess is made."""
     a, before = state.acceleration, state.previous_acceleration
     if a is None:
         return None
-    return h * (a if before is None else 2.0 * a - before)
+    return (h * a,) if before is None else (h * a, h * before)
+
+
+def _first_guess(history: tuple | None):
+    """CG's first guess for dv at soft steps: the velocity change extrapolated linearly from
+    the last two (a quarter fewer iterations than the last one alone on the swinging sheet
+    at dt = 1 ms); any guess is safe, CG converges from anywhere."""
+    if history is None:
+        return None
+    return history[0] if len(history) == 1 else 2.0 * history[0] - history[1]
+
+
+def _projected_guess(product, dot, history, elements, h, b, constraints, prescribed):
+    """CG's first guess at stiff steps: the prescribed part plus the combination of the last
+    two velocity changes (filtered) closest to the solution in A's energy norm (a Galerkin
+    projection: two products with A and a 2 x 2 solve).
+
+    Why: at a large step the linearised step leaves an error in the stiff springs that the
+    next step corrects, so successive velocity changes alternate about the smooth motion and
+    the extrapolation doubles that error (on the swinging sheet at dt = 1/60 s it started
+    further from the solution than zero does); the projection weighs the two by what A says,
+    and the extrapolation is one of the combinations it chooses from. product(v): S A v for
+    v = S v; dot: the sum CG uses. Falls back to the extrapolation where A does not measure
+    the two as positive and independent (an indefinite step)."""
+    u = [constraints.apply(np.asarray(v, float).reshape(-1)) for v in history]
+    a_u = [product(v) for v in u]
+    target = constraints.apply(b)
+    if prescribed.any():
+        out = np.empty_like(b)
+        kernels.element_product(elements, 1.0, h, h * h, prescribed, out)
+        target -= constraints.apply(out)
+    g11, g12, g22 = dot(u[0], a_u[0]), dot(u[0], a_u[1]), dot(u[1], a_u[1])
+    f1, f2 = dot(u[0], target), dot(u[1], target)
+    determinant = g11 * g22 - g12 * g12
+    if not (g11 > 0.0 and g22 > 0.0 and determinant > 1e-12 * g11 * g22):
+        return _first_guess(history)
+    c1 = (f1 * g22 - f2 * g12) / determinant
+    c2 = (g11 * f2 - g12 * f1) / determinant
+    return c1 * u[0] + c2 * u[1] + prescribed
 
 
 def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:

@@ -1,11 +1,21 @@
-"""The implicit system: A symmetric positive definite, the constraint filter, and the modified
-CG equal to a dense constrained solve."""
+"""The implicit system: A symmetric positive definite, the constraint filter, the modified CG
+equal to a dense constrained solve, and CG's first guess at stiff steps the combination of the
+last two velocity changes closest to the solution."""
 
 import numpy as np
 import pytest
 
-from its_sim_node.physics import Control, Evaluation, Material, Settings, generators, kernels
+from its_sim_node.physics import (
+    Control,
+    Evaluation,
+    Material,
+    Settings,
+    Simulation,
+    generators,
+    kernels,
+)
 from its_sim_node.physics.contacts import Contacts
+from its_sim_node.physics import integrator
 from its_sim_node.physics.integrator import constraint_filter, elastic_energy
 from its_sim_node.physics.model import Model
 from its_sim_node.physics.solver import ConstraintFilter, solve
@@ -136,6 +146,66 @@ def test_compiled_pcg_equals_the_dense_constrained_solve(crushed, prescribed):
     assert result.converged and result.residual_norm <= 1e-12
     expected = dense_constrained_solve(A, b, S, z)
     np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("prescribed", [False, True])
+def test_projected_guess_is_the_combination_of_the_history_closest_in_energy(crushed, prescribed):
+    """The Galerkin condition: the guess's error is A-orthogonal to both filtered history
+    vectors, its removed directions are the prescribed ones, and no combination (the
+    extrapolation among them) is closer to the solution in A's energy norm."""
+    model, x, v = crushed
+    rng = np.random.default_rng(21)
+    control, S = _mixed_constraints()
+    evaluation = Evaluation(
+        model, Material(1e4, 1.0, 50.0, 0.1), Settings(), control, x, v, jacobian=True
+    )
+    h = 0.02
+    values, b = evaluation.system(h)
+    A = model.pattern.matrix(values).toarray()
+    z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
+    solution = dense_constrained_solve(A, b, S, z)
+    history = tuple(solution + rng.normal(scale=0.3 * abs(solution).max(), size=(2, b.size)))
+    guess = integrator._projected_guess(
+        lambda w: S.apply(A @ w), np.dot, history, evaluation.elements(), h, b, S, z
+    )
+    error = solution - guess
+    np.testing.assert_allclose(S.removed(guess), S.removed(z), atol=1e-14)
+    scale = abs(S.apply(A @ solution)).max() * abs(solution).max() * b.size
+    for u in history:
+        assert abs(S.apply(u) @ A @ error) <= 1e-10 * scale
+
+    def energy(e):
+        return e @ A @ e
+
+    for c in ([2.0, -1.0], [1.0, 0.0], [0.5, 0.5], [0.9, 0.3]):
+        other = S.apply(c[0] * history[0] + c[1] * history[1]) + z
+        assert energy(error) <= energy(solution - other)
+
+
+def test_stiff_steps_start_from_the_projection_and_take_fewer_iterations(monkeypatch):
+    """The swinging sheet at dt = 1/60 s (stiffness ratio far above PROJECTION_MIN_RATIO):
+    fewer CG iterations than from the extrapolation; at dt = 1 ms (below it) the projection is
+    never made."""
+
+    def iterations(time_step: float) -> int:
+        settings = Settings(time_step=time_step, adaptive=False, preconditioner="block_jacobi")
+        material = Material(2e4, 0.0, 1e-3, 0.0, "discrete_shells")
+        sim = Simulation(generators.sheet(1.0, 1.0, columns=15), {"a": material}, settings)
+        sim.pin(0)
+        sim.pin(14)
+        return sum(sim.step()[0].cg_iterations for _ in range(30))
+
+    projected = iterations(1.0 / 60.0)
+    with monkeypatch.context() as patch:
+        patch.setattr(integrator, "PROJECTION_MIN_RATIO", float("inf"))
+        extrapolated = iterations(1.0 / 60.0)
+    assert projected < 0.85 * extrapolated
+
+    def refuse(*_):
+        raise AssertionError("projected at a soft step")
+
+    monkeypatch.setattr(integrator, "_projected_guess", refuse)
+    assert iterations(1e-3) > 0
 
 
 @pytest.mark.parametrize("bending", ["spring", "discrete_shells"])
