@@ -127,7 +127,7 @@ def _solve_step(
             parts = multigrid.partition(model.vertex_count)
             guess = _projected_guess(
                 product,
-                lambda u, v: float(multigrid.dot(u, v, parts)),
+                lambda u, v: float(multigrid.dot_serial(u, v, parts)),
                 history,
                 elements,
                 h,

@@ -402,6 +402,20 @@ def step_along(x, r, d, q, alpha, starts):
     return total
 
 
+@numba.jit(**_OPTIONS)
+def dot_serial(a, b, starts):
+    """`dot` on this thread, the same sum: for a step that runs no parallel kernel otherwise
+    (block Jacobi's), where waking OpenMP's threads, which then spin beside the serial work, cost
+    more than the sum."""
+    total = 0.0
+    for part in range(starts.shape[0] - 1):
+        partial = 0.0
+        for k in range(3 * starts[part], 3 * starts[part + 1]):
+            partial += a[k] * b[k]
+        total += partial
+    return total
+
+
 def partition(n: int, part_rows: int = PART_ROWS) -> np.ndarray:
     """The row parts of an n-vertex level: PARTS equal ranges of consecutive vertices (strips
     of the mesh, which numbers its vertices row by row), fewer where a part would have less
