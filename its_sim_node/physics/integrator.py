@@ -16,7 +16,7 @@ from . import contacts as contact
 from . import kernels, multigrid
 from .evaluation import Evaluation, helpers
 from .model import Material, Model, Settings
-from .solver import CgResult, ConstraintFilter, solve
+from .solver import CgResult, ConstraintFilter, closest_combination, solve
 from .state import (
     Control,
     Environment,
@@ -88,7 +88,7 @@ def _solve_step(
         and len(history) == 2
         and stiffness_ratio(blocks, evaluation.masses) >= PROJECTION_MIN_RATIO
     )
-    guess = None if project else _first_guess(history)
+    guess = _first_guess(history)
     result = None
     model = evaluation.model
     # The cycle smooths A lumped onto the edges; should that not be positive definite, A
@@ -103,12 +103,16 @@ def _solve_step(
             )
             if timer:
                 timer.mark("preconditioner")
-            if project:
-                guess = _projected_guess(
-                    grid.product, grid.dot, history, elements, h, b, constraints, prescribed
-                )
             result = multigrid.solve(
-                elements, h, b, constraints, prescribed, guess, grid, **options
+                elements,
+                h,
+                b,
+                constraints,
+                prescribed,
+                guess,
+                grid,
+                history=history if project else None,
+                **options,
             )
             break
         except multigrid.NotPositiveDefinite:
@@ -384,32 +388,27 @@ def _first_guess(history: tuple | None):
 
 
 def _projected_guess(product, dot, history, elements, h, b, constraints, prescribed):
-    """CG's first guess at stiff steps: the prescribed part plus the combination of the last
-    two velocity changes (filtered) closest to the solution in A's energy norm (a Galerkin
-    projection: two products with A and a 2 x 2 solve).
+    """CG's first guess at stiff steps (block Jacobi's; the multigrid solve makes its own, see
+    multigrid.solve): the prescribed part plus the combination of the last two velocity
+    changes (filtered) closest to the solution in A's energy norm
+    (solver.closest_combination), or their extrapolation where there is none.
 
     Why: at a large step the linearised step leaves an error in the stiff springs that the
     next step corrects, so successive velocity changes alternate about the smooth motion and
     the extrapolation doubles that error (on the swinging sheet at dt = 1/60 s it started
     further from the solution than zero does); the projection weighs the two by what A says,
     and the extrapolation is one of the combinations it chooses from. product(v): S A v for
-    v = S v; dot: the sum CG uses. Falls back to the extrapolation where A does not measure
-    the two as positive and independent (an indefinite step)."""
+    v = S v; dot: the sum CG uses."""
     u = [constraints.apply(np.asarray(v, float).reshape(-1)) for v in history]
-    a_u = [product(v) for v in u]
     target = constraints.apply(b)
     if prescribed.any():
         out = np.empty_like(b)
         kernels.element_product(elements, 1.0, h, h * h, prescribed, out)
         target -= constraints.apply(out)
-    g11, g12, g22 = dot(u[0], a_u[0]), dot(u[0], a_u[1]), dot(u[1], a_u[1])
-    f1, f2 = dot(u[0], target), dot(u[1], target)
-    determinant = g11 * g22 - g12 * g12
-    if not (g11 > 0.0 and g22 > 0.0 and determinant > 1e-12 * g11 * g22):
+    c = closest_combination(u, [product(v) for v in u], target, dot)
+    if c is None:
         return _first_guess(history)
-    c1 = (f1 * g22 - f2 * g12) / determinant
-    c2 = (g11 * f2 - g12 * f1) / determinant
-    return c1 * u[0] + c2 * u[1] + prescribed
+    return c[0] * u[0] + c[1] * u[1] + prescribed
 
 
 def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:

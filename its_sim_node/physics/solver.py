@@ -219,6 +219,21 @@ def solve(
     return CgResult(x, int(iterations), float(residual), bool(converged), bool(indefinite))
 
 
+def closest_combination(vectors, products, target, dot) -> tuple[float, float] | None:
+    """The coefficients (c1, c2) of the combination c1 u1 + c2 u2 of two vectors closest in A's
+    energy norm to the solution y of A y = target (a Galerkin projection: u_k . A (y - c1 u1 -
+    c2 u2) = 0 for both), from products = (A u1, A u2) and the sum `dot`; None where A does
+    not measure the two as positive and independent (an indefinite step, or one vector a
+    multiple of the other)."""
+    (u1, u2), (a1, a2) = vectors, products
+    g11, g12, g22 = dot(u1, a1), dot(u1, a2), dot(u2, a2)
+    f1, f2 = dot(u1, target), dot(u2, target)
+    determinant = g11 * g22 - g12 * g12
+    if not (g11 > 0.0 and g22 > 0.0 and determinant > 1e-12 * g11 * g22):
+        return None
+    return (f1 * g22 - f2 * g12) / determinant, (g11 * f2 - g12 * f1) / determinant
+
+
 def preconditioner(elements: tuple, h: float) -> np.ndarray:
     """CG's preconditioner: the inverses of A's 3 x 3 diagonal blocks (n, 3, 3), from the
     element terms.

@@ -179,12 +179,15 @@ def test_v_cycle_is_symmetric_positive_definite(model, system, part_rows, smooth
     assert np.linalg.eigvalsh(0.5 * (B + B.T)).min() > 0
 
 
+@pytest.mark.parametrize("history", [False, True])
 @pytest.mark.parametrize("smoothing", [False, True])
 @pytest.mark.parametrize("part_rows", [multigrid.PART_ROWS, 10])
 @pytest.mark.parametrize("prescribed", [False, True])
 def test_multigrid_cg_equals_the_dense_constrained_solve(
-    model, system, prescribed, part_rows, smoothing
+    model, system, prescribed, part_rows, smoothing, history
 ):
+    """Also when CG starts from the combination of two earlier velocity changes closest to
+    the solution (`history`) instead of from the guess."""
     evaluation, h, S = system
     rng = np.random.default_rng(13)
     values = evaluation.matrix(h)
@@ -200,11 +203,30 @@ def test_multigrid_cg_equals_the_dense_constrained_solve(
         coarsest=COARSEST,
         part_rows=part_rows,
     )
+    expected = dense_constrained_solve(A, b, S, z)
+    past = tuple(expected + rng.normal(scale=abs(expected).max(), size=(2, b.size)))
     result = multigrid.solve(
-        evaluation.elements(), h, b, S, z, guess, grid, tolerance=1e-12, max_iterations=200
+        evaluation.elements(),
+        h,
+        b,
+        S,
+        z,
+        guess,
+        grid,
+        tolerance=1e-12,
+        max_iterations=200,
+        history=past if history else None,
     )
     assert result.converged and result.residual_norm <= 1e-12
-    expected = dense_constrained_solve(A, b, S, z)
+    if history:  # the start: its error A-orthogonal to both (filtered) earlier changes
+        start = multigrid.solve(
+            evaluation.elements(), h, b, S, z, guess, grid, tolerance=1e-12, max_iterations=0,
+            history=past,
+        ).x  # fmt: skip
+        error = expected - start
+        scale = abs(A).max() * abs(expected).max() ** 2 * b.size
+        for u in past:
+            assert abs(S.apply(u) @ A @ error) <= 1e-9 * scale
     np.testing.assert_allclose(result.x, expected, rtol=1e-8, atol=1e-10 * abs(expected).max())
     np.testing.assert_allclose(S.removed(result.x), S.removed(z), atol=1e-14)
 
