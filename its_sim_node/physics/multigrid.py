@@ -150,13 +150,11 @@ def _aggregate(indptr, indices):
 @dataclasses.dataclass(frozen=True)
 class Sparsification:
     """How a system's matrix becomes the matrix the cycle smooths, a sub-pattern of its blocks:
-    `kept` (sub-pattern blocks,) the system's slot of each of them; `dropped` the system's
-    other slots and `target` the sub-pattern's diagonal slot of each one's row."""
+    `destination` (system blocks,) the sub-pattern's slot of each block it keeps, -1 for each
+    it lumps into its row's diagonal block."""
 
     pattern: BlockPattern
-    kept: np.ndarray
-    dropped: np.ndarray
-    target: np.ndarray
+    destination: np.ndarray
 
 
 @functools.lru_cache(maxsize=8)
@@ -166,32 +164,36 @@ def sparsification(pattern: BlockPattern, smoothing: BlockPattern) -> Sparsifica
     if smoothing.vertex_count != pattern.vertex_count:
         raise ValueError("the smoothing pattern has other vertices than the system's")
     rows = np.repeat(np.arange(smoothing.vertex_count), np.diff(smoothing.indptr))
-    kept = pattern.slots(rows, smoothing.indices)
-    outside = np.ones(pattern.block_count, bool)
-    outside[kept] = False
-    dropped = np.flatnonzero(outside)
-    system_rows = np.repeat(np.arange(pattern.vertex_count), np.diff(pattern.indptr))
-    target = smoothing.diagonal[system_rows[dropped]]
-    return Sparsification(smoothing, kept, dropped, np.ascontiguousarray(target))
+    destination = np.full(pattern.block_count, -1, np.int64)
+    destination[pattern.slots(rows, smoothing.indices)] = np.arange(smoothing.block_count)
+    return Sparsification(smoothing, destination)
 
 
 @numba.jit(**_OPTIONS)
-def lump(values, kept, dropped, target, out):
-    """out = the smoothing matrix of `values` (see Sparsification): the kept blocks copied,
-    each dropped block's symmetric part added to its row's diagonal block, in slot order. It
-    stays symmetric, and x^T A x is unchanged for every translation x (x^T B x is the same
-    whichever vertex pair's block B is, and B's antisymmetric part adds nothing to it)."""
-    for k in range(kept.shape[0]):
-        source, base = 9 * kept[k], 9 * k
+def lump(values, indptr, diagonal, destination, smoothing_diagonal, out):
+    """out = the smoothing matrix of the system's `values` (see Sparsification), row by row:
+    the diagonal block copied, then in slot order each other kept block copied and each
+    lumped block's symmetric part added to the diagonal block. It stays symmetric, and x^T A x
+    is unchanged for every translation x (x^T B x is the same whichever vertex pair's block B
+    is, and B's antisymmetric part adds nothing to it)."""
+    for i in range(indptr.shape[0] - 1):
+        target, source = 9 * smoothing_diagonal[i], 9 * diagonal[i]
         for m in range(9):
-            out[base + m] = values[source + m]
-    for k in range(dropped.shape[0]):
-        source, base = 9 * dropped[k], 9 * target[k]
-        for r in range(3):
-            for c in range(3):
-                out[base + 3 * r + c] += 0.5 * (
-                    values[source + 3 * r + c] + values[source + 3 * c + r]
-                )
+            out[target + m] = values[source + m]
+        for k in range(indptr[i], indptr[i + 1]):
+            if k == diagonal[i]:
+                continue
+            source = 9 * k
+            if destination[k] >= 0:
+                base = 9 * destination[k]
+                for m in range(9):
+                    out[base + m] = values[source + m]
+            else:
+                for r in range(3):
+                    for c in range(3):
+                        out[target + 3 * r + c] += 0.5 * (
+                            values[source + 3 * r + c] + values[source + 3 * c + r]
+                        )
 
 
 @numba.jit(**_OPTIONS)
@@ -475,7 +477,14 @@ class Multigrid:
         if smoothing is not None and smoothing is not pattern:
             lumping = sparsification(pattern, smoothing)
             fine_pattern, fine = smoothing, np.empty(smoothing.block_count * 9)
-            lump(values, lumping.kept, lumping.dropped, lumping.target, fine)
+            lump(
+                values,
+                pattern.indptr,
+                pattern.diagonal,
+                lumping.destination,
+                smoothing.diagonal,
+                fine,
+            )
             filter_blocks(smoothing.indptr, smoothing.indices, fine, constrained, projector)
         filter_blocks(pattern.indptr, pattern.indices, values, constrained, projector)
         self.system = (pattern, values)

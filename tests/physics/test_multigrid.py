@@ -291,9 +291,9 @@ def test_a_step_smooths_the_system_itself_where_its_lumping_is_not_positive_defi
         iterations = [sim.step()[0].cg_iterations for _ in range(6)]
         return iterations, sim.experiments[0].state.positions.copy()
 
-    def indefinite(values, kept, dropped, target, out):
-        original(values, kept, dropped, target, out)
-        out *= -1.0  # every block negated: the coarsest matrix has no Cholesky factor
+    def indefinite(*arguments):
+        original(*arguments)
+        arguments[-1][:] *= -1.0  # every block negated: the coarsest matrix has no Cholesky factor
 
     original = multigrid.lump
     expected = run(False, original)
