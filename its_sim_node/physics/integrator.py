@@ -83,18 +83,17 @@ def _solve_step(
     blocks = np.empty((evaluation.model.vertex_count, 3, 3))
     kernels.element_blocks(elements, h, blocks)
     options = dict(tolerance=settings.cg_tolerance, max_iterations=settings.cg_max_iterations)
-    project = (
-        history is not None
-        and len(history) == 2
-        and stiffness_ratio(blocks, evaluation.masses) >= PROJECTION_MIN_RATIO
-    )
+    ratio = stiffness_ratio(blocks, evaluation.masses)
+    project = history is not None and len(history) == 2 and ratio >= PROJECTION_MIN_RATIO
     guess = _first_guess(history)
     result = None
     model = evaluation.model
     # The cycle smooths A lumped onto the edges; should that not be positive definite, A
     # itself; should A not be, block Jacobi's CG finds and reports the indefinite direction.
     smoothings = (
-        (model.edge_pattern, None) if uses_multigrid(settings, blocks, evaluation.masses) else ()
+        (model.edge_pattern, None)
+        if uses_multigrid(settings, blocks, evaluation.masses, ratio)
+        else ()
     )
     for smoothing in smoothings:
         try:
@@ -148,15 +147,19 @@ def _solve_step(
     return result
 
 
-def uses_multigrid(settings: Settings, blocks: np.ndarray, masses: np.ndarray) -> bool:
+def uses_multigrid(
+    settings: Settings, blocks: np.ndarray, masses: np.ndarray, ratio: float | None = None
+) -> bool:
     """Whether a step's solve is preconditioned by multigrid: as settings.preconditioner says,
     and for "auto" where the system is large and stiff (see MULTIGRID_MIN_VERTICES). Decided
-    from the step's own inputs alone, so a re-simulation decides the same."""
+    from the step's own inputs alone, so a re-simulation decides the same. ratio: the
+    stiffness_ratio of blocks and masses, if already taken."""
     if settings.preconditioner != "auto":
         return settings.preconditioner == "multigrid"
     if len(masses) < MULTIGRID_MIN_VERTICES:
         return False
-    return stiffness_ratio(blocks, masses) >= MULTIGRID_MIN_RATIO
+    ratio = stiffness_ratio(blocks, masses) if ratio is None else ratio
+    return ratio >= MULTIGRID_MIN_RATIO
 
 
 def stiffness_ratio(blocks: np.ndarray, masses: np.ndarray) -> float:
