@@ -146,8 +146,12 @@ def real_time_table(progress, headline) -> list[str]:
     ]
 
     def cell(found, tried):
-        shown = ", ".join(f"{n}: {v:.2f}" for n, v in sorted(tried.items())[-2:])
-        return f"{found} x {found} ({shown})" if found else f"none ({shown})"
+        # that N and the next size tried above it (the search may have come down to it), or
+        # with none the two smallest tried
+        sizes = sorted(tried)
+        shown = [n for n in sizes if n >= found][:2] if found else sizes[:2]
+        text = ", ".join(f"{n}: {tried[n]:.2f}" for n in shown)
+        return f"{found} x {found} ({text})" if found else f"none ({text})"
 
     for dt in REAL_TIME_STEPS:
         for experiments in (1, 4):
