@@ -349,6 +349,25 @@ def gauss_seidel_serial(indptr, indices, data, inverse, b, x, forward, starts, z
         )  # fmt: skip
 
 
+@numba.jit(**_OPTIONS)
+def _range_dot(a, b, lower, upper):
+    """a . b over vertices [lower, upper), summed in order."""
+    total = 0.0
+    for k in range(3 * lower, 3 * upper):
+        total += a[k] * b[k]
+    return total
+
+
+@numba.jit(**_OPTIONS)
+def _in_order(partial):
+    """The parts' sums added in part order (what makes every parallel sum here the same on any
+    number of threads)."""
+    total = 0.0
+    for part in range(partial.shape[0]):
+        total += partial[part]
+    return total
+
+
 @numba.jit(**_PARALLEL)
 def dot(a, b, starts):
     """a . b summed part by part over the vertex ranges of `starts` and then over the parts in
@@ -356,14 +375,8 @@ def dot(a, b, starts):
     parts = starts.shape[0] - 1
     partial = np.zeros(parts)
     for part in numba.prange(parts):
-        total = 0.0
-        for k in range(3 * starts[part], 3 * starts[part + 1]):
-            total += a[k] * b[k]
-        partial[part] = total
-    total = 0.0
-    for part in range(parts):
-        total += partial[part]
-    return total
+        partial[part] = _range_dot(a, b, starts[part], starts[part + 1])
+    return _in_order(partial)
 
 
 @numba.jit(**_PARALLEL)
@@ -379,10 +392,7 @@ def product_dot(indptr, indices, data, d, out, starts):
             for k in range(3 * i, 3 * i + 3):
                 total += d[k] * out[k]
         partial[part] = total
-    total = 0.0
-    for part in range(parts):
-        total += partial[part]
-    return total
+    return _in_order(partial)
 
 
 @numba.jit(**_PARALLEL)
@@ -398,10 +408,7 @@ def step_along(x, r, d, q, alpha, starts):
             r[k] -= alpha * q[k]
             total += r[k] * r[k]
         partial[part] = total
-    total = 0.0
-    for part in range(parts):
-        total += partial[part]
-    return total
+    return _in_order(partial)
 
 
 @numba.jit(**_OPTIONS)
@@ -411,10 +418,7 @@ def dot_serial(a, b, starts):
     more than the sum."""
     total = 0.0
     for part in range(starts.shape[0] - 1):
-        partial = 0.0
-        for k in range(3 * starts[part], 3 * starts[part + 1]):
-            partial += a[k] * b[k]
-        total += partial
+        total += _range_dot(a, b, starts[part], starts[part + 1])
     return total
 
 
