@@ -16,7 +16,7 @@ from . import contacts as contact
 from . import kernels, multigrid
 from .evaluation import Evaluation, helpers
 from .model import Material, Model, Settings
-from .solver import CgResult, ConstraintFilter, closest_combination, solve
+from .solver import CgResult, ConstraintFilter, filtered_product, projected_start, solve
 from .state import (
     Control,
     Environment,
@@ -121,19 +121,11 @@ def _solve_step(
         if timer:
             timer.mark("preconditioner")
         if project:
-
-            def product(v: np.ndarray) -> np.ndarray:
-                out = np.empty_like(v)
-                kernels.element_product(elements, 1.0, h, h * h, v, out)
-                return constraints.apply(out)
-
             parts = multigrid.partition(model.vertex_count)
             guess = _projected_guess(
-                product,
+                filtered_product(elements, h, constraints),
                 lambda u, v: float(multigrid.dot_serial(u, v, parts)),
                 history,
-                elements,
-                h,
                 b,
                 constraints,
                 prescribed,
@@ -390,28 +382,23 @@ def _first_guess(history: tuple | None):
     return history[0] if len(history) == 1 else 2.0 * history[0] - history[1]
 
 
-def _projected_guess(product, dot, history, elements, h, b, constraints, prescribed):
+def _projected_guess(product, dot, history, b, constraints, prescribed):
     """CG's first guess at stiff steps (block Jacobi's; the multigrid solve makes its own, see
     multigrid.solve): the prescribed part plus the combination of the last two velocity
-    changes (filtered) closest to the solution in A's energy norm
-    (solver.closest_combination), or their extrapolation where there is none.
+    changes (filtered) closest to the solution in A's energy norm (solver.projected_start),
+    or their extrapolation where there is none.
 
     Why: at a large step the linearised step leaves an error in the stiff springs that the
     next step corrects, so successive velocity changes alternate about the smooth motion and
     the extrapolation doubles that error (on the swinging sheet at dt = 1/60 s it started
     further from the solution than zero does); the projection weighs the two by what A says,
-    and the extrapolation is one of the combinations it chooses from. product(v): S A v for
-    v = S v; dot: the sum CG uses."""
-    u = [constraints.apply(np.asarray(v, float).reshape(-1)) for v in history]
+    and the extrapolation is one of the combinations it chooses from. product(v): S A v (for
+    any v: it also gives the prescribed part's S A z); dot: the sum CG uses."""
     target = constraints.apply(b)
     if prescribed.any():
-        out = np.empty_like(b)
-        kernels.element_product(elements, 1.0, h, h * h, prescribed, out)
-        target -= constraints.apply(out)
-    c = closest_combination(u, [product(v) for v in u], target, dot)
-    if c is None:
-        return _first_guess(history)
-    return c[0] * u[0] + c[1] * u[1] + prescribed
+        target -= product(prescribed)
+    start = projected_start(history, product, target, prescribed, constraints, dot)
+    return _first_guess(history) if start is None else start[0]
 
 
 def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:

@@ -46,7 +46,7 @@ import numpy as np
 import scipy.linalg
 
 from . import kernels
-from .solver import BlockPattern, CgResult, ConstraintFilter, closest_combination
+from .solver import BlockPattern, CgResult, ConstraintFilter, filtered_product, projected_start
 
 COARSEST = 64  # [vertices] a level this small is solved directly
 SWEEPS = 2  # block Gauss-Seidel sweeps before and after the coarse correction
@@ -588,32 +588,26 @@ def solve(
     applied from `elements` to the start and the prescribed part, and within the iterations
     from the cycle's filtered fine matrix. history: two earlier velocity changes (3n,) or
     None; given, CG starts from the prescribed part plus their combination closest to the
-    solution (solver.closest_combination, its residual from the two products it takes)
+    solution (solver.projected_start, its residual from the two products it takes)
     instead of from `guess`, unless there is none. Raises NotPositiveDefinite if the cycle is
     not."""
 
-    def product(d: np.ndarray) -> np.ndarray:
-        out = np.empty_like(d)
-        kernels.element_product(elements, 1.0, h, h * h, d, out)
-        return constraints.apply(out)
-
+    product = filtered_product(elements, h, constraints)
     z = np.ascontiguousarray(prescribed, float)
-    reference_vector = constraints.apply(b) - product(z) if z.any() else constraints.apply(b)
+    filtered_b = constraints.apply(b)
+    reference_vector = filtered_b - product(z) if z.any() else filtered_b
     reference = float(np.sqrt(multigrid.dot(reference_vector, reference_vector)))
     if reference == 0.0:
         return CgResult(z.copy(), 0, 0.0, True)
     start = None
     if history is not None:
-        u = [constraints.apply(np.asarray(v, float).reshape(-1)) for v in history]
-        a_u = [multigrid.product(v) for v in u]  # S A u for u = S u
-        c = closest_combination(u, a_u, reference_vector, multigrid.dot)
-        if c is not None:
-            x = c[0] * u[0] + c[1] * u[1] + z
-            start = (x, reference_vector - c[0] * a_u[0] - c[1] * a_u[1])
+        start = projected_start(
+            history, multigrid.product, reference_vector, z, constraints, multigrid.dot
+        )
     if start is None:
         x0 = np.zeros_like(b) if guess is None else np.asarray(guess, float).reshape(-1)
         x = constraints.apply(x0 - z) + z
-        start = (x, constraints.apply(b) - product(x))
+        start = (x, filtered_b - product(x))
     x, r = start
     threshold = tolerance * reference
     r_norm = float(np.sqrt(multigrid.dot(r, r)))

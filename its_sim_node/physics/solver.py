@@ -234,6 +234,30 @@ def closest_combination(vectors, products, target, dot) -> tuple[float, float] |
     return (f1 * g22 - f2 * g12) / determinant, (g11 * f2 - g12 * f1) / determinant
 
 
+def projected_start(history, product, target, prescribed, constraints, dot):
+    """CG's start from two earlier velocity changes: the prescribed part z plus the combination
+    of the two (filtered) closest to the solution in A's energy norm (closest_combination),
+    and its residual target - S A (x - z); None where there is no such combination.
+    product(v): S A v for v = S v; target: S (b - A z); dot: the sum CG uses."""
+    u = [constraints.apply(np.asarray(v, float).reshape(-1)) for v in history]
+    a_u = [product(v) for v in u]
+    c = closest_combination(u, a_u, target, dot)
+    if c is None:
+        return None
+    return c[0] * u[0] + c[1] * u[1] + prescribed, target - c[0] * a_u[0] - c[1] * a_u[1]
+
+
+def filtered_product(elements: tuple, h: float, constraints: ConstraintFilter):
+    """v -> S A v, A applied from the element terms (matrix-free)."""
+
+    def product(v: np.ndarray) -> np.ndarray:
+        out = np.empty_like(v)
+        kernels.element_product(elements, 1.0, h, h * h, v, out)
+        return constraints.apply(out)
+
+    return product
+
+
 def preconditioner(elements: tuple, h: float) -> np.ndarray:
     """CG's preconditioner: the inverses of A's 3 x 3 diagonal blocks (n, 3, 3), from the
     element terms.

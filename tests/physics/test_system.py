@@ -165,9 +165,7 @@ def test_projected_guess_is_the_combination_of_the_history_closest_in_energy(cru
     z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
     solution = dense_constrained_solve(A, b, S, z)
     history = tuple(solution + rng.normal(scale=0.3 * abs(solution).max(), size=(2, b.size)))
-    guess = integrator._projected_guess(
-        lambda w: S.apply(A @ w), np.dot, history, evaluation.elements(), h, b, S, z
-    )
+    guess = integrator._projected_guess(lambda w: S.apply(A @ w), np.dot, history, b, S, z)
     error = solution - guess
     np.testing.assert_allclose(S.removed(guess), S.removed(z), atol=1e-14)
     scale = abs(S.apply(A @ solution)).max() * abs(solution).max() * b.size
