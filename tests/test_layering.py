@@ -18,7 +18,15 @@ ROS = {
     "builtin_interfaces",
     "rcl_interfaces",
 }
-CORE = {"numpy", "scipy", "numba", "meshio", "its_sim_node.errors", "its_sim_node.physics"}
+CORE = {
+    "numpy",
+    "scipy",
+    "numba",
+    "threadpoolctl",
+    "meshio",
+    "its_sim_node.errors",
+    "its_sim_node.physics",
+}
 SCENE = CORE | {"yaml", "its_sim_node.scene"}
 ROS_LAYER = SCENE | ROS | {"its_sim_node.ros"}
 RECORDING = ROS_LAYER | {"mcap", "zstandard", "lz4", "its_sim_node.recording"}  # mcap's codecs

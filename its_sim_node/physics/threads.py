@@ -4,6 +4,12 @@ kernels (the multigrid's smoother, products and sums) on every core the process 
 The parallel kernels split their work into parts fixed by the matrix, never by the thread count,
 so a step gives the same result on one thread as on many, and `its resim` repeats a run bit for
 bit on any machine.
+
+BLAS runs on one thread. The step's only BLAS calls are the multigrid's coarsest Cholesky
+factor and block Jacobi CG's dot products (numba's np.dot); on more threads OpenBLAS splits a
+long dot product by the thread count, so the sum would depend on the machine, and its idle
+threads spin for a while after every call, taking the core the kernels' second thread and the
+other nodes need (61 x 61 at 1/60 s on two cores: 47-56 ms a step with them, 11-12 without).
 """
 
 from __future__ import annotations
@@ -11,10 +17,15 @@ from __future__ import annotations
 import os
 
 import numba
+import numpy.linalg  # noqa: F401  numpy's OpenBLAS, loaded before the limit below
+import scipy.linalg  # noqa: F401  scipy's own OpenBLAS, which numba's np.dot calls
+import threadpoolctl
 
 # Experiments stepping in threads may launch parallel kernels at the same moment: only the
 # OpenMP and TBB layers allow that (numba's own workqueue aborts the process).
 numba.config.THREADING_LAYER = "threadsafe"
+
+threadpoolctl.threadpool_limits(1, user_api="blas")
 
 
 def cores() -> int:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import scipy.sparse
 import scipy.sparse.csgraph
+import threadpoolctl
 
 from its_sim_node.errors import ParameterError
 from its_sim_node.physics import (
@@ -344,6 +345,19 @@ def test_a_step_is_the_same_on_one_thread_as_on_two():
         state = sim.experiments[0].state
         runs.append((state.positions.copy(), state.velocities.copy()))
     assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
+
+
+def test_blas_runs_on_one_thread_after_steps_that_call_it():
+    """The coarsest level's Cholesky factor and block Jacobi's dot products call OpenBLAS; both
+    of the libraries the step loads (numpy's and scipy's) stay on one thread."""
+    for preconditioner in ("multigrid", "block_jacobi"):
+        settings = Settings(time_step=1.0 / 60.0, preconditioner=preconditioner)
+        sim = Simulation(generators.sheet(1.0, 1.0, columns=21), {"a": Material()}, settings)
+        sim.pin(0)
+        sim.step()
+    blas = threadpoolctl.threadpool_info()
+    assert {info["internal_api"] for info in blas if info["user_api"] == "blas"} == {"openblas"}
+    assert [info["num_threads"] for info in blas if info["user_api"] == "blas"] == [1, 1]
 
 
 def test_auto_chooses_multigrid_only_for_large_stiff_systems():
