@@ -158,7 +158,7 @@ def real_time_table(progress, headline) -> list[str]:
             found = {}
             for label, cores in (("1 core", pinned), ("2 cores", every)):
                 os.sched_setaffinity(0, cores)
-                simulation_module._pool.cache_clear()  # sized by the cores this process may use
+                simulation_module._pool.cache_clear()  # its threads keep the cores they started on
                 found[label] = _largest(
                     lambda n, dt=dt, experiments=experiments: _real_time_alone(n, dt, experiments),
                     progress,

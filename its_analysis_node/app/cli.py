@@ -325,6 +325,7 @@ def main(argv=None) -> int:
 def _launch_specs(args) -> list:
     """The processes of a session: the simulation and the analysis node, the recorder and
     the Rerun bridge when asked for."""
+    from its_sim_node.physics.threads import cores
     from its_sim_node.scene.spec import resolve_path
 
     from .launcher import ProcessSpec
@@ -404,6 +405,12 @@ def _launch_specs(args) -> list:
                 f"{needs.get(name, 'another option')} (this one has {allowed})"
             )
         specs = [s for s in specs if s.name in only]
+    sims = [s for s in specs if s.name.startswith("sim")]
+    threads = getattr(args, "threads", None)
+    if threads is None:  # the cores the other processes leave, shared by the simulation nodes
+        threads = max(1, (cores() - (len(specs) - len(sims))) // max(1, len(sims)))
+    for spec in sims:
+        spec.argv[len(module) + 2 : len(module) + 2] = ["--threads", str(threads)]
     return specs
 
 

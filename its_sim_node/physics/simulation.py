@@ -23,16 +23,12 @@ from .parameters import check, spec
 from .state import Control, Environment, ForceBreakdown, State, StepReport, Workspace
 
 
-@functools.lru_cache(maxsize=1)
-def _pool() -> concurrent.futures.ThreadPoolExecutor | None:
-    """Threads for stepping experiments side by side: one per core this process may use
-    (none when that is one core, e.g. under `taskset -c 0`), each running its experiment's
+@functools.lru_cache(maxsize=4)
+def _pool(size: int) -> concurrent.futures.ThreadPoolExecutor:
+    """`size` threads for stepping experiments side by side, each running its experiment's
     kernels on one thread."""
-    cores = threads.cores()
-    if cores < 2:
-        return None
     return concurrent.futures.ThreadPoolExecutor(
-        cores, thread_name_prefix="its-experiment", initializer=threads.use, initargs=(1,)
+        size, thread_name_prefix="its-experiment", initializer=threads.use, initargs=(1,)
     )
 
 
@@ -112,9 +108,9 @@ class Simulation:
         # simulation nodes (ros/parts.py) and here only keep their frame count and clock
         self.own: tuple[int, ...] | None = None
         self._initial = self.save()
-        # None: experiments in threads, one per core the process may use, or one experiment's
-        # kernels on those cores; a count: the experiments one after another, each step's
-        # kernels on that many threads (the results are the same, only the time differs)
+        # the threads a step runs on (None: one per core the process may use): several
+        # experiments side by side, one kernel thread each, or one experiment's kernels
+        # (the results are the same on any number, only the time differs)
         self.threads: int | None = None
 
     # -- stepping --------------------------------------------------------------------------
@@ -123,8 +119,8 @@ class Simulation:
         """Advance every experiment by one frame (settings.time_step simulated seconds).
 
         The experiments are independent within a frame, so with several of them and more than
-        one core available they step in threads (the compiled kernels release the GIL); one
-        experiment alone runs its parallel kernels on those cores instead (`threads`). Each
+        one thread (`threads`, by default a core each) they step side by side (the compiled
+        kernels release the GIL); one experiment alone runs its parallel kernels on them. Each
         experiment's arithmetic is the same either way, so runs repeat bit for bit.
         timer: a state.PhaseTimer for the phases of the first experiment's steps."""
         environment = Environment(self.colliders, self.bounds)
@@ -150,12 +146,12 @@ class Simulation:
             state = self.experiments[index].state  # another node's: only its clock moves
             state.time += self.settings.time_step
             state.frame += 1
-        pool = _pool() if len(indices) > 1 and self.threads is None else None
-        if pool is None:
-            threads.use(self.threads)
-            done = [one(index) for index in indices]
+        count = self.threads or threads.cores()
+        if len(indices) > 1 and count > 1:
+            done = list(_pool(min(count, len(indices))).map(one, indices))
         else:
-            done = list(pool.map(one, indices))
+            threads.use(count)
+            done = [one(index) for index in indices]
         for index, report in zip(indices, done):
             reports[index] = report
         return reports

@@ -578,6 +578,7 @@ def main(argv=None) -> int:
             duration=args.duration,
             exit_at_end=args.exit_at_end,
             forces=args.forces,
+            threads=args.threads or 0,
             part=(args.part, args.sim_nodes),
         )
         if args.part:

@@ -13,6 +13,7 @@ from ..physics.parameters import parameter, specs, validate
 FORCE_MODES = ("auto", "always", "never")
 HISTORY_LIMIT = 100_000  # [frames]
 SIM_NODE_LIMIT = 64  # simulation nodes one scene's experiments may be shared among
+THREAD_LIMIT = 256  # threads one simulation node's step may run on
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,22 +55,38 @@ class RunOptions:
         maximum=HISTORY_LIMIT,
         read_only=True,
     )
+    threads: int = parameter(
+        0,
+        "threads a step runs on: one experiment's kernels, or several experiments side by side "
+        "(0: one per core the process may use; the same results on any number)",
+        minimum=0,
+        maximum=THREAD_LIMIT,
+    )
 
     def __post_init__(self):
         validate(self)
 
 
-def sim_node_count(text: str) -> int:
-    """--sim-nodes as argparse reads it: a whole number 1..SIM_NODE_LIMIT."""
-    import argparse
+def _count(low: int, high: int, noun: str, note: str = ""):
+    """An argparse type: a whole number of `noun` in low..high."""
 
-    try:
-        count = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 1 <= count <= SIM_NODE_LIMIT:
-        raise argparse.ArgumentTypeError(f"{count} simulation nodes; allowed 1..{SIM_NODE_LIMIT}")
-    return count
+    def read(text: str) -> int:
+        import argparse
+
+        try:
+            count = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not low <= count <= high:
+            raise argparse.ArgumentTypeError(f"{count} {noun}; allowed {low}..{high}{note}")
+        return count
+
+    read.__name__ = noun.replace(" ", "_")  # named in argparse's own messages
+    return read
+
+
+sim_node_count = _count(1, SIM_NODE_LIMIT, "simulation nodes")  # --sim-nodes
+thread_count = _count(0, THREAD_LIMIT, "threads", " (0: one per core)")  # --threads
 
 
 def add_run_arguments(parser) -> None:
@@ -94,4 +111,12 @@ def add_run_arguments(parser) -> None:
         default=None,
         help=f"{spec['duration'].described()} (default: run until stopped; the scene's "
         "duration is what make demo and scripted runs take)",
+    )
+    parser.add_argument(
+        "--threads",
+        type=thread_count,
+        default=None,
+        metavar="N",
+        help=f"{spec['threads'].help} (default: its sim takes every core it may use; its "
+        "launch gives each simulation node the cores its other processes leave, at least one)",
     )

@@ -167,6 +167,7 @@ class Session:
     def advance(self) -> FrameResult:
         """One frame of every experiment; keeps it in the history, pauses at the duration."""
         sim = self.sim
+        sim.threads = self.options.threads or None  # a run option, changeable while running
         self.reports = sim.step()
         if self.history.maxlen:
             self.history.append((self.frame, sim.save()))

@@ -149,3 +149,33 @@ def test_only_starts_the_named_processes_and_refuses_one_the_session_lacks():
     assert part.name == "sim2"
     with pytest.raises(UsageError, match="--only sim3: .*needs --sim-nodes 4 or more"):
         specs(sim_nodes=3, only=["sim3"])
+
+
+def test_each_simulation_node_gets_the_cores_the_other_processes_leave(monkeypatch):
+    """--threads by default: the cores (this process's affinity) less one per other process,
+    shared by the simulation nodes started here, at least one each; --threads N as given."""
+    import argparse
+
+    from its_analysis_node.app import cli
+    from its_sim_node.physics import threads as threads_module
+
+    def threads(cores, **options):
+        monkeypatch.setattr(threads_module, "cores", lambda: cores)
+        args = dict(scene="cylinder_drop", headless=True, duration=None, fast=False, paused=False)
+        args.update(record=None, rerun=None, ui=None, only=None, ui_host="127.0.0.1")
+        args.update(ui_port=0, ui_ws_port=0, sim_nodes=1)
+        args.update(options)
+        specs = cli._launch_specs(argparse.Namespace(**args))
+        taken = {}
+        for spec in specs:
+            if "--threads" in spec.argv:
+                taken[spec.name] = int(spec.argv[spec.argv.index("--threads") + 1])
+        return taken
+
+    assert threads(2) == {"sim": 1}  # beside the analysis node
+    assert threads(2, record="run.mcap") == {"sim": 1}
+    assert threads(8, record="run.mcap") == {"sim": 6}
+    assert threads(8, record="run.mcap", sim_nodes=2) == {"sim": 3, "sim1": 3}
+    assert threads(8, only=["sim"]) == {"sim": 8}  # the others run elsewhere
+    assert threads(2, threads=2) == {"sim": 2}
+    assert threads(2, threads=0) == {"sim": 0}

@@ -143,6 +143,24 @@ def test_save_restore_continues_bit_for_bit_and_reset_returns_to_rest():
         assert experiment.state.time == 0.0 and experiment.state.frame == 0
 
 
+def test_experiments_step_side_by_side_on_the_threads_given_with_the_same_numbers():
+    """threads 1 (one after another), 2 and 3 (side by side; three for two experiments: a pool
+    of two) and None (a core each): the same positions and velocities, bit for bit."""
+    runs = []
+    for threads in (1, 2, 3, None):
+        sim = _sheet()
+        sim.pin(0)
+        sim.threads = threads
+        for _ in range(5):
+            sim.step()
+        runs.append(
+            [(e.state.positions.copy(), e.state.velocities.copy()) for e in sim.experiments]
+        )
+    for other in runs[1:]:
+        for (x, v), (y, w) in zip(runs[0], other):
+            assert np.array_equal(x, y) and np.array_equal(v, w)
+
+
 def test_a_step_leaves_the_model_unchanged():
     sim = _sheet()
     model = sim.model

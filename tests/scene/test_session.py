@@ -113,6 +113,26 @@ def test_moving_a_collider_and_changing_the_pacing_are_reported():
     assert s.take()[1] == ["colliders", "pacing"]
 
 
+def test_the_threads_option_reaches_the_step_while_running_and_changes_no_number():
+    """threads (0: one per core) is what the next frame steps on, set at start or while
+    running; the two experiments end on the same numbers whatever it is."""
+    runs = []
+    for threads in (0, 1, 2):
+        s = _session(threads=threads)
+        s.advance()
+        taken = [s.sim.threads]
+        s.set_parameters({"threads": 2 - threads})
+        s.advance()
+        taken.append(s.sim.threads)
+        s.advance()
+        assert taken == [threads or None, (2 - threads) or None]
+        runs.append(_positions(s))
+    for other in runs[1:]:
+        assert all(np.array_equal(a, b) for a, b in zip(runs[0], other))
+    with pytest.raises(ParameterError, match="threads"):
+        _session().set_parameters({"threads": -1})
+
+
 def test_the_duration_pauses_the_run_and_exit_at_end_finishes_it():
     s = _session(duration=0.03, exit_at_end=True)
     results = [s.advance() for _ in range(3)]
