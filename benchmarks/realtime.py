@@ -137,7 +137,8 @@ def real_time_table(progress, headline) -> list[str]:
         "one process; on two cores several experiments step in threads, one experiment runs "
         "its parallel kernels on both (the multigrid's; block Jacobi's are sequential). "
         "Full system: `its launch "
-        "--headless --fast --record` with simulation, analysis and recorder on both cores; "
+        "--headless --fast --record` with simulation, analysis and recorder on both cores "
+        "(the simulation on the threads the others leave, `--threads` by default: one here); "
         "real time there is at least 1/dt recorded frames per second. In brackets: the "
         "measured wall time per simulated second at that N and at the next size tried.",
         "",
