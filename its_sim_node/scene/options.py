@@ -81,7 +81,6 @@ def _count(low: int, high: int, noun: str, note: str = ""):
             raise argparse.ArgumentTypeError(f"{count} {noun}; allowed {low}..{high}{note}")
         return count
 
-    read.__name__ = noun.replace(" ", "_")  # named in argparse's own messages
     return read
 
 
