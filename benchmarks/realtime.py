@@ -138,7 +138,8 @@ def real_time_table(progress, headline) -> list[str]:
         "its parallel kernels on both (the multigrid's; block Jacobi's are sequential). "
         "Full system: `its launch "
         "--headless --fast --record` with simulation, analysis and recorder on both cores "
-        "(the simulation on the threads the others leave, `--threads` by default: one here); "
+        "(one experiment's kernels on the threads the others leave, `--threads` by default: "
+        "one here; four experiments a core each); "
         "real time there is at least 1/dt recorded frames per second. In brackets: the "
         "measured wall time per simulated second at that N and at the next size tried.",
         "",
@@ -159,7 +160,7 @@ def real_time_table(progress, headline) -> list[str]:
             found = {}
             for label, cores in (("1 core", pinned), ("2 cores", every)):
                 os.sched_setaffinity(0, cores)
-                simulation_module._pool.cache_clear()  # its threads keep the cores they started on
+                simulation_module._pool.cache_clear()  # sized by the cores this process may use
                 found[label] = _largest(
                     lambda n, dt=dt, experiments=experiments: _real_time_alone(n, dt, experiments),
                     progress,

@@ -230,7 +230,7 @@ def _several_experiments() -> list[str]:
     lines.append("|---|---|---|---|")
     for cores in (pinned, set(range(os.cpu_count() or 1))):
         os.sched_setaffinity(0, cores)
-        simulation_module._pool.cache_clear()  # its threads keep the cores they started on
+        simulation_module._pool.cache_clear()  # sized by the cores this process may use
         one = four = float("inf")
         for _ in range(3):
             one = min(one, step_time(lambda: swinging_sheet(41), 60))

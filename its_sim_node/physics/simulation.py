@@ -23,12 +23,16 @@ from .parameters import check, spec
 from .state import Control, Environment, ForceBreakdown, State, StepReport, Workspace
 
 
-@functools.lru_cache(maxsize=4)
-def _pool(size: int) -> concurrent.futures.ThreadPoolExecutor:
-    """`size` threads for stepping experiments side by side, each running its experiment's
+@functools.lru_cache(maxsize=1)
+def _pool() -> concurrent.futures.ThreadPoolExecutor | None:
+    """Threads for stepping experiments side by side: one per core this process may use
+    (none when that is one core, e.g. under `taskset -c 0`), each running its experiment's
     kernels on one thread."""
+    cores = threads.cores()
+    if cores < 2:
+        return None
     return concurrent.futures.ThreadPoolExecutor(
-        size, thread_name_prefix="its-experiment", initializer=threads.use, initargs=(1,)
+        cores, thread_name_prefix="its-experiment", initializer=threads.use, initargs=(1,)
     )
 
 
@@ -108,9 +112,9 @@ class Simulation:
         # simulation nodes (ros/parts.py) and here only keep their frame count and clock
         self.own: tuple[int, ...] | None = None
         self._initial = self.save()
-        # the threads a step runs on (None: one per core the process may use): several
-        # experiments side by side, one kernel thread each, or one experiment's kernels
-        # (the results are the same on any number, only the time differs)
+        # the threads one experiment's step runs its kernels on when it steps alone (None:
+        # one per core the process may use); several experiments step side by side, a core
+        # each (the results are the same on any number, only the time differs)
         self.threads: int | None = None
 
     # -- stepping --------------------------------------------------------------------------
@@ -119,8 +123,8 @@ class Simulation:
         """Advance every experiment by one frame (settings.time_step simulated seconds).
 
         The experiments are independent within a frame, so with several of them and more than
-        one thread (`threads`, by default a core each) they step side by side (the compiled
-        kernels release the GIL); one experiment alone runs its parallel kernels on them. Each
+        one core available they step in threads (the compiled kernels release the GIL); one
+        experiment alone runs its parallel kernels on `threads` threads instead. Each
         experiment's arithmetic is the same either way, so runs repeat bit for bit.
         timer: a state.PhaseTimer for the phases of the first experiment's steps."""
         environment = Environment(self.colliders, self.bounds)
@@ -146,12 +150,12 @@ class Simulation:
             state = self.experiments[index].state  # another node's: only its clock moves
             state.time += self.settings.time_step
             state.frame += 1
-        count = self.threads or threads.cores()
-        if len(indices) > 1 and count > 1:
-            done = list(_pool(min(count, len(indices))).map(one, indices))
-        else:
-            threads.use(count)
+        pool = _pool() if len(indices) > 1 else None
+        if pool is None:
+            threads.use(self.threads)
             done = [one(index) for index in indices]
+        else:
+            done = list(pool.map(one, indices))
         for index, report in zip(indices, done):
             reports[index] = report
         return reports

@@ -57,8 +57,9 @@ class RunOptions:
     )
     threads: int = parameter(
         0,
-        "threads a step runs on: one experiment's kernels, or several experiments side by side "
-        "(0: one per core the process may use; the same results on any number)",
+        "threads an experiment stepping alone runs its kernels on (0: one per core the process "
+        "may use; several experiments step side by side, a core each; the same results on any "
+        "number)",
         minimum=0,
         maximum=THREAD_LIMIT,
     )

@@ -143,21 +143,27 @@ def test_save_restore_continues_bit_for_bit_and_reset_returns_to_rest():
         assert experiment.state.time == 0.0 and experiment.state.frame == 0
 
 
-def test_experiments_step_side_by_side_on_the_threads_given_with_the_same_numbers():
-    """threads 1 (one after another), 2 and 3 (side by side; three for two experiments: a pool
-    of two) and None (a core each): the same positions and velocities, bit for bit."""
-    runs = []
-    for threads in (1, 2, 3, None):
-        sim = _sheet()
+def test_experiments_give_the_same_numbers_side_by_side_and_alone_on_any_threads():
+    """Two experiments stepped together (side by side where the process has two cores) with
+    threads 1, 2 and None, and each stepped alone in a simulation of its own on one and on two
+    threads: the same positions and velocities, bit for bit."""
+    materials = {"shells": SOFT, "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")}
+
+    def run(experiments, threads):
+        mesh = generators.sheet(1.0, 1.0, columns=9)
+        sim = Simulation(mesh, experiments, Settings(time_step=0.01))
         sim.pin(0)
         sim.threads = threads
         for _ in range(5):
             sim.step()
-        runs.append(
-            [(e.state.positions.copy(), e.state.velocities.copy()) for e in sim.experiments]
-        )
-    for other in runs[1:]:
-        for (x, v), (y, w) in zip(runs[0], other):
+        return [(e.state.positions.copy(), e.state.velocities.copy()) for e in sim.experiments]
+
+    together = [run(materials, threads) for threads in (1, 2, None)]
+    for threads in (1, 2):
+        alone = [run({name: m}, threads)[0] for name, m in materials.items()]
+        together.append(alone)
+    for other in together[1:]:
+        for (x, v), (y, w) in zip(together[0], other):
             assert np.array_equal(x, y) and np.array_equal(v, w)
 
 
