@@ -31,12 +31,14 @@ def _watch(client) -> dict[str, list[int]]:
     return frames
 
 
-def _line_event(process, text: str) -> threading.Event:
-    """An event set once the process prints a line containing `text`."""
+def _line_event(process, text: str, lines: list[str]) -> threading.Event:
+    """An event set once the process prints a line containing `text`; every line it prints
+    is kept in `lines`."""
     event = threading.Event()
 
     def read():
         for line in process.stdout:
+            lines.append(line)
             if text in line:
                 event.set()
 
@@ -110,11 +112,14 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
                     text=True,
                     start_new_session=True,
                 )
-                ready = _line_event(recorder, "ready: ")  # its subscriptions are matched
-                assert client.spin_until(ready.is_set, timeout=30), "the recorder did not start"
+                said: list[str] = []
+                ready = _line_event(recorder, "ready: ", said)  # its subscriptions are matched
+                assert client.spin_until(ready.is_set, timeout=30), f"recorder {k}: {said}"
                 # and the frames reach it: one is on disk (the simulation's side of the
                 # subscription can be discovered a moment later than the recorder's)
-                assert client.spin_until(lambda out=out: _recorded(out)["springs"], timeout=30)
+                assert client.spin_until(lambda out=out: _recorded(out)["springs"], timeout=30), (
+                    f"recorder {k}: no frame on disk: {''.join(said)}"
+                )
                 # the first frames it gets are the latched backlog, all at once: wait until a
                 # flush after them holds a frame sent live, then the flush interval is wall time
                 live = seen["springs"][-1]
