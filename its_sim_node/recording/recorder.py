@@ -235,5 +235,6 @@ def main(argv=None) -> int:
         done=lambda node: node.failed,
         # asked to stop: first write what is still arriving (the simulation stops first)
         settled=lambda node: node.failed or node.drained(),
+        unsettled=lambda node: "messages still arriving (the recording ends without the rest)",
         after=finish,
     )

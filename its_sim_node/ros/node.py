@@ -119,8 +119,12 @@ class StateNode(Node):
     def delivered(self) -> bool:
         """Whether every reliable reader has acknowledged every frame and interaction sent:
         what the node waits for when asked to stop, so that a recording ends complete."""
+        return not self.undelivered()
+
+    def undelivered(self) -> list[str]:
+        """The topics with a reliable reader that has not acknowledged everything sent."""
         everything = [*self._state_pubs.values(), *self._also_delivered()]
-        return not self._lagging(Duration(nanoseconds=1_000_000), everything)
+        return self._lagging(Duration(nanoseconds=1_000_000), everything)
 
     def _also_delivered(self) -> list:
         """Publishers besides the state topics whose readers must have everything at a stop."""
@@ -563,6 +567,17 @@ def _parser():
     return parser
 
 
+def _undelivered(node) -> str:
+    """What a stop left undone: the topics whose readers (a recorder) may lack the last."""
+    topics_left = node.undelivered()
+    if not topics_left:
+        return ""
+    return (
+        f"messages not acknowledged by a reader of {', '.join(topics_left)} "
+        "(a recording may lack the last of them)"
+    )
+
+
 def main(argv=None) -> int:
     def build(args):
         if not 0 <= args.part < args.sim_nodes:
@@ -595,5 +610,6 @@ def main(argv=None) -> int:
         argv,
         done=lambda node: node.finished,
         settled=lambda node: node.delivered(),
+        unsettled=_undelivered,
         after=lambda node: 1 if getattr(node, "failed", "") else 0,
     )

@@ -34,12 +34,14 @@ def run(
     *,
     done=lambda node: False,
     settled=lambda node: True,
+    unsettled=lambda node: "",
     period: float = 0.1,
     linger: float = 0.0,
     after=lambda node: 0,
 ) -> int:
     """Parse argv, start rclpy, build(args) the node, spin it until Ctrl-C or done(node), then
-    until settled(node), and return after(node) (or 2 if building it failed)."""
+    until settled(node) (if it never is, the node warns with unsettled(node), what was left
+    undone), and return after(node) (or 2 if building it failed)."""
     args, ros_args = parser.parse_known_args(argv)
     rclpy.init(
         args=["--ros-args", *ros_args] if ros_args else None,
@@ -57,6 +59,7 @@ def run(
             node,
             done=lambda: stop.requested or done(node),
             settled=lambda: settled(node),
+            unsettled=lambda: unsettled(node),
             period=period,
             linger=linger,
         )
@@ -94,19 +97,26 @@ def spin(
     context=None,
     done=lambda: False,
     settled=lambda: True,
+    unsettled=lambda: "",
     period: float = 0.1,
     linger: float = 0.0,
 ):
     """Run a node until the context's shutdown or done() is true, then on until settled() (at
-    most STOP_GRACE) and for `linger` seconds more (for reliable deliveries to complete); then
-    tear it down (the executor, the node, rclpy) exactly once."""
+    most STOP_GRACE; past it the node warns with what unsettled() says was left undone) and for
+    `linger` seconds more (for reliable deliveries to complete); then tear it down (the
+    executor, the node, rclpy) exactly once."""
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
         while rclpy.ok(context=context) and not done():
             executor.spin_once(timeout_sec=period)
         end = time.monotonic() + STOP_GRACE
-        while rclpy.ok(context=context) and not settled() and time.monotonic() < end:
+        while rclpy.ok(context=context) and not settled():
+            if time.monotonic() >= end:
+                left = unsettled()
+                if left:
+                    node.get_logger().warn(f"stopping after {STOP_GRACE:g} s with {left}")
+                break
             executor.spin_once(timeout_sec=0.02)
         end = time.monotonic() + linger
         while rclpy.ok(context=context) and time.monotonic() < end:
