@@ -234,7 +234,10 @@ def main(argv=None) -> int:
         argv,
         done=lambda node: node.failed,
         # asked to stop: first write what is still arriving (the simulation stops first)
-        settled=lambda node: node.failed or node.drained(),
-        unsettled=lambda node: "messages still arriving (the recording ends without the rest)",
+        unsettled=lambda node: (
+            ""
+            if node.failed or node.drained()
+            else "messages still arriving (the recording ends without the rest)"
+        ),
         after=finish,
     )

@@ -116,13 +116,10 @@ class StateNode(Node):
         self._unacknowledged, self._behind_since = 0, None
         return True
 
-    def delivered(self) -> bool:
-        """Whether every reliable reader has acknowledged every frame and interaction sent:
-        what the node waits for when asked to stop, so that a recording ends complete."""
-        return not self.undelivered()
-
     def undelivered(self) -> list[str]:
-        """The topics with a reliable reader that has not acknowledged everything sent."""
+        """The topics with a reliable reader that has not acknowledged every frame and
+        interaction sent: none is what the node waits for when asked to stop, so that a
+        recording ends complete."""
         everything = [*self._state_pubs.values(), *self._also_delivered()]
         return self._lagging(Duration(nanoseconds=1_000_000), everything)
 
@@ -609,7 +606,6 @@ def main(argv=None) -> int:
         build,
         argv,
         done=lambda node: node.finished,
-        settled=lambda node: node.delivered(),
         unsettled=_undelivered,
         after=lambda node: 1 if getattr(node, "failed", "") else 0,
     )

@@ -5,10 +5,11 @@
 
 Arguments the parser does not know are handed to rclpy (`--ros-args ...`). The node lives in
 rclpy's default context. SIGINT and SIGTERM ask for an orderly stop: the loop ends, and the node
-keeps spinning until `settled(node)` says what it owes is done (the simulation: every frame
+keeps spinning until `unsettled(node)`, what it still owes, is "" (the simulation: every frame
 sent acknowledged by its readers; the recorder: every frame received written) or STOP_GRACE
-has passed; a second signal stops at once. An `ITSError` while the node is built is printed as
-one line and exits 2; the node, its executor and rclpy are torn down exactly once.
+has passed, when it warns with what is left; a second signal stops at once. An `ITSError`
+while the node is built is printed as one line and exits 2; the node, its executor and rclpy
+are torn down exactly once.
 """
 
 from __future__ import annotations
@@ -33,15 +34,14 @@ def run(
     argv=None,
     *,
     done=lambda node: False,
-    settled=lambda node: True,
     unsettled=lambda node: "",
     period: float = 0.1,
     linger: float = 0.0,
     after=lambda node: 0,
 ) -> int:
     """Parse argv, start rclpy, build(args) the node, spin it until Ctrl-C or done(node), then
-    until settled(node) (if it never is, the node warns with unsettled(node), what was left
-    undone), and return after(node) (or 2 if building it failed)."""
+    until unsettled(node), what it has left undone, is "" (or the node warns with it), and
+    return after(node) (or 2 if building it failed)."""
     args, ros_args = parser.parse_known_args(argv)
     rclpy.init(
         args=["--ros-args", *ros_args] if ros_args else None,
@@ -58,7 +58,6 @@ def run(
         spin(
             node,
             done=lambda: stop.requested or done(node),
-            settled=lambda: settled(node),
             unsettled=lambda: unsettled(node),
             period=period,
             linger=linger,
@@ -96,14 +95,13 @@ def spin(
     *,
     context=None,
     done=lambda: False,
-    settled=lambda: True,
     unsettled=lambda: "",
     period: float = 0.1,
     linger: float = 0.0,
 ):
-    """Run a node until the context's shutdown or done() is true, then on until settled() (at
-    most STOP_GRACE; past it the node warns with what unsettled() says was left undone) and for
-    `linger` seconds more (for reliable deliveries to complete); then tear it down (the
+    """Run a node until the context's shutdown or done() is true, then on until unsettled(),
+    what it has left undone, is "" (at most STOP_GRACE; past it the node warns with it) and
+    for `linger` seconds more (for reliable deliveries to complete); then tear it down (the
     executor, the node, rclpy) exactly once."""
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -111,11 +109,12 @@ def spin(
         while rclpy.ok(context=context) and not done():
             executor.spin_once(timeout_sec=period)
         end = time.monotonic() + STOP_GRACE
-        while rclpy.ok(context=context) and not settled():
+        while rclpy.ok(context=context):
+            left = unsettled()
+            if not left:
+                break
             if time.monotonic() >= end:
-                left = unsettled()
-                if left:
-                    node.get_logger().warn(f"stopping after {STOP_GRACE:g} s with {left}")
+                node.get_logger().warn(f"stopping after {STOP_GRACE:g} s with {left}")
                 break
             executor.spin_once(timeout_sec=0.02)
         end = time.monotonic() + linger
