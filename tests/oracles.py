@@ -5,6 +5,7 @@ test_forces.py); the twins are what a reader checks against the papers.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 
 import numpy as np
@@ -310,3 +311,90 @@ def _filter_in_place(S: ConstraintFilter, v: np.ndarray) -> np.ndarray:
         w = v.reshape(-1, 3)
         w[S.index] = np.einsum("kij,kj->ki", S.projector, w[S.index])
     return v
+
+
+def compress(
+    values: np.ndarray,
+    minimum: float,
+    maximum: float,
+    segment_count: int,
+    *,
+    window: int = 50,
+    max_iterations: int = 500,
+):
+    """histogram.compress written as numpy calls (the twin its compiled passes are checked
+    against); (minimum, maximum, iterations, stopped by oscillation).
+
+    The thesis's boundary-adjusting compression (4.3.1), as it is meant.
+
+    Each pass: find the first and the last segment holding more than twice the average count.
+    An inner one moves its side's boundary inward by half a segment (compression); the end
+    segment itself moves the boundary to the mean value it holds (expansion when the values
+    beyond the range pile up there). Repeat while a boundary changed and the last `window`
+    adjustments do not average to nearly zero (under 5 % of a segment) on both sides
+    (oscillation). The values are sorted once; a pass costs O(segments log N).
+    """
+    ordered = np.sort(np.asarray(values, float))
+    if ordered.size == 0:
+        return (minimum, maximum, 0, False)
+    prefix = np.concatenate([[0.0], np.cumsum(ordered)])
+    history: collections.deque = collections.deque(maxlen=window)
+    drift_low = drift_high = 0.0  # sums of the adjustments in the window
+    size = segment_count
+    average = ordered.size / size
+
+    def end_mean(lo: float, hi: float, first: bool) -> float:
+        # the mean of the values in the first segment (all below hi) or the last (all >= lo)
+        a, b = (
+            (0, np.searchsorted(ordered, hi, "left"))
+            if first
+            else (np.searchsorted(ordered, lo, "left"), ordered.size)
+        )
+        return float((prefix[b] - prefix[a]) / (b - a)) if b > a else (lo if first else hi)
+
+    for iteration in range(1, max_iterations + 1):
+        width = (maximum - minimum) / size
+        bounds = minimum + width * np.arange(1, size)
+        edges = np.concatenate([[0], np.searchsorted(ordered, bounds, "left"), [ordered.size]])
+        counts = np.diff(edges)
+        crowded = np.flatnonzero(counts / average > 2.0)
+        lower = int(crowded[0]) if crowded.size else size
+        upper = int(crowded[-1]) if crowded.size else -1
+        # avoid compression to range size zero
+        if lower == upper:
+            if upper == size - 1:
+                lower = upper - 1  # FIX: the pseudo-code compares (==) where it assigns
+            else:
+                upper = lower + 1  # FIX: == again, and its `else` belongs to this inner if
+        new_min, new_max = minimum, maximum
+        if lower == size:
+            pass  # no crowded segment
+        elif lower != 0:
+            new_min = minimum + 0.5 * width  # crowded segment above the lower boundary
+        else:
+            new_min = end_mean(minimum, minimum + width, True)  # crowded at the lower boundary
+        if upper == -1:
+            pass
+        elif upper != size - 1:
+            new_max = maximum - 0.5 * width
+        else:
+            # FIX: the pseudo-code sets minBoundary here; the upper boundary is meant
+            new_max = end_mean(maximum - width, maximum, False)
+        if new_max <= new_min:  # would collapse the range: keep the last valid one
+            return (minimum, maximum, iteration, False)
+        # boundariesChanged: a move under a thousandth of a segment changes nothing visible
+        # (and a boundary converging geometrically would otherwise never stop)
+        if abs(new_min - minimum) <= 1e-3 * width and abs(new_max - maximum) <= 1e-3 * width:
+            return (new_min, new_max, iteration, False)
+        change = (new_min - minimum, new_max - maximum)
+        if len(history) == window:
+            old = history[0]
+            drift_low, drift_high = drift_low - old[0], drift_high - old[1]
+        history.append(change)
+        drift_low, drift_high = drift_low + change[0], drift_high + change[1]
+        minimum, maximum = new_min, new_max
+        if len(history) == window:
+            limit = 0.05 * (maximum - minimum) / size * window
+            if abs(drift_low) < limit and abs(drift_high) < limit:
+                return (minimum, maximum, iteration, True)
+    return (minimum, maximum, max_iterations, False)

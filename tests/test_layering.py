@@ -30,7 +30,13 @@ CORE = {
 SCENE = CORE | {"yaml", "its_sim_node.scene"}
 ROS_LAYER = SCENE | ROS | {"its_sim_node.ros"}
 RECORDING = ROS_LAYER | {"mcap", "zstandard", "lz4", "its_sim_node.recording"}  # mcap's codecs
-ANALYSIS = {"numpy", "its_sim_node.errors", "its_sim_node.physics", "its_analysis_node.analysis"}
+ANALYSIS = {
+    "numpy",
+    "numba",  # the histogram compression's passes
+    "its_sim_node.errors",
+    "its_sim_node.physics",
+    "its_analysis_node.analysis",
+}
 # folder: the outside libraries and project packages its modules may import (stdlib always)
 ALLOWED = {
     "its_sim_node": {"its_sim_node.errors", "its_sim_node.ros"},  # __main__.py, errors.py

@@ -7,7 +7,10 @@ step and gravity, the pins and the drag. When full, the newest frame overwrites 
 Packing, per vertex, frame and experiment (the thesis needed about 125 B):
 - positions: 3 x uint16 in the frame's bounding box (6 B; error <= box size / 131070, 7.6 um
   on a 1 m mesh)
-- membrane and bending forces: 3 x float16 each (12 B; relative error <= 2^-11)
+- membrane and bending forces: 3 x float16 each, times a power of two per frame that puts the
+  largest near 2^14 (12 B; relative error <= 2^-11 down to 2^-28 of the frame's largest, zero
+  below: float16's own range would leave forces under 6e-5 N subnormal, a few bits, where a
+  10,000-vertex sheet's bending forces lie, and numpy converts subnormals ten times slower)
 - total force: not stored; total = membrane + bending + m g exactly as the simulation sums it,
   plus a stored correction for the one vertex that the drag spring pulls.
 18 B in all. Recomputing forces from float32 positions instead would not do: a 1e5 N/m edge
@@ -23,7 +26,7 @@ import numpy as np
 
 from its_sim_node.errors import ControlError
 
-FLOAT16_MAX = float(np.finfo(np.float16).max)
+FLOAT16_TINY = float(np.finfo(np.float16).tiny)  # 2^-14, float16's smallest normal
 
 
 @dataclasses.dataclass
@@ -77,6 +80,7 @@ class FrameCache:
         self._membrane = np.zeros((c, e, n, 3), np.float16)
         self._bending = np.zeros((c, e, n, 3), np.float16)
         self._box = np.zeros((c, e, 2, 3))  # lower corner, step per unit [m]
+        self._force_scale = np.ones((c, e, 2))  # membrane, bending: stored = force * scale
         self._has_forces = np.zeros((c, e), bool)
         self._residual = np.zeros((c, e, 3))  # total - (membrane + bending + m g) at the drag
         self._meta: list[list[dict | None]] = [[None] * e for _ in range(c)]
@@ -124,27 +128,32 @@ class FrameCache:
         return True
 
     def _store(self, slot: int, e: int, f: Frame):
-        x = np.asarray(f.positions, float).reshape(-1, 3)
-        lower, upper = x.min(axis=0), x.max(axis=0)
+        # by coordinate, (3, n): numpy's reductions and broadcasts along an (n, 3) array's
+        # columns run three values at a time, several times slower at 10,000 vertices
+        columns = np.asarray(f.positions, float).reshape(-1, 3).T.copy()
+        lower, upper = columns.min(axis=1), columns.max(axis=1)
         step = np.maximum(upper - lower, 1e-12) / 65535.0
-        self._positions[slot, e] = np.rint((x - lower) / step).astype(np.uint16)
+        columns -= lower[:, None]
+        columns /= step[:, None]
+        self._positions[slot, e] = np.rint(columns, out=columns).T
         self._box[slot, e] = (lower, step)
         has = f.membrane is not None and len(f.membrane) and f.total is not None and len(f.total)
         self._has_forces[slot, e] = bool(has)
         if has:
-            m = np.clip(np.asarray(f.membrane, float).reshape(-1, 3), -FLOAT16_MAX, FLOAT16_MAX)
-            b = np.clip(np.asarray(f.bending, float).reshape(-1, 3), -FLOAT16_MAX, FLOAT16_MAX)
-            self._membrane[slot, e] = m
-            self._bending[slot, e] = b
+            for k, (packed, vectors) in enumerate(
+                ((self._membrane, f.membrane), (self._bending, f.bending))
+            ):
+                scale = _scale_of(vectors)
+                scaled = np.asarray(vectors, np.float32).reshape(-1, 3) * np.float32(scale)
+                scaled[np.abs(scaled) < FLOAT16_TINY] = 0.0  # under 2^-28 of the largest
+                packed[slot, e] = scaled
+                self._force_scale[slot, e, k] = scale
             self._residual[slot, e] = 0.0
             if f.drag_vertex >= 0:
                 v = f.drag_vertex
                 weight = self._weight(f.parameters)[v]
-                packed = (
-                    self._membrane[slot, e, v].astype(float)
-                    + self._bending[slot, e, v].astype(float)
-                    + weight
-                )
+                membrane, bending = self._forces(slot, e, v)
+                packed = membrane + bending + weight
                 self._residual[slot, e] = np.asarray(f.total, float).reshape(-1, 3)[v] - packed
         self._meta[slot][e] = dict(
             frame=f.frame,
@@ -158,6 +167,14 @@ class FrameCache:
             drag_target=tuple(f.drag_target),
             diverged=f.diverged,
             cg_iterations=f.cg_iterations,
+        )
+
+    def _forces(self, slot: int, e: int, vertex=slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """The membrane and bending forces stored at a slot for an experiment [N] (float64)."""
+        membrane_scale, bending_scale = self._force_scale[slot, e]
+        return (
+            self._membrane[slot, e, vertex].astype(float) / membrane_scale,
+            self._bending[slot, e, vertex].astype(float) / bending_scale,
         )
 
     def _weight(self, parameters: dict) -> np.ndarray:
@@ -193,8 +210,7 @@ class FrameCache:
         meta = self._meta[s][e]
         membrane = bending = total = None
         if self._has_forces[s, e]:
-            membrane = self._membrane[s, e].astype(float)
-            bending = self._bending[s, e].astype(float)
+            membrane, bending = self._forces(s, e)
             total = membrane + bending + self._weight(meta["parameters"])
             if meta["drag_vertex"] >= 0:
                 total[meta["drag_vertex"]] += self._residual[s, e]
@@ -214,3 +230,18 @@ class FrameCache:
                 if vectors is not None:
                     chunks.append(np.linalg.norm(vectors, axis=1).astype(np.float32))
         return np.concatenate(chunks) if chunks else np.zeros(0, np.float32)
+
+
+def _scale_of(vectors) -> float:
+    """The power of two that takes the largest finite magnitude among `vectors` into
+    [2^13, 2^14): exact to multiply and divide by, far below float16's largest (65504) and with
+    float16's normal range reaching 2^-28 of it. 1 when there is none (all zero or not finite;
+    infinities and NaN are stored as they are)."""
+    magnitudes = np.abs(np.asarray(vectors, np.float32))
+    top = float(magnitudes.max(initial=0.0))
+    if not np.isfinite(top):
+        finite = magnitudes[np.isfinite(magnitudes)]
+        top = float(finite.max(initial=0.0))
+    if top == 0.0:
+        return 1.0
+    return float(np.ldexp(1.0, 14 - np.frexp(top)[1]))

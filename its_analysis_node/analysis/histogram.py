@@ -1,17 +1,18 @@
 """Force histograms (thesis 3.3.1, 4.3.1, 4.3.2): fixed segments, compression, equalization.
 
-Plain numpy, no ROS. Values are force magnitudes [N]. A histogram has `segment_count` segments
-from `minimum` to `maximum`; values at or below the minimum fall into the first segment, at or
-above the maximum into the last (Fig. 1). Segment k is drawn with the hue of `segment_colors`:
-blue for the weakest forces through green and yellow to red for the strongest.
+numpy (the compression's passes compiled by numba), no ROS. Values are force magnitudes [N].
+A histogram has `segment_count` segments from `minimum` to `maximum`; values at or below the
+minimum fall into the first segment, at or above the maximum into the last (Fig. 1). Segment k
+is drawn with the hue of `segment_colors`: blue for the weakest forces through green and yellow
+to red for the strongest.
 """
 
 from __future__ import annotations
 
-import collections
 import colorsys
 import dataclasses
 
+import numba
 import numpy as np
 
 MODES = ("fixed", "compressed", "equalized")
@@ -94,34 +95,41 @@ def compress(
     segment itself moves the boundary to the mean value it holds (expansion when the values
     beyond the range pile up there). Repeat while a boundary changed and the last `window`
     adjustments do not average to nearly zero (under 5 % of a segment) on both sides
-    (oscillation). The values are sorted once; a pass costs O(segments log N).
+    (oscillation). The values are sorted once; a pass costs O(segments log N), compiled (the
+    live histogram takes 50 passes a frame: as numpy calls they cost milliseconds at 10,000
+    vertices, most of it the calls; tests/oracles.py has the plain twin it is checked against).
     """
-    ordered = np.sort(np.asarray(values, float))
+    ordered = np.sort(np.asarray(values, float).reshape(-1))
     if ordered.size == 0:
         return CompressionResult(minimum, maximum, 0, False)
     prefix = np.concatenate([[0.0], np.cumsum(ordered)])
-    history: collections.deque = collections.deque(maxlen=window)
+    low, high, iterations, oscillation = _compress(
+        ordered, prefix, float(minimum), float(maximum), int(segment_count), int(window),
+        int(max_iterations),
+    )  # fmt: skip
+    return CompressionResult(low, high, int(iterations), bool(oscillation))
+
+
+@numba.jit(nopython=True, cache=True, nogil=True)
+def _compress(ordered, prefix, minimum, maximum, size, window, max_iterations):
+    """compress's passes over the sorted values and their prefix sums; (minimum, maximum,
+    iterations, stopped by oscillation)."""
+    n = ordered.size
+    average = n / size
+    changes = np.zeros((window, 2))  # the last `window` adjustments, a ring from `oldest`
+    held, oldest = 0, 0
     drift_low = drift_high = 0.0  # sums of the adjustments in the window
-    size = segment_count
-    average = ordered.size / size
-
-    def end_mean(lo: float, hi: float, first: bool) -> float:
-        # the mean of the values in the first segment (all below hi) or the last (all >= lo)
-        a, b = (
-            (0, np.searchsorted(ordered, hi, "left"))
-            if first
-            else (np.searchsorted(ordered, lo, "left"), ordered.size)
-        )
-        return float((prefix[b] - prefix[a]) / (b - a)) if b > a else (lo if first else hi)
-
     for iteration in range(1, max_iterations + 1):
         width = (maximum - minimum) / size
-        bounds = minimum + width * np.arange(1, size)
-        edges = np.concatenate([[0], np.searchsorted(ordered, bounds, "left"), [ordered.size]])
-        counts = np.diff(edges)
-        crowded = np.flatnonzero(counts / average > 2.0)
-        lower = int(crowded[0]) if crowded.size else size
-        upper = int(crowded[-1]) if crowded.size else -1
+        lower, upper = size, -1  # the first and the last crowded segment
+        begin = 0
+        for k in range(size):
+            end = np.searchsorted(ordered, minimum + width * (k + 1)) if k < size - 1 else n
+            if (end - begin) / average > 2.0:
+                if lower == size:
+                    lower = k
+                upper = k
+            begin = end
         # avoid compression to range size zero
         if lower == upper:
             if upper == size - 1:
@@ -133,33 +141,38 @@ def compress(
             pass  # no crowded segment
         elif lower != 0:
             new_min = minimum + 0.5 * width  # crowded segment above the lower boundary
-        else:
-            new_min = end_mean(minimum, minimum + width, True)  # crowded at the lower boundary
+        else:  # crowded at the lower boundary: the mean of the values below its top
+            b = np.searchsorted(ordered, minimum + width)
+            new_min = (prefix[b] - prefix[0]) / b if b > 0 else minimum
         if upper == -1:
             pass
         elif upper != size - 1:
             new_max = maximum - 0.5 * width
         else:
             # FIX: the pseudo-code sets minBoundary here; the upper boundary is meant
-            new_max = end_mean(maximum - width, maximum, False)
+            a = np.searchsorted(ordered, maximum - width)
+            new_max = (prefix[n] - prefix[a]) / (n - a) if n > a else maximum
         if new_max <= new_min:  # would collapse the range: keep the last valid one
-            return CompressionResult(minimum, maximum, iteration, False)
+            return minimum, maximum, iteration, False
         # boundariesChanged: a move under a thousandth of a segment changes nothing visible
         # (and a boundary converging geometrically would otherwise never stop)
         if abs(new_min - minimum) <= 1e-3 * width and abs(new_max - maximum) <= 1e-3 * width:
-            return CompressionResult(new_min, new_max, iteration, False)
-        change = (new_min - minimum, new_max - maximum)
-        if len(history) == window:
-            old = history[0]
-            drift_low, drift_high = drift_low - old[0], drift_high - old[1]
-        history.append(change)
-        drift_low, drift_high = drift_low + change[0], drift_high + change[1]
+            return new_min, new_max, iteration, False
+        change_low, change_high = new_min - minimum, new_max - maximum
+        if held == window:
+            drift_low, drift_high = drift_low - changes[oldest, 0], drift_high - changes[oldest, 1]
+            changes[oldest, 0], changes[oldest, 1] = change_low, change_high
+            oldest = (oldest + 1) % window
+        else:
+            changes[held, 0], changes[held, 1] = change_low, change_high
+            held += 1
+        drift_low, drift_high = drift_low + change_low, drift_high + change_high
         minimum, maximum = new_min, new_max
-        if len(history) == window:
+        if held == window:
             limit = 0.05 * (maximum - minimum) / size * window
             if abs(drift_low) < limit and abs(drift_high) < limit:
-                return CompressionResult(minimum, maximum, iteration, True)
-    return CompressionResult(minimum, maximum, max_iterations, False)
+                return minimum, maximum, iteration, True
+    return minimum, maximum, max_iterations, False
 
 
 def segment_colors(segment_count: int) -> np.ndarray:

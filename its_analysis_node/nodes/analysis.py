@@ -33,6 +33,8 @@ from ..analysis.session import AnalysisSession
 from . import conversions as convert
 
 PLAYBACK_PERIOD = 0.005  # [s] how often cached playback checks whether the next frame is due
+# (only while it plays: an idle executor wake costs a third of a millisecond here, so a timer
+# this fast running always took a sixth of a core from the simulation)
 REPEAT_PERIOD = 0.5  # [s] how often a cached frame shown is published again (a viewer that
 # received a live frame still in flight after the navigation shows the cached one again soon)
 # the frame to show: the newest only, never a queue of old ones (and no wait for its reader)
@@ -68,9 +70,10 @@ class AnalysisNode(Node):
         self.create_service(SetHistogram, topics.HISTOGRAM_SET, self._srv_histogram)
         self.create_service(NavigateCache, topics.CACHE_NAVIGATE, self._srv_navigate)
         keep_replies(self)  # no reply lost to discovery (ros/services.py)
-        self.create_timer(PLAYBACK_PERIOD, self._play_tick)
+        self._playback = self.create_timer(PLAYBACK_PERIOD, self._play_tick)
+        self._playback.cancel()  # started by play, stopped when playback stops (_follow_playback)
         self.create_timer(REPEAT_PERIOD, self._repeat_cached)
-        self.create_timer(0.05, self._report_ready)
+        self._ready_check = self.create_timer(0.05, self._report_ready)
 
     @property
     def cache(self) -> FrameCache | None:
@@ -106,6 +109,7 @@ class AnalysisNode(Node):
 
             recorded = lambda kind, names: recorded_magnitudes(self.source, kind, names)
         self.analysis = AnalysisSession(cache, recorded=recorded)
+        self._follow_playback()  # a new scene is live
         self._newest = {}
         for sub in [*self._state_subs, *self._display_subs]:
             self.destroy_subscription(sub)
@@ -143,6 +147,7 @@ class AnalysisNode(Node):
             and all(s.get_publisher_count() for s in self._state_subs)
         ):
             self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
+            self._ready_check.cancel()
 
     def belongs(self, msg: ExperimentState) -> bool:
         """A state of the present scene (not one of a previous scene still in flight) of the
@@ -245,6 +250,7 @@ class AnalysisNode(Node):
                     self._show_live(msg)
             else:
                 self._show_cached()
+        self._follow_playback()
         response.live = analysis is None or analysis.navigator.live
         if analysis is not None and analysis.cache.count:
             cache = analysis.cache
@@ -262,6 +268,15 @@ class AnalysisNode(Node):
     def _play_tick(self):
         if self.analysis is not None and self.analysis.navigator.tick(self.clock()):
             self._show_cached()
+        self._follow_playback()
+
+    def _follow_playback(self):
+        """The playback timer runs while the navigator plays, and only then."""
+        playing = self.analysis is not None and self.analysis.navigator.playing
+        if playing and self._playback.is_canceled():
+            self._playback.reset()
+        elif not playing and not self._playback.is_canceled():
+            self._playback.cancel()
 
 
 def _parser():

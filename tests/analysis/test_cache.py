@@ -99,6 +99,28 @@ def test_unpacked_frame_reproduces_every_view():
     assert got.pins == {3: 7} and got.drag_vertex == 7 and got.parameters == PARAMETERS
 
 
+def test_forces_keep_float16_precision_far_below_a_newton_and_name_what_they_drop():
+    """Each frame's forces are stored times a power of two: a sheet's bending forces of 1e-9 N
+    beside a pinned corner's 1 N keep 11 bits (float16's own subnormals would keep a few),
+    forces under 2^-28 of the frame's largest become zero, and infinities stay infinite."""
+    n = 8
+    cache = FrameCache(n, ["a"], np.full(n, 1.0 / n), capacity=2)
+    membrane = np.zeros((n, 3), np.float32)
+    membrane[:, 0] = [1.0, 3e-5, 1e-7, 1e-8, 3e-9, 1e-9, -2.5e-6, 0.0]  # 1e-9 is 2^-29.9 of 1
+    bending = np.full((n, 3), 1e-9, np.float32)
+    bending[2] = [np.inf, -np.inf, np.nan]
+    frame = _frame(0, n=n, rng=np.random.default_rng(0))
+    frame.membrane, frame.bending, frame.total = membrane, bending, membrane + bending
+    cache.add("a", frame)
+    got = cache.get(0, "a")
+    kept = np.abs(membrane[:, 0]) >= 2.0**-28
+    np.testing.assert_allclose(got.membrane[kept, 0], membrane[kept, 0], rtol=2.0**-11)
+    assert np.all(got.membrane[~kept, 0] == 0.0) and np.all(got.membrane[:, 1:] == 0.0)
+    np.testing.assert_allclose(got.bending[[0, 1, 3]], bending[[0, 1, 3]], rtol=2.0**-11)
+    assert got.bending[2, 0] == np.inf and got.bending[2, 1] == -np.inf
+    assert np.isnan(got.bending[2, 2])
+
+
 def test_bytes_per_vertex_and_frame_are_measured():
     n, capacity = 1000, 20
     cache = FrameCache(n, ["a", "b", "c"], np.full(n, 1.0 / n), capacity=capacity)

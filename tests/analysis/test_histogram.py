@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from its_analysis_node.analysis import histogram as H
+import oracles
 
 
 def test_fixed_counts_and_the_ends_catch_values_beyond_the_range():
@@ -45,6 +46,26 @@ def test_expansion_follows_values_beyond_the_range():
     values = np.linspace(0.0, 10.0, 1000)
     result = H.compress(values, 4.0, 6.0, 10)  # most values pile up in the end segments
     assert result.minimum < 4.0 and result.maximum > 6.0
+
+
+@pytest.mark.parametrize(
+    "values, start, segments, window, passes",
+    [
+        (np.random.default_rng(0).exponential(1.0, 2000), (0.0, 100.0), 16, 50, 10_000),
+        (np.random.default_rng(1).exponential(1.0, 5000), (0.0, 9.0), 16, 50, 500),
+        (np.linspace(0.0, 10.0, 1000), (4.0, 6.0), 10, 50, 500),  # expansion at both ends
+        (np.concatenate([np.full(500, 1.0), np.full(500, 9.0)]), (0.0, 20.0), 10, 50, 500),
+        (np.random.default_rng(3).normal(5.0, 1.0, 10201), (0.0, 12.0), 20, 50, 50),
+        (np.random.default_rng(4).exponential(1.0, 300), (0.0, 50.0), 16, 7, 400),  # a short ring
+        (np.array([2.0]), (0.0, 1.0), 4, 50, 500),  # one value, beyond the range
+        (np.random.default_rng(5).uniform(0.0, 1.0, 100), (0.0, 1.0), 1, 50, 100),  # one segment
+    ],
+)
+def test_compiled_compression_takes_the_plain_twins_passes(values, start, segments, window, passes):
+    """The compiled passes end where the numpy twin's do, on the same pass, bit for bit."""
+    got = H.compress(values, *start, segments, window=window, max_iterations=passes)
+    expected = oracles.compress(values, *start, segments, window=window, max_iterations=passes)
+    assert (got.minimum, got.maximum, got.iterations, got.stopped_by_oscillation) == expected
 
 
 def test_oscillation_stops_the_compression():

@@ -132,11 +132,8 @@ def test_the_analysis_node_answers_before_any_frame():
         running.close()
 
 
-def test_the_analysis_node_follows_one_session_and_names_the_other():
-    """Two ITS systems on one domain: the analysis node keeps the frames of the system whose
-    topology came last and drops (and names) the other's."""
-    from its_analysis_node.nodes.analysis import AnalysisNode
-    from its_msgs.msg import ExperimentState
+def _one_experiment(session: str):
+    """A 4 x 4 sheet's model and the topology of a scene with one experiment, "a"."""
     from its_sim_node.physics import generators
     from its_sim_node.physics.model import Model
     from its_sim_node.ros import messages
@@ -149,8 +146,18 @@ def test_the_analysis_node_follows_one_session_and_names_the_other():
         experiments=["a"],
         spacing=(1, 0, 0),
         bounds=None,
-        session="lab-1-20261216T000000",
+        session=session,
     )
+    return model, topology
+
+
+def test_the_analysis_node_follows_one_session_and_names_the_other():
+    """Two ITS systems on one domain: the analysis node keeps the frames of the system whose
+    topology came last and drops (and names) the other's."""
+    from its_analysis_node.nodes.analysis import AnalysisNode
+    from its_msgs.msg import ExperimentState
+
+    model, topology = _one_experiment("lab-1-20261216T000000")
     running = InProcess(lambda c: AnalysisNode(context=c))
     try:
         node = running.node
@@ -165,3 +172,46 @@ def test_the_analysis_node_follows_one_session_and_names_the_other():
         assert node.belongs(state)
     finally:
         running.close()
+
+
+def test_cached_playback_runs_its_timer_only_while_it_plays():
+    """Play steps through the cached frames to the newest and stops there; its 5 ms timer runs
+    only in between (always on, it took a sixth of a core from the simulation)."""
+    import time
+
+    from its_analysis_node.nodes.analysis import AnalysisNode
+    from its_msgs.msg import ExperimentState
+
+    model, topology = _one_experiment("lab-1-20261219T000000")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = AnalysisNode(context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+
+    def navigate(command):
+        return node._srv_navigate(NavigateCache.Request(command=command), NavigateCache.Response())
+
+    try:
+        node.on_topology(topology)
+        for frame in range(4):
+            state = ExperimentState(
+                experiment="a", session=topology.session, frame=frame, requested_time_step=0.01
+            )
+            state.positions = [float(frame)] * (3 * model.vertex_count)
+            node._on_state(state)
+        assert node._playback.is_canceled()
+        assert navigate(NavigateCache.Request.FIRST).frame == 0 and node._playback.is_canceled()
+        assert navigate(NavigateCache.Request.PLAY).success and not node._playback.is_canceled()
+        deadline = time.monotonic() + 10.0
+        while node.analysis.navigator.playing and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert not node.analysis.navigator.playing, "playback did not reach the newest frame"
+        assert node.analysis.navigator.position() == 3 and node._playback.is_canceled()
+        navigate(NavigateCache.Request.FIRST)
+        navigate(NavigateCache.Request.PLAY)
+        assert navigate(NavigateCache.Request.PAUSE).success and node._playback.is_canceled()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
