@@ -67,7 +67,7 @@ def test_file_has_the_rosbag2_layout():
     qos = yaml.safe_load(channel.metadata["offered_qos_profiles"])
     assert qos[0]["reliability"] == "reliable" and qos[0]["deadline"]["sec"] == 9223372036
     assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
-    assert summary.chunk_indexes[0].compression == "zstd"
+    assert summary.chunk_indexes[0].compression == "lz4"
 
 
 def test_an_independent_decoder_reads_every_value():

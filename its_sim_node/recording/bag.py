@@ -3,8 +3,8 @@
 The adapter between ITS and the `mcap` library; it knows no ROS node. A `BagWriter` takes a path
 or a binary stream: profile `ros2`, schemas `ros2msg` with the full concatenated definition read
 from the installed interface packages, messages `cdr` (the bytes rclpy serializes), channel
-metadata `offered_qos_profiles` and `topic_type_hash`, zstd chunks flushed at least every
-`flush_interval` seconds so that a killed recorder loses at most that much.
+metadata `offered_qos_profiles` and `topic_type_hash`, LZ4 chunks (CHUNK_COMPRESSION) flushed at
+least every `flush_interval` seconds so that a killed recorder loses at most that much.
 Reading checks every CRC (`integrity`): `check` says whether a file is whole and intact and if
 not, what is damaged where; `read_records` streams a file's messages (with truncated_ok, the
 intact ones of a truncated or damaged file), `recover` rewrites every intact record into a
@@ -31,6 +31,11 @@ from ..ros.definitions import message_definition, split_type, type_hash
 from . import integrity
 
 MAGIC = integrity.MAGIC
+# A state's float32 vertex arrays hardly compress: on the benchmark sheet's states zstd (the mcap
+# library's level 3) took 232 MB/s for 13 % smaller chunks, LZ4 822 MB/s for 3 % (measured
+# 2026-12-19, AMD EPYC 2-core VM): a 10,000-vertex frame with its forces costs the recorder
+# 0.7 ms to compress instead of 2.6. rosbag2, Foxglove and Rerun read both.
+CHUNK_COMPRESSION = CompressionType.LZ4
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
@@ -95,7 +100,7 @@ class BagWriter:
         self._writer = Writer(
             self._stream,
             chunk_size=chunk_size,
-            compression=CompressionType.ZSTD,
+            compression=CHUNK_COMPRESSION,
             enable_data_crcs=True,  # so that a damaged schema, channel or index is found too
         )
         self._guard(lambda: self._writer.start(profile="ros2", library="its (mcap python)"))
@@ -384,7 +389,7 @@ def _writable(target: pathlib.Path, source) -> pathlib.Path:
 
 
 def _rewrite(data, stream, progress) -> dict:
-    out = Writer(stream, compression=CompressionType.ZSTD, enable_data_crcs=True)
+    out = Writer(stream, compression=CHUNK_COMPRESSION, enable_data_crcs=True)
     out.start(profile="ros2", library="its recover (mcap python)")
     counts = {"messages": 0, "attachments": 0, "first": None, "last": None}
     new_schema: dict[int, int] = {}

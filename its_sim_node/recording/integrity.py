@@ -187,7 +187,10 @@ def _chunk_records(body, header) -> list:
     if compression == "zstd":
         data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=size)
     elif compression == "lz4":
-        data = lz4.frame.decompress(raw)
+        try:
+            data = lz4.frame.decompress(raw)
+        except RuntimeError as error:  # what lz4.frame raises for a damaged frame
+            raise McapError(f"its LZ4 data is damaged ({error})") from None
     else:
         data = raw
     if len(data) != size:
