@@ -24,7 +24,7 @@ import yaml
 from ..errors import ControlError
 from ..physics import Simulation, State, StepReport, load_mesh
 from ..physics.mesh import COORDINATE_LIMIT, MESH_SUFFIXES, rotation_from_degrees
-from . import parameters
+from . import memory, parameters
 from .options import RunOptions
 from .spec import SceneSpec, build_simulation, format_dof, load_scene
 
@@ -103,6 +103,8 @@ class Session:
         self.paused = paused
         self.finished = False  # a scripted run (exit_at_end) reached its duration
         self.history: collections.deque = collections.deque(maxlen=options.history_frames)
+        if options.history_frames:
+            memory.keep_step_memory()  # a history beside the steps' arrays (memory.py)
         self.reports: list[StepReport | None] = [None] * len(self.sim.experiments)
         self.interaction_count = 0
         self.drag_sequence = -1  # the interaction that grabbed the vertex dragged now
