@@ -52,7 +52,7 @@ def _launch(scene: pathlib.Path):
         for line in list(lines):
             match = re.search(r"its ui: open (\S+)", line)
             if match:
-                return process, match.group(1)
+                return process, match.group(1), lines
         if process.poll() is not None:
             break
         time.sleep(0.1)
@@ -62,9 +62,10 @@ def _launch(scene: pathlib.Path):
 
 def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None) -> dict:
     """Latencies [ms], the page's and the simulation's frame rates [1/s] at n x n."""
+    from playwright.sync_api import TimeoutError as PageTimeout
     from playwright.sync_api import sync_playwright
 
-    process, url = _launch(scene_file(n, time_step=STEP, experiments=experiments))
+    process, url, output = _launch(scene_file(n, time_step=STEP, experiments=experiments))
     try:
         with sync_playwright() as playwright:
             browser = playwright.chromium.launch(
@@ -120,7 +121,20 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
                 time.sleep(1 / 30)
             # the page sends at most one target a frame, so at 101 x 101 (a frame every few
             # seconds) only a few went; the last comes back a frame or two later
-            page.wait_for_function("its.latency.length > 0 && its.pending() === 0", timeout=120_000)
+            try:
+                page.wait_for_function(
+                    "its.latency.length > 0 && its.pending() === 0", timeout=120_000
+                )
+            except PageTimeout:
+                state = page.evaluate(
+                    "({pending: its.pending(), latencies: its.latency.length, "
+                    "sent: its.sent.length, received: its.received, message: its.message()})"
+                )
+                raise RuntimeError(
+                    f"{n} x {n}: a drag target never came back in 120 s: page {state}, "
+                    f"published frames of {name}: {published.newest()}; the system printed:\n"
+                    + "".join(output[-60:])
+                ) from None
             latency = page.evaluate("its.latency.slice()")
             to_frame, to_ros = published.latencies(page.evaluate("its.sent.slice()"))
             if screenshot is not None:
