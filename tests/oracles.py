@@ -322,18 +322,9 @@ def compress(
     window: int = 50,
     max_iterations: int = 500,
 ):
-    """histogram.compress written as numpy calls (the twin its compiled passes are checked
-    against); (minimum, maximum, iterations, stopped by oscillation).
-
-    The thesis's boundary-adjusting compression (4.3.1), as it is meant.
-
-    Each pass: find the first and the last segment holding more than twice the average count.
-    An inner one moves its side's boundary inward by half a segment (compression); the end
-    segment itself moves the boundary to the mean value it holds (expansion when the values
-    beyond the range pile up there). Repeat while a boundary changed and the last `window`
-    adjustments do not average to nearly zero (under 5 % of a segment) on both sides
-    (oscillation). The values are sorted once; a pass costs O(segments log N).
-    """
+    """histogram.compress written as numpy calls, pass for pass (the rule is in its docstring):
+    the twin its compiled passes are checked against; (minimum, maximum, iterations, stopped
+    by oscillation)."""
     ordered = np.sort(np.asarray(values, float))
     if ordered.size == 0:
         return (minimum, maximum, 0, False)
