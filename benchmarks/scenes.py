@@ -6,6 +6,13 @@ import time
 import numpy as np
 
 from its_sim_node.physics import Material, Settings, Simulation, generators
+from its_sim_node.scene import memory
+
+# The steps measured as `its sim` runs them: with the allocator thresholds its session sets
+# (scene/memory.py). Without them glibc gives a step's freed arrays back to the system and the
+# next step takes them again page by page, which the node's steps do not (101 x 101 at 1/60 s,
+# 2026-12-20: 2,559 page faults a step without, none with).
+memory.keep_step_memory()
 
 # Material as the peers are set up: membrane E*t = 1e4 N/m, about 6.7e3 N/m per edge spring;
 # plate bending D = 8.3e-4 N m, k_b = D/6 for Discrete Shells (docs/physics.md).

@@ -24,8 +24,10 @@ x 3 blocks into precomputed slots: re-valued every step in one pass, never rebui
 One application is a symmetric V-cycle: SWEEPS forward block Gauss-Seidel sweeps, the coarse
 correction times OVER_CORRECTION (piecewise constant prolongation underestimates smooth
 fields' energy; the factor is the classic remedy, and below 2 keeps the cycle symmetric
-positive definite), as many backward sweeps, and a dense Cholesky solve on the coarsest
-level. See docs/physics.md, "The multigrid preconditioner", for what was measured and tried.
+positive definite), as many backward sweeps (reading each level's matrix from a copy with
+its rows last first, so that they read it front to back: `backward_layout`), and a dense
+Cholesky solve on the coarsest level. See docs/physics.md, "The multigrid preconditioner",
+for what was measured and tried.
 
 Both cores: the smoother, the products and CG's sums run their loops in parallel (threads.py).
 Gauss-Seidel is sequential, so each level's rows are cut into PARTS strips smoothed side by side,
@@ -292,15 +294,19 @@ def bsr_matvec_serial(indptr, indices, data, x, out):
 
 
 @numba.jit(**_OPTIONS)
-def _sweep_part(indptr, indices, data, inverse, b, x, before, lower, upper, forward, zero):
+def _sweep_part(indptr, offset, indices, data, inverse, b, x, before, lower, upper, forward, zero):
     """One block Gauss-Seidel sweep over rows [lower, upper); a row reads the values of rows
-    outside them from `before`. zero: x and before are zero on entry (a forward sweep's first
-    from a zero guess): only the blocks left of the diagonal within the part can contribute,
-    and the row's blocks are sorted by column, so the rest are not even read."""
+    outside them from `before`. Row i's blocks are the indptr[i + 1] - indptr[i] from offset[i]
+    on in `indices` and `data` (the pattern's own layout, or for a backward sweep the one that
+    stores the rows last first: `backward_layout`). zero: x and before are zero on entry (a
+    forward sweep's first from a zero guess): only the blocks left of the diagonal within the
+    part can contribute, and the row's blocks are sorted by column, so the rest are not even
+    read."""
     for step in range(upper - lower):
         i = lower + step if forward else upper - 1 - step
         r0, r1, r2 = b[3 * i], b[3 * i + 1], b[3 * i + 2]
-        for k in range(indptr[i], indptr[i + 1]):
+        first = offset[i]
+        for k in range(first, first + indptr[i + 1] - indptr[i]):
             j = indices[k]
             if zero:
                 if j >= i:
@@ -324,29 +330,52 @@ def _sweep_part(indptr, indices, data, inverse, b, x, before, lower, upper, forw
 
 
 @numba.jit(**_PARALLEL)
-def gauss_seidel(indptr, indices, data, inverse, b, x, forward, starts, zero=False):
+def gauss_seidel(indptr, offset, indices, data, inverse, b, x, forward, starts, zero=False):
     """One block Gauss-Seidel sweep on A x = b, in place, forward or backward, within each of
     the parts [starts[p], starts[p + 1]) of the rows at once; a row reads the other parts'
     values from before the sweep (hybrid Gauss-Seidel, as in hypre). The parts are fixed by
     the matrix (`partition`), not by the threads, so the result is the same on any number.
-    zero: x is zero on entry (see _sweep_part; forward only)."""
+    offset, indices, data: the matrix in the layout the sweep's direction reads front to back
+    (see _sweep_part); zero: x is zero on entry (see _sweep_part; forward only)."""
     before = x if zero else x.copy()
     for part in numba.prange(starts.shape[0] - 1):
         _sweep_part(
-            indptr, indices, data, inverse, b, x, before, starts[part], starts[part + 1],
-            forward, zero,
+            indptr, offset, indices, data, inverse, b, x, before, starts[part],
+            starts[part + 1], forward, zero,
         )  # fmt: skip
 
 
 @numba.jit(**_OPTIONS)
-def gauss_seidel_serial(indptr, indices, data, inverse, b, x, forward, starts, zero=False):
+def gauss_seidel_serial(indptr, offset, indices, data, inverse, b, x, forward, starts, zero=False):
     """gauss_seidel on one thread, the same numbers (the coarse levels)."""
     before = x if zero else x.copy()
     for part in range(starts.shape[0] - 1):
         _sweep_part(
-            indptr, indices, data, inverse, b, x, before, starts[part], starts[part + 1],
-            forward, zero,
+            indptr, offset, indices, data, inverse, b, x, before, starts[part],
+            starts[part + 1], forward, zero,
         )  # fmt: skip
+
+
+@functools.lru_cache(maxsize=32)
+def backward_layout(pattern: BlockPattern) -> tuple[np.ndarray, np.ndarray]:
+    """(offset, indices) of a pattern's blocks stored with its rows last first, each row's
+    blocks in their own order: row i's from offset[i] = blocks - indptr[i + 1] on. A backward
+    sweep reads its matrix in this layout front to back; in the pattern's own it reads it back
+    to front, which the prefetcher of this machine's cores does not follow (101 x 101: a
+    backward sweep 4-6x a forward one)."""
+    offset = (pattern.block_count - pattern.indptr[1:]).astype(np.int32)
+    indices = np.empty_like(pattern.indices)
+    _reverse_rows(pattern.indptr, offset, pattern.indices, 1, indices)
+    return offset, indices
+
+
+@numba.jit(**_OPTIONS)
+def _reverse_rows(indptr, offset, values, width, out):
+    """out = a flat array of `width` values a block (9 for 3 x 3 blocks, 1 for the indices) in
+    the layout of `backward_layout`: each row's run of blocks moved as one piece."""
+    for i in range(indptr.shape[0] - 1):
+        first, begin, end = width * offset[i], width * indptr[i], width * indptr[i + 1]
+        out[first : first + end - begin] = values[begin:end]
 
 
 @numba.jit(**_OPTIONS)
@@ -500,12 +529,16 @@ class Multigrid:
             coarse = np.empty(level.pattern.block_count * 9)
             galerkin(self.values[-1], level.slot, coarse)
             self.values.append(coarse)
-        self.inverses = []
+        self.inverses, self.backward = [], []
         for level_pattern, data in zip(self.patterns[:-1], self.values[:-1]):
             blocks = np.empty((level_pattern.vertex_count, 3, 3))
             get_diagonal(data, level_pattern.diagonal, blocks)
             kernels.invert_blocks(blocks)
             self.inverses.append(blocks)
+            offset, indices = backward_layout(level_pattern)
+            stored = np.empty_like(data)
+            _reverse_rows(level_pattern.indptr, offset, data, 9, stored)
+            self.backward.append((offset, indices, stored))
         dense = self.patterns[-1].matrix(self.values[-1]).toarray()
         # a floor far below any block's scale keeps the factor defined if a coarse block of
         # free vertices with no springs (a loose vertex) is singular to rounding
@@ -530,7 +563,7 @@ class Multigrid:
         sweep = gauss_seidel if parallel else gauss_seidel_serial
         x = np.zeros_like(b)
         for k in range(SWEEPS):
-            sweep(indptr, indices, data, inverse, b, x, True, parts, k == 0)
+            sweep(indptr, indptr, indices, data, inverse, b, x, True, parts, k == 0)
         residual = np.empty_like(b)
         (bsr_matvec if parallel else bsr_matvec_serial)(indptr, indices, data, x, residual)
         np.subtract(b, residual, out=residual)
@@ -539,8 +572,9 @@ class Multigrid:
         correction = self._cycle(depth + 1, coarse)
         correction *= OVER_CORRECTION
         prolong_add(level.aggregate, correction, x)
+        offset, backward_indices, backward_data = self.backward[depth]
         for _ in range(SWEEPS):
-            sweep(indptr, indices, data, inverse, b, x, False, parts)
+            sweep(indptr, offset, backward_indices, backward_data, inverse, b, x, False, parts)
         return x
 
     def product(self, d: np.ndarray) -> np.ndarray:

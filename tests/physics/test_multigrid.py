@@ -318,6 +318,40 @@ def _forcing_smoothing(smooths_edges: bool):
     return init
 
 
+def test_sweeps_in_either_layout_are_block_gauss_seidel(model, system):
+    """A forward sweep in the pattern's layout and a backward one in the rows-last-first copy
+    (backward_layout) each equal the dense block Gauss-Seidel sweep, within two parts (each
+    reading the other's values from before the sweep)."""
+    evaluation, h, _ = system
+    pattern = model.pattern
+    values = evaluation.matrix(h)
+    A = pattern.matrix(values).toarray()
+    n = pattern.vertex_count
+    blocks = np.stack([A[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] for i in range(n)])
+    inverse = np.linalg.inv(blocks)
+    offset, indices = multigrid.backward_layout(pattern)
+    stored = np.empty_like(values)
+    multigrid._reverse_rows(pattern.indptr, offset, values, 9, stored)
+    starts = np.array([0, n // 2, n])
+    rng = np.random.default_rng(3)
+    b, start = rng.normal(size=3 * n), rng.normal(size=3 * n)
+    vertex = np.arange(3 * n) // 3
+    for forward in (True, False):
+        expected = start.copy()
+        for lower, upper in zip(starts[:-1], starts[1:]):
+            inside = (vertex >= lower) & (vertex < upper)
+            rows = range(lower, upper) if forward else range(upper - 1, lower - 1, -1)
+            for i in rows:
+                source = np.where(inside, expected, start)
+                row = A[3 * i : 3 * i + 3]
+                rest = b[3 * i : 3 * i + 3] - row @ source + blocks[i] @ source[3 * i : 3 * i + 3]
+                expected[3 * i : 3 * i + 3] = inverse[i] @ rest
+        x = start.copy()
+        layout = (pattern.indptr, pattern.indices, values) if forward else (offset, indices, stored)
+        multigrid.gauss_seidel_serial(pattern.indptr, *layout, inverse, b, x, forward, starts)
+        np.testing.assert_allclose(x, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+
+
 def test_partition_cuts_a_level_into_equal_strips_by_its_size_alone():
     assert multigrid.partition(10201).tolist() == [0, 2550, 5100, 7651, 10201]
     assert multigrid.partition(2500).tolist() == [0, 1250, 2500]
