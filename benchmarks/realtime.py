@@ -277,10 +277,10 @@ def bandwidth(megabytes: float, repeats: int = 20) -> float:
 
 def iteration_bytes(sim, name: str) -> float:
     """The bytes one CG iteration reads and writes at least on the sheet's current step: the
-    product's (block Jacobi: the element terms, matrix-free; multigrid: the filtered system
-    matrix), the CG vectors, and for multigrid the V-cycle's passes over each level's blocks
-    (the fine level's the system lumped onto the edges; two forward and two backward sweeps
-    and a residual a level, as multigrid.SWEEPS says) and vectors."""
+    product's (the element terms, matrix-free, for either preconditioner), the CG vectors, and
+    for block Jacobi its inverse blocks, for multigrid the V-cycle's passes over each level's
+    blocks (the fine level's the system lumped onto the edges; two forward and two backward
+    sweeps and a residual a level, as multigrid.SWEEPS says) and vectors."""
     e = sim.experiments[0]
     dt = sim.settings.time_step
     evaluation = _evaluation(sim)
@@ -290,16 +290,14 @@ def iteration_bytes(sim, name: str) -> float:
     vector = 3 * n * 8
     # product (read d, write q), d.q, the fused pass (read x, d, r, q and the preconditioner's
     # result; write x, r), the direction update (read s, d; write d)
+    total = terms + 12 * vector
     if name == "block_jacobi":
-        return terms + 12 * vector + 9 * n * 8  # and the inverse blocks
+        return total + 9 * n * 8  # and the inverse blocks
     grid = multigrid.Multigrid(
-        sim.model.pattern,
-        evaluation.matrix(dt),
+        sim.model.edge_pattern,
+        evaluation.smoothing_matrix(dt),
         constraint_filter(sim.control(0), e.state.contacts),
-        smoothing=sim.model.edge_pattern,
     )
-    system, values = grid.system
-    total = values.nbytes + system.indices.nbytes + system.indptr.nbytes + 12 * vector
     passes = 2 * multigrid.SWEEPS + 1
     for pattern, values, inverse in zip(grid.patterns, grid.values, grid.inverses):
         index = pattern.indices.nbytes + pattern.indptr.nbytes

@@ -45,6 +45,12 @@ def helpers(model: Model) -> tuple[Scatter, _Elements]:
     )
 
 
+@functools.lru_cache(maxsize=8)
+def _smoothing_scatter(model: Model) -> Scatter:
+    """The block slots of a model's elements in its edge pattern, lumped (Scatter)."""
+    return Scatter(model.edge_pattern, model.edges, model.hinges, model.triangles, lumped=True)
+
+
 _NO_SPRINGS = (
     np.zeros((0, 2), np.int64),
     np.zeros((0, 3)),
@@ -70,13 +76,13 @@ _NO_TRIANGLES = (
 class SpringSet:
     """One kind of spring in an evaluation: k = k_scale * weight, c = c_scale * weight, and
     with the Jacobian the direction u (s, 3) and the coefficient b (s,) of every spring's
-    block -k (b I + (1 - b) u u^T)."""
+    block -k (b I + (1 - b) u u^T). slots: the name of its blocks' slots in a Scatter."""
 
     pairs: np.ndarray
     weight: np.ndarray
     k_scale: float
     c_scale: float
-    slots: np.ndarray | None
+    slots: str
     u: np.ndarray
     b: np.ndarray
 
@@ -169,7 +175,8 @@ class Evaluation:
                     elements.edge_weight,
                     k_scale,
                     c_scale,
-                    scatter.edge_slots if jacobian else None,
+                    "edge_slots",
+                    jacobian,
                     clamp,
                     f_membrane,
                 )
@@ -188,7 +195,8 @@ class Evaluation:
                         model.hinge_weight,
                         material.bending_stiffness,
                         material.bending_damping,
-                        scatter.bending_spring_slots if jacobian else None,
+                        "bending_spring_slots",
+                        jacobian,
                         clamp,
                         f_bending,
                     )
@@ -229,8 +237,7 @@ class Evaluation:
                 f_membrane, zero if f_bending is None else f_bending, total
             )
 
-    def _springs(self, x, v, pairs, rest, weight, k_scale, c_scale, slots, clamp, force):
-        jacobian = slots is not None
+    def _springs(self, x, v, pairs, rest, weight, k_scale, c_scale, slots, jacobian, clamp, force):
         count = len(pairs) if jacobian else 0
         u, b = np.empty((count, 3)), np.empty(count)
         kernels.spring_forces(
@@ -301,13 +308,27 @@ class Evaluation:
     def matrix(self, h: float) -> np.ndarray:
         """The block values of A = M - h df/dv - h^2 df/dx in the model's pattern (a fresh
         (blocks * 9,) array), assembled by the compiled kernels: for the multigrid
-        preconditioner, the static solver, the reference ODE's Jacobian and the tests (the
-        block Jacobi step never assembles A)."""
-        s = self.scatter
-        values = np.zeros(self.model.pattern.block_count * 9)
-        kernels.add_diagonal(values, self.model.pattern.diagonal, self.masses)
+        preconditioner where the step smooths A itself, the static solver, the reference ODE's
+        Jacobian and the tests (CG's steps apply A from the element terms)."""
+        return self._assemble(self.scatter, h)
+
+    def smoothing_matrix(self, h: float) -> np.ndarray:
+        """The block values of A' in the model's edge pattern, the matrix the multigrid smooths:
+        A's blocks of the mesh's edges, each other block (the couplings of the two vertices
+        opposite an edge, which only bending makes) lumped into its row's diagonal block as its
+        symmetric part. Assembled straight into the edge pattern, the lumped blocks added to the
+        diagonal ones, which are then made symmetric (every other term of theirs is): A' is
+        symmetric and gives every translation the energy A gives it."""
+        values = self._assemble(_smoothing_scatter(self.model), h)
+        kernels.symmetrize_blocks(values, self.model.edge_pattern.diagonal)
+        return values
+
+    def _assemble(self, s: Scatter, h: float) -> np.ndarray:
+        values = np.zeros(s.pattern.block_count * 9)
+        kernels.add_diagonal(values, s.pattern.diagonal, self.masses)
         for t in self.springs:
-            kernels.add_spring_system(values, t.slots, t.u, t.b, t.weight, t.k_scale, t.c_scale, h)
+            slots = getattr(s, t.slots)
+            kernels.add_spring_system(values, slots, t.u, t.b, t.weight, t.k_scale, t.c_scale, h)
         if self.hinge_terms is not None:
             _, gradient, s_k, s_c = self.hinge_terms
             kernels.add_hinge_system(values, s.hinge_slots, gradient, s_k, s_c, h)
@@ -317,6 +338,6 @@ class Evaluation:
         if self.triangle_terms is not None:
             kernels.add_triangle_system(values, s.triangle_slots, self.triangle_terms, h)
         if self.drag_vertex >= 0:
-            d = self.model.pattern.diagonal[self.drag_vertex] * 9
+            d = s.pattern.diagonal[self.drag_vertex] * 9
             values[d + np.array([0, 4, 8])] += h * h * self.drag_stiffness
         return values

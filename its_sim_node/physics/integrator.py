@@ -71,6 +71,17 @@ def _filter_of(constrained, masks, contact_vertices, normals) -> ConstraintFilte
     return ConstraintFilter.from_directions(vertices, directions)
 
 
+def _smoothings(evaluation: Evaluation) -> tuple:
+    """The matrices the multigrid may smooth, in the order a step tries them, as (pattern,
+    assembling method): A lumped onto the edges; should that not be positive definite, A
+    itself; should A not be, block Jacobi's CG finds and reports the indefinite direction."""
+    model = evaluation.model
+    return (
+        (model.edge_pattern, evaluation.smoothing_matrix),
+        (model.pattern, evaluation.matrix),
+    )
+
+
 def _solve_step(
     evaluation: Evaluation, h, constraints, prescribed, history, settings, timer
 ) -> CgResult:
@@ -88,18 +99,10 @@ def _solve_step(
     guess = _first_guess(history)
     result = None
     model = evaluation.model
-    # The cycle smooths A lumped onto the edges; should that not be positive definite, A
-    # itself; should A not be, block Jacobi's CG finds and reports the indefinite direction.
-    smoothings = (
-        (model.edge_pattern, None)
-        if uses_multigrid(settings, blocks, evaluation.masses, ratio)
-        else ()
-    )
-    for smoothing in smoothings:
+    chosen = uses_multigrid(settings, blocks, evaluation.masses, ratio)
+    for pattern, matrix in _smoothings(evaluation) if chosen else ():
         try:
-            grid = multigrid.Multigrid(
-                model.pattern, evaluation.matrix(h), constraints, smoothing=smoothing
-            )
+            grid = multigrid.Multigrid(pattern, matrix(h), constraints)
             if timer:
                 timer.mark("preconditioner")
             result = multigrid.solve(

@@ -23,6 +23,18 @@ def add_diagonal(values, diagonal_slots, masses):
 
 
 @numba.jit(**_OPTIONS)
+def symmetrize_blocks(values, slots):
+    """The blocks at `slots` replaced by their symmetric parts, in place."""
+    for i in range(slots.shape[0]):
+        base = slots[i] * 9
+        for r in range(3):
+            for c in range(r + 1, 3):
+                mean = 0.5 * (values[base + 3 * r + c] + values[base + 3 * c + r])
+                values[base + 3 * r + c] = mean
+                values[base + 3 * c + r] = mean
+
+
+@numba.jit(**_OPTIONS)
 def _filter(v, index, projector):
     """v <- S v on the constrained vertices, in place."""
     for m in range(index.shape[0]):

@@ -7,19 +7,20 @@ leaves the smooth, long-wavelength displacement fields with eigenvalues near zer
 about as many iterations as the shorter of sqrt(h^2 k / m) and the mesh's width in edges to
 resolve them. A coarse space that holds smooth fields removes them.
 
-The preconditioner is built from A assembled (the membrane alone, with bending's couplings left
-out, takes several times the iterations on the hanging sheet: its smooth out-of-plane fields
-are held by bending and tension). The cycle smooths A', A's blocks on the mesh's edges with each
-other block (the couplings of the two vertices opposite an edge, bending's alone, half of A's
-blocks) lumped into its row's diagonal block: its symmetric part added there, so A' is
-symmetric and gives every translation the energy A gives it, and a sweep reads half the bytes
-(`lump`). The hierarchy is
-built once per mesh: vertices are grouped into aggregates of neighbours on the graph of the
-smoothed pattern (each vertex whose neighbours are all free takes them, the rest join the
-aggregate most of their neighbours are in), and again on the coarse graph, down to COARSEST
-vertices. Each level's prolongation is piecewise constant (a
-vertex takes its aggregate's displacement), so a step's coarse matrices are sums of the fine 3
-x 3 blocks into precomputed slots: re-valued every step in one pass, never rebuilt.
+The preconditioner is built from all of A's terms (the membrane alone, with bending's
+couplings left out, takes several times the iterations on the hanging sheet: its smooth
+out-of-plane fields are held by bending and tension). The cycle smooths A', A's blocks on the
+mesh's edges with each other block (the couplings of the two vertices opposite an edge,
+bending's alone, half of A's blocks) lumped into its row's diagonal block: its symmetric part
+added there, so A' is symmetric and gives every translation the energy A gives it, and a sweep
+reads half the bytes. A step assembles A' straight into the edge pattern
+(Evaluation.smoothing_matrix), and A itself only where A' is not positive definite (the cycle
+then smooths A). The hierarchy is built once per mesh: vertices are grouped into aggregates of
+neighbours on the graph of the smoothed pattern (each vertex whose neighbours are all free
+takes them, the rest join the aggregate most of their neighbours are in), and again on the
+coarse graph, down to COARSEST vertices. Each level's prolongation is piecewise constant (a
+vertex takes its aggregate's displacement), so a step's coarse matrices are sums of the fine
+3 x 3 blocks into precomputed slots: re-valued every step in one pass, never rebuilt.
 
 One application is a symmetric V-cycle: SWEEPS forward block Gauss-Seidel sweeps, the coarse
 correction times OVER_CORRECTION (piecewise constant prolongation underestimates smooth
@@ -29,13 +30,14 @@ its rows last first, so that they read it front to back: `backward_layout`), and
 Cholesky solve on the coarsest level. See docs/physics.md, "The multigrid preconditioner",
 for what was measured and tried.
 
-Both cores: the smoother, the products and CG's sums run their loops in parallel (threads.py).
-Gauss-Seidel is sequential, so each level's rows are cut into PARTS strips smoothed side by side,
-each reading the others' values from before the sweep (hybrid Gauss-Seidel); sums are taken
-strip by strip and then in strip order. The strips are fixed by the level's size, not by the
-threads, so one thread and two give the same numbers. CG applies A from the assembled, filtered
-fine matrix (rows in parallel) rather than from the element terms, which would scatter: A
-itself, not A', since A' only preconditions.
+Both cores: the smoother, the cycle's residuals and CG's sums run their loops in parallel
+(threads.py). Gauss-Seidel is sequential, so each level's rows are cut into PARTS strips smoothed
+side by side, each reading the others' values from before the sweep (hybrid Gauss-Seidel); sums
+are taken strip by strip and then in strip order. The strips are fixed by the level's size, not
+by the threads, so one thread and two give the same numbers. CG applies A itself (A' only
+preconditions) from the element terms (kernels.element_product, one thread): on one thread it
+took 0.64 ms at 101 x 101 against 0.94 for the assembled matrix's product in the step, which
+also needed A assembled (5.8-8.3 ms a step, against 4.4-5.3 for A' alone).
 """
 
 from __future__ import annotations
@@ -147,55 +149,6 @@ def _aggregate(indptr, indices):
 
 
 # -- the per-step work --------------------------------------------------------------------------
-
-
-@dataclasses.dataclass(frozen=True)
-class Sparsification:
-    """How a system's matrix becomes the matrix the cycle smooths, a sub-pattern of its blocks:
-    `destination` (system blocks,) the sub-pattern's slot of each block it keeps, -1 for each
-    it lumps into its row's diagonal block."""
-
-    pattern: BlockPattern
-    destination: np.ndarray
-
-
-@functools.lru_cache(maxsize=8)
-def sparsification(pattern: BlockPattern, smoothing: BlockPattern) -> Sparsification:
-    """The lumping of `pattern`'s blocks outside `smoothing` (a sub-pattern of it with the same
-    vertices: every block of it must be in `pattern`), built once per pair."""
-    if smoothing.vertex_count != pattern.vertex_count:
-        raise ValueError("the smoothing pattern has other vertices than the system's")
-    rows = np.repeat(np.arange(smoothing.vertex_count), np.diff(smoothing.indptr))
-    destination = np.full(pattern.block_count, -1, np.int64)
-    destination[pattern.slots(rows, smoothing.indices)] = np.arange(smoothing.block_count)
-    return Sparsification(smoothing, destination)
-
-
-@numba.jit(**_OPTIONS)
-def lump(values, indptr, diagonal, destination, smoothing_diagonal, out):
-    """out = the smoothing matrix of the system's `values` (see Sparsification), row by row:
-    the diagonal block copied, then in slot order each other kept block copied and each
-    lumped block's symmetric part added to the diagonal block. It stays symmetric, and x^T A x
-    is unchanged for every translation x (x^T B x is the same whichever vertex pair's block B
-    is, and B's antisymmetric part adds nothing to it)."""
-    for i in range(indptr.shape[0] - 1):
-        target, source = 9 * smoothing_diagonal[i], 9 * diagonal[i]
-        for m in range(9):
-            out[target + m] = values[source + m]
-        for k in range(indptr[i], indptr[i + 1]):
-            if k == diagonal[i]:
-                continue
-            source = 9 * k
-            if destination[k] >= 0:
-                base = 9 * destination[k]
-                for m in range(9):
-                    out[base + m] = values[source + m]
-            else:
-                for r in range(3):
-                    for c in range(3):
-                        out[target + 3 * r + c] += 0.5 * (
-                            values[source + 3 * r + c] + values[source + 3 * c + r]
-                        )
 
 
 @numba.jit(**_OPTIONS)
@@ -409,22 +362,6 @@ def dot(a, b, starts):
 
 
 @numba.jit(**_PARALLEL)
-def product_dot(indptr, indices, data, d, out, starts):
-    """out = A d as bsr_matvec computes it, part by part, and d . out summed as `dot` sums it:
-    CG's product and its curvature in one pass."""
-    parts = starts.shape[0] - 1
-    partial = np.zeros(parts)
-    for part in numba.prange(parts):
-        total = 0.0
-        for i in range(starts[part], starts[part + 1]):
-            _row_product(indptr, indices, data, d, out, i)
-            for k in range(3 * i, 3 * i + 3):
-                total += d[k] * out[k]
-        partial[part] = total
-    return _in_order(partial)
-
-
-@numba.jit(**_PARALLEL)
 def step_along(x, r, d, q, alpha, starts):
     """x += alpha d and r -= alpha q in place; returns r . r summed as `dot` sums it: CG's
     update and its residual's norm in one pass."""
@@ -483,14 +420,13 @@ def prolong_add(aggregate, coarse, fine):
 class Multigrid:
     """The V-cycle preconditioner of one step's system.
 
-    pattern, values: A assembled in the mesh's block pattern (Evaluation.matrix; consumed);
-    constraints: the step's filter S; smoothing: the sub-pattern the cycle smooths A lumped into
-    (Model.edge_pattern; see Sparsification), or None for A itself; coarsest: see hierarchy;
-    part_rows: see partition. The smoother works on each level's parts side by side (hybrid
-    Gauss-Seidel, see gauss_seidel): forward and backward sweeps stay each other's transposes,
-    so the cycle stays symmetric. The fine matrices are filtered, S A S + (I - S) (`system`,
-    which CG's product applies) and the same of A' (`patterns[0]`, `values[0]`): the
-    constrained directions decouple, so the cycle maps the free directions to themselves."""
+    pattern, values: the matrix the cycle smooths, A' in the edge pattern
+    (Evaluation.smoothing_matrix) or A in the mesh's pattern (Evaluation.matrix), consumed;
+    constraints: the step's filter S; coarsest: see hierarchy; part_rows: see partition. The
+    smoother works on each level's parts side by side (hybrid Gauss-Seidel, see gauss_seidel):
+    forward and backward sweeps stay each other's transposes, so the cycle stays symmetric. The
+    fine matrix is filtered to S A' S + (I - S) (`patterns[0]`, `values[0]`): the constrained
+    directions decouple, so the cycle maps the free directions to themselves."""
 
     def __init__(
         self,
@@ -498,7 +434,6 @@ class Multigrid:
         values: np.ndarray,
         constraints: ConstraintFilter,
         *,
-        smoothing: BlockPattern | None = None,
         coarsest: int = COARSEST,
         part_rows: int = PART_ROWS,
     ):
@@ -506,21 +441,8 @@ class Multigrid:
         constrained = np.full(n, -1, np.int64)
         constrained[constraints.index] = np.arange(constraints.count)
         projector = np.ascontiguousarray(constraints.projector)
-        fine_pattern, fine = pattern, values
-        if smoothing is not None and smoothing is not pattern:
-            lumping = sparsification(pattern, smoothing)
-            fine_pattern, fine = smoothing, np.empty(smoothing.block_count * 9)
-            lump(
-                values,
-                pattern.indptr,
-                pattern.diagonal,
-                lumping.destination,
-                smoothing.diagonal,
-                fine,
-            )
-            filter_blocks(smoothing.indptr, smoothing.indices, fine, constrained, projector)
         filter_blocks(pattern.indptr, pattern.indices, values, constrained, projector)
-        self.system = (pattern, values)
+        fine_pattern, fine = pattern, values
         self.levels = hierarchy(fine_pattern, coarsest)
         self.patterns = [fine_pattern] + [level.pattern for level in self.levels]
         self.parts = [partition(p.vertex_count, part_rows) for p in self.patterns]
@@ -577,19 +499,6 @@ class Multigrid:
             sweep(indptr, offset, backward_indices, backward_data, inverse, b, x, False, parts)
         return x
 
-    def product(self, d: np.ndarray) -> np.ndarray:
-        """S A d for d = S d: the filtered fine matrix applied, rows in parallel (its
-        (I - S) part is zero on such a d)."""
-        pattern, values = self.system
-        out = np.empty_like(d)
-        bsr_matvec(pattern.indptr, pattern.indices, values, d, out)
-        return out
-
-    def product_dot(self, d: np.ndarray, out: np.ndarray) -> float:
-        """out = S A d (as `product`); returns d . out (as `dot`)."""
-        pattern, values = self.system
-        return float(product_dot(pattern.indptr, pattern.indices, values, d, out, self.parts[0]))
-
     def step_along(self, x, r, d, q, alpha: float) -> float:
         """x += alpha d, r -= alpha q; returns r . r (as `dot`)."""
         return float(step_along(x, r, d, q, alpha, self.parts[0]))
@@ -618,13 +527,11 @@ def solve(
     history: tuple | None = None,
 ) -> CgResult:
     """A dv = b as solver.solve solves it (the modified PCG of Baraff & Witkin with the same
-    start, stopping rule and result), preconditioned by the V-cycle instead of block Jacobi: A
-    applied from `elements` to the start and the prescribed part, and within the iterations
-    from the cycle's filtered fine matrix. history: two earlier velocity changes (3n,) or
-    None; given, CG starts from the prescribed part plus their combination closest to the
-    solution (solver.projected_start, its residual from the two products it takes)
-    instead of from `guess`, unless there is none. Raises NotPositiveDefinite if the cycle is
-    not."""
+    start, stopping rule and result), preconditioned by the V-cycle instead of block Jacobi, A
+    applied from `elements` (solver.filtered_product). history: two earlier velocity changes
+    (3n,) or None; given, CG starts from the prescribed part plus their combination closest to
+    the solution (solver.projected_start, its residual from the two products it takes) instead
+    of from `guess`, unless there is none. Raises NotPositiveDefinite if the cycle is not."""
 
     product = filtered_product(elements, h, constraints)
     z = np.ascontiguousarray(prescribed, float)
@@ -635,9 +542,7 @@ def solve(
         return CgResult(z.copy(), 0, 0.0, True)
     start = None
     if history is not None:
-        start = projected_start(
-            history, multigrid.product, reference_vector, z, constraints, multigrid.dot
-        )
+        start = projected_start(history, product, reference_vector, z, constraints, multigrid.dot)
     if start is None:
         x0 = np.zeros_like(b) if guess is None else np.asarray(guess, float).reshape(-1)
         x = constraints.apply(x0 - z) + z
@@ -649,9 +554,9 @@ def solve(
     delta = multigrid.dot(r, d)
     iterations = 0
     indefinite = False
-    q = np.empty_like(d)
     while r_norm > threshold and iterations < max_iterations:
-        curvature = multigrid.product_dot(d, q)
+        q = product(d)
+        curvature = multigrid.dot(d, q)
         if not delta > 0.0:
             raise NotPositiveDefinite("the V-cycle met r . B r <= 0")
         if curvature <= 0.0:

@@ -43,13 +43,16 @@ class BlockPattern:
     def block_count(self) -> int:
         return len(self._keys)
 
-    def slots(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Block index of each (row, col) vertex pair; every pair must be in the pattern."""
-        keys = np.asarray(rows, np.int64) * self.vertex_count + np.asarray(cols, np.int64)
-        slots = np.searchsorted(self._keys, keys)
-        if slots.size and (
-            slots.max() >= len(self._keys) or not np.array_equal(self._keys[slots], keys)
-        ):
+    def slots(self, rows: np.ndarray, cols: np.ndarray, *, lumped: bool = False) -> np.ndarray:
+        """Block index of each (row, col) vertex pair; every pair must be in the pattern, or
+        with `lumped` a pair outside it takes its row's diagonal block."""
+        rows = np.asarray(rows, np.int64)
+        keys = rows * self.vertex_count + np.asarray(cols, np.int64)
+        slots = np.minimum(np.searchsorted(self._keys, keys), len(self._keys) - 1)
+        inside = self._keys[slots] == keys
+        if lumped:
+            return np.where(inside, slots, self.diagonal[rows])
+        if not inside.all():
             raise ValueError("vertex pair outside the matrix pattern")
         return slots
 
@@ -63,54 +66,61 @@ class BlockPattern:
 
 class Scatter:
     """The block slots of every element in a pattern, for the assembling kernels (built lazily
-    per element set)."""
+    per element set). lumped: the pattern may leave out vertex pairs the elements couple; each
+    such block goes to its row's diagonal block (BlockPattern.slots), which assembles the
+    matrix those blocks are lumped in (Evaluation.smoothing_matrix)."""
 
     def __init__(
-        self, pattern: BlockPattern, edges: np.ndarray, hinges: np.ndarray, triangles: np.ndarray
+        self,
+        pattern: BlockPattern,
+        edges: np.ndarray,
+        hinges: np.ndarray,
+        triangles: np.ndarray,
+        *,
+        lumped: bool = False,
     ):
-        self.pattern = pattern
+        self.pattern, self.lumped = pattern, lumped
         self._edges, self._hinges, self._triangles = edges, hinges, triangles
 
     @functools.cached_property
     def edge_slots(self) -> np.ndarray:
         """(e, 4) slots of the blocks pp, qq, pq, qp of every edge."""
-        return _pair_slots(self.pattern, self._edges)
+        return _pair_slots(self.pattern, self._edges, self.lumped)
 
     @functools.cached_property
     def bending_spring_slots(self) -> np.ndarray:
-        return _pair_slots(self.pattern, self._hinges[:, 2:])
+        return _pair_slots(self.pattern, self._hinges[:, 2:], self.lumped)
 
     @functools.cached_property
     def hinge_slots(self) -> np.ndarray:
         """(h, 16) slot of the block of vertex pair (k, l) of every hinge at 4k + l."""
-        return _element_slots(self.pattern, self._hinges)
+        return _element_slots(self.pattern, self._hinges, self.lumped)
 
     @functools.cached_property
     def area_slots(self) -> np.ndarray:
         """(m, 16) the hinge_slots of every triangle taken as the hinge (a, b, c, a)."""
         t = np.asarray(self._triangles, np.int64)
-        return _element_slots(self.pattern, np.concatenate([t, t[:, :1]], axis=1))
+        return _element_slots(self.pattern, np.concatenate([t, t[:, :1]], axis=1), self.lumped)
 
     @functools.cached_property
     def triangle_slots(self) -> np.ndarray:
         """(m, 9) slot of the block of vertex pair (k, l) of every triangle at 3k + l."""
-        return _element_slots(self.pattern, self._triangles)
+        return _element_slots(self.pattern, self._triangles, self.lumped)
 
 
-def _element_slots(pattern: BlockPattern, elements: np.ndarray) -> np.ndarray:
+def _element_slots(pattern: BlockPattern, elements: np.ndarray, lumped: bool) -> np.ndarray:
     """(e, k * k) slot of the block of vertex pair (a, b) of every k-vertex element at k a + b."""
     e = np.asarray(elements, np.int64)
     k = e.shape[1]
     rows = np.repeat(e[:, :, None], k, axis=2)
     cols = np.repeat(e[:, None, :], k, axis=1)
-    return np.ascontiguousarray(pattern.slots(rows, cols).reshape(-1, k * k))
+    return np.ascontiguousarray(pattern.slots(rows, cols, lumped=lumped).reshape(-1, k * k))
 
 
-def _pair_slots(pattern: BlockPattern, pairs: np.ndarray) -> np.ndarray:
+def _pair_slots(pattern: BlockPattern, pairs: np.ndarray, lumped: bool) -> np.ndarray:
     p, q = pairs[:, 0], pairs[:, 1]
-    return np.ascontiguousarray(
-        pattern.slots(np.stack([p, q, p, q], 1), np.stack([p, q, q, p], 1)).reshape(-1, 4)
-    )
+    rows, cols = np.stack([p, q, p, q], 1), np.stack([p, q, q, p], 1)
+    return np.ascontiguousarray(pattern.slots(rows, cols, lumped=lumped).reshape(-1, 4))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -29,7 +29,7 @@ from its_sim_node.physics import (
 from its_sim_node.physics.contacts import Contacts
 from its_sim_node.physics.integrator import constraint_filter
 from its_sim_node.physics.model import Model
-from its_sim_node.physics.solver import ConstraintFilter, solve
+from its_sim_node.physics.solver import solve
 from oracles import dense_constrained_solve
 
 COLUMNS = 17  # 289 vertices
@@ -111,8 +111,7 @@ def test_the_smoothed_matrix_is_the_system_lumped_onto_the_edges(model, system):
     (the bending couplings across an edge) to its row's diagonal, and so gives every
     translation the energy A gives it; filtered as A is."""
     evaluation, h, S = system
-    values = evaluation.matrix(h)
-    A = model.pattern.matrix(values).toarray()
+    A = model.pattern.matrix(evaluation.matrix(h)).toarray()
     edges = model.edge_pattern
     assert edges.block_count < model.pattern.block_count
     n = model.vertex_count
@@ -125,19 +124,15 @@ def test_the_smoothed_matrix_is_the_system_lumped_onto_the_edges(model, system):
                 expected[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] += block
             else:
                 expected[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += 0.5 * (block + block.T)
-    unfiltered = multigrid.Multigrid(
-        model.pattern, values.copy(), ConstraintFilter.none(), smoothing=edges,
-        coarsest=COARSEST,
-    )  # fmt: skip
-    lumped = edges.matrix(unfiltered.values[0]).toarray()
-    np.testing.assert_allclose(lumped, expected, rtol=1e-14, atol=1e-14 * abs(A).max())
+    lumped = edges.matrix(evaluation.smoothing_matrix(h)).toarray()
+    np.testing.assert_allclose(lumped, expected, rtol=1e-13, atol=1e-14 * abs(A).max())
     np.testing.assert_allclose(lumped, lumped.T, atol=1e-14 * abs(A).max())
     for axis in np.eye(3):
         translation = np.tile(axis, n)
         assert translation @ lumped @ translation == pytest.approx(
             translation @ A @ translation, rel=1e-12
         )
-    grid = multigrid.Multigrid(model.pattern, values, S, smoothing=edges, coarsest=COARSEST)
+    grid = multigrid.Multigrid(edges, evaluation.smoothing_matrix(h), S, coarsest=COARSEST)
     full = np.eye(A.shape[0])
     for k, P in zip(S.index, S.projector):
         full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = P
@@ -145,12 +140,13 @@ def test_the_smoothed_matrix_is_the_system_lumped_onto_the_edges(model, system):
     np.testing.assert_allclose(
         filtered, full @ expected @ full + np.eye(len(A)) - full, atol=1e-12 * abs(A).max()
     )
-    system_pattern, system_values = grid.system  # CG's product: the system itself, filtered
-    np.testing.assert_allclose(
-        system_pattern.matrix(system_values).toarray(),
-        full @ A @ full + np.eye(len(A)) - full,
-        atol=1e-12 * abs(A).max(),
-    )
+
+
+def _grid(model, evaluation, h, S, lumped: bool, **options) -> multigrid.Multigrid:
+    """The cycle of A' (lumped) or of A itself."""
+    if lumped:
+        return multigrid.Multigrid(model.edge_pattern, evaluation.smoothing_matrix(h), S, **options)
+    return multigrid.Multigrid(model.pattern, evaluation.matrix(h), S, **options)
 
 
 def _has(pattern, i, j) -> bool:
@@ -164,14 +160,7 @@ def test_v_cycle_is_symmetric_positive_definite(model, system, part_rows, smooth
     """Also with the smoother's rows cut into parts (10 rows a part: 4 parts on the fine
     level of 289, 2 or more on the next), smoothing the system or its lumping onto the edges."""
     evaluation, h, S = system
-    grid = multigrid.Multigrid(
-        model.pattern,
-        evaluation.matrix(h),
-        S,
-        smoothing=model.edge_pattern if smoothing else None,
-        coarsest=COARSEST,
-        part_rows=part_rows,
-    )
+    grid = _grid(model, evaluation, h, S, smoothing, coarsest=COARSEST, part_rows=part_rows)
     if part_rows < multigrid.PART_ROWS:
         assert len(grid.parts[0]) - 1 == multigrid.PARTS and len(grid.parts[1]) - 1 >= 2
     size = 3 * model.vertex_count
@@ -196,14 +185,7 @@ def test_multigrid_cg_equals_the_dense_constrained_solve(
     b = evaluation.rhs(h, evaluation.elements())
     z = S.removed(rng.normal(size=b.size)) if prescribed else np.zeros_like(b)
     guess = rng.normal(size=(model.vertex_count, 3))
-    grid = multigrid.Multigrid(
-        model.pattern,
-        values,
-        S,
-        smoothing=model.edge_pattern if smoothing else None,
-        coarsest=COARSEST,
-        part_rows=part_rows,
-    )
+    grid = _grid(model, evaluation, h, S, smoothing, coarsest=COARSEST, part_rows=part_rows)
     expected = dense_constrained_solve(A, b, S, z)
     past = tuple(expected + rng.normal(scale=abs(expected).max(), size=(2, b.size)))
     result = multigrid.solve(
@@ -243,10 +225,8 @@ def test_multigrid_takes_far_fewer_iterations_than_block_jacobi_when_stiff(model
     kernels.invert_blocks(blocks)
     with_blocks = solve(elements, h, b, S, z, None, inverse_blocks=blocks, **options)
     assert with_blocks.converged
-    for smoothing in (None, model.edge_pattern):
-        grid = multigrid.Multigrid(
-            model.pattern, evaluation.matrix(h), S, smoothing=smoothing, coarsest=COARSEST
-        )
+    for lumped in (False, True):
+        grid = _grid(model, evaluation, h, S, lumped, coarsest=COARSEST)
         with_grid = multigrid.solve(elements, h, b, S, z, None, grid, **options)
         assert with_grid.converged
         assert with_grid.iteration_count * 4 < with_blocks.iteration_count
@@ -285,37 +265,21 @@ def test_a_step_smooths_the_system_itself_where_its_lumping_is_not_positive_defi
     """Lumping could in principle lower a diagonal block below positive definite; the step then
     smooths A itself and takes exactly the steps that smoothing A from the start takes."""
 
-    def run(smooths_edges: bool, lump) -> tuple:
-        monkeypatch.setattr(multigrid, "lump", lump)
-        monkeypatch.setattr(multigrid.Multigrid, "__init__", _forcing_smoothing(smooths_edges))
+    def run() -> tuple:
         sim = _sheet("multigrid", tolerance=1e-6)
         iterations = [sim.step()[0].cg_iterations for _ in range(6)]
         return iterations, sim.experiments[0].state.positions.copy()
 
-    def indefinite(*arguments):
-        original(*arguments)
-        arguments[-1][:] *= -1.0  # every block negated: the coarsest matrix has no Cholesky factor
-
-    original = multigrid.lump
-    expected = run(False, original)
+    smoothings = integrator._smoothings
+    monkeypatch.setattr(integrator, "_smoothings", lambda evaluation: smoothings(evaluation)[1:])
+    expected = run()
     monkeypatch.undo()
-    fell_back = run(True, indefinite)
+    lumped = Evaluation.smoothing_matrix
+    # every block negated: the coarsest matrix has no Cholesky factor
+    monkeypatch.setattr(Evaluation, "smoothing_matrix", lambda self, h: -lumped(self, h))
+    fell_back = run()
     assert fell_back[0] == expected[0]
     assert np.array_equal(fell_back[1], expected[1])
-
-
-def _forcing_smoothing(smooths_edges: bool):
-    """Multigrid.__init__ with smoothing forced to None unless smooths_edges (so the first run
-    measures smoothing A from the start)."""
-    original = multigrid.Multigrid.__init__
-
-    def init(self, pattern, values, constraints, *, smoothing=None, **options):
-        original(
-            self, pattern, values, constraints, smoothing=smoothing if smooths_edges else None,
-            **options,
-        )  # fmt: skip
-
-    return init
 
 
 def test_sweeps_in_either_layout_are_block_gauss_seidel(model, system):
