@@ -34,8 +34,8 @@ ENERGY_GROWTH_LIMIT = 1.0
 # With preconditioner "auto", multigrid from this many vertices and this stiffness ratio on
 # (the median over vertices of h^2 k / m, k the springs' stiffness at a vertex), block Jacobi
 # below: where each is the faster on the benchmark sheet (docs/physics.md)
-MULTIGRID_MIN_VERTICES = 2000
-MULTIGRID_MIN_RATIO = 1500.0
+MULTIGRID_MIN_VERTICES = 900
+MULTIGRID_MIN_RATIO = 1000.0
 # From this stiffness ratio on, CG starts from the combination of the last two steps' velocity
 # changes closest to the solution (`_projected_guess`), below from their linear extrapolation:
 # where each took the fewer iterations on the benchmark sheet, counting the projection's two
