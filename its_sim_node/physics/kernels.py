@@ -35,7 +35,7 @@ def symmetrize_blocks(values, slots):
 
 
 @numba.jit(**_OPTIONS)
-def _filter(v, index, projector):
+def filter_in_place(v, index, projector):
     """v <- S v on the constrained vertices, in place."""
     for m in range(index.shape[0]):
         i = 3 * index[m]
@@ -79,11 +79,11 @@ def modified_pcg(
     work = np.empty(n3)
     # x = S x0 + (I - S) z
     x = x0 - z
-    _filter(x, index, projector)
+    filter_in_place(x, index, projector)
     x += z
     element_product(elements, 1.0, h, h * h, x, work)
     r = b - work
-    _filter(r, index, projector)
+    filter_in_place(r, index, projector)
     has_z = False
     for k in range(n3):
         if z[k] != 0.0:
@@ -94,7 +94,7 @@ def modified_pcg(
         ref_vec = b - work
     else:
         ref_vec = b.copy()
-    _filter(ref_vec, index, projector)
+    filter_in_place(ref_vec, index, projector)
     reference = np.sqrt(np.dot(ref_vec, ref_vec))
     if reference == 0.0:
         return z.copy(), 0, 0.0, True, False
@@ -102,14 +102,14 @@ def modified_pcg(
     r_norm = np.sqrt(np.dot(r, r))
     d = np.empty(n3)
     _precondition(inverse_blocks, r, d)
-    _filter(d, index, projector)
+    filter_in_place(d, index, projector)
     delta = np.dot(r, d)
     q = np.empty(n3)
     iterations = 0
     indefinite = False
     while r_norm > threshold and iterations < max_iterations:
         element_product(elements, 1.0, h, h * h, d, q)
-        _filter(q, index, projector)
+        filter_in_place(q, index, projector)
         curvature = np.dot(d, q)
         if curvature <= 0.0:
             indefinite = True
@@ -138,7 +138,7 @@ def modified_pcg(
         delta = delta_new
         for k in range(n3):
             d[k] = work[k] + beta * d[k]
-        _filter(d, index, projector)
+        filter_in_place(d, index, projector)
         iterations += 1
     return x, iterations, r_norm / reference, r_norm <= threshold, indefinite
 

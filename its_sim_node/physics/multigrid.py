@@ -38,6 +38,11 @@ by the threads, so one thread and two give the same numbers. CG applies A itself
 preconditions) from the element terms (kernels.element_product, one thread): on one thread it
 took 0.64 ms at 101 x 101 against 0.94 for the assembled matrix's product in the step, which
 also needed A assembled (5.8-8.3 ms a step, against 4.4-5.3 for A' alone).
+
+The cycle and CG's iterations are compiled whole (v_cycle, _iterate: one call a solve), the
+levels' arrays handed over as tuples padded to LEVEL_SLOTS. Called level by level from Python,
+the cycle's calls cost more than a small level's sweeps (101 x 101 at 1/60 s: CG 29.6-40.6 ms a
+step before, 24.1-26.6 after; 41 x 41: 5.4-5.7 ms before, 4.1-4.5 after).
 """
 
 from __future__ import annotations
@@ -47,7 +52,6 @@ import functools
 
 import numba
 import numpy as np
-import scipy.linalg
 
 from . import kernels
 from .solver import BlockPattern, CgResult, ConstraintFilter, filtered_product, projected_start
@@ -57,6 +61,10 @@ SWEEPS = 2  # block Gauss-Seidel sweeps before and after the coarse correction
 OVER_CORRECTION = 1.5  # factor on the coarse correction
 PARTS = 4  # row parts smoothed side by side (fixed: results do not depend on the threads)
 PART_ROWS = 1000  # [vertices] at least this many a part
+# Levels the compiled cycle takes (its tuples of level arrays are padded to this length, so that
+# one compilation serves every mesh): 9^8 times fewer vertices than the mesh's at the sheet's
+# rate of coarsening, far below COARSEST for any mesh this runs
+LEVEL_SLOTS = 8
 _OPTIONS = dict(nopython=True, cache=True, nogil=True, fastmath=False)  # IEEE, deterministic
 _PARALLEL = dict(_OPTIONS, parallel=True)
 
@@ -82,10 +90,10 @@ class Level:
 @functools.lru_cache(maxsize=8)
 def hierarchy(pattern: BlockPattern, coarsest: int = COARSEST) -> tuple[Level, ...]:
     """The aggregation levels below a mesh's block pattern down to `coarsest` vertices or
-    fewer, built once per pattern."""
+    fewer (at most LEVEL_SLOTS of them), built once per pattern."""
     levels = []
     fine = pattern
-    while fine.vertex_count > coarsest:
+    while fine.vertex_count > coarsest and len(levels) < LEVEL_SLOTS:
         aggregate, count = _aggregate(fine.indptr, fine.indices)
         if count >= fine.vertex_count:  # nothing coarsens any more
             break
@@ -200,6 +208,17 @@ def galerkin(fine, slot, coarse):
         base, target = 9 * k, 9 * slot[k]
         for m in range(9):
             coarse[target + m] += fine[base + m]
+
+
+@numba.jit(**_OPTIONS)
+def _to_dense(indptr, indices, data, out):
+    """out (3n, 3n, zero on entry) = the block matrix."""
+    for i in range(indptr.shape[0] - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            for r in range(3):
+                for c in range(3):
+                    out[3 * i + r, 3 * j + c] = data[9 * k + 3 * r + c]
 
 
 @numba.jit(**_OPTIONS)
@@ -388,10 +407,12 @@ def dot_serial(a, b, starts):
     return total
 
 
+@functools.lru_cache(maxsize=64)
 def partition(n: int, part_rows: int = PART_ROWS) -> np.ndarray:
     """The row parts of an n-vertex level: PARTS equal ranges of consecutive vertices (strips
     of the mesh, which numbers its vertices row by row), fewer where a part would have less
-    than part_rows vertices. (parts + 1,) boundaries."""
+    than part_rows vertices. (parts + 1,) boundaries, one array per size (cached: not to be
+    written to)."""
     parts = max(1, min(PARTS, n // part_rows))
     return np.linspace(0, n, parts + 1).round().astype(np.int64)
 
@@ -405,16 +426,6 @@ def restrict(aggregate, fine, coarse):
         coarse[3 * a] += fine[3 * i]
         coarse[3 * a + 1] += fine[3 * i + 1]
         coarse[3 * a + 2] += fine[3 * i + 2]
-
-
-@numba.jit(**_OPTIONS)
-def prolong_add(aggregate, coarse, fine):
-    """fine += P coarse."""
-    for i in range(aggregate.shape[0]):
-        a = aggregate[i]
-        fine[3 * i] += coarse[3 * a]
-        fine[3 * i + 1] += coarse[3 * a + 1]
-        fine[3 * i + 2] += coarse[3 * a + 2]
 
 
 class Multigrid:
@@ -461,7 +472,9 @@ class Multigrid:
             stored = np.empty_like(data)
             _reverse_rows(level_pattern.indptr, offset, data, 9, stored)
             self.backward.append((offset, indices, stored))
-        dense = self.patterns[-1].matrix(self.values[-1]).toarray()
+        coarsest_pattern = self.patterns[-1]
+        dense = np.zeros((3 * coarsest_pattern.vertex_count,) * 2)
+        _to_dense(coarsest_pattern.indptr, coarsest_pattern.indices, self.values[-1], dense)
         # a floor far below any block's scale keeps the factor defined if a coarse block of
         # free vertices with no springs (a loose vertex) is singular to rounding
         floor = 1e-12 * np.trace(dense) / len(dense)
@@ -470,34 +483,20 @@ class Multigrid:
         except np.linalg.LinAlgError:
             raise NotPositiveDefinite("the coarsest matrix has no Cholesky factor") from None
 
+        self.packed = _packed(self)
+
     def apply(self, r: np.ndarray) -> np.ndarray:
         """An approximation of the fine matrix's inverse times r (3n,), by one symmetric
         V-cycle: a symmetric positive definite operator, as CG needs."""
-        return self._cycle(0, r)
+        work = self.workspace()
+        return v_cycle(self.packed, self.factor, np.ascontiguousarray(r, float), *work).copy()
 
-    def _cycle(self, depth: int, b: np.ndarray) -> np.ndarray:
-        if depth == len(self.patterns) - 1:
-            return _cholesky_solve(self.factor, b)
-        pattern, data, inverse = self.patterns[depth], self.values[depth], self.inverses[depth]
-        level, parts = self.levels[depth], self.parts[depth]
-        indptr, indices = pattern.indptr, pattern.indices
-        parallel = len(parts) > 2  # one part: too small a level to start threads for
-        sweep = gauss_seidel if parallel else gauss_seidel_serial
-        x = np.zeros_like(b)
-        for k in range(SWEEPS):
-            sweep(indptr, indptr, indices, data, inverse, b, x, True, parts, k == 0)
-        residual = np.empty_like(b)
-        (bsr_matvec if parallel else bsr_matvec_serial)(indptr, indices, data, x, residual)
-        np.subtract(b, residual, out=residual)
-        coarse = np.empty(3 * level.pattern.vertex_count)
-        restrict(level.aggregate, residual, coarse)
-        correction = self._cycle(depth + 1, coarse)
-        correction *= OVER_CORRECTION
-        prolong_add(level.aggregate, correction, x)
-        offset, backward_indices, backward_data = self.backward[depth]
-        for _ in range(SWEEPS):
-            sweep(indptr, offset, backward_indices, backward_data, inverse, b, x, False, parts)
-        return x
+    def workspace(self) -> tuple:
+        """The cycle's vectors (solution, right-hand side, residual) of every level, each a
+        tuple padded as `packed`'s, to be handed to v_cycle."""
+        sizes = [3 * p.vertex_count for p in self.patterns]
+        sizes += [0] * (LEVEL_SLOTS + 1 - len(sizes))
+        return tuple(tuple(np.zeros(size) for size in sizes) for _ in range(3))
 
     def step_along(self, x, r, d, q, alpha: float) -> float:
         """x += alpha d, r -= alpha q; returns r . r (as `dot`)."""
@@ -508,9 +507,155 @@ class Multigrid:
         return float(dot(a, b, self.parts[0]))
 
 
-def _cholesky_solve(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
-    y = scipy.linalg.solve_triangular(factor, b, lower=True, check_finite=False)
-    return scipy.linalg.solve_triangular(factor, y, lower=True, trans="T", check_finite=False)
+# dtype and dimensions of each kind of array in `_packed`, for the padding
+_PACKED_KINDS = (
+    (np.int32, 1),
+    (np.int32, 1),
+    (np.float64, 1),
+    (np.int32, 1),
+    (np.int32, 1),
+    (np.float64, 1),
+    (np.float64, 3),
+    (np.int64, 1),
+    (np.int64, 1),
+)
+
+
+def _packed(grid: Multigrid) -> tuple:
+    """The smoothed levels' arrays as v_cycle takes them: (their count, then per kind of array
+    the tuple of every smoothed level's, padded to LEVEL_SLOTS with empty ones: indptr,
+    indices, values, backward offsets, backward indices, backward values, inverse diagonal
+    blocks, parts, aggregates)."""
+    smoothed = grid.patterns[:-1]
+    columns = (
+        [p.indptr for p in smoothed],
+        [p.indices for p in smoothed],
+        grid.values[:-1],
+        [b[0] for b in grid.backward],
+        [b[1] for b in grid.backward],
+        [b[2] for b in grid.backward],
+        grid.inverses,
+        grid.parts[:-1],
+        [level.aggregate for level in grid.levels],
+    )
+    padded = []
+    for arrays, (dtype, dimensions) in zip(columns, _PACKED_KINDS):
+        empty = np.zeros((0,) * dimensions if dimensions == 1 else (0, 3, 3), dtype)
+        padded.append(tuple(arrays) + (empty,) * (LEVEL_SLOTS - len(arrays)))
+    return (len(smoothed), *padded)
+
+
+@numba.jit(**_OPTIONS)
+def v_cycle(packed, factor, b, xs, bs, residuals):
+    """One symmetric V-cycle on the fine level's b (see Multigrid): per smoothed level SWEEPS
+    forward sweeps from zero, the residual restricted to the next level, and on the way back
+    the next level's solution times OVER_CORRECTION prolonged onto the level's and SWEEPS
+    backward sweeps; the coarsest solved by its Cholesky factor. packed: `_packed`; xs, bs,
+    residuals: every level's solution, right-hand side and residual (Multigrid.workspace).
+    Returns the fine level's solution, xs[0] (overwritten by the next cycle)."""
+    depth = packed[0]
+    indptrs, indiceses, datas = packed[1], packed[2], packed[3]
+    offsets, backward_indiceses, backward_datas = packed[4], packed[5], packed[6]
+    inverses, partses, aggregates = packed[7], packed[8], packed[9]
+    for level in range(depth):
+        rhs = b if level == 0 else bs[level]
+        x, parts = xs[level], partses[level]
+        indptr, indices, data = indptrs[level], indiceses[level], datas[level]
+        parallel = parts.shape[0] > 2  # one part: too small a level to start threads for
+        x[:] = 0.0
+        for k in range(SWEEPS):
+            if parallel:
+                gauss_seidel(
+                    indptr, indptr, indices, data, inverses[level], rhs, x, True, parts, k == 0
+                )
+            else:
+                gauss_seidel_serial(
+                    indptr, indptr, indices, data, inverses[level], rhs, x, True, parts, k == 0
+                )
+        residual = residuals[level]
+        if parallel:
+            bsr_matvec(indptr, indices, data, x, residual)
+        else:
+            bsr_matvec_serial(indptr, indices, data, x, residual)
+        for k in range(residual.shape[0]):
+            residual[k] = rhs[k] - residual[k]
+        restrict(aggregates[level], residual, bs[level + 1])
+    _cholesky_solve(factor, b if depth == 0 else bs[depth], xs[depth])
+    for level in range(depth - 1, -1, -1):
+        rhs = b if level == 0 else bs[level]
+        x, parts, aggregate, coarse = xs[level], partses[level], aggregates[level], xs[level + 1]
+        for i in range(aggregate.shape[0]):
+            a = aggregate[i]
+            for k in range(3):
+                x[3 * i + k] += coarse[3 * a + k] * OVER_CORRECTION
+        args = (indptrs[level], offsets[level], backward_indiceses[level], backward_datas[level])
+        for _ in range(SWEEPS):
+            if parts.shape[0] > 2:
+                gauss_seidel(*args, inverses[level], rhs, x, False, parts)
+            else:
+                gauss_seidel_serial(*args, inverses[level], rhs, x, False, parts)
+    return xs[0]
+
+
+@numba.jit(**_OPTIONS)
+def _cholesky_solve(factor, b, x):
+    """x = (L L^T)^-1 b for the lower triangular factor L: forward, then back substitution."""
+    n = b.shape[0]
+    for i in range(n):
+        total = b[i]
+        for j in range(i):
+            total -= factor[i, j] * x[j]
+        x[i] = total / factor[i, i]
+    for i in range(n - 1, -1, -1):
+        total = x[i]
+        for j in range(i + 1, n):
+            total -= factor[j, i] * x[j]
+        x[i] = total / factor[i, i]
+
+
+_CONVERGED_OR_LIMIT, _INDEFINITE, _NOT_POSITIVE = 0, 1, 2  # how _iterate stopped
+
+
+@numba.jit(**_OPTIONS)
+def _iterate(
+    elements, h, index, projector, packed, factor, x, r, threshold, max_iterations, xs, bs, rs
+):
+    """CG's iterations from x and its residual r (both updated in place), preconditioned by
+    v_cycle and filtered by S (index, projector), A applied from the element terms, until
+    |r| <= threshold or max_iterations: (iterations, |r|, how it stopped: _INDEFINITE at a
+    direction of non-positive curvature, _NOT_POSITIVE where the cycle met r . B r <= 0)."""
+    parts = packed[8][0] if packed[0] > 0 else _one_part(r)
+    r_norm = np.sqrt(dot(r, r, parts))
+    d = v_cycle(packed, factor, r, xs, bs, rs).copy()
+    kernels.filter_in_place(d, index, projector)
+    delta = dot(r, d, parts)
+    q = np.empty_like(d)
+    iterations = 0
+    while r_norm > threshold and iterations < max_iterations:
+        kernels.element_product(elements, 1.0, h, h * h, d, q)
+        kernels.filter_in_place(q, index, projector)
+        curvature = dot(d, q, parts)
+        if not delta > 0.0:
+            return iterations, r_norm, _NOT_POSITIVE
+        if curvature <= 0.0:
+            return iterations, r_norm, _INDEFINITE
+        alpha = delta / curvature
+        r_norm = np.sqrt(step_along(x, r, d, q, alpha, parts))
+        s = v_cycle(packed, factor, r, xs, bs, rs)
+        kernels.filter_in_place(s, index, projector)
+        delta_new = dot(r, s, parts)
+        ratio = delta_new / delta
+        for k in range(d.shape[0]):
+            d[k] = d[k] * ratio + s[k]
+        delta = delta_new
+        iterations += 1
+    return iterations, r_norm, _CONVERGED_OR_LIMIT
+
+
+@numba.jit(**_OPTIONS)
+def _one_part(v):
+    """The parts of a fine level that is its own coarsest: one, all of its vertices."""
+    return np.array([0, v.shape[0] // 3], np.int64)
 
 
 def solve(
@@ -549,25 +694,20 @@ def solve(
         start = (x, filtered_b - product(x))
     x, r = start
     threshold = tolerance * reference
-    r_norm = float(np.sqrt(multigrid.dot(r, r)))
-    d = constraints.apply(multigrid.apply(r))
-    delta = multigrid.dot(r, d)
-    iterations = 0
-    indefinite = False
-    while r_norm > threshold and iterations < max_iterations:
-        q = product(d)
-        curvature = multigrid.dot(d, q)
-        if not delta > 0.0:
-            raise NotPositiveDefinite("the V-cycle met r . B r <= 0")
-        if curvature <= 0.0:
-            indefinite = True
-            break
-        alpha = delta / curvature
-        r_norm = float(np.sqrt(multigrid.step_along(x, r, d, q, alpha)))
-        s = constraints.apply(multigrid.apply(r))
-        delta_new = multigrid.dot(r, s)
-        d *= delta_new / delta
-        d += s
-        delta = delta_new
-        iterations += 1
+    iterations, r_norm, status = _iterate(
+        elements,
+        h,
+        constraints.index,
+        np.ascontiguousarray(constraints.projector),
+        multigrid.packed,
+        multigrid.factor,
+        x,
+        r,
+        threshold,
+        max_iterations,
+        *multigrid.workspace(),
+    )
+    if status == _NOT_POSITIVE:
+        raise NotPositiveDefinite("the V-cycle met r . B r <= 0")
+    indefinite = status == _INDEFINITE
     return CgResult(x, iterations, r_norm / reference, r_norm <= threshold, indefinite)
