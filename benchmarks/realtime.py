@@ -213,9 +213,10 @@ def threads_table(progress, headline) -> list[str]:
         "",
         f"One experiment of the benchmark sheet, {REAL_TIME_WINDOW:g} s simulated, `auto` "
         "preconditioner: its step's kernels on one thread (pinned to one core) and on two (both "
-        "cores). The multigrid's smoother, products and sums run in parallel over parts fixed "
+        "cores). The multigrid's smoother, residuals and sums run in parallel over parts fixed "
         "by the mesh, so the two runs must end on the same positions and velocities, bit for "
-        "bit (last column). Block Jacobi's step (where `auto` takes it) is sequential.",
+        "bit (last column); CG's product with A (from the element terms) is sequential, and so "
+        "is block Jacobi's whole step (where `auto` takes it).",
         "",
     ]
     if available < 2:
