@@ -111,24 +111,14 @@ def test_the_smoothed_matrix_is_the_system_lumped_onto_the_edges(model, system):
     (the bending couplings across an edge) to its row's diagonal, and so gives every
     translation the energy A gives it; filtered as A is."""
     evaluation, h, S = system
-    A = model.pattern.matrix(evaluation.matrix(h)).toarray()
+    A, expected = _lumped_densely(model, evaluation, h)
     edges = model.edge_pattern
     assert edges.block_count < model.pattern.block_count
-    n = model.vertex_count
-    expected = np.zeros_like(A)
-    for i in range(n):
-        for k in range(model.pattern.indptr[i], model.pattern.indptr[i + 1]):
-            j = model.pattern.indices[k]
-            block = A[3 * i : 3 * i + 3, 3 * j : 3 * j + 3]
-            if _has(edges, i, j):
-                expected[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] += block
-            else:
-                expected[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += 0.5 * (block + block.T)
     lumped = edges.matrix(evaluation.smoothing_matrix(h)).toarray()
     np.testing.assert_allclose(lumped, expected, rtol=1e-13, atol=1e-14 * abs(A).max())
     np.testing.assert_allclose(lumped, lumped.T, atol=1e-14 * abs(A).max())
     for axis in np.eye(3):
-        translation = np.tile(axis, n)
+        translation = np.tile(axis, model.vertex_count)
         assert translation @ lumped @ translation == pytest.approx(
             translation @ A @ translation, rel=1e-12
         )
@@ -147,6 +137,42 @@ def _grid(model, evaluation, h, S, lumped: bool, **options) -> multigrid.Multigr
     if lumped:
         return multigrid.Multigrid(model.edge_pattern, evaluation.smoothing_matrix(h), S, **options)
     return multigrid.Multigrid(model.pattern, evaluation.matrix(h), S, **options)
+
+
+@pytest.mark.parametrize(
+    "membrane, bending",
+    [("spring", "spring"), ("stvk", "discrete_shells"), ("discrete_shells", "spring")],
+)
+def test_every_element_kind_is_lumped_as_the_system_is(model, membrane, bending):
+    """Spring bending (its springs join the vertices opposite an edge), the StVK triangles and
+    Discrete Shells' area terms, with a dragged vertex: smoothing_matrix is A lumped."""
+    rng = np.random.default_rng(8)
+    n = model.vertex_count
+    x = np.array(model.rest_positions) + rng.normal(scale=0.01, size=(n, 3))
+    v = rng.normal(scale=0.5, size=(n, 3))
+    material = Material(1e4, 1.0, 1e-2, 1e-4, bending, membrane_model=membrane)
+    control = Control(np.array([0]), np.array([7], np.uint8), 100, (0.1, 0.2, 0.3), 50.0)
+    evaluation = Evaluation(model, material, Settings(), control, x, v, jacobian=True)
+    h = 1.0 / 60.0
+    A, expected = _lumped_densely(model, evaluation, h)
+    lumped = model.edge_pattern.matrix(evaluation.smoothing_matrix(h)).toarray()
+    np.testing.assert_allclose(lumped, expected, rtol=1e-13, atol=1e-14 * abs(A).max())
+
+
+def _lumped_densely(model, evaluation, h) -> tuple[np.ndarray, np.ndarray]:
+    """(A, A lumped onto the edges) as dense matrices: each block of A outside the edge pattern
+    taken out and its symmetric part added to its row's diagonal block."""
+    A = model.pattern.matrix(evaluation.matrix(h)).toarray()
+    expected = np.zeros_like(A)
+    for i in range(model.vertex_count):
+        for k in range(model.pattern.indptr[i], model.pattern.indptr[i + 1]):
+            j = model.pattern.indices[k]
+            block = A[3 * i : 3 * i + 3, 3 * j : 3 * j + 3]
+            if _has(model.edge_pattern, i, j):
+                expected[3 * i : 3 * i + 3, 3 * j : 3 * j + 3] += block
+            else:
+                expected[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] += 0.5 * (block + block.T)
+    return A, expected
 
 
 def _has(pattern, i, j) -> bool:
