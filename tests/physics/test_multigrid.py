@@ -115,7 +115,7 @@ def test_the_smoothed_matrix_is_the_system_lumped_onto_the_edges(model, system):
     edges = model.edge_pattern
     assert edges.block_count < model.pattern.block_count
     lumped = edges.matrix(evaluation.smoothing_matrix(h)).toarray()
-    np.testing.assert_allclose(lumped, expected, rtol=1e-13, atol=1e-14 * abs(A).max())
+    np.testing.assert_allclose(lumped, expected, rtol=1e-14, atol=1e-14 * abs(A).max())
     np.testing.assert_allclose(lumped, lumped.T, atol=1e-14 * abs(A).max())
     for axis in np.eye(3):
         translation = np.tile(axis, model.vertex_count)
@@ -156,7 +156,7 @@ def test_every_element_kind_is_lumped_as_the_system_is(model, membrane, bending)
     h = 1.0 / 60.0
     A, expected = _lumped_densely(model, evaluation, h)
     lumped = model.edge_pattern.matrix(evaluation.smoothing_matrix(h)).toarray()
-    np.testing.assert_allclose(lumped, expected, rtol=1e-13, atol=1e-14 * abs(A).max())
+    np.testing.assert_allclose(lumped, expected, rtol=1e-14, atol=1e-14 * abs(A).max())
 
 
 def _lumped_densely(model, evaluation, h) -> tuple[np.ndarray, np.ndarray]:
