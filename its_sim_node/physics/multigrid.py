@@ -334,7 +334,7 @@ def backward_layout(pattern: BlockPattern) -> tuple[np.ndarray, np.ndarray]:
     blocks in their own order: row i's from offset[i] = blocks - indptr[i + 1] on. A backward
     sweep reads its matrix in this layout front to back; in the pattern's own it reads it back
     to front, which the prefetcher of this machine's cores does not follow (101 x 101: a
-    backward sweep 4-6x a forward one)."""
+    backward sweep 1.4-8x a forward one, from run to run)."""
     offset = (pattern.block_count - pattern.indptr[1:]).astype(np.int32)
     indices = np.empty_like(pattern.indices)
     _reverse_rows(pattern.indptr, offset, pattern.indices, 1, indices)
@@ -453,11 +453,10 @@ class Multigrid:
         constrained[constraints.index] = np.arange(constraints.count)
         projector = np.ascontiguousarray(constraints.projector)
         filter_blocks(pattern.indptr, pattern.indices, values, constrained, projector)
-        fine_pattern, fine = pattern, values
-        self.levels = hierarchy(fine_pattern, coarsest)
-        self.patterns = [fine_pattern] + [level.pattern for level in self.levels]
+        self.levels = hierarchy(pattern, coarsest)
+        self.patterns = [pattern] + [level.pattern for level in self.levels]
         self.parts = [partition(p.vertex_count, part_rows) for p in self.patterns]
-        self.values = [fine]
+        self.values = [values]
         for level in self.levels:
             coarse = np.empty(level.pattern.block_count * 9)
             galerkin(self.values[-1], level.slot, coarse)
@@ -497,10 +496,6 @@ class Multigrid:
         sizes = [3 * p.vertex_count for p in self.patterns]
         sizes += [0] * (LEVEL_SLOTS + 1 - len(sizes))
         return tuple(tuple(np.zeros(size) for size in sizes) for _ in range(3))
-
-    def step_along(self, x, r, d, q, alpha: float) -> float:
-        """x += alpha d, r -= alpha q; returns r . r (as `dot`)."""
-        return float(step_along(x, r, d, q, alpha, self.parts[0]))
 
     def dot(self, a: np.ndarray, b: np.ndarray) -> float:
         """a . b over the fine level's parts (the same sum on any number of threads)."""
@@ -563,15 +558,12 @@ def v_cycle(packed, factor, b, xs, bs, residuals):
         indptr, indices, data = indptrs[level], indiceses[level], datas[level]
         parallel = parts.shape[0] > 2  # one part: too small a level to start threads for
         x[:] = 0.0
+        forward = (indptr, indptr, indices, data, inverses[level], rhs, x, True, parts)
         for k in range(SWEEPS):
             if parallel:
-                gauss_seidel(
-                    indptr, indptr, indices, data, inverses[level], rhs, x, True, parts, k == 0
-                )
+                gauss_seidel(*forward, k == 0)
             else:
-                gauss_seidel_serial(
-                    indptr, indptr, indices, data, inverses[level], rhs, x, True, parts, k == 0
-                )
+                gauss_seidel_serial(*forward, k == 0)
         residual = residuals[level]
         if parallel:
             bsr_matvec(indptr, indices, data, x, residual)
@@ -588,12 +580,17 @@ def v_cycle(packed, factor, b, xs, bs, residuals):
             a = aggregate[i]
             for k in range(3):
                 x[3 * i + k] += coarse[3 * a + k] * OVER_CORRECTION
-        args = (indptrs[level], offsets[level], backward_indiceses[level], backward_datas[level])
+        backward = (
+            indptrs[level],
+            offsets[level],
+            backward_indiceses[level],
+            backward_datas[level],
+        )
         for _ in range(SWEEPS):
             if parts.shape[0] > 2:
-                gauss_seidel(*args, inverses[level], rhs, x, False, parts)
+                gauss_seidel(*backward, inverses[level], rhs, x, False, parts)
             else:
-                gauss_seidel_serial(*args, inverses[level], rhs, x, False, parts)
+                gauss_seidel_serial(*backward, inverses[level], rhs, x, False, parts)
     return xs[0]
 
 
@@ -618,13 +615,14 @@ _CONVERGED_OR_LIMIT, _INDEFINITE, _NOT_POSITIVE = 0, 1, 2  # how _iterate stoppe
 
 @numba.jit(**_OPTIONS)
 def _iterate(
-    elements, h, index, projector, packed, factor, x, r, threshold, max_iterations, xs, bs, rs
-):
+    elements, h, index, projector, packed, factor, parts, x, r, threshold, max_iterations, xs,
+    bs, rs,
+):  # fmt: skip
     """CG's iterations from x and its residual r (both updated in place), preconditioned by
-    v_cycle and filtered by S (index, projector), A applied from the element terms, until
-    |r| <= threshold or max_iterations: (iterations, |r|, how it stopped: _INDEFINITE at a
-    direction of non-positive curvature, _NOT_POSITIVE where the cycle met r . B r <= 0)."""
-    parts = packed[8][0] if packed[0] > 0 else _one_part(r)
+    v_cycle and filtered by S (index, projector), A applied from the element terms, its sums
+    over the fine level's parts, until |r| <= threshold or max_iterations: (iterations, |r|,
+    how it stopped: _INDEFINITE at a direction of non-positive curvature, _NOT_POSITIVE where
+    the cycle met r . B r <= 0)."""
     r_norm = np.sqrt(dot(r, r, parts))
     d = v_cycle(packed, factor, r, xs, bs, rs).copy()
     kernels.filter_in_place(d, index, projector)
@@ -650,12 +648,6 @@ def _iterate(
         delta = delta_new
         iterations += 1
     return iterations, r_norm, _CONVERGED_OR_LIMIT
-
-
-@numba.jit(**_OPTIONS)
-def _one_part(v):
-    """The parts of a fine level that is its own coarsest: one, all of its vertices."""
-    return np.array([0, v.shape[0] // 3], np.int64)
 
 
 def solve(
@@ -701,6 +693,7 @@ def solve(
         np.ascontiguousarray(constraints.projector),
         multigrid.packed,
         multigrid.factor,
+        multigrid.parts[0],
         x,
         r,
         threshold,
