@@ -10,6 +10,8 @@ ROS (the same probe, on the drag target topic); the round trip adds the way back
 to the page receiving the first view that carries it (the analysis node and the bridge in
 between). The page's frame rate is the frames it drew with new data per second; the
 simulation's is the frames it published per second of wall time, as the ROS probe saw them.
+The last row slows the page's CPU four-fold (Chromium's throttling), so that it draws fewer
+frames than the simulation publishes: it is shown the newest frame, not a queue of old ones.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ STEP = 1.0 / 60.0
 MOVES = 40
 RATE_WINDOW = 4.0  # [s] the frame rates are counted over at least this long
 RATE_FRAMES = 5  # and at least this many simulated frames
+SLOWED = 4  # the slow page's CPU slowdown
 
 
 def _launch(scene: pathlib.Path):
@@ -60,8 +63,12 @@ def _launch(scene: pathlib.Path):
     raise RuntimeError("its launch --ui printed no page URL:\n" + "".join(lines[-40:]))
 
 
-def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None) -> dict:
-    """Latencies [ms], the page's and the simulation's frame rates [1/s] at n x n."""
+def measure(
+    n: int, experiments: int = 4, screenshot: pathlib.Path | None = None, slowed: float = 1
+) -> dict:
+    """Latencies [ms], the page's and the simulation's frame rates [1/s] at n x n; `slowed`:
+    the page's CPU slowed so many times (Chromium's throttling), a page slower than the
+    simulation."""
     from playwright.sync_api import TimeoutError as PageTimeout
     from playwright.sync_api import sync_playwright
 
@@ -73,6 +80,9 @@ def measure(n: int, experiments: int = 4, screenshot: pathlib.Path | None = None
             )
             page = browser.new_page(viewport={"width": 1600, "height": 900})
             page.goto(url)
+            if slowed > 1:
+                cdp = page.context.new_cdp_session(page)
+                cdp.send("Emulation.setCPUThrottlingRate", {"rate": slowed})
             page.wait_for_function("window.its && window.its.ready", timeout=120_000)
             time.sleep(2.0)  # past the start
             probe = "({drawn: its.renderedFrames, t: performance.now()})"
@@ -240,12 +250,14 @@ def section(progress, headline) -> list[str]:
         "[ms] | 90th percentile | round trip to the page: median [ms] | 90th percentile |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for n in (21, 41, 101):
-        progress(f"bench: the interaction page at {n} x {n}")
-        shot = ROOT / "docs" / "images" / "ui.png" if n == 41 else None
-        r = measure(n, screenshot=shot)
+    for n, slowed in ((21, 1), (41, 1), (101, 1), (41, SLOWED)):
+        page = "" if slowed == 1 else f" (its CPU slowed {slowed}-fold)"
+        progress(f"bench: the interaction page at {n} x {n}{page}")
+        shot = ROOT / "docs" / "images" / "ui.png" if (n, slowed) == (41, 1) else None
+        r = measure(n, screenshot=shot, slowed=slowed)
         lines.append(
-            f"| {n} x {n} | 4 | {_rate(r['sim_fps'])} | {_rate(r['page_fps'])} | {r['moves']} | "
+            f"| {n} x {n} | 4 | {_rate(r['sim_fps'])} | {_rate(r['page_fps'])}{page} | "
+            f"{r['moves']} | "
             f"{r['ros_median']:.0f} | {r['frame_median']:.0f} | {r['frame_p90']:.0f} | "
             f"{r['median']:.0f} | {r['p90']:.0f} |"
         )
@@ -253,7 +265,7 @@ def section(progress, headline) -> list[str]:
             "interaction page",
             f"- {n} x {n}, four experiments, dt = 1/60 s: the simulation at "
             f"{_rate(r['sim_fps'])} frames/s (60: real time), the page drawing "
-            f"{_rate(r['page_fps'])}; pointer to the "
+            f"{_rate(r['page_fps'])}{page}; pointer to the "
             f"published frame {r['frame_median']:.0f} ms median ({r['frame_p90']:.0f} at the "
             f"90th percentile), round trip to the page {r['median']:.0f} ms "
             f"({r['p90']:.0f})",

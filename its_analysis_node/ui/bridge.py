@@ -5,9 +5,11 @@ What a viewer needs is handed on as it is (CDR bytes with the ros2msg schema the
 writes), so the page and a Foxglove app see the same messages: the topology, the colliders,
 the interactions, and each experiment's view and histogram (the analysis node's, so that cache
 navigation shows in the page as in Rerun; the simulation's own states, three times the bytes,
-are not). Per-frame topics are read best effort, one deep, and each client's queue holds only
-a few frames, the oldest dropped: a slow browser never holds the simulation back, and is shown
-the newest frames rather than falling behind. The ITS services are offered with
+are not). Per-frame topics are read best effort, one deep: a slow browser never holds the
+simulation back. The page pulls its frames (`/its/ui/frames`, frames.py): one request in flight,
+answered with the newest view and histogram of each experiment, so however slowly it draws it is
+shown the newest frames rather than a queue of old ones; a subscriber (a Foxglove app) gets the
+topics with a queue of a few messages, the oldest dropped. The ITS services are offered with
 JSON requests and replies and carried to the ROS services; `/its/ui/parameters` and
 `/its/ui/set_parameter` give the simulation's parameters with their descriptors, so the page's
 panel refuses what the node refuses and shows the node's reason. Drag targets a client publishes
@@ -42,13 +44,14 @@ from its_sim_node.ros.client import from_parameter_value, to_parameter_value
 from its_sim_node.ros.definitions import message_definition
 from its_sim_node.scene.spec import SCENES_DIR
 
-from . import relay
+from . import frames, relay
 from .options import add_ui_arguments
 
 WEB = pathlib.Path(__file__).resolve().parent / "web"
 PAGE_FILES = {"/": "index.html", "/index.html": "index.html", "/style.css": "style.css"}
 CALL_TIMEOUT = 10.0  # [s] the longest a service call through the bridge waits for its node
-BACKLOG = 16  # [messages] per client; the oldest frame is dropped when a client falls behind
+BACKLOG = 16  # [messages] per subscriber; the oldest is dropped when a subscriber falls behind
+PULL_WAIT = 1.0  # [s] the longest a page's request for frames waits for a new one
 # per-frame topics: the newest only, never back-pressure on the simulation
 FRAMES = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT
@@ -106,6 +109,7 @@ class UiBridge(Node):
         self.relay = relay.TargetRelay(self._forward_target)
         self._client_channels: dict[tuple[int, int], str] = {}  # (client, channel) -> topic
         self._latest: dict[str, bytes] = {}  # each topic's last message, for late clients
+        self.frames = frames.FrameStore()  # the per-frame topics' newest, for pages that pull
         self._last_warning = 0.0
         self._fox_context = foxglove.Context()
         services = [self._service(name, self._proxy(name, kind)) for name, kind in SERVICES.items()]
@@ -113,6 +117,7 @@ class UiBridge(Node):
             self._service("/its/ui/parameters", self._ui_parameters),
             self._service("/its/ui/set_parameter", self._ui_set_parameter),
             self._service("/its/ui/scenes", self._ui_scenes),
+            self._service("/its/ui/frames", self._ui_frames, binary=True),
         ]
         self.server = foxglove.start_server(
             name="ITS",
@@ -173,12 +178,15 @@ class UiBridge(Node):
         # a view is a frame the simulation has taken: the next drag target may go
         experiment = topics.experiment_of(topic) if topic.endswith("/view") else None
         kept = topic != topics.INTERACTIONS
+        pulled = topic.startswith(topics.EXPERIMENTS)
 
         def write(data: bytes):
             if experiment is not None:
                 self.relay.frame(experiment)
             if kept:
                 self._latest[topic] = data
+            if pulled:
+                self.frames.put(topic, data)
             channel.log(data, log_time=time.time_ns())
 
         return write
@@ -222,10 +230,15 @@ class UiBridge(Node):
 
     # -- services: JSON in, the ROS service, JSON out ------------------------------------------
 
-    def _service(self, name: str, handler):
+    def _service(self, name: str, handler, *, binary: bool = False):
+        """A JSON request handed to `handler`; its JSON reply, or with `binary` its bytes (a
+        refusal then fails the call with the reason)."""
+
         def handle(request) -> bytes:
             if request.encoding != "json":
                 raise ControlError(f"{name}: requests are JSON, not {request.encoding}")
+            if binary:
+                return handler(relay.parse_json(request.payload, name))
             try:
                 reply = handler(relay.parse_json(request.payload, name))
             except ITSError as error:  # refused: answered as the ROS services answer
@@ -303,6 +316,14 @@ class UiBridge(Node):
                 {"name": path.stem, "path": str(path)} for path in sorted(SCENES_DIR.glob("*.yaml"))
             ]
         }
+
+    def _ui_frames(self, data: dict) -> bytes:
+        """The per-frame messages put since the page's `after` (its last reply's sequence, 0 at
+        first), waiting up to PULL_WAIT for one."""
+        after = data.get("after", 0)
+        if set(data) - {"after"} or not isinstance(after, int) or isinstance(after, bool):
+            raise ControlError(f"/its/ui/frames: needs {{after: SEQUENCE}}, an integer; got {data}")
+        return frames.pack(*self.frames.newer(max(after, 0), PULL_WAIT))
 
     def stop(self):
         self.server.stop()

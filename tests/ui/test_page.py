@@ -303,6 +303,28 @@ def test_the_page_draws_only_when_something_changed(page, running):
     page.click("#play")
 
 
+def test_a_page_that_draws_slower_than_frames_come_is_shown_the_newest(page, running, system):
+    """A page that cannot keep up (its CPU slowed 8-fold here) skips frames rather than
+    queueing them: when the simulation pauses, the page shows the paused frame within a few
+    frames it draws, not after drawing seconds of older frames first."""
+    client = running
+    launched, _ = system
+    slow = page.context.browser.new_page(viewport={"width": 1400, "height": 800})
+    try:
+        slow.goto(launched.url())
+        slow.context.new_cdp_session(slow).send("Emulation.setCPUThrottlingRate", {"rate": 8})
+        slow.wait_for_function("window.its && window.its.ready", timeout=60_000)
+        slow.wait_for_function("its.renderedFrames > 40", timeout=120_000)  # long behind, pushed
+        client.call(Trigger, "/its/pause")
+        drawn = slow.evaluate("its.renderedFrames")
+        frame = _states(client)[EXPERIMENTS[0]].frame  # the frame it paused at
+        slow.wait_for_function(f"its.shownFrame('{EXPERIMENTS[0]}') === {frame}", timeout=120_000)
+        # the frame in flight, the paused one and the analysis node's repeats of it
+        assert slow.evaluate("its.renderedFrames") - drawn <= 8
+    finally:
+        slow.close()
+
+
 def test_bad_input_from_a_browser_is_refused_and_the_simulation_runs_on(page, running, system):
     client = running
     launched, _ = system
@@ -321,6 +343,8 @@ def test_bad_input_from_a_browser_is_refused_and_the_simulation_runs_on(page, ru
     assert "target.x = None; must be a number" in reply["message"]  # JSON carries NaN as null
     reply = call("/its/pin", "{vertex: 3, sideways: 1}")
     assert "sideways: unknown field" in reply["message"]
+    reply = call("/its/ui/frames", "{after: 'newest'}")
+    assert "needs {after: SEQUENCE}, an integer" in reply["failure"]
     reply = call("/its/ui/set_parameter", "{name: 'time_step', value: 'fast'}")
     assert reply["success"] is False and "must be a number" in reply["message"]
     # malformed, non-finite and flooding drag targets

@@ -1,7 +1,5 @@
 // The page's side of the Foxglove WebSocket protocol: topics in, services and client-published
-// messages out. Messages are kept raw as they arrive (the newest per topic) and decoded only
-// when the page draws them, so a page that draws slower than frames arrive drops stale frames
-// instead of queueing them.
+// messages out. Messages are kept raw as they arrive and decoded only when the page draws them.
 
 import { FoxgloveClient } from "@foxglove/ws-protocol";
 import { parse } from "@foxglove/rosmsg";
@@ -71,7 +69,7 @@ export class Connection {
       const call = this.pending.get(callId);
       if (!call) return;
       this.pending.delete(callId);
-      call.resolve(JSON.parse(decoder.decode(data)));
+      call.resolve(call.binary ? data : JSON.parse(decoder.decode(data)));
     });
     client.on("serviceCallFailure", ({ callId, message }) => {
       const call = this.pending.get(callId);
@@ -105,6 +103,23 @@ export class Connection {
     if (this.channels.has(topic)) this.#subscribe(topic);
   }
 
+  /** The messages of a `/its/ui/frames` reply (its layout: frames.py in the bridge), each a
+   * DataView on a copy of the reply aligned as the bridge aligned it. */
+  static unpackFrames(data) {
+    const bytes = new Uint8Array(data.byteLength);
+    bytes.set(new Uint8Array(data.buffer, data.byteOffset, data.byteLength));
+    const view = new DataView(bytes.buffer);
+    const length = view.getUint32(0, true);
+    const header = JSON.parse(decoder.decode(bytes.subarray(4, 4 + length)));
+    let offset = 4 + length;
+    const messages = header.messages.map(([topic, size]) => {
+      const message = { topic, data: new DataView(bytes.buffer, offset, size) };
+      offset += size + ((8 - (size % 8)) % 8);
+      return message;
+    });
+    return { sequence: header.sequence, messages };
+  }
+
   /** The message decoded with its channel's ROS 2 definition. */
   decode(topic, data) {
     let reader = this.readers.get(topic);
@@ -118,11 +133,20 @@ export class Connection {
 
   /** Call a service with a JSON request; resolves to the JSON response. */
   call(name, request = {}) {
+    return this.#call(name, request, false);
+  }
+
+  /** Call a service with a JSON request; resolves to the response's bytes (a DataView). */
+  callBinary(name, request = {}) {
+    return this.#call(name, request, true);
+  }
+
+  #call(name, request, binary) {
     const service = this.services.get(name);
     if (!service) return Promise.reject(new Error(`the bridge offers no service ${name}`));
     const callId = this.nextCall++;
     return new Promise((resolve, reject) => {
-      this.pending.set(callId, { resolve, reject });
+      this.pending.set(callId, { resolve, reject, binary });
       this.client.sendServiceCallRequest({
         serviceId: service.id,
         callId,

@@ -12,6 +12,9 @@ const wsUrl = params.get("ws") || `ws://${location.hostname}:${Number(location.p
 const view = new View($("view"));
 const connection = new Connection(wsUrl);
 const latest = { view: new Map(), histogram: new Map() }; // experiment -> raw message, undrawn
+const experimentOf = new Map(); // topic -> [experiment, the map of undrawn messages it goes to]
+let pulled = 0; // the sequence of the last reply of /its/ui/frames
+let pulling = false; // a request for frames is in flight
 const histograms = new Map(); // experiment -> decoded histogram last drawn
 let topology = null;
 let colliders = [];
@@ -125,9 +128,33 @@ function setTopology(msg) {
   latest.histogram.clear();
   histograms.clear();
   dragging = null;
+  experimentOf.clear();
   for (const name of msg.experiments) {
-    connection.listen(`/its/experiments/${name}/view`, (data, at) => onView(name, data, at));
-    connection.listen(`/its/experiments/${name}/histogram`, (data) => latest.histogram.set(name, data));
+    experimentOf.set(`/its/experiments/${name}/view`, [name, latest.view]);
+    experimentOf.set(`/its/experiments/${name}/histogram`, [name, latest.histogram]);
+  }
+}
+
+// Frames are pulled, not pushed: one request in flight, sent once per animation frame, answered
+// with the newest view and histogram of each experiment that changed since the last reply (or
+// after a wait for one). A page that draws slower than the simulation publishes is then shown
+// the newest frame, never a queue of old ones waiting in the socket.
+async function pull() {
+  pulling = true;
+  try {
+    const reply = Connection.unpackFrames(await connection.callBinary("/its/ui/frames", { after: pulled }));
+    const at = performance.now();
+    pulled = reply.sequence;
+    for (const { topic, data } of reply.messages) {
+      const [name, undrawn] = experimentOf.get(topic) ?? [];
+      if (!name || !connection.channels.has(topic)) continue; // not of the scene shown
+      if (undrawn === latest.view) onView(name, data, at);
+      else undrawn.set(name, data);
+    }
+  } catch (error) {
+    if (connection.open) say(`frames: ${error.message}`, true);
+  } finally {
+    pulling = false;
   }
 }
 
@@ -166,6 +193,7 @@ for (const kind of ["input", "change", "click", "pointerdown", "pointerup", "key
 
 function animate() {
   requestAnimationFrame(animate);
+  if (!pulling && topology && connection.services.has("/its/ui/frames")) pull();
   let drew = false;
   for (const [name, data] of latest.histogram) {
     const h = connection.decode(`/its/experiments/${name}/histogram`, data);
