@@ -251,12 +251,12 @@ def section(progress, headline) -> list[str]:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for n, slowed in ((21, 1), (41, 1), (101, 1), (41, SLOWED)):
-        page = "" if slowed == 1 else f" (its CPU slowed {slowed}-fold)"
-        progress(f"bench: the interaction page at {n} x {n}{page}")
+        slow = "" if slowed == 1 else f" (its CPU slowed {slowed}-fold)"
+        progress(f"bench: the interaction page at {n} x {n}{slow}")
         shot = ROOT / "docs" / "images" / "ui.png" if (n, slowed) == (41, 1) else None
         r = measure(n, screenshot=shot, slowed=slowed)
         lines.append(
-            f"| {n} x {n} | 4 | {_rate(r['sim_fps'])} | {_rate(r['page_fps'])}{page} | "
+            f"| {n} x {n} | 4 | {_rate(r['sim_fps'])} | {_rate(r['page_fps'])}{slow} | "
             f"{r['moves']} | "
             f"{r['ros_median']:.0f} | {r['frame_median']:.0f} | {r['frame_p90']:.0f} | "
             f"{r['median']:.0f} | {r['p90']:.0f} |"
@@ -265,7 +265,7 @@ def section(progress, headline) -> list[str]:
             "interaction page",
             f"- {n} x {n}, four experiments, dt = 1/60 s: the simulation at "
             f"{_rate(r['sim_fps'])} frames/s (60: real time), the page drawing "
-            f"{_rate(r['page_fps'])}{page}; pointer to the "
+            f"{_rate(r['page_fps'])}{slow}; pointer to the "
             f"published frame {r['frame_median']:.0f} ms median ({r['frame_p90']:.0f} at the "
             f"90th percentile), round trip to the page {r['median']:.0f} ms "
             f"({r['p90']:.0f})",

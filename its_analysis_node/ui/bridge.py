@@ -108,8 +108,8 @@ class UiBridge(Node):
         self._target_pub = self.create_publisher(PointStamped, topics.DRAG_TARGET, 10)
         self.relay = relay.TargetRelay(self._forward_target)
         self._client_channels: dict[tuple[int, int], str] = {}  # (client, channel) -> topic
-        self._latest: dict[str, bytes] = {}  # each topic's last message, for late clients
-        self.frames = frames.FrameStore()  # the per-frame topics' newest, for pages that pull
+        # each topic's last message: for late subscribers, and the per-frame ones for pages
+        self.frames = frames.FrameStore()
         self._last_warning = 0.0
         self._fox_context = foxglove.Context()
         services = [self._service(name, self._proxy(name, kind)) for name, kind in SERVICES.items()]
@@ -178,14 +178,11 @@ class UiBridge(Node):
         # a view is a frame the simulation has taken: the next drag target may go
         experiment = topics.experiment_of(topic) if topic.endswith("/view") else None
         kept = topic != topics.INTERACTIONS
-        pulled = topic.startswith(topics.EXPERIMENTS)
 
         def write(data: bytes):
             if experiment is not None:
                 self.relay.frame(experiment)
             if kept:
-                self._latest[topic] = data
-            if pulled:
                 self.frames.put(topic, data)
             channel.log(data, log_time=time.time_ns())
 
@@ -194,7 +191,7 @@ class UiBridge(Node):
     def on_subscribe(self, client, channel) -> None:
         """A client that subscribes gets the topic's last message at once: the scene, and the
         frame shown even while the simulation is paused."""
-        data = self._latest.get(channel.topic)
+        data = self.frames.newest(channel.topic)
         if data is not None:
             self._channels[channel.topic].log(data, log_time=time.time_ns())
 
@@ -323,7 +320,7 @@ class UiBridge(Node):
         after = data.get("after", 0)
         if set(data) - {"after"} or not isinstance(after, int) or isinstance(after, bool):
             raise ControlError(f"/its/ui/frames: needs {{after: SEQUENCE}}, an integer; got {data}")
-        return frames.pack(*self.frames.newer(max(after, 0), PULL_WAIT))
+        return frames.pack(*self.frames.newer(max(after, 0), PULL_WAIT, under=topics.EXPERIMENTS))
 
     def stop(self):
         self.server.stop()

@@ -1,5 +1,6 @@
-"""The frames a page pulls, without ROS or sockets: the newest message of each per-frame topic,
-numbered as they come, handed to a page only when it asks for what is newer than it has.
+"""The frames a page pulls, without ROS or sockets: the newest message of each topic the bridge
+hands on, numbered as they come; a late subscriber is sent a topic's newest at once, and a page
+is handed the per-frame topics' only when it asks for what is newer than it has.
 
 A page that draws slower than the simulation publishes must not be sent every frame: what it
 cannot take waits in the socket and the browser, where nothing drops it, and the page shows ever
@@ -37,16 +38,27 @@ class FrameStore:
             self._messages[topic] = (self._sequence, bytes(data))
             self._changed.notify_all()
 
-    def newer(self, after: int, timeout: float) -> tuple[int, list[tuple[str, bytes]]]:
-        """(sequence, [(topic, message)]) of the topics put since `after`, waiting up to
-        `timeout` seconds for one if there is none yet (then the list is empty). An `after` this
-        store has not reached (the page knew a bridge that has restarted) asks for everything."""
+    def newest(self, topic: str) -> bytes | None:
+        """The topic's last message, or None before its first."""
+        with self._changed:
+            put = self._messages.get(topic)
+        return None if put is None else put[1]
+
+    def newer(
+        self, after: int, timeout: float, *, under: str = ""
+    ) -> tuple[int, list[tuple[str, bytes]]]:
+        """(sequence, [(topic, message)]) of the topics starting with `under` put since `after`,
+        waiting up to `timeout` seconds for any topic to be put if none has been (the list can
+        then be empty). An `after` this store has not reached (the page knew a bridge that has
+        restarted) asks for everything."""
         with self._changed:
             if after > self._sequence:
                 after = 0
             self._changed.wait_for(lambda: self._sequence > after, timeout)
             return self._sequence, [
-                (topic, data) for topic, (put, data) in self._messages.items() if put > after
+                (topic, data)
+                for topic, (put, data) in self._messages.items()
+                if put > after and topic.startswith(under)
             ]
 
 

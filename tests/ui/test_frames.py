@@ -31,6 +31,18 @@ def test_a_request_waits_for_the_next_message_or_comes_back_empty():
     assert replies == [(2, [("/a/view", b"a2")])]
 
 
+def test_a_page_pulls_the_topics_it_asks_for_and_a_late_subscriber_gets_every_newest():
+    store = frames.FrameStore()
+    store.put("/its/topology", b"t1")
+    store.put("/its/experiments/a/view", b"a1")
+    assert store.newer(0, timeout=0, under="/its/experiments/") == (
+        2,
+        [("/its/experiments/a/view", b"a1")],
+    )
+    assert store.newest("/its/topology") == b"t1"
+    assert store.newest("/its/colliders") is None
+
+
 def test_a_sequence_the_store_has_not_reached_asks_for_everything():
     store = frames.FrameStore()  # a bridge that restarted, asked by a page that knew the old one
     store.put("/a/view", b"a1")

@@ -10,6 +10,7 @@ import { MessageReader } from "@foxglove/rosmsg2-serialization";
 const SUBPROTOCOL = "foxglove.sdk.v1";
 const encoder = new TextEncoder();
 const decoder = new TextDecoder();
+const FRAMES_ALIGN = 8; // [bytes] a /its/ui/frames reply's messages start on this (frames.py ALIGN)
 
 export class Connection {
   constructor(url) {
@@ -114,7 +115,7 @@ export class Connection {
     let offset = 4 + length;
     const messages = header.messages.map(([topic, size]) => {
       const message = { topic, data: new DataView(bytes.buffer, offset, size) };
-      offset += size + ((8 - (size % 8)) % 8);
+      offset += size + ((FRAMES_ALIGN - (size % FRAMES_ALIGN)) % FRAMES_ALIGN);
       return message;
     });
     return { sequence: header.sequence, messages };

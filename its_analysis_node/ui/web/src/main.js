@@ -12,7 +12,7 @@ const wsUrl = params.get("ws") || `ws://${location.hostname}:${Number(location.p
 const view = new View($("view"));
 const connection = new Connection(wsUrl);
 const latest = { view: new Map(), histogram: new Map() }; // experiment -> raw message, undrawn
-const experimentOf = new Map(); // topic -> [experiment, the map of undrawn messages it goes to]
+const experimentOf = new Map(); // per-frame topic of the scene shown -> its experiment
 let pulled = 0; // the sequence of the last reply of /its/ui/frames
 let pulling = false; // a request for frames is in flight
 const histograms = new Map(); // experiment -> decoded histogram last drawn
@@ -130,8 +130,8 @@ function setTopology(msg) {
   dragging = null;
   experimentOf.clear();
   for (const name of msg.experiments) {
-    experimentOf.set(`/its/experiments/${name}/view`, [name, latest.view]);
-    experimentOf.set(`/its/experiments/${name}/histogram`, [name, latest.histogram]);
+    experimentOf.set(`/its/experiments/${name}/view`, name);
+    experimentOf.set(`/its/experiments/${name}/histogram`, name);
   }
 }
 
@@ -146,10 +146,10 @@ async function pull() {
     const at = performance.now();
     pulled = reply.sequence;
     for (const { topic, data } of reply.messages) {
-      const [name, undrawn] = experimentOf.get(topic) ?? [];
+      const name = experimentOf.get(topic);
       if (!name || !connection.channels.has(topic)) continue; // not of the scene shown
-      if (undrawn === latest.view) onView(name, data, at);
-      else undrawn.set(name, data);
+      if (topic.endsWith("/view")) onView(name, data, at);
+      else latest.histogram.set(name, data);
     }
   } catch (error) {
     if (connection.open) say(`frames: ${error.message}`, true);
