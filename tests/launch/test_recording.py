@@ -331,27 +331,23 @@ def test_replay_pauses_and_seeks(tmp_path):
         replay.communicate(timeout=10)
 
 
-FAST_SCENE = """\
-name: fast_sheet
-mesh: {generator: sheet, width: 1.0, height: 1.0, columns: 41}
-globals: {time_step: 0.001, adaptive: false}
+def _fast_run(tmp_path, columns: int, time_step: float, duration: float) -> tuple[list, str]:
+    """`its launch --fast --record` of a columns x columns sheet pinned at two corners: the
+    frame numbers recorded, the launcher's output."""
+    scene = tmp_path / "sheet.yaml"
+    scene.write_text(
+        f"""name: fast_sheet
+mesh: {{generator: sheet, width: 1.0, height: 1.0, columns: {columns}}}
+globals: {{time_step: {time_step}, adaptive: false}}
 experiments:
-  - {name: sheet, membrane_stiffness: 6700.0, bending_stiffness: 1.4e-4}
+  - {{name: sheet, membrane_stiffness: 6700.0, bending_stiffness: 1.4e-4}}
 pins:
-  - {vertex: 0}
-  - {vertex: 40}
+  - {{vertex: 0}}
+  - {{vertex: {columns - 1}}}
 """
-
-
-def test_a_run_faster_than_its_recorder_still_records_every_frame(tmp_path):
-    """--fast steps this sheet (the benchmark's, 41 x 41) at about 300 frames/s, faster than a
-    recorder sharing two cores with it can always take its 94 kB frames: the simulation waits
-    for the readers' acknowledgements instead of overwriting frames they have not got, and for
-    the last frame before it exits."""
-    scene = tmp_path / "fast.yaml"
-    scene.write_text(FAST_SCENE)
+    )
     out = tmp_path / "fast.mcap"
-    launcher = _launch_recorded(scene, out, "--fast", "--duration", "2.0")
+    launcher = _launch_recorded(scene, out, "--fast", "--duration", str(duration))
     output, _ = launcher.communicate(timeout=120)
     assert launcher.returncode == 0, output
     frames = [
@@ -359,5 +355,25 @@ def test_a_run_faster_than_its_recorder_still_records_every_frame(tmp_path):
         for r in bag.read_records(out)
         if r.topic == "/its/experiments/sheet/state"
     ]
+    return frames, output
+
+
+def test_a_run_faster_than_its_recorder_still_records_every_frame(tmp_path):
+    """--fast steps this sheet (the benchmark's, 41 x 41) at about 300 frames/s, faster than a
+    recorder sharing two cores with it can always take its 94 kB frames: the simulation waits
+    for the readers' acknowledgements instead of overwriting frames they have not got, and for
+    the last frame before it exits."""
+    frames, output = _fast_run(tmp_path, 41, 0.001, 2.0)
     missing = sorted(set(range(2001)) - set(frames))
     assert not missing and len(frames) == 2001, f"missing frames {missing[:20]}...\n{output}"
+
+
+def test_a_fast_run_of_small_frames_is_acknowledged_without_waiting_for_the_timeout(tmp_path):
+    """A 5 x 5 sheet's frames are 1.5 kB. Fast DDS asks for acknowledgements in a heartbeat,
+    by default every 3 s or after about 200 kB sent: the simulation's first wait for them, at
+    frame 25, ran into its 2 s timeout and warned (every run of this test without ITS's
+    profile). The profile (ros/middleware.py) makes the heartbeat 10 ms; the run takes its 181
+    frames without a warning, and records every one."""
+    frames, output = _fast_run(tmp_path, 5, 0.0166667, 3.0)
+    assert "has not acknowledged" not in output, output
+    assert sorted(frames) == list(range(181)), output

@@ -1,0 +1,16 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!-- ITS's Fast DDS profile (ros/middleware.py): every data writer asks its reliable readers to
+acknowledge what they have every 10 ms while some of it is unacknowledged, instead of Fast DDS's
+3 s. A run as fast as possible waits for its readers' acknowledgements every 25 frames
+(ros/node.py); Fast DDS otherwise asks for them only every 3 s or after about 200 kB sent, so
+small frames (an 11 x 11 sheet: 8 kB) waited up to the 2 s timeout. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="its_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>10000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
