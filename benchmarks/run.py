@@ -26,6 +26,7 @@ import numpy as np
 from its_sim_node.physics import Bounds, PhaseTimer, Settings, Sphere
 from its_sim_node.physics import simulation as simulation_module
 import end_to_end
+import executor
 import peers
 import publish_cost
 import readme
@@ -280,6 +281,16 @@ def _node_and_wire(step_101: float) -> list[str]:
             f"{n} x {n}, dt = 1 ms: {result['rate']:.0f} frames/s, {result['frames']} frames "
             "recorded",
         )
+    progress("bench: the executor's cost of a message")
+    taking = executor.measure()
+    lines += [
+        "",
+        "Taking a message: rclpy's executor, a node with the analysis node's endpoints for four "
+        "experiments (8 subscriptions, 8 publishers), a thousand queued messages, the fastest "
+        "of five rounds (benchmarks/executor.py): with rclpy's default event handlers on every "
+        f"endpoint {taking['default']:.0f} us a message, with none (ITS's per-frame topics, "
+        f"ros/qos.py) {taking['none']:.0f} us ({taking['default'] / taking['none']:.1f}x).",
+    ]
     cache = FrameCache(41 * 41, ["e"], np.full(41 * 41, 1 / 41**2), capacity=100)
     per = cache.nbytes / (cache.capacity * cache.vertex_count)
     lines += [

@@ -24,7 +24,7 @@ from its_msgs.msg import ExperimentState, ForceHistogram, MeshTopology
 from its_msgs.srv import NavigateCache, SetHistogram
 from its_sim_node.errors import ControlError, ITSError, UsageError
 from its_sim_node.ros import runner, topics
-from its_sim_node.ros.qos import LATCHED, LIVE
+from its_sim_node.ros.qos import LATCHED, LIVE, QUIET_PUBLISHER, QUIET_SUBSCRIPTION
 from its_sim_node.ros.services import keep_replies
 
 from ..analysis.cache import FrameCache
@@ -116,20 +116,27 @@ class AnalysisNode(Node):
         for pub in [*self._view_pubs.values(), *self._histogram_pubs.values()]:
             self.destroy_publisher(pub)
         names = list(msg.experiments)
+        quiet = dict(event_callbacks=QUIET_PUBLISHER)  # per frame (ros/qos.py)
         self._view_pubs = {
-            e: self.create_publisher(ExperimentState, topics.view(e), LIVE) for e in names
+            e: self.create_publisher(ExperimentState, topics.view(e), LIVE, **quiet) for e in names
         }
         self._histogram_pubs = {
-            e: self.create_publisher(ForceHistogram, topics.histogram(e), LIVE) for e in names
+            e: self.create_publisher(ForceHistogram, topics.histogram(e), LIVE, **quiet)
+            for e in names
         }
+        quiet = dict(event_callbacks=QUIET_SUBSCRIPTION)
         # the display's subscriptions first: the executor takes ready subscriptions in the order
         # they were made, so a frame is shown before the slower caching of it
         self._display_subs = [
-            self.create_subscription(ExperimentState, topics.state(e), self._on_newest, NEWEST)
+            self.create_subscription(
+                ExperimentState, topics.state(e), self._on_newest, NEWEST, **quiet
+            )
             for e in names
         ]
         self._state_subs = [
-            self.create_subscription(ExperimentState, topics.state(e), self._on_state, LIVE)
+            self.create_subscription(
+                ExperimentState, topics.state(e), self._on_state, LIVE, **quiet
+            )
             for e in names
         ]
         self.get_logger().info(

@@ -16,7 +16,7 @@ from std_msgs.msg import Empty
 from its_msgs.msg import Collider, ColliderArray, ExperimentState, ForceHistogram, MeshTopology
 from its_sim_node.errors import UsageError
 from its_sim_node.ros import messages, runner, topics
-from its_sim_node.ros.qos import LATCHED, LIVE
+from its_sim_node.ros.qos import LATCHED, LIVE, QUIET_SUBSCRIPTION
 
 from ..view.rerun_view import RerunView, blueprint
 from . import conversions as convert
@@ -53,14 +53,15 @@ class ViewerNode(Node):
             self.destroy_subscription(sub)
         self._subs = []
         for name in msg.experiments:
-            self._subs.append(
-                self.create_subscription(ExperimentState, topics.view(name), self._on_view, LIVE)
-            )
-            self._subs.append(
-                self.create_subscription(
-                    ForceHistogram, topics.histogram(name), self._on_histogram, LIVE
+            for cls, topic, callback in (
+                (ExperimentState, topics.view(name), self._on_view),
+                (ForceHistogram, topics.histogram(name), self._on_histogram),
+            ):
+                self._subs.append(
+                    self.create_subscription(
+                        cls, topic, callback, LIVE, event_callbacks=QUIET_SUBSCRIPTION
+                    )  # per frame (ros/qos.py)
                 )
-            )
         if self._colliders is not None:
             self._on_colliders(self._colliders)
 

@@ -42,6 +42,7 @@ from its_sim_node.errors import ControlError, ITSError, UsageError
 from its_sim_node.ros import runner, topics
 from its_sim_node.ros.client import from_parameter_value, to_parameter_value
 from its_sim_node.ros.definitions import message_definition
+from its_sim_node.ros.qos import QUIET_SUBSCRIPTION
 from its_sim_node.scene.spec import SCENES_DIR
 
 from . import frames, relay
@@ -165,7 +166,12 @@ class UiBridge(Node):
                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
                 )
             self._handed_on[topic] = self.create_subscription(
-                cls, topic, self._hand_on(topic, channel), qos, raw=True
+                cls,
+                topic,
+                self._hand_on(topic, channel),
+                qos,
+                raw=True,
+                event_callbacks=QUIET_SUBSCRIPTION,  # its QoS is the publishers' (ros/qos.py)
             )
 
     @staticmethod

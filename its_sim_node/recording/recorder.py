@@ -26,6 +26,7 @@ from rclpy.qos import (
 
 from ..errors import SceneError, UsageError
 from ..ros import runner, topics
+from ..ros.qos import QUIET_SUBSCRIPTION
 from .bag import BagWriter, RecordingError, qos_dict
 
 RECORDED_PREFIXES = (topics.PREFIX + "/",)
@@ -101,7 +102,12 @@ class RecorderNode(Node):
                 self._recorded[topic] = None
                 continue
             self._recorded[topic] = self.create_subscription(
-                cls, topic, self._writer_for(channel), qos, raw=True
+                cls,
+                topic,
+                self._writer_for(channel),
+                qos,
+                raw=True,
+                event_callbacks=QUIET_SUBSCRIPTION,  # its QoS is the publishers' (ros/qos.py)
             )
             self.get_logger().info(f"recording {topic} [{type_name}]")
         self._report_ready()

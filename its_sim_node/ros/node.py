@@ -33,7 +33,14 @@ from ..scene.options import RunOptions, add_run_arguments, sim_node_count
 from ..scene.session import Session
 from . import messages, runner, topics
 from .parameters import descriptor, plain, ros_value
-from .qos import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, INTERACTIONS, LATCHED, STATES
+from .qos import (
+    ACKNOWLEDGE_EVERY,
+    ACKNOWLEDGE_TIMEOUT,
+    INTERACTIONS,
+    LATCHED,
+    QUIET_PUBLISHER,
+    STATES,
+)
 from .services import keep_replies
 
 NODE_NAME = "its_sim"
@@ -142,7 +149,9 @@ class StateNode(Node):
             self.destroy_publisher(publisher)
         names = [e.name for e in self.session.sim.experiments]
         self._state_pubs = {
-            index: self.create_publisher(ExperimentState, topics.state(names[index]), STATES)
+            index: self.create_publisher(
+                ExperimentState, topics.state(names[index]), STATES, event_callbacks=QUIET_PUBLISHER
+            )
             for index in self.session.own
         }
 

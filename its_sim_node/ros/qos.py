@@ -2,7 +2,17 @@
 
 from __future__ import annotations
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# The event handlers of the per-frame endpoints (a state, view or histogram topic for each
+# experiment): none. rclpy gives every publisher and subscription two by default, the warnings
+# of an incompatible QoS or type, and the executor adds each to every wait it makes: a node with
+# four experiments' topics took twice as long to take a message (benchmarks/executor.py).
+# ITS's nodes take these topics' QoS from this module and so always match; a node of someone
+# else's that offers or asks for an incompatible one still warns on its side.
+QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
 def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:

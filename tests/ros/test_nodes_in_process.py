@@ -215,3 +215,28 @@ def test_cached_playback_runs_its_timer_only_while_it_plays():
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_the_per_frame_endpoints_add_no_event_handlers_to_every_wait():
+    """rclpy gives each endpoint two event handlers by default, which every executor wait
+    includes; the analysis node's state subscriptions and view and histogram publishers have
+    none (ros/qos.py, QUIET_*), its services and latched topology keep theirs."""
+    from its_analysis_node.nodes.analysis import AnalysisNode
+
+    _, topology = _one_experiment("lab-1-20261220T000000")
+    running = InProcess(lambda c: AnalysisNode(context=c))
+    try:
+        node = running.node
+        node.on_topology(topology)
+        per_frame = [
+            *node._state_subs,
+            *node._display_subs,
+            *node._view_pubs.values(),
+            *node._histogram_pubs.values(),
+        ]
+        assert len(per_frame) == 4
+        assert all(not endpoint.event_handlers for endpoint in per_frame)
+        topology_sub = next(s for s in node.subscriptions if s.topic_name == "/its/topology")
+        assert topology_sub.event_handlers
+    finally:
+        running.close()
