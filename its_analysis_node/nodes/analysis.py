@@ -116,27 +116,25 @@ class AnalysisNode(Node):
         for pub in [*self._view_pubs.values(), *self._histogram_pubs.values()]:
             self.destroy_publisher(pub)
         names = list(msg.experiments)
-        quiet = dict(event_callbacks=QUIET_PUBLISHER)  # per frame (ros/qos.py)
+        # every endpoint here is per frame: none has event handlers (ros/qos.py)
+        out, into = dict(event_callbacks=QUIET_PUBLISHER), dict(event_callbacks=QUIET_SUBSCRIPTION)
         self._view_pubs = {
-            e: self.create_publisher(ExperimentState, topics.view(e), LIVE, **quiet) for e in names
+            e: self.create_publisher(ExperimentState, topics.view(e), LIVE, **out) for e in names
         }
         self._histogram_pubs = {
-            e: self.create_publisher(ForceHistogram, topics.histogram(e), LIVE, **quiet)
+            e: self.create_publisher(ForceHistogram, topics.histogram(e), LIVE, **out)
             for e in names
         }
-        quiet = dict(event_callbacks=QUIET_SUBSCRIPTION)
         # the display's subscriptions first: the executor takes ready subscriptions in the order
         # they were made, so a frame is shown before the slower caching of it
         self._display_subs = [
             self.create_subscription(
-                ExperimentState, topics.state(e), self._on_newest, NEWEST, **quiet
+                ExperimentState, topics.state(e), self._on_newest, NEWEST, **into
             )
             for e in names
         ]
         self._state_subs = [
-            self.create_subscription(
-                ExperimentState, topics.state(e), self._on_state, LIVE, **quiet
-            )
+            self.create_subscription(ExperimentState, topics.state(e), self._on_state, LIVE, **into)
             for e in names
         ]
         self.get_logger().info(
