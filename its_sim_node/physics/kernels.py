@@ -185,6 +185,10 @@ def add_spring_system(values, slots, u, b, weight, k_scale, c_scale, h):
         k = k_scale * weight[e]
         c = c_scale * weight[e]
         be = b[e]
+        # the four blocks' offsets read once a spring, not after every write to values (which
+        # the compiler cannot tell apart from slots): 2.4x faster at 101 x 101
+        pp, qq = 9 * np.int64(slots[e, 0]), 9 * np.int64(slots[e, 1])
+        pq, qp = 9 * np.int64(slots[e, 2]), 9 * np.int64(slots[e, 3])
         for r in range(3):
             for col in range(3):
                 uu = u[e, r] * u[e, col]
@@ -192,10 +196,10 @@ def add_spring_system(values, slots, u, b, weight, k_scale, c_scale, h):
                 stiffness = -k * (be * identity + (1.0 - be) * uu)
                 combined = h * (-c * uu) + h * h * stiffness
                 m = 3 * r + col
-                values[slots[e, 0] * 9 + m] -= combined
-                values[slots[e, 1] * 9 + m] -= combined
-                values[slots[e, 2] * 9 + m] += combined
-                values[slots[e, 3] * 9 + m] += combined
+                values[pp + m] -= combined
+                values[qq + m] -= combined
+                values[pq + m] += combined
+                values[qp + m] += combined
 
 
 @numba.jit(**_OPTIONS)

@@ -345,9 +345,13 @@ def backward_layout(pattern: BlockPattern) -> tuple[np.ndarray, np.ndarray]:
 def _reverse_rows(indptr, offset, values, width, out):
     """out = a flat array of `width` values a block (9 for 3 x 3 blocks, 1 for the indices) in
     the layout of `backward_layout`: each row's run of blocks moved as one piece."""
-    for i in range(indptr.shape[0] - 1):
-        first, begin, end = width * offset[i], width * indptr[i], width * indptr[i + 1]
-        out[first : first + end - begin] = values[begin:end]
+    width = np.int64(width)  # int64 offsets and a loop over row views: as fast as a copy
+    for i in range(indptr.shape[0] - 1):  # (int32 arithmetic and slice assignment took 3x)
+        begin, end = width * np.int64(indptr[i]), width * np.int64(indptr[i + 1])
+        first = width * np.int64(offset[i])
+        target, source = out[first : first + end - begin], values[begin:end]
+        for k in range(end - begin):
+            target[k] = source[k]
 
 
 @numba.jit(**_OPTIONS)
