@@ -184,6 +184,16 @@ class Simulation:
             workspace=e.workspace,
         )
 
+    def forces_of(self, experiments) -> list[ForceBreakdown]:
+        """`forces` of several experiments, in their order: side by side in the stepping
+        threads when there are several and more than one core (each is its experiment's own
+        arithmetic, so the numbers are the same either way)."""
+        indices = [self.experiment_index(key) for key in experiments]
+        pool = _pool() if len(indices) > 1 else None
+        if pool is None:
+            return [self.forces(index) for index in indices]
+        return list(pool.map(self.forces, indices))
+
     # -- controls ----------------------------------------------------------------------------
 
     def experiment_index(self, key: int | str) -> int:

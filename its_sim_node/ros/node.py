@@ -73,12 +73,12 @@ class StateNode(Node):
         sim = session.sim
         mode = session.options.forces
         pins = sim.pins
-        for index, publisher in self._state_pubs.items():
+        listeners = {i: p.get_subscription_count() for i, p in self._state_pubs.items()}
+        sent = [i for i in self._state_pubs if listeners[i] > 0 or latch]  # else not even built
+        wanted = [i for i in sent if mode == "always" or (mode == "auto" and listeners[i] > 0)]
+        forces = dict(zip(wanted, sim.forces_of(wanted)))  # the experiments' side by side
+        for index in sent:
             experiment = sim.experiments[index]
-            listeners = publisher.get_subscription_count()
-            if listeners == 0 and not latch:
-                continue  # nobody to send it to: not even built
-            wanted = mode == "always" or (mode == "auto" and listeners > 0)
             control = sim.control(index)
             drag = None if control.drag_vertex < 0 else (control.drag_vertex, control.drag_target)
             msg = messages.state_message(
@@ -86,7 +86,7 @@ class StateNode(Node):
                 index=index,
                 state=experiment.state,
                 report=session.reports[index],
-                forces=sim.forces(index) if wanted else None,
+                forces=forces.get(index),
                 paused=session.paused,
                 material=experiment.material,
                 settings=sim.settings,
@@ -95,7 +95,7 @@ class StateNode(Node):
                 interaction_count=session.interaction_count,
                 session=self.session_id,
             )
-            publisher.publish(msg)
+            self._state_pubs[index].publish(msg)
         self._unacknowledged += 1
 
     def _readers_caught_up(self) -> bool:

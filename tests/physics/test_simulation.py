@@ -278,6 +278,25 @@ def test_work_a_scene_does_not_need_is_skipped(monkeypatch):
     sim.step()
 
 
+def test_the_forces_of_several_experiments_are_each_ones_own_in_the_order_asked():
+    materials = {name: Material(bending_stiffness=k) for name, k in (("a", 0.0), ("b", 5e-3))}
+    apart, together = (
+        Simulation(generators.sheet(columns=9), materials, Settings()) for _ in range(2)
+    )
+    for sim in (apart, together):
+        sim.pin(0)
+        for _ in range(3):
+            sim.step()
+    one_by_one = [apart.forces(key) for key in ("b", 0)]
+    for alone, side_by_side in zip(one_by_one, together.forces_of(["b", 0])):
+        for part in ("membrane", "bending", "total"):
+            assert np.array_equal(getattr(alone, part), getattr(side_by_side, part))
+    assert not np.array_equal(one_by_one[0].bending, one_by_one[1].bending)
+    assert together.forces_of([]) == []
+    with pytest.raises(ControlError, match="unknown experiment 'c'"):
+        together.forces_of(["a", "c"])
+
+
 def test_force_breakdown_sums_to_total_without_gravity_and_drag():
     sim = _sheet()
     sim.set_settings(gravity=(0, 0, 0))
