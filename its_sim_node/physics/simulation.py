@@ -150,12 +150,7 @@ class Simulation:
             state = self.experiments[index].state  # another node's: only its clock moves
             state.time += self.settings.time_step
             state.frame += 1
-        pool = _pool() if len(indices) > 1 else None
-        if pool is None:
-            threads.use(self.threads)
-            done = [one(index) for index in indices]
-        else:
-            done = list(pool.map(one, indices))
+        done = self._each(one, indices)
         for index, report in zip(indices, done):
             reports[index] = report
         return reports
@@ -188,11 +183,17 @@ class Simulation:
         """`forces` of several experiments, in their order: side by side in the stepping
         threads when there are several and more than one core (each is its experiment's own
         arithmetic, so the numbers are the same either way)."""
-        indices = [self.experiment_index(key) for key in experiments]
+        return self._each(self.forces, [self.experiment_index(key) for key in experiments])
+
+    def _each(self, work, indices) -> list:
+        """work(index) for each experiment index, in order: side by side in the stepping
+        threads when there are several and more than one core, else one after another on this
+        thread, whose parallel kernels then run on `threads` threads."""
         pool = _pool() if len(indices) > 1 else None
         if pool is None:
-            return [self.forces(index) for index in indices]
-        return list(pool.map(self.forces, indices))
+            threads.use(self.threads)
+            return [work(index) for index in indices]
+        return list(pool.map(work, indices))
 
     # -- controls ----------------------------------------------------------------------------
 
