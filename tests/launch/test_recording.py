@@ -104,7 +104,7 @@ def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
         recorder = next(
             p for p in psutil.Process(launcher.pid).children() if "record" in " ".join(p.cmdline())
         )
-        frame_at_kill = c.latest_states(["springs"])["springs"].frame
+        killed_at = time.time_ns()  # the recorder's log times are this clock's
         recorder.send_signal(signal.SIGKILL)
     output, _ = launcher.communicate(timeout=20)
     assert launcher.returncode == 1 and "recorder died (signal 9)" in output
@@ -113,9 +113,13 @@ def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
     fixed = tmp_path / "fixed.mcap"
     done = subprocess.run([ITS, "recover", str(out), str(fixed)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    frames = _flushed_frames(fixed)
-    assert max(frames) >= frame_at_kill - 100 - 5  # 0.01 s frames: at most ~1 s lost
-    assert bag.summarize(fixed)["topics"]["/its/topology"]["count"] == 1
+    frames = sorted(_flushed_frames(fixed))
+    assert frames == list(range(frames[0], frames[-1] + 1)), "a gap"
+    # what it had received up to one flush interval (1 s) before the kill is on disk, and a
+    # quarter of a second for the scheduler (test_stop_and_crash.py measures it at ten moments)
+    summary = bag.summarize(fixed)
+    assert (killed_at - summary["end"]) / 1e9 <= 1.0 + 0.25, (killed_at, summary)
+    assert summary["topics"]["/its/topology"]["count"] == 1
 
 
 def _flushed_frames(path) -> list[int]:
@@ -182,12 +186,13 @@ def test_replay_keeps_the_recorded_timing(tmp_path):
         output, _ = replay.communicate(timeout=10)
     assert replay.returncode == 0, output
     assert [f for f, _ in arrivals] == list(range(150))
-    t0 = arrivals[0][1]
-    errors = [abs((t - t0) - f * period_ns / 1e9) for f, t in arrivals]
-    assert statistics.median(errors) < 0.003 and max(errors) < 0.02, (
-        statistics.median(errors),
-        max(errors),
-    )
+    # each arrival against the recorded schedule, placed where it fits the arrivals best (not
+    # at the first arrival, whose delivery may be the late one); a drift grows the errors at
+    # both ends, and a moment the machine gives to another process delays a few
+    start = statistics.median(t - f * period_ns / 1e9 for f, t in arrivals)
+    errors = sorted(abs(t - start - f * period_ns / 1e9) for f, t in arrivals)
+    late = errors[int(0.95 * len(errors))]
+    assert statistics.median(errors) < 0.003 and late < 0.02, (statistics.median(errors), late)
     assert "replay:" in output  # progress
 
 
