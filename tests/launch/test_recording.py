@@ -116,9 +116,9 @@ def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
     frames = sorted(_flushed_frames(fixed))
     assert frames == list(range(frames[0], frames[-1] + 1)), "a gap"
     # what it had received up to one flush interval (1 s) before the kill is on disk, and a
-    # quarter of a second for the scheduler (test_stop_and_crash.py measures it at ten moments)
+    # tenth of a second for the scheduler (test_stop_and_crash.py measures it at ten moments)
     summary = bag.summarize(fixed)
-    assert (killed_at - summary["end"]) / 1e9 <= 1.0 + 0.25, (killed_at, summary)
+    assert (killed_at - summary["end"]) / 1e9 <= 1.0 + 0.1, (killed_at, summary)
     assert summary["topics"]["/its/topology"]["count"] == 1
 
 
@@ -187,12 +187,14 @@ def test_replay_keeps_the_recorded_timing(tmp_path):
     assert replay.returncode == 0, output
     assert [f for f, _ in arrivals] == list(range(150))
     # each arrival against the recorded schedule, placed where it fits the arrivals best (not
-    # at the first arrival, whose delivery may be the late one); a drift grows the errors at
-    # both ends, and a moment the machine gives to another process delays a few
+    # at the first arrival, whose delivery may be the late one): a drift grows the errors at
+    # both ends
     start = statistics.median(t - f * period_ns / 1e9 for f, t in arrivals)
-    errors = sorted(abs(t - start - f * period_ns / 1e9) for f, t in arrivals)
-    late = errors[int(0.95 * len(errors))]
-    assert statistics.median(errors) < 0.003 and late < 0.02, (statistics.median(errors), late)
+    errors = [abs(t - start - f * period_ns / 1e9) for f, t in arrivals]
+    assert statistics.median(errors) < 0.003 and max(errors) < 0.02, (
+        statistics.median(errors),
+        max(errors),
+    )
     assert "replay:" in output  # progress
 
 

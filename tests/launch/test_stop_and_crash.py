@@ -135,10 +135,10 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
                 assert frames == list(range(frames[0], frames[-1] + 1)), f"recorder {k}: a gap"
                 # what it had received up to one flush interval before the kill is on disk (a
                 # message received is logged at once; the frames still on their way to it when a
-                # loaded machine runs it late are not the flush's to keep), and a quarter of a
+                # loaded machine runs it late are not the flush's to keep), and a tenth of a
                 # second for the scheduler
                 lost = (killed_at - kept["last"]) / 1e9  # [s] of messages received
-                assert lost <= interval + 0.25, (k, moment, lost, kept)
+                assert lost <= interval + 0.1, (k, moment, lost, kept)
     finally:
         os.killpg(sim.pid, signal.SIGINT)
         sim.communicate(timeout=30)
