@@ -582,6 +582,19 @@ def test_a_diverging_experiment_is_reported_and_no_reader_dies(system):
         for name in ("integrator", "adaptive"):
             client.set_parameter(name, system.before[name])
         client.call(Trigger, topics.trigger("reset"))
-    latest = client.latest_states(EXPERIMENTS, after_frame=-1)
-    assert not any(s.diverged for s in latest.values())
+    # the frames sent after the reset: a new, volatile subscription gets only those (a latched
+    # one gets the diverged frames before it first, and may stop at one of them)
+    after = {}
+    fresh = [
+        client.node.create_subscription(
+            ExperimentState, topics.state(e), lambda m: after.setdefault(m.experiment, m), FRAMES
+        )
+        for e in EXPERIMENTS
+    ]
+    try:
+        assert client.spin_until(lambda: len(after) == len(EXPERIMENTS), 20.0), "no frame"
+    finally:
+        for sub in fresh:
+            client.node.destroy_subscription(sub)
+    assert not any(s.diverged for s in after.values()), after
     system.unchanged()

@@ -166,11 +166,13 @@ def test_replay_keeps_the_recorded_timing(tmp_path):
                 publish_time=10**18,
             )
     with Client("its_test_replay", timeout=15.0) as c:
-        arrivals = []
+        sent = []
         c.node.create_subscription(
             its_msgs.msg.ExperimentState,
             "/its/experiments/a/state",
-            lambda m: arrivals.append((m.frame, time.monotonic())),
+            # when the replay published it (the middleware's source timestamp): the replay's
+            # timing, without the moments this process waits for the machine
+            lambda m, info: sent.append((m.frame, info["source_timestamp"] / 1e9)),
             QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE),
         )
         replay = subprocess.Popen(
@@ -179,18 +181,17 @@ def test_replay_keeps_the_recorded_timing(tmp_path):
             stderr=subprocess.STDOUT,
             text=True,
         )
-        assert c.spin_until(lambda: arrivals or replay.poll() is not None, timeout=20)
+        assert c.spin_until(lambda: sent or replay.poll() is not None, timeout=20)
         assert c.topology().scene == "timed"  # latched: a late subscriber gets it too
-        assert c.spin_until(lambda: len(arrivals) >= 150 or replay.poll() is not None, timeout=20)
-        c.spin_until(lambda: len(arrivals) >= 150, timeout=2)
+        assert c.spin_until(lambda: len(sent) >= 150 or replay.poll() is not None, timeout=20)
+        c.spin_until(lambda: len(sent) >= 150, timeout=2)
         output, _ = replay.communicate(timeout=10)
     assert replay.returncode == 0, output
-    assert [f for f, _ in arrivals] == list(range(150))
-    # each arrival against the recorded schedule, placed where it fits the arrivals best (not
-    # at the first arrival, whose delivery may be the late one): a drift grows the errors at
-    # both ends
-    start = statistics.median(t - f * period_ns / 1e9 for f, t in arrivals)
-    errors = [abs(t - start - f * period_ns / 1e9) for f, t in arrivals]
+    assert [f for f, _ in sent] == list(range(150))
+    # each publication against the recorded schedule, placed where it fits them best (not at
+    # the first, which may be the late one): a drift grows the errors at both ends
+    start = statistics.median(t - f * period_ns / 1e9 for f, t in sent)
+    errors = [abs(t - start - f * period_ns / 1e9) for f, t in sent]
     assert statistics.median(errors) < 0.003 and max(errors) < 0.02, (
         statistics.median(errors),
         max(errors),

@@ -198,28 +198,36 @@ def test_bad_requests_are_answered_and_the_node_lives_on(probe, tmp_path):
 
 
 def test_restore_a_past_frame_and_continue(probe):
-    got = collect(probe, frames=10)
-    probe.call(Trigger, "/its/pause")
-    # the experiments' subscriptions may have connected a frame apart: take one frame of both
-    frame = max(got[e][0].frame for e in EXPERIMENTS) + 2
-    past = {e: next(m for m in got[e] if m.frame == frame) for e in EXPERIMENTS}
-    restored = {e: [] for e in EXPERIMENTS}
+    seen = {e: [] for e in EXPERIMENTS}
     subs = [
         probe.node.create_subscription(
-            ExperimentState, f"/its/experiments/{e}/state", restored[e].append, NEW_FRAMES
+            ExperimentState, f"/its/experiments/{e}/state", seen[e].append, NEW_FRAMES
         )
         for e in EXPERIMENTS
     ]
-    assert probe.spin_until(lambda: all(s.get_publisher_count() for s in subs))
+    # frames received while it runs: the simulation's side of each subscription is matched too
+    # (the restored frame is published once, while paused)
+    assert probe.spin_until(lambda: all(len(v) >= 10 for v in seen.values()))
+    probe.call(Trigger, "/its/pause")
+    # the experiments' subscriptions may have connected a frame apart: take one frame of both
+    frame = max(seen[e][0].frame for e in EXPERIMENTS) + 2
+    past = {e: next(m for m in seen[e] if m.frame == frame) for e in EXPERIMENTS}
     assert probe.call(RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=frame)).success
-    assert probe.spin_until(lambda: all(restored.values()))
+
+    def restored(e):  # where the restored frame is: its second arrival
+        return ([i for i, m in enumerate(seen[e]) if m.frame == frame][1:] or [None])[0]
+
+    assert probe.spin_until(lambda: all(restored(e) is not None for e in EXPERIMENTS))
+    at = {e: restored(e) for e in EXPERIMENTS}
     for e in EXPERIMENTS:
-        assert restored[e][0].frame == frame
-        assert bytes(restored[e][0].positions) == bytes(past[e].positions)
-        assert bytes(restored[e][0].velocities) == bytes(past[e].velocities)
+        before = [m.frame for m in seen[e][: at[e]]]  # sent before it, in order (the paused
+        # frame comes again, paused)
+        assert before == sorted(before) and frame in before
+        assert bytes(seen[e][at[e]].positions) == bytes(past[e].positions)
+        assert bytes(seen[e][at[e]].velocities) == bytes(past[e].velocities)
     probe.call(Trigger, "/its/step")
-    assert probe.spin_until(lambda: all(len(v) >= 2 for v in restored.values()))
-    assert {restored[e][1].frame for e in EXPERIMENTS} == {frame + 1}
+    assert probe.spin_until(lambda: all(len(seen[e]) >= at[e] + 2 for e in EXPERIMENTS))
+    assert {m.frame for e in EXPERIMENTS for m in seen[e][at[e] + 1 :]} == {frame + 1}
     for sub in subs:
         probe.node.destroy_subscription(sub)
 
