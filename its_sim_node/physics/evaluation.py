@@ -17,23 +17,24 @@ import functools
 import numpy as np
 
 from . import kernels
+from .mesh import frozen
 from .model import Material, Model, Settings
 from .solver import Scatter
 from .state import Control, ForceBreakdown
 
 
 class _Elements:
-    """Per-model arrays the force kernels read, contiguous and built once."""
+    """Per-model arrays the force kernels read, contiguous, built once and read-only as the
+    model's own: a compiled kernel is compiled for each read-only/writable mix of its
+    arguments, so static data is always read-only and a step's terms always writable."""
 
     def __init__(self, model: Model):
-        self.edge_weight = np.ones(model.edge_count)
-        self.opposite = np.ascontiguousarray(model.hinges[:, 2:])
-        self.hinges = np.ascontiguousarray(model.hinges)
-        self.triangles = np.ascontiguousarray(model.triangles, np.int64)
+        self.edge_weight = frozen(np.ones(model.edge_count))
+        self.opposite = frozen(np.ascontiguousarray(model.hinges[:, 2:]))
+        self.hinges = frozen(np.ascontiguousarray(model.hinges))
+        self.triangles = frozen(np.ascontiguousarray(model.triangles, np.int64))
         # each triangle as a hinge (a, b, c, a) whose last gradient is zero: the area energy
-        self.area_hinges = np.ascontiguousarray(
-            np.concatenate([self.triangles, self.triangles[:, :1]], axis=1)
-        )
+        self.area_hinges = frozen(np.concatenate([self.triangles, self.triangles[:, :1]], axis=1))
 
 
 @functools.lru_cache(maxsize=8)
@@ -51,19 +52,20 @@ def _smoothing_scatter(model: Model) -> Scatter:
     return Scatter(model.edge_pattern, model.edges, model.hinges, model.triangles, lumped=True)
 
 
+# An absent term, typed as a present one: its static arrays read-only (see _Elements)
 _NO_SPRINGS = (
-    np.zeros((0, 2), np.int64),
+    frozen(np.zeros((0, 2), np.int64)),
     np.zeros((0, 3)),
     np.zeros(0),
-    np.zeros(0),
+    frozen(np.zeros(0)),
     0.0,
     0.0,
 )
-_NO_HINGES = (np.zeros((0, 4), np.int64), np.zeros((0, 4, 3)), np.zeros(0), np.zeros(0))
+_NO_HINGES = (frozen(np.zeros((0, 4), np.int64)), np.zeros((0, 4, 3)), np.zeros(0), np.zeros(0))
 _NO_TRIANGLES = (
-    np.zeros((0, 3), np.int64),
-    np.zeros((0, 3, 2)),
-    np.zeros(0),
+    frozen(np.zeros((0, 3), np.int64)),
+    frozen(np.zeros((0, 3, 2))),
+    frozen(np.zeros(0)),
     0.0,
     0.0,
     0.0,
@@ -290,7 +292,9 @@ class Evaluation:
         elif len(parts) == 1:
             hinges = parts[0]
         else:
-            hinges = tuple(np.concatenate(arrays) for arrays in zip(*parts))
+            index, *terms = (np.concatenate(arrays) for arrays in zip(*parts))
+            index.flags.writeable = False  # static data, typed as such (_Elements)
+            hinges = (index, *terms)
         drag = (int(self.drag_vertex), float(self.drag_stiffness))
         triangles = _NO_TRIANGLES if self.triangle_terms is None else self.triangle_terms
         return (self.masses, sets[0], sets[1], hinges, drag, triangles)

@@ -592,9 +592,9 @@ def v_cycle(packed, factor, b, xs, bs, residuals):
         )
         for _ in range(SWEEPS):
             if parts.shape[0] > 2:
-                gauss_seidel(*backward, inverses[level], rhs, x, False, parts)
+                gauss_seidel(*backward, inverses[level], rhs, x, False, parts, False)
             else:
-                gauss_seidel_serial(*backward, inverses[level], rhs, x, False, parts)
+                gauss_seidel_serial(*backward, inverses[level], rhs, x, False, parts, False)
     return xs[0]
 
 
