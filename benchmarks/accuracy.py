@@ -15,9 +15,9 @@ import numpy as np
 import cantilever
 import cg_tolerance
 import shells
-import stress
-import work_precision as wp
-import readme
+from its_sim_node.validation import stress
+from its_sim_node.validation import work_precision as wp
+from its_sim_node.validation import figures as readme
 from run import OUT, machine, progress, pyplot
 
 PRECISION_SWEEPS = {

@@ -11,11 +11,11 @@ what the table shows. The sheet's behaviour hardly depends on its resolution (th
 
 from __future__ import annotations
 
-import readme
+from its_sim_node.validation import figures as readme
 from run import progress
 from its_sim_node.physics import Settings
 from scenes import sampled_run, swinging_sheet
-from work_precision import distances
+from its_sim_node.validation.work_precision import distances
 
 DURATION, INTERVAL, STEP = 0.6, 0.05, 1e-3
 TOLERANCES = (1e-1, 1e-2, 1e-3, 1e-4)

@@ -28,8 +28,8 @@ import time
 
 import numpy as np
 
-import readme
-import work_precision as wp
+from its_sim_node.validation import figures as readme
+from its_sim_node.validation import work_precision as wp
 from scenes import PLATE_BENDING, sampled_run, swinging_sheet
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

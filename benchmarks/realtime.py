@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 import end_to_end
-import work_precision as wp
+from its_sim_node.validation import work_precision as wp
 from its_sim_node.physics import Evaluation, PhaseTimer, kernels, multigrid, threads
 from its_sim_node.physics import simulation as simulation_module
 from its_sim_node.physics.integrator import constraint_filter, stiffness_ratio, uses_multigrid
@@ -408,7 +408,7 @@ def section(progress, headline) -> list[str]:
 if __name__ == "__main__":  # this section alone, printed (make bench publishes it)
     import sys
 
-    import readme
+    from its_sim_node.validation import figures as readme
     from run import progress
 
     print("\n".join(section(progress, readme.headline)))

@@ -29,7 +29,7 @@ import end_to_end
 import executor
 import peers
 import publish_cost
-import readme
+from its_sim_node.validation import figures as readme
 import realtime
 import ui_latency
 from its_analysis_node.analysis.cache import FrameCache

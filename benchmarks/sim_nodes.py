@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 
 import end_to_end
-import readme
+from its_sim_node.validation import figures as readme
 from run import OUT, machine, progress
 
 N = 41

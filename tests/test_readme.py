@@ -6,11 +6,10 @@ import pathlib
 import re
 import sys
 
+from its_sim_node.validation import figures
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-import readme as bench_readme  # noqa: E402  (benchmarks/readme.py)
 
 
 def test_readme_python_examples_run(capsys):
@@ -38,11 +37,11 @@ def test_the_parameter_table_is_what_its_parameters_prints():
 
 
 def test_the_figures_are_those_make_bench_stored():
-    store = bench_readme.STORE
+    store = figures.STORE
     stored = json.loads(store.read_text()) if store.exists() else {}
     text = README.read_text()
     for page in ("performance", "accuracy"):
-        assert bench_readme.block(text, page) == bench_readme.render(stored, page), (
+        assert figures.block(text, page) == figures.render(stored, page), (
             f"the README's {page} figures differ from {store.name}; make bench writes both"
         )
 

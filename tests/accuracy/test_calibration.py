@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-import cantilever
 from its_sim_node.physics import Mesh, Model, generators
+from its_sim_node.validation import cantilever
 from oracles import discrete_shell_energy
 from its_sim_node.physics.statics import curvature_tensor, plate_bending_stiffness
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-import cantilever
-import shells
+from its_sim_node.validation import cantilever, shells
+
 
 # (shell, n): the largest error allowed [fraction of the reference]; measured on 2026-12-15:
 # roof 16: -18.5 %, cylinder 8: +26.4 %, hemisphere 8: -36.3 %

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-import stress
 from its_sim_node.physics import Material, Settings, Simulation, generators
+from its_sim_node.validation import stress
 
 
 def _case(group, integrator, stiffness, dt, duration=0.1, **setup):

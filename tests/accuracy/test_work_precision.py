@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-import work_precision as wp
+from its_sim_node.validation import work_precision as wp
 
 N, FRAMES = 6, 6  # a 6 x 6 sheet for 0.2 s
 

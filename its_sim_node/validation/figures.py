@@ -16,7 +16,7 @@ import pathlib
 import platform
 import subprocess
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]  # the checkout (an editable install)
 STORE = ROOT / "docs" / "benchmarks" / "headlines.json"
 README = ROOT / "README.md"
 

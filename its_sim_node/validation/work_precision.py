@@ -22,9 +22,9 @@ import scipy
 import scipy.integrate
 
 from its_sim_node.physics.reference import FirstOrderSystem
-from scenes import swinging_sheet
+from .sheets import swinging_sheet
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]  # the checkout (an editable install)
 CACHE = ROOT / "build" / "reference"
 DURATION = 2.0  # [s]
 FRAMES = 60
