@@ -4,6 +4,7 @@ app, and each outside library is imported only where its adapter lives."""
 
 import ast
 import pathlib
+import subprocess
 import sys
 
 import pytest
@@ -130,3 +131,24 @@ def test_only_the_recording_layer_imports_mcap_and_only_ros_layers_message_types
             }, path
         if "foxglove" in tops:
             assert folder == "its_analysis_node/ui", path
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "its_analysis_node.app.cli",
+        "its_analysis_node.app.launcher",
+        "its_sim_node.recording.recorder",
+        "its_sim_node.ros.client",  # every command that talks to a running system
+        "its_sim_node.scene.spec",  # reading a scene file
+    ],
+)
+def test_the_command_line_and_the_recorder_start_without_the_step(module):
+    """Every `its` command, each `its launch` and each recorder is a process of its own; none
+    of them steps a shell, so none loads numba, scipy and the step's kernels (4.4 s of CPU of
+    each `its pin` on this 2-core machine on 2026-12-21, 1.4 s without)."""
+    code = f"import sys, {module}; print(sorted(m for m in ('numba', 'scipy') if m in sys.modules))"
+    loaded = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert loaded.stdout.strip() == "[]", f"{module} loads {loaded.stdout.strip()}"

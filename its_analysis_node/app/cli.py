@@ -322,10 +322,17 @@ def main(argv=None) -> int:
         return 0
 
 
+def _cores() -> int:
+    """The cores `its launch` may use (its affinity: 1 under `taskset -c 0`); physics/threads.py
+    has the same for the step, but loads numba, which no `its` command needs."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def _launch_specs(args) -> list:
     """The processes of a session: the simulation and the analysis node, the recorder and
     the Rerun bridge when asked for."""
-    from its_sim_node.physics.threads import cores
     from its_sim_node.scene.spec import resolve_path
 
     from .launcher import ProcessSpec
@@ -408,7 +415,7 @@ def _launch_specs(args) -> list:
     sims = [s for s in specs if s.name.startswith("sim")]
     threads = getattr(args, "threads", None)
     if threads is None:  # the cores the other processes leave, shared by the simulation nodes
-        threads = max(1, (cores() - (len(specs) - len(sims))) // max(1, len(sims)))
+        threads = max(1, (_cores() - (len(specs) - len(sims))) // max(1, len(sims)))
     for spec in sims:
         spec.argv[len(module) + 2 : len(module) + 2] = ["--threads", str(threads)]
     return specs

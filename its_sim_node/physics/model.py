@@ -8,6 +8,7 @@ the globals every experiment shares, `Sphere`/`Cube` the colliders and `Bounds` 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,7 +17,9 @@ from .geometry import hinge_geometry
 from .mesh import Mesh, Topology, frozen, triangle_areas
 from .mesh import validate as validate_mesh
 from .parameters import parameter, validate
-from .solver import BlockPattern
+
+if TYPE_CHECKING:  # the solver loads the compiled kernels: only a built Model needs them
+    from .solver import BlockPattern
 
 BENDING_MODELS = ("spring", "discrete_shells")
 MEMBRANE_MODELS = ("spring", "discrete_shells", "stvk")
@@ -338,6 +341,8 @@ class Model:
         # h_e = (h_1 + h_2) / 6 with h_k = 2 A_k / |e|, so |e| / h_e = 3 |e|^2 / (A_1 + A_2)
         weight = 3.0 * e_len**2 / pair_area
         rest_angle = hinge_geometry(x, hinges).angle if len(hinges) else np.zeros(0)
+        from .solver import BlockPattern
+
         pattern = BlockPattern(len(x), np.concatenate([edges, hinges[:, 2:]]))
         return cls(
             frozen(x),

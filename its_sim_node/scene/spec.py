@@ -12,15 +12,18 @@ import dataclasses
 import inspect
 import pathlib
 import re
+from typing import TYPE_CHECKING
 
 import yaml
 
 from ..errors import ControlError, MeshError, ParameterError, SceneError
-from ..physics import Bounds, Cube, Material, Settings, Simulation, Sphere, generators, load_mesh
+from ..physics import Bounds, Cube, Material, Settings, Sphere, generators, load_mesh
 from ..physics import parameters as specs
 from ..physics.mesh import Mesh, rotation_from_degrees
 from ..physics.model import Model
-from ..physics.statics import plate_bending_stiffness
+
+if TYPE_CHECKING:
+    from ..physics import Simulation
 
 SCENES_DIR = pathlib.Path(__file__).resolve().parents[2] / "scenes"
 NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -219,6 +222,10 @@ def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
     """Compile a scene into a Simulation with its initial pins; reset returns here. Bending
     stiffnesses given by the material's constants and a mass given by a density are worked
     out on the mesh here."""
+    # the step's modules load the compiled kernels: reading a scene file does not need them
+    from ..physics import Simulation
+    from ..physics.statics import plate_bending_stiffness
+
     mesh = build_mesh(spec) if mesh is None else mesh
     try:
         model = Model.build(mesh)
