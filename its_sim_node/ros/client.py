@@ -17,6 +17,7 @@ from its_msgs.msg import ExperimentState, MeshTopology
 from ..errors import ITSError
 from ..scene.spec import yaml_problem
 from . import topics
+from .qos import LIVE  # volatile: frames published from now on
 from .qos import STATES as LATCHED  # transient_local: the topology and the latest states
 
 NODE = "its_sim"
@@ -25,6 +26,16 @@ NODE = "its_sim"
 # again (ros/services.py). So that they rarely need to, a client's first request waits until
 # its endpoints are this old [s]; later requests on the same client go at once.
 SETTLE = 0.3
+# [s] while paused, no frame follows the latched ones: they are the newest after this quiet
+QUIET = 0.25
+AGREE = 0.5  # [s] for the experiments' newest frames to be one frame
+
+
+PARAMETER_SERVICES = (
+    (DescribeParameters, "describe_parameters"),
+    (ListParameters, "list_parameters"),
+    (SetParameters, "set_parameters"),
+)
 
 
 class ClientError(ITSError):
@@ -62,15 +73,18 @@ class Client:
             self.executor.spin_once(timeout_sec=0.02)
         return True
 
-    def call(self, service_type, name: str, request=None, *, check: bool = True):
-        """Call a service and return its response; raises ClientError on no answer or, with
-        check, on success == False."""
+    def _service_client(self, service_type, name: str):
         if name not in self._service_clients:
             self._service_clients[name] = (
                 self.node.create_client(service_type, name),
                 time.monotonic(),
             )
-        client, made = self._service_clients[name]
+        return self._service_clients[name]
+
+    def call(self, service_type, name: str, request=None, *, check: bool = True):
+        """Call a service and return its response; raises ClientError on no answer or, with
+        check, on success == False."""
+        client, made = self._service_client(service_type, name)
         if not self.spin_until(client.service_is_ready):
             raise ClientError(
                 f"no node answers {name} within {self.timeout:g} s; start the "
@@ -108,6 +122,8 @@ class Client:
 
     def set_parameter(self, name: str, text_or_value) -> None:
         """Set one parameter; a string is read as YAML and coerced to the declared type."""
+        for kind, service in PARAMETER_SERVICES:  # made together, they settle together
+            self._service_client(kind, f"/{NODE}/{service}")
         descriptors = self.describe([name])
         known = self.list_parameters()
         if name not in known:
@@ -149,31 +165,52 @@ class Client:
     def latest_states(
         self, experiments: list[str], *, after_frame: int = -1, timeout: float | None = None
     ) -> dict[str, ExperimentState]:
-        """The last state received from each experiment with frame > after_frame.
+        """The newest state of each experiment with frame > after_frame, all of one frame.
 
-        Latched frames arrive first, in publication order (after a reset they can carry higher
-        frame numbers than the present), so "latest" means last received."""
+        The last frames published reach a new transient_local subscription first, in
+        publication order (after a reset they can carry higher frame numbers than the present),
+        so "newest" means last received. While the simulation runs, a frame published after
+        subscribing (seen on a volatile subscription) is newer than all of them; while it is
+        paused none comes, and the latched ones are the newest once QUIET has passed without
+        one arriving."""
         latest: dict[str, ExperimentState] = {}
+        live: set[str] = set()  # experiments whose frame in `latest` was published after now
+        arrived = [time.monotonic()]
+        ready: dict[str, float] = {}  # when every experiment had its newest frame
 
-        def keep(msg):
-            if msg.frame > after_frame:
-                latest[msg.experiment] = msg
+        def keep(msg, fresh: bool):
+            arrived[0] = time.monotonic()
+            if msg.frame <= after_frame or (msg.experiment in live and not fresh):
+                return
+            latest[msg.experiment] = msg
+            if fresh:
+                live.add(msg.experiment)
+
+        def settled() -> bool:
+            # experiments on separate simulation nodes may not show one frame: then the newest
+            # of each, once they have had AGREE to
+            if len(latest) < len(experiments):
+                return False
+            now = time.monotonic()
+            if len(live) < len(experiments) and now - arrived[0] <= QUIET:
+                return False
+            ready.setdefault("at", now)
+            return len({m.frame for m in latest.values()}) == 1 or now - ready["at"] > AGREE
 
         subs = [
-            self.node.create_subscription(ExperimentState, topics.state(e), keep, LATCHED)
+            self.node.create_subscription(
+                ExperimentState, topics.state(e), lambda m, f=fresh: keep(m, f), qos
+            )
             for e in experiments
+            for fresh, qos in ((False, LATCHED), (True, LIVE))
         ]
         try:
-            if not self.spin_until(lambda: len(latest) == len(experiments), timeout):
+            if not self.spin_until(settled, timeout):
                 missing = sorted(set(experiments) - set(latest))
                 raise ClientError(
                     f"no state from {', '.join(missing)} within "
                     f"{self.timeout if timeout is None else timeout:g} s"
                 )
-            # while running, newer frames follow the latched ones: collect them, then wait for
-            # every experiment to show the same frame
-            self.spin_until(lambda: False, timeout=0.3)
-            self.spin_until(lambda: len({m.frame for m in latest.values()}) == 1, timeout=0.5)
         finally:
             for sub in subs:
                 self.node.destroy_subscription(sub)
