@@ -1,7 +1,6 @@
 """The analysis node as a process: it colours a live run and navigates its cache."""
 
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -10,6 +9,8 @@ from std_srvs.srv import Trigger
 
 from its_msgs.msg import ExperimentState, ForceHistogram
 from its_msgs.srv import NavigateCache, SetHistogram
+
+from waiting import until
 
 from .conftest import NodeProcess
 
@@ -23,10 +24,12 @@ def analysis(sim, tmp_path_factory):
         tmp_path_factory.mktemp("logs") / "analysis.log",
     )
     _, client = sim
-    deadline = time.monotonic() + 15
-    while "its_analysis" not in client.node.get_node_names():
-        assert time.monotonic() < deadline and node.alive(), node.output()
-        time.sleep(0.05)
+    until(
+        lambda: "its_analysis" in client.node.get_node_names() or not node.alive(),
+        "the analysis node in the graph",
+        client=client,
+    )
+    assert node.alive(), node.output()
     yield node
     assert node.stop() == 0, node.output()
 
@@ -97,9 +100,16 @@ def test_analysis_colours_every_vertex_of_a_live_run(probe, analysis):
 
 
 def test_cache_navigation_shows_past_frames_as_live_ones(probe, analysis):
-    _listen(probe, "/its/experiments/springs/view", ExperimentState, 45)  # the ring is full
+    views = []
+    sub = probe.node.create_subscription(
+        ExperimentState, "/its/experiments/springs/view", views.append, QOS
+    )
+    assert probe.spin_until(lambda: len(views) >= 45), "the ring full"
     probe.call(Trigger, "/its/pause")
-    time.sleep(0.3)
+    paused = probe.latest_states(["springs"])["springs"].frame
+    # the analysis node has cached every frame up to the paused one once it shows that one
+    until(lambda: any(v.frame == paused for v in views), f"a view of frame {paused}", client=probe)
+    probe.node.destroy_subscription(sub)
     first = probe.call(
         NavigateCache,
         "/its/cache/navigate",

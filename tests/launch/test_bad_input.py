@@ -13,7 +13,6 @@ import os
 import pathlib
 import subprocess
 import sys
-import time
 
 import pytest
 import yaml
@@ -24,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from its_analysis_node.app import cli
-from its_msgs.msg import ExperimentState
+from its_msgs.msg import ExperimentState, Interaction
 from its_msgs.srv import Drag, LoadScene, NavigateCache, PinVertex, RestoreFrame, SetHistogram
 from its_sim_node.physics import Cube, Material, Settings, Sphere
 from its_sim_node.physics.parameters import Spec, specs
@@ -340,20 +339,39 @@ def test_a_restore_with_the_wrong_number_of_states_is_refused(system):
 
 def test_a_bad_drag_target_on_the_topic_is_ignored(system):
     client = system.client
-    client.call(*_drag(vertex=35, x=1.0, y=1.0, z=1.2))
+    held, last = [1.0, 1.0, 1.2], [1.0, 1.0, 1.3]
+    client.call(*_drag(vertex=35, x=held[0], y=held[1], z=held[2]))
+    moves = []  # the drag targets the node carried out from now on
+    carried = client.node.create_subscription(
+        Interaction,
+        topics.INTERACTIONS,
+        lambda m: moves.append(list(m.point)) if m.kind == Interaction.KIND_DRAG_MOVE else None,
+        FRAMES,
+    )
     try:
         publisher = client.node.create_publisher(PointStamped, topics.DRAG_TARGET, 10)
-        assert client.spin_until(lambda: publisher.get_subscription_count() > 0)
-        for x, frame in ((NAN, ""), (INF, ""), (1e308, ""), (0.5, "ghost")):
+        assert client.spin_until(
+            lambda: publisher.get_subscription_count() > 0 and carried.get_publisher_count() > 0
+        )
+        # the bad targets, then a good one: the node takes them in order, so once it has
+        # carried out the good one it has had the bad ones
+        for x, y, z, frame in (
+            (NAN, 0.5, 1.0, ""),
+            (INF, 0.5, 1.0, ""),
+            (1e308, 0.5, 1.0, ""),
+            (0.5, 0.5, 1.0, "ghost"),
+            (*last, ""),
+        ):
             message = PointStamped()
             message.header.frame_id = frame
-            message.point = Point(x=x, y=0.5, z=1.0)
+            message.point = Point(x=x, y=y, z=z)
             publisher.publish(message)
+        assert client.spin_until(lambda: moves), "the good target after the bad ones"
+        assert moves == [last]  # none of the bad ones
         client.node.destroy_publisher(publisher)
-        time.sleep(0.2)  # the node receives them between two frames (nothing to wait for)
-        states = client.latest_states(EXPERIMENTS)
-        assert list(states["springs"].drag_target) == [1.0, 1.0, 1.2]
+        assert list(client.latest_states(EXPERIMENTS)["springs"].drag_target) == last
     finally:
+        client.node.destroy_subscription(carried)
         client.call(Drag, topics.DRAG, Drag.Request(grab=False))
     system.unchanged()
 

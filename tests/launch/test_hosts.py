@@ -18,7 +18,9 @@ from its_msgs.msg import ExperimentState
 from its_sim_node.recording import bag
 from its_sim_node.recording.resim import resim
 
-from .conftest import NodeProcess, wait_for
+from waiting import until
+
+from .conftest import NodeProcess
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 HOSTS = ("sim", "analysis", "recorder", "user", "sim1")
@@ -179,7 +181,11 @@ def _run_session(hosts: Hosts, env: dict, tmp_path, command: list[str], processe
                 hosts.command(host, [*command, "--only", only]), tmp_path / f"{host}.log"
             )
         drive()
-        assert wait_for(lambda: not nodes["sim"].alive(), timeout=90), nodes["sim"].output()
+        until(
+            lambda: not nodes["sim"].alive(),
+            lambda: f"the sim to end:\n{nodes['sim'].output()}",
+            timeout=90,
+        )
         assert nodes["sim"].process.returncode == 0, nodes["sim"].output()
     finally:
         for key in env:

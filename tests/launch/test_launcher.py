@@ -11,6 +11,7 @@ import pytest
 
 from its_analysis_node.app.launcher import Launcher, ProcessSpec
 from its_sim_node.ros.client import Client
+from waiting import until
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 
@@ -49,13 +50,11 @@ def _kill_tree(process):
 
 
 def _children(process, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        children = psutil.Process(process.pid).children()
-        if children:
-            return children
-        time.sleep(0.05)
-    raise AssertionError("the launcher started no process")
+    return until(
+        lambda: psutil.Process(process.pid).children(),
+        "a process the launcher started",
+        timeout=timeout,
+    )
 
 
 def test_killing_a_node_makes_the_launcher_exit_nonzero_and_name_it(scene_file, launched):

@@ -18,7 +18,9 @@ import its_msgs.msg
 from its_msgs.srv import Drag, PinVertex, RestoreFrame
 from its_sim_node.recording import bag
 from its_sim_node.recording.resim import resim
+from its_sim_node.ros import topics
 from its_sim_node.ros.client import Client
+from waiting import until
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 pytestmark = pytest.mark.usefixtures("stop_leftovers")
@@ -34,11 +36,27 @@ def _launch_recorded(scene_file, out, *extra):
 
 
 def _wait_recording(client, launcher):
+    """Until the recorder subscribes to the states and the interactions (both latched deep
+    enough that a recorder a moment late still gets all: ros/qos.py)."""
     client.topology()
-    deadline = time.monotonic() + 15
-    while not any("its_recorder" in n for n in client.node.get_node_names()):
-        assert time.monotonic() < deadline and launcher.poll() is None
-        time.sleep(0.05)
+
+    def subscribed():
+        assert launcher.poll() is None, launcher.communicate()[0]
+        return all(
+            any(
+                i.node_name == "its_recorder"
+                for i in client.node.get_subscriptions_info_by_topic(t)
+            )
+            for t in (topics.INTERACTIONS, topics.state("springs"), topics.state("shells"))
+        )
+
+    until(subscribed, "the recorder's subscriptions", client=client)
+
+
+def _run_frames(client, count: int):
+    """Until the simulation has stepped `count` more frames (it runs)."""
+    frame = client.latest_states(["springs"])["springs"].frame
+    client.latest_states(["springs"], after_frame=frame + count - 1)
 
 
 def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
@@ -46,7 +64,6 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
     launcher = _launch_recorded(scene_file, out)
     with Client("its_test_recording", timeout=15.0) as c:
         _wait_recording(c, launcher)
-        time.sleep(0.3)
         c.call(PinVertex, "/its/pin", PinVertex.Request(vertex=0, dof_mask=7, pin=True))
         c.call(PinVertex, "/its/pin", PinVertex.Request(vertex=5, dof_mask=4, pin=True))
         c.call(
@@ -61,11 +78,11 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
             ),
         )
         pub = c.node.create_publisher(PointStamped, "/its/drag_target", 10)
-        time.sleep(0.2)
+        assert c.spin_until(lambda: pub.get_subscription_count() > 0)
         pub.publish(PointStamped(point=Point(x=0.2, y=1.0, z=1.8)))
         c.set_parameter("experiments.springs.membrane_stiffness", "3500")
         c.set_parameter("gravity", "[0.5, 0, -9.81]")
-        time.sleep(0.3)
+        _run_frames(c, 20)
         c.call(Trigger, "/its/pause")
         for _ in range(3):
             c.call(Trigger, "/its/step")
@@ -75,10 +92,10 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
         back = max(frame - 10, 1)  # a slow start may have run fewer than ten frames
         c.call(RestoreFrame, "/its/restore_frame", RestoreFrame.Request(frame=back))
         c.call(Trigger, "/its/play")
-        time.sleep(0.3)
+        _run_frames(c, 20)
         c.call(Trigger, "/its/reset")
         c.set_parameter("experiments.shells.bending_model", "spring")
-        time.sleep(0.3)
+        _run_frames(c, 20)
     launcher.send_signal(signal.SIGINT)
     output, _ = launcher.communicate(timeout=20)
     assert launcher.returncode == 0, output
@@ -97,10 +114,12 @@ def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
         _wait_recording(c, launcher)
         # what the test means: the recorder has flushed frames, and the run has gone on for
         # longer than one flush interval (1 s, 100 frames) since the first of them
-        deadline = time.monotonic() + 30
-        while len(_flushed_frames(out)) < 150:
-            assert time.monotonic() < deadline and launcher.poll() is None, "nothing flushed"
-            time.sleep(0.1)
+        until(
+            lambda: len(_flushed_frames(out)) >= 150 or launcher.poll() is not None,
+            "150 frames flushed",
+            timeout=30,
+        )
+        assert launcher.poll() is None, launcher.communicate()[0]
         recorder = next(
             p for p in psutil.Process(launcher.pid).children() if "record" in " ".join(p.cmdline())
         )
@@ -275,10 +294,10 @@ def test_analysis_from_a_recording_covers_more_than_the_ring(tmp_path):
             )
             assert (first.frame, first.frame_count) == (20, 10)  # the newest ten stay
             got = []
-            c.node.create_subscription(
+            histograms = c.node.create_subscription(
                 ForceHistogram, "/its/experiments/a/histogram", got.append, QoSProfile(depth=10)
             )
-            time.sleep(0.3)
+            assert c.spin_until(lambda: histograms.get_publisher_count() > 0)
             c.call(
                 SetHistogram,
                 "/its/histogram/set",

@@ -16,6 +16,7 @@ from its_msgs.msg import ExperimentState
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 from its_sim_node.ros.client import ClientError
 from its_sim_node.ros.messages import vertices
+from waiting import quiet_for, until
 
 EXPERIMENTS = ["springs", "shells"]
 NEW_FRAMES = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -120,19 +121,35 @@ def test_parameter_change_takes_effect_without_a_jump(probe):
     probe.set_parameter("experiments.shells.membrane_stiffness", "2000")
 
 
+def _new_frames(client) -> tuple[list, list]:
+    """Every state published from now on (a subscription matched to the simulation's
+    publishers), and the subscriptions to destroy."""
+    got = []
+    subs = [
+        client.node.create_subscription(
+            ExperimentState, f"/its/experiments/{e}/state", got.append, NEW_FRAMES
+        )
+        for e in EXPERIMENTS
+    ]
+    until(
+        lambda: all(s.get_publisher_count() for s in subs), "the states' publishers", client=client
+    )
+    return got, subs
+
+
 def test_pause_stops_frames_and_step_advances_exactly_one(probe):
     probe.call(Trigger, "/its/pause")
     paused = probe.latest_states(EXPERIMENTS)
     frame = paused["springs"].frame
-    time.sleep(0.3)
-    assert probe.latest_states(EXPERIMENTS)["springs"].frame == frame
+    got, subs = _new_frames(probe)
+    quiet_for(0.3, lambda: got, "a frame while paused", client=probe)
     reply = probe.call(Trigger, "/its/step")
     assert str(frame + 1) in reply.message
-    stepped = probe.latest_states(EXPERIMENTS, after_frame=frame)
-    assert {s.frame for s in stepped.values()} == {frame + 1}
-    assert all(s.paused for s in stepped.values())
-    time.sleep(0.3)
-    assert probe.latest_states(EXPERIMENTS)["shells"].frame == frame + 1
+    until(lambda: len(got) == 2, "the stepped frame of both experiments", client=probe)
+    assert {s.frame for s in got} == {frame + 1} and all(s.paused for s in got)
+    quiet_for(0.3, lambda: len(got) > 2, "a frame after the single step", client=probe)
+    for sub in subs:
+        probe.node.destroy_subscription(sub)
 
 
 @pytest.mark.parametrize(

@@ -11,7 +11,6 @@ import subprocess
 import sys
 import textwrap
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -20,6 +19,7 @@ from std_srvs.srv import Trigger
 from its_analysis_node.ui.options import CHROMIUM, HEADLESS_CHROMIUM_ARGS
 from its_sim_node.ros.client import Client
 from its_sim_node.ros.messages import vertices
+from waiting import quiet_for, until
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 EXPERIMENTS = ["soft", "medium", "stiff"]
@@ -67,15 +67,15 @@ class Launched:
             self.lines.append(line)
 
     def url(self, timeout: float = 60.0) -> str:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            for line in self.lines:
+        def printed():
+            for line in list(self.lines):
                 match = re.search(r"its ui: open (\S+)", line)
                 if match:
                     return match.group(1)
             assert self.process.poll() is None, "".join(self.lines)
-            time.sleep(0.05)
-        raise AssertionError("no page URL printed:\n" + "".join(self.lines))
+            return None
+
+        return until(printed, lambda: "the page URL:\n" + "".join(self.lines), timeout=timeout)
 
     def stop(self) -> int:
         if self.process.poll() is None:
@@ -137,12 +137,20 @@ def _states(client, after: int = -1):
 
 
 def _until(condition, timeout=10.0, what="the condition"):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, (
-            f"timed out waiting for {what() if callable(what) else what}"
+    until(condition, what, timeout=timeout)
+
+
+def _shows(page, text: str, timeout: float) -> bool:
+    """Whether the page's message line shows `text` within `timeout` seconds."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:
+        page.wait_for_function(
+            "text => its.message().includes(text)", arg=text, timeout=timeout * 1000
         )
-        time.sleep(0.05)
+    except PlaywrightTimeout:
+        return False
+    return True
 
 
 def _screen(page, experiment: str, vertex: int) -> tuple[float, float]:
@@ -157,11 +165,8 @@ def _press(page, experiment: str, vertex: int) -> tuple[float, float]:
         x, y = _screen(page, experiment, vertex)
         page.mouse.move(x, y)
         page.mouse.down()
-        deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline:
-            if f"dragging vertex {vertex} " in page.evaluate("its.message()"):
-                return x, y
-            time.sleep(0.02)
+        if _shows(page, f"dragging vertex {vertex} ", timeout=2.0):
+            return x, y
         page.mouse.up()
     raise AssertionError(f"could not grab vertex {vertex}: {page.evaluate('its.message()')}")
 
@@ -170,12 +175,9 @@ def test_pulling_a_vertex_of_the_second_experiment_pulls_every_experiment(page, 
     client = running
     x, y = _press(page, EXPERIMENTS[1], CORNER)
     start = {n: vertices(s.positions)[CORNER] for n, s in _states(client).items()}
-    for k in range(1, 31):  # upward on the screen, at the pointer's pace
-        page.mouse.move(x, y - 6 * k)
-        time.sleep(0.02)
+    page.mouse.move(x, y - 180, steps=30)  # upward on the screen, in 30 moves
     frame = max(s.frame for s in _states(client).values())
-    time.sleep(0.6)
-    held = _states(client, after=frame)
+    held = _states(client, after=frame + 60)  # held there for 60 frames
     for name, state in held.items():
         assert state.drag_vertex == CORNER, name
         target = np.array(state.drag_target)
@@ -211,11 +213,8 @@ def _click(page, experiment: str, vertex: int, reply: str):
     for _ in range(5):
         x, y = _screen(page, experiment, vertex)
         page.mouse.click(x, y)
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline:
-            if reply in page.evaluate("its.message()"):
-                return
-            time.sleep(0.02)
+        if _shows(page, reply, timeout=5.0):
+            return
     raise AssertionError(f"no {reply!r}: {page.evaluate('its.message()')}")
 
 
@@ -277,8 +276,8 @@ def test_the_cache_navigation_shows_the_cached_frame(page, running):
     page.wait_for_function(f"its.shownFrame('{name}') === {first}", timeout=10_000)
     later = _navigate(page, "#c-next")
     page.wait_for_function(f"its.shownFrame('{name}') === {later}", timeout=10_000)
-    time.sleep(0.3)  # while navigating, the live frames do not replace the cached one
-    assert page.evaluate(f"its.shownFrame('{name}')") == later
+    # while navigating, the live frames do not replace the cached one
+    quiet_for(0.3, lambda: page.evaluate(f"its.shownFrame('{name}')") != later, "a live frame")
     paused_at = max(s.frame for s in _states(running).values())
     page.click("#c-live")
     page.wait_for_function(f"its.shownFrame('{name}') === {paused_at}", timeout=10_000)
@@ -291,10 +290,12 @@ def test_the_page_draws_only_when_something_changed(page, running):
     again and again; a camera move is drawn at once."""
     page.click("#pause")
     page.wait_for_function("its.paused()", timeout=10_000)
-    time.sleep(0.5)  # the last frames in flight
+    paused_at = max(s.frame for s in _states(running).values())
+    for name in EXPERIMENTS:  # the last frames in flight are drawn
+        page.wait_for_function(f"its.shownFrame('{name}') === {paused_at}", timeout=10_000)
     before = page.evaluate("its.draws")
-    time.sleep(1.0)  # ~60 animation frames: the analysis node repeats the view twice a second
-    assert page.evaluate("its.draws") - before <= 4
+    # ~60 animation frames: the analysis node repeats the view twice a second
+    quiet_for(1.0, lambda: page.evaluate("its.draws") - before > 4, "more than 4 draws")
     box = page.locator("canvas").bounding_box()
     page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     drawn = page.evaluate("its.draws")

@@ -1,0 +1,45 @@
+"""Waiting in tests: for an event, with a deadline and a message that says what did not happen.
+
+The only module of the suite that sleeps (tests/test_suite.py checks): `until` polls a condition
+a process outside the test makes true (a file written, a line printed, a child started), and
+`quiet_for` measures a span of time in which something must not happen. Conditions the test's
+own ROS node sees are waited for by spinning it (`Client.spin_until`), which these do too when
+given the client."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+POLL = 0.02  # [s] between two looks at a condition outside this process
+
+
+def until(condition: Callable[[], object], what, *, timeout: float = 15.0, client=None):
+    """The condition's first true value; AssertionError naming `what` (a text, or a function
+    giving one, called when the deadline passes) after `timeout` seconds. With a client, its
+    node spins while waiting (its callbacks can make the condition true)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            text = what() if callable(what) else what
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {text}")
+        if client is not None:
+            client.executor.spin_once(timeout_sec=POLL)
+        else:
+            time.sleep(POLL)
+
+
+def quiet_for(seconds: float, happened: Callable[[], object], what: str, *, client=None):
+    """Measure `seconds` in which `happened()` must stay false (a frame while paused, a draw of
+    a still scene); AssertionError naming `what` at once if it does not."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        assert not happened(), f"{what} within {seconds:g} s"
+        if client is not None:
+            client.executor.spin_once(timeout_sec=POLL)
+        else:
+            time.sleep(POLL)
+    assert not happened(), f"{what} within {seconds:g} s"
