@@ -97,49 +97,66 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
         text=True,
         start_new_session=True,
     )
-    # [s] after a frame sent live is on disk
+    # [s] after a frame sent live is on disk; GROUP recorders at a time record side by side
     moments = random.Random(18).sample([0.2 * k for k in range(1, 16)], 10)
     try:
         with Client("its_test_kill", timeout=20.0) as client:
             seen = _watch(client)
             assert client.spin_until(lambda: seen["springs"], timeout=30)
-            for k, moment in enumerate(moments):
-                out = tmp_path / f"killed{k}.mcap"
-                recorder = subprocess.Popen(
-                    [ITS, "record", str(out), "--flush-interval", str(interval)],
-                    stdout=subprocess.PIPE,
-                    stderr=subprocess.STDOUT,
-                    text=True,
-                    start_new_session=True,
-                )
-                said: list[str] = []
-                ready = _line_event(recorder, "ready: ", said)  # its subscriptions are matched
-                assert client.spin_until(ready.is_set, timeout=30), f"recorder {k}: {said}"
-                # and the frames reach it: one is on disk (the simulation's side of the
-                # subscription can be discovered a moment later than the recorder's)
-                assert client.spin_until(lambda out=out: _recorded(out)["springs"], timeout=30), (
-                    f"recorder {k}: no frame on disk: {''.join(said)}"
-                )
-                # the first frames it gets are the latched backlog, all at once: wait until a
-                # flush after them holds a frame sent live, then the flush interval is wall time
-                live = seen["springs"][-1]
-                assert client.spin_until(
-                    lambda out=out, live=live: max(_recorded(out)["springs"]) >= live, timeout=30
-                )
-                client.spin_until(lambda: False, timeout=moment)  # the random moment
-                killed_at = time.time_ns()  # the recorder's log times are this clock's
-                recorder.send_signal(signal.SIGKILL)
-                recorder.wait(timeout=10)
-                kept = bag.recover(out, tmp_path / f"recovered{k}.mcap")
-                frames = sorted(_recorded(tmp_path / f"recovered{k}.mcap")["springs"])
-                assert frames == list(range(frames[0], frames[-1] + 1)), f"recorder {k}: a gap"
-                # what it had received up to one flush interval before the kill is on disk (a
-                # message received is logged at once; the frames still on their way to it when a
-                # loaded machine runs it late are not the flush's to keep), and a tenth of a
-                # second for the scheduler
-                lost = (killed_at - kept["last"]) / 1e9  # [s] of messages received
-                assert lost <= interval + 0.1, (k, moment, lost, kept)
+            for first in range(0, len(moments), GROUP):
+                group = list(enumerate(moments))[first : first + GROUP]
+                _kill_while_recording(client, seen, tmp_path, group, interval)
     finally:
         os.killpg(sim.pid, signal.SIGINT)
         sim.communicate(timeout=30)
     assert sim.returncode == 0
+
+
+GROUP = 5
+
+
+def _kill_while_recording(client, seen, tmp_path, group, interval):
+    """Start a recorder for each (k, moment) of the group, and once each holds a frame sent
+    live on disk, kill each SIGKILL at its moment after that; check what each kept."""
+    recorders, said, ready = {}, {}, {}
+    for k, _ in group:
+        recorders[k] = subprocess.Popen(
+            [ITS, "record", str(tmp_path / f"killed{k}.mcap"), "--flush-interval", str(interval)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        said[k] = []
+        ready[k] = _line_event(recorders[k], "ready: ", said[k])  # its subscriptions matched
+    for k, _ in group:
+        out = tmp_path / f"killed{k}.mcap"
+        assert client.spin_until(ready[k].is_set, timeout=30), f"recorder {k}: {said[k]}"
+        # and the frames reach it: one is on disk (the simulation's side of the subscription
+        # can be discovered a moment later than the recorder's)
+        assert client.spin_until(lambda out=out: _recorded(out)["springs"], timeout=30), (
+            f"recorder {k}: no frame on disk: {''.join(said[k])}"
+        )
+        # the first frames it gets are the latched backlog, all at once: wait until a flush
+        # after them holds a frame sent live, then the flush interval is wall time
+        live = seen["springs"][-1]
+        assert client.spin_until(
+            lambda out=out, live=live: max(_recorded(out)["springs"]) >= live, timeout=30
+        )
+    start = time.monotonic()
+    killed_at = {}
+    for k, moment in sorted(group, key=lambda g: g[1]):
+        client.spin_until(lambda: False, timeout=start + moment - time.monotonic())  # measured
+        killed_at[k] = time.time_ns()  # the recorder's log times are this clock's
+        recorders[k].send_signal(signal.SIGKILL)
+    for k, moment in group:
+        recorders[k].wait(timeout=10)
+        kept = bag.recover(tmp_path / f"killed{k}.mcap", tmp_path / f"recovered{k}.mcap")
+        frames = sorted(_recorded(tmp_path / f"recovered{k}.mcap")["springs"])
+        assert frames == list(range(frames[0], frames[-1] + 1)), f"recorder {k}: a gap"
+        # what it had received up to one flush interval before the kill is on disk (a message
+        # received is logged at once; the frames still on their way to it when a loaded
+        # machine runs it late are not the flush's to keep), and a tenth of a second for the
+        # scheduler
+        lost = (killed_at[k] - kept["last"]) / 1e9  # [s] of messages received
+        assert lost <= interval + 0.1, (k, moment, lost, kept)
