@@ -389,10 +389,11 @@ def test_a_run_faster_than_its_recorder_still_records_every_frame(tmp_path):
     """--fast steps this sheet (the benchmark's, 41 x 41) at about 300 frames/s, faster than a
     recorder sharing two cores with it can always take its 94 kB frames: the simulation waits
     for the readers' acknowledgements instead of overwriting frames they have not got, and for
-    the last frame before it exits."""
-    frames, output = _fast_run(tmp_path, 41, 0.001, 2.0)
-    missing = sorted(set(range(2001)) - set(frames))
-    assert not missing and len(frames) == 2001, f"missing frames {missing[:20]}...\n{output}"
+    the last frame before it exits. 600 frames: 24 waits for acknowledgements (one every
+    ACKNOWLEDGE_EVERY = 25 frames), 12 times the publisher's history of 50."""
+    frames, output = _fast_run(tmp_path, 41, 0.001, 0.6)
+    missing = sorted(set(range(601)) - set(frames))
+    assert not missing and len(frames) == 601, f"missing frames {missing[:20]}...\n{output}"
 
 
 def test_a_fast_run_of_small_frames_is_acknowledged_without_waiting_for_the_timeout(tmp_path):

@@ -264,7 +264,7 @@ def test_load_scene_replaces_topology_and_experiments(probe, scene_file, tmp_pat
 
 
 def test_cli_reports_a_missing_simulation_in_one_line():
-    lonely = str(int(os.environ["ROS_DOMAIN_ID"]) % 101 + 1)  # a domain with no simulation
+    lonely = os.environ["ITS_TEST_SPARE_DOMAIN"]  # a domain with no simulation (conftest.py)
     its = os.path.join(os.path.dirname(sys.executable), "its")
     result = subprocess.run(
         [its, "--timeout", "0.5", "pause"],

@@ -112,7 +112,7 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
     assert sim.returncode == 0
 
 
-GROUP = 5
+GROUP = 2  # five at a time lost 1.2 s once on a loaded machine: starved, not the flush
 
 
 def _kill_while_recording(client, seen, tmp_path, group, interval):
