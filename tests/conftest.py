@@ -51,6 +51,7 @@ def _module_domain(request):
     os.environ["ROS_DOMAIN_ID"] = str(BASE + WORKER)
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the groups off the markers
 def pytest_collection_modifyitems(config, items):
     """The tests that launch node processes take both cores in bursts: under `pytest -n 2
     --dist loadgroup` they run one after another on one worker while the other worker takes the
