@@ -14,6 +14,7 @@ const connection = new Connection(wsUrl);
 const latest = { view: new Map(), histogram: new Map() }; // experiment -> raw message, undrawn
 const experimentOf = new Map(); // per-frame topic of the scene shown -> its experiment
 let pulled = 0; // the sequence of the last reply of /its/ui/frames
+const PARAMETERS_RETRY_MS = 1000; // between two asks for the parameters the bridge refused
 let pulling = false; // a request for frames is in flight
 const histograms = new Map(); // experiment -> decoded histogram last drawn
 let topology = null;
@@ -402,13 +403,18 @@ $("radius").addEventListener("input", (event) => {
 
 // Parameters: each with its unit and range from the simulation's descriptors; a value the node
 // refuses is shown with the node's reason and the field shows the node's value again.
+// A refusal (the simulation's parameter services not yet discovered by the bridge, or busy) is
+// shown and the page asks again: the panel is never left empty.
 async function loadParameters() {
-  const reply = await connection.call("/its/ui/parameters").catch((error) => {
-    say(`parameters: ${error.message}`, true);
-    return { parameters: [] };
-  });
-  const box = $("parameters");
-  box.replaceChildren(...reply.parameters.map(parameterField));
+  const reply = await connection
+    .call("/its/ui/parameters")
+    .catch((error) => ({ success: false, message: error.message }));
+  if (!Array.isArray(reply.parameters)) {
+    say(`parameters: ${reply.message}; asking again`, true);
+    setTimeout(loadParameters, PARAMETERS_RETRY_MS);
+    return;
+  }
+  $("parameters").replaceChildren(...reply.parameters.map(parameterField));
 }
 
 function parameterField(p) {
