@@ -68,9 +68,9 @@ $(BROWSER):
 		(apt-get update -qq && apt-get install -y -qq chromium >/dev/null)
 
 # The set-up steps side by side (the Python install, the page's bundle and the browser do not
-# wait for each other), then the suite on both cores (tests/conftest.py: each worker its own
-# ROS domain; the tests that launch node processes one after another on one worker, the rest
-# shared out beside them), ending with its ten slowest tests.
+# wait for each other), then the suite on both cores (tests/conftest.py: each module that
+# launches node processes whole on one worker, on a ROS domain of its own, two side by side at
+# most, the rest shared out between them), ending with its ten slowest tests.
 test:
 	@$(MAKE) --no-print-directory -j3 setup $(BROWSER)
 	$(VENV)/bin/ruff check --quiet $(PY_SOURCES)

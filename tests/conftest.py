@@ -53,14 +53,38 @@ def _module_domain(request):
 
 @pytest.hookimpl(tryfirst=True)  # before xdist reads the groups off the markers
 def pytest_collection_modifyitems(config, items):
-    """The tests that launch node processes take both cores in bursts: under `pytest -n 2
-    --dist loadgroup` they run one after another on one worker while the other worker takes the
-    rest; first, as the longest chain."""
+    """Under `pytest -n 2 --dist loadgroup` each module that launches node processes runs whole
+    on one worker (its module fixtures start one system; it has its own domain), two such
+    modules side by side at most, the rest shared out among the workers between them; the
+    launching modules first, the longest ones first, as the longest chains."""
 
-    def launches(item) -> bool:
-        return str(item.path.relative_to(TESTS.parent)) in LAUNCHED
+    def launched(item) -> str | None:
+        path = str(item.path.relative_to(TESTS.parent))
+        return path if path in LAUNCHED else None
 
     for item in items:
-        if launches(item):
-            item.add_marker(pytest.mark.xdist_group("system"))
-    items.sort(key=lambda item: not launches(item))  # stable: each part keeps its order
+        if launched(item):
+            item.add_marker(pytest.mark.xdist_group(launched(item)))
+    items.sort(
+        key=lambda item: (
+            LONGEST.index(launched(item))
+            if launched(item) in LONGEST
+            else len(LONGEST) + (launched(item) is None)
+        )
+    )
+
+
+# The launching modules by their time alone (make test on a fresh clone here, 2026-12-21), the
+# longest first: a long one started last would run alone at the end.
+LONGEST = [
+    "tests/launch/test_stop_and_crash.py",
+    "tests/launch/test_recording.py",
+    "tests/launch/test_hosts.py",
+    "tests/ui/test_page.py",
+    "tests/launch/test_bad_input.py",
+    "tests/launch/test_sim_node.py",
+    "tests/launch/test_launcher.py",
+    "tests/launch/test_sim_nodes.py",
+    "tests/launch/test_sweep.py",
+    "tests/launch/test_analysis.py",
+]

@@ -12,6 +12,10 @@ import time
 from collections.abc import Callable
 
 POLL = 0.02  # [s] between two looks at a condition outside this process
+# [s] the deadline of a launched test's client: a system of node processes coming up, or a request
+# answered, on a 2-core machine that runs another launched test beside it (a deadline costs
+# nothing when the event comes sooner)
+SYSTEM_DEADLINE = 60.0
 
 
 def until(condition: Callable[[], object], what, *, timeout: float = 15.0, client=None):

@@ -12,6 +12,7 @@ import textwrap
 import psutil
 import pytest
 
+from waiting import SYSTEM_DEADLINE
 from its_sim_node.ros.client import Client
 
 SCENE = textwrap.dedent("""\
@@ -86,7 +87,7 @@ def sim(scene_file, tmp_path_factory):
     each test starts from a reset, running state."""
     log = tmp_path_factory.mktemp("logs") / "sim.log"
     node = NodeProcess([sys.executable, "-m", "its_sim_node", str(scene_file)], log)
-    client = Client("its_test_probe", timeout=15.0)
+    client = Client("its_test_probe", timeout=SYSTEM_DEADLINE)
     try:
         topology = client.topology()
         assert list(topology.experiments) == ["springs", "shells"]

@@ -73,7 +73,7 @@ def system(tmp_path_factory):
         + ["--record", str(recording)],
         folder / "launch.log",
     )
-    client = Client("its_bad_input_probe", timeout=20.0)
+    client = Client("its_bad_input_probe", timeout=20.0)  # a hang: README, Reliability
     frames = {e: [] for e in EXPERIMENTS}
     subscriptions = [
         client.node.create_subscription(

@@ -11,7 +11,7 @@ import pytest
 
 from its_analysis_node.app.launcher import Launcher, ProcessSpec
 from its_sim_node.ros.client import Client
-from waiting import until
+from waiting import SYSTEM_DEADLINE, until
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 
@@ -59,7 +59,7 @@ def _children(process, timeout=10.0):
 
 def test_killing_a_node_makes_the_launcher_exit_nonzero_and_name_it(scene_file, launched):
     launcher = launched(scene_file)
-    with Client("its_test_launch_probe", timeout=15.0) as client:
+    with Client("its_test_launch_probe", timeout=SYSTEM_DEADLINE) as client:
         client.topology()  # the sim is up
     children = _children(launcher)
     (sim,) = [c for c in children if " sim " in " ".join(c.cmdline()) + " "]

@@ -20,7 +20,7 @@ from its_sim_node.recording import bag
 from its_sim_node.recording.resim import resim
 from its_sim_node.ros import topics
 from its_sim_node.ros.client import Client
-from waiting import until
+from waiting import SYSTEM_DEADLINE, until
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 pytestmark = pytest.mark.usefixtures("stop_leftovers")
@@ -62,7 +62,7 @@ def _run_frames(client, count: int):
 def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
     out = tmp_path / "session.mcap"
     launcher = _launch_recorded(scene_file, out)
-    with Client("its_test_recording", timeout=15.0) as c:
+    with Client("its_test_recording", timeout=SYSTEM_DEADLINE) as c:
         _wait_recording(c, launcher)
         c.call(PinVertex, "/its/pin", PinVertex.Request(vertex=0, dof_mask=7, pin=True))
         c.call(PinVertex, "/its/pin", PinVertex.Request(vertex=5, dof_mask=4, pin=True))
@@ -110,7 +110,7 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
 def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
     out = tmp_path / "crash.mcap"
     launcher = _launch_recorded(scene_file, out)
-    with Client("its_test_crash", timeout=15.0) as c:
+    with Client("its_test_crash", timeout=SYSTEM_DEADLINE) as c:
         _wait_recording(c, launcher)
         # what the test means: the recorder has flushed frames, and the run has gone on for
         # longer than one flush interval (1 s, 100 frames) since the first of them
@@ -184,7 +184,7 @@ def test_replay_keeps_the_recorded_timing(tmp_path):
                 log_time=10**18 + (i + 1) * period_ns,
                 publish_time=10**18,
             )
-    with Client("its_test_replay", timeout=15.0) as c:
+    with Client("its_test_replay", timeout=SYSTEM_DEADLINE) as c:
         sent = []
         c.node.create_subscription(
             its_msgs.msg.ExperimentState,
@@ -286,7 +286,7 @@ def test_analysis_from_a_recording_covers_more_than_the_ring(tmp_path):
         text=True,
     )
     try:
-        with Client("its_test_from", timeout=15.0) as c:
+        with Client("its_test_from", timeout=SYSTEM_DEADLINE) as c:
             first = c.call(
                 NavigateCache,
                 "/its/cache/navigate",
@@ -332,7 +332,7 @@ def test_replay_pauses_and_seeks(tmp_path):
         text=True,
     )
     try:
-        with Client("its_test_seek", timeout=15.0) as c:
+        with Client("its_test_seek", timeout=SYSTEM_DEADLINE) as c:
             frames = []
             c.node.create_subscription(
                 its_msgs.msg.ExperimentState,

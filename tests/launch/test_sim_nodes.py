@@ -25,6 +25,7 @@ from its_sim_node.recording import bag
 from its_sim_node.recording.info import info
 from its_sim_node.recording.resim import resim
 from its_sim_node.ros import topics
+from waiting import SYSTEM_DEADLINE
 from its_sim_node.ros.client import Client
 from its_sim_node.ros.qos import STATES
 
@@ -90,7 +91,7 @@ def test_four_experiments_on_two_sim_nodes_act_as_one_system(tmp_path):
         stderr=subprocess.STDOUT,
         text=True,
     )
-    with Client("its_test_sim_nodes", timeout=15.0) as client:
+    with Client("its_test_sim_nodes", timeout=SYSTEM_DEADLINE) as client:
         frames = Frames(client)
         start = frames.at(0)
         assert {m.experiment_index for m in start.values()} == {0, 1, 2, 3}

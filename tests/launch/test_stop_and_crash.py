@@ -15,6 +15,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from its_msgs.msg import ExperimentState
 from its_sim_node.recording import bag
 from its_sim_node.ros import topics
+from waiting import SYSTEM_DEADLINE
 from its_sim_node.ros.client import Client
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
@@ -68,7 +69,7 @@ def test_ctrl_c_keeps_every_frame_the_simulation_published(
         stderr=subprocess.STDOUT,
         text=True,
     )
-    with Client("its_test_stop", timeout=20.0) as client:
+    with Client("its_test_stop", timeout=SYSTEM_DEADLINE) as client:
         seen = _watch(client)
         assert client.spin_until(
             lambda: len(seen["springs"]) >= frames_before_stop or launcher.poll() is not None,
@@ -100,7 +101,7 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
     # [s] after a frame sent live is on disk; GROUP recorders at a time record side by side
     moments = random.Random(18).sample([0.2 * k for k in range(1, 16)], 10)
     try:
-        with Client("its_test_kill", timeout=20.0) as client:
+        with Client("its_test_kill", timeout=SYSTEM_DEADLINE) as client:
             seen = _watch(client)
             assert client.spin_until(lambda: seen["springs"], timeout=30)
             for first in range(0, len(moments), GROUP):

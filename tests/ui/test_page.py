@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 from its_analysis_node.ui.options import CHROMIUM, HEADLESS_CHROMIUM_ARGS
 from its_sim_node.ros.client import Client
 from its_sim_node.ros.messages import vertices
-from waiting import quiet_for, until
+from waiting import SYSTEM_DEADLINE, quiet_for, until
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 EXPERIMENTS = ["soft", "medium", "stiff"]
@@ -90,7 +90,7 @@ def system(tmp_path_factory):
     scene = tmp_path_factory.mktemp("page") / "page_scene.yaml"
     scene.write_text(SCENE)
     launched = Launched(scene)
-    client = Client("its_test_page", timeout=20.0)
+    client = Client("its_test_page", timeout=SYSTEM_DEADLINE)
     try:
         yield launched, client
     finally:
