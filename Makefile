@@ -28,12 +28,15 @@ PY_SOURCES := its_sim_node its_analysis_node tests benchmarks
 $(DEPS_LIST): FORCE
 	@$(PYTHON) tools/deps-fingerprint $@
 
-# uv installs the pinned set (constraints.txt pins uv too) in a sixth of pip's time.
+# uv installs the pinned set (constraints.txt pins uv too) in a sixth of pip's time, and compiles
+# the bytecode as pip does: without it, where PYTHONDONTWRITEBYTECODE is set, every process
+# compiled every module it imports (a simulation node took 3.4 s to import instead of 1.2).
 $(DEPS_STAMP): $(DEPS_LIST)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@echo "setup: installing Python and ROS 2 Jazzy dependencies into $(VENV)"
 	@$(PY) -m pip install -q -c constraints.txt uv
-	@$(VENV)/bin/uv pip install -q --python $(PY) -c constraints.txt -e '.[dev,msgs]'
+	@$(VENV)/bin/uv pip install -q --compile-bytecode --python $(PY) -c constraints.txt \
+		-e '.[dev,msgs]'
 	@touch $@
 
 $(MSGS_STAMP): $(DEPS_STAMP) $(MSGS_SOURCES)
@@ -41,9 +44,10 @@ $(MSGS_STAMP): $(DEPS_STAMP) $(MSGS_SOURCES)
 	@tools/build-its-msgs $(VENV)
 	@touch $@
 
-# The step's compiled kernels, into numba's cache beside their sources (physics/warmup.py), by
-# two processes sharing the work, before anything steps: otherwise every process that needs a
-# kernel before the first has cached it compiles it again, inside its first step.
+# The step's compiled kernels, into numba's cache (physics/warmup.py; the cache is the machine's,
+# so a clone of a commit compiled before loads them: physics/kernel_cache.py), by two processes
+# sharing the work, before anything steps: otherwise every process that needs a kernel before
+# the first has cached it compiles it again, inside its first step.
 $(KERNELS_STAMP): $(DEPS_STAMP) $(KERNEL_SOURCES)
 	@echo "setup: compiling the simulation's kernels"
 	@mkdir -p $(@D)
@@ -58,7 +62,9 @@ $(UI_BUNDLE): $(UI_SOURCES)
 	@cd $(WEB) && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build
 	@touch $@
 
+# ...and our own modules' bytecode, for the same reason (compileall skips those up to date)
 setup: $(MSGS_STAMP) $(UI_BUNDLE) $(KERNELS_STAMP)
+	@$(PY) -m compileall -q its_sim_node its_analysis_node >/dev/null
 
 # The browser the page's tests drive (Debian's chromium; Playwright's own download is not
 # reachable here).
