@@ -15,6 +15,10 @@ import dataclasses
 import numba
 import numpy as np
 
+from its_sim_node.physics import kernel_cache
+
+kernel_cache.use(__file__)  # before the kernel below
+
 MODES = ("fixed", "compressed", "equalized")
 
 

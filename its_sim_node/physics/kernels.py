@@ -9,6 +9,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from . import kernel_cache
+
+kernel_cache.use(__file__)  # before the first kernel
+
 _OPTIONS = dict(nopython=True, cache=True, nogil=True, fastmath=False)  # IEEE, deterministic
 
 

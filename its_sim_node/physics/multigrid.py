@@ -53,8 +53,10 @@ import functools
 import numba
 import numpy as np
 
-from . import kernels
+from . import kernel_cache, kernels
 from .solver import BlockPattern, CgResult, ConstraintFilter, filtered_product, projected_start
+
+kernel_cache.use(__file__, calling=(kernels.__file__,))  # before the first kernel
 
 COARSEST = 64  # [vertices] a level this small is solved directly
 SWEEPS = 2  # block Gauss-Seidel sweeps before and after the coarse correction

@@ -1,12 +1,12 @@
 """Compile every kernel of the step ahead of its first use, into numba's cache.
 
-The kernels are compiled on first call and cached beside their source (`cache=True`); a fresh
-install otherwise compiles for tens of seconds inside the first step of the first simulation it
-runs, which a user sees as a frozen first frame and a launched test as a timeout. `compile_all`
-steps a tiny sheet twice with every element term, both preconditioners and both integrators,
-with colliders, bounds, a pin and a drag, and takes the energies the adaptive step watches and
-the static solver's stiffness, so that each kernel is compiled once for the argument types a
-step gives it.
+The kernels are compiled on first call and cached (`cache=True`, in the machine's cache of
+kernel_cache.py); a version of them never compiled on the machine is otherwise compiled for tens
+of seconds inside the first step of the first simulation it runs, which a user sees as a frozen
+first frame and a launched test as a timeout. `compile_all` steps a tiny sheet twice with every
+element term, both preconditioners and both integrators, with colliders, bounds, a pin and a
+drag, and takes the energies the adaptive step watches and the static solver's stiffness, so
+that each kernel is compiled once for the argument types a step gives it.
 Two processes can share the work (`--part 1/2`, `--part 2/2`: the multigrid's kernels apart
 from the rest); what one of them compiles, the other loads from the cache.
 
