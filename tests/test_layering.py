@@ -133,21 +133,34 @@ def test_only_the_recording_layer_imports_mcap_and_only_ros_layers_message_types
             assert folder == "its_analysis_node/ui", path
 
 
+LIGHT = ("numba", "scipy")
+# what a node that never steps a shell has no use for
+STEP = (
+    "its_sim_node.physics.kernels",
+    "its_sim_node.physics.integrator",
+    "its_sim_node.scene.session",
+    "scipy.sparse",
+)
+
+
 @pytest.mark.parametrize(
-    "module",
+    "module, absent",
     [
-        "its_analysis_node.app.cli",
-        "its_analysis_node.app.launcher",
-        "its_sim_node.recording.recorder",
-        "its_sim_node.ros.client",  # every command that talks to a running system
-        "its_sim_node.scene.spec",  # reading a scene file
+        ("its_analysis_node.app.cli", LIGHT),
+        ("its_analysis_node.app.launcher", LIGHT),
+        ("its_sim_node.recording.recorder", LIGHT),
+        ("its_sim_node.ros.client", LIGHT),  # every command that talks to a running system
+        ("its_sim_node.scene.spec", LIGHT),  # reading a scene file
+        ("its_analysis_node.nodes.analysis", STEP),  # numba: the histogram's compression
+        ("its_sim_node.ros.messages", STEP),  # the conversions every node uses
     ],
 )
-def test_the_command_line_and_the_recorder_start_without_the_step(module):
-    """Every `its` command, each `its launch` and each recorder is a process of its own; none
-    of them steps a shell, so none loads numba, scipy and the step's kernels (4.4 s of CPU of
-    each `its pin` on this 2-core machine on 2026-12-21, 1.4 s without)."""
-    code = f"import sys, {module}; print(sorted(m for m in ('numba', 'scipy') if m in sys.modules))"
+def test_what_does_not_step_starts_without_the_step(module, absent):
+    """Every `its` command, each `its launch`, recorder and analysis node is a process of its
+    own; none of them steps a shell, so none loads the step's kernels, nor numba and scipy
+    where it compiles nothing (on this 2-core machine on 2026-12-21: 4.4 s of CPU of each
+    `its pin`, 1.4 s without; importing the analysis node 1.1 s with the step, 0.6 without)."""
+    code = f"import sys, {module}; print(sorted(m for m in {absent!r} if m in sys.modules))"
     loaded = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     )

@@ -12,7 +12,6 @@ import dataclasses
 
 import numpy as np
 
-from . import kernels
 from .model import Bounds, Cube, Sphere
 
 
@@ -92,6 +91,8 @@ def resolve(
     movable = np.ones(n, bool) if free is None else free
     # the mesh's box: a collider or bound it does not reach, holding no contact, is skipped
     # (in plain floats: a scene's idle colliders cost microseconds, not numpy calls)
+    from . import kernels  # here, not above: the Contacts record is read without the step
+
     lower, upper = (tuple(corner.tolist()) for corner in kernels.bounding_box(x))
     holding = set(contacts.obstacle.tolist())
     for number, collider in enumerate(colliders):

@@ -7,6 +7,7 @@ assignment would copy element by element); received arrays are read with `np.fro
 from __future__ import annotations
 
 import array
+from typing import TYPE_CHECKING
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -23,7 +24,9 @@ from its_msgs.msg import (
 from ..errors import ControlError
 from ..physics import Cube, Material, Settings, Sphere
 from ..physics.state import FORCE_KINDS, ForceBreakdown, State, StepReport
-from ..scene.session import Interaction as InteractionRecord
+
+if TYPE_CHECKING:  # the session (and with it the step) is loaded only by those that convert them
+    from ..scene.session import Interaction as InteractionRecord
 
 # ExperimentParameters fields that are named differently in Settings
 _SETTINGS_NAMES = {"requested_time_step": "time_step", "adaptive_time_step": "adaptive"}
@@ -224,6 +227,8 @@ def interaction_message(record: InteractionRecord, session: str) -> Interaction:
 
 def interaction_from_message(msg: Interaction) -> InteractionRecord:
     """The inverse of interaction_message (what a re-simulation replays)."""
+    from ..scene.session import Interaction as InteractionRecord
+
     return InteractionRecord(
         msg.kind,
         msg.sequence,
