@@ -38,15 +38,22 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
 
 
+def _launching(path) -> str | None:
+    """The test module's path from the checkout (as LAUNCHED has it) if it launches node
+    processes, else None."""
+    module = str(pathlib.Path(path).resolve().relative_to(TESTS.parent))
+    return module if module in LAUNCHED else None
+
+
 @pytest.fixture(scope="module", autouse=True)
 def _module_domain(request):
     """A module that launches node processes talks on a domain of its own (set before its
     module fixtures start anything: autouse fixtures come first)."""
-    path = str(pathlib.Path(request.node.path).resolve().relative_to(TESTS.parent))
-    if path not in LAUNCHED:
+    module = _launching(request.node.path)
+    if module is None:
         yield
         return
-    os.environ["ROS_DOMAIN_ID"] = str(BASE + WORKERS_MAX + LAUNCHED.index(path))
+    os.environ["ROS_DOMAIN_ID"] = str(BASE + WORKERS_MAX + LAUNCHED.index(module))
     yield
     os.environ["ROS_DOMAIN_ID"] = str(BASE + WORKER)
 
@@ -57,21 +64,14 @@ def pytest_collection_modifyitems(config, items):
     on one worker (its module fixtures start one system; it has its own domain), two such
     modules side by side at most, the rest shared out among the workers between them; the
     launching modules first, the longest ones first, as the longest chains."""
-
-    def launched(item) -> str | None:
-        path = str(item.path.relative_to(TESTS.parent))
-        return path if path in LAUNCHED else None
-
+    rank = {}
     for item in items:
-        if launched(item):
-            item.add_marker(pytest.mark.xdist_group(launched(item)))
-    items.sort(
-        key=lambda item: (
-            LONGEST.index(launched(item))
-            if launched(item) in LONGEST
-            else len(LONGEST) + (launched(item) is None)
-        )
-    )
+        module = _launching(item.path)
+        if module is not None:
+            item.add_marker(pytest.mark.xdist_group(module))
+        in_order = module in LONGEST
+        rank[item.nodeid] = LONGEST.index(module) if in_order else len(LONGEST) + (module is None)
+    items.sort(key=lambda item: rank[item.nodeid])
 
 
 # The launching modules by their time alone (make test on a fresh clone here, 2026-12-21), the

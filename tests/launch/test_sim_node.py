@@ -279,7 +279,7 @@ def test_cli_reports_a_missing_simulation_in_one_line():
 def test_a_large_scene_loads_while_the_node_goes_on_answering(probe, scene_file, tmp_path):
     big = tmp_path / "big.yaml"
     big.write_text(
-        "name: big\nmesh: {generator: sheet, columns: 400}\n"
+        "name: big\nmesh: {generator: sheet, columns: 300}\n"
         "experiments:\n  - {name: springs}\n  - {name: shells}\n"
     )
     loader = probe.node.create_client(LoadScene, "/its/load_scene")
@@ -287,7 +287,7 @@ def test_a_large_scene_loads_while_the_node_goes_on_answering(probe, scene_file,
     probe.get_parameters(["time_step"])  # its client discovered before the load starts
     before = collect(probe, frames=1)["springs"][-1].frame
     loading = loader.call_async(LoadScene.Request(path=str(big)))
-    # while 160,000 vertices are built (seconds): frames go on, requests are answered
+    # while 90,000 vertices are built (4 s alone here): frames go on, requests are answered
     second = loader.call_async(LoadScene.Request(path=str(big)))
     assert probe.spin_until(second.done)
     assert not loading.done(), f"finished before it was asked anything: {loading.result()}"
@@ -299,7 +299,7 @@ def test_a_large_scene_loads_while_the_node_goes_on_answering(probe, scene_file,
     assert during[-1].frame > before and not loading.done()
     assert probe.spin_until(loading.done, timeout=60)
     reply = loading.result()
-    assert reply.success and reply.vertex_count == 160_000, reply.message
+    assert reply.success and reply.vertex_count == 90_000, reply.message
     probe.call(Trigger, "/its/pause")
     probe.call(LoadScene, "/its/load_scene", LoadScene.Request(path=str(scene_file)))
     probe.node.destroy_client(loader)

@@ -2,7 +2,6 @@
 interval of what it had received, whenever it happens."""
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -98,8 +97,7 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
         text=True,
         start_new_session=True,
     )
-    # [s] after a frame sent live is on disk; GROUP recorders at a time record side by side
-    moments = random.Random(18).sample([0.2 * k for k in range(1, 16)], 10)
+    moments = MOMENTS
     try:
         with Client("its_test_kill", timeout=SYSTEM_DEADLINE) as client:
             seen = _watch(client)
@@ -114,6 +112,11 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
 
 
 GROUP = 2  # five at a time lost 1.2 s once on a loaded machine: starved, not the flush
+# [s] after a frame sent live is on disk, GROUP recorders at a time side by side: the five
+# places of a 0.2 s grid in the 0.5 s flush interval (0.2, 0.4, 0.1, 0.3, 0.0 past a flush)
+# and one after several flushes (the ten moments of 0.2-3.0 s this took before repeated these
+# places, for 15 s more)
+MOMENTS = [0.8, 0.2, 2.8, 0.6, 1.0, 0.4]
 
 
 def _kill_while_recording(client, seen, tmp_path, group, interval):

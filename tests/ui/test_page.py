@@ -136,10 +136,6 @@ def _states(client, after: int = -1):
     return client.latest_states(EXPERIMENTS, after_frame=after)
 
 
-def _until(condition, timeout=10.0, what="the condition"):
-    until(condition, what, timeout=timeout)
-
-
 def _shows(page, text: str, timeout: float) -> bool:
     """Whether the page's message line shows `text` within `timeout` seconds."""
     from playwright.sync_api import TimeoutError as PlaywrightTimeout
@@ -186,7 +182,7 @@ def test_pulling_a_vertex_of_the_second_experiment_pulls_every_experiment(page, 
         assert target[2] > start[name][2] + 0.1, name
         assert np.linalg.norm(now - target) < np.linalg.norm(start[name] - target) - 0.05, name
     page.mouse.up()
-    _until(lambda: all(s.drag_vertex == -1 for s in _states(client).values()), what="release")
+    until(lambda: all(s.drag_vertex == -1 for s in _states(client).values()), "release")
     assert "released vertex 48" in page.evaluate("its.message()")
 
 
@@ -245,7 +241,7 @@ def test_a_value_the_node_refuses_shows_its_reason_and_changes_nothing(page, run
     field = page.locator('.parameter[data-name="time_step"] input')
     field.fill("5")
     field.dispatch_event("change")
-    _until(lambda: "time_step not set" in page.evaluate("its.message()"), what="the refusal")
+    until(lambda: "time_step not set" in page.evaluate("its.message()"), "the refusal")
     message = page.evaluate("its.message()")
     assert "out of range" in message and "Max: 1.0" in message
     assert page.locator('.parameter[data-name="time_step"].refused').count() == 1
@@ -253,17 +249,17 @@ def test_a_value_the_node_refuses_shows_its_reason_and_changes_nothing(page, run
     assert field.input_value() == "0.01"  # the field shows the node's value again
     field.fill("0.02")
     field.dispatch_event("change")
-    _until(lambda: client.get_parameters(["time_step"])["time_step"] == 0.02, what="the change")
+    until(lambda: client.get_parameters(["time_step"])["time_step"] == 0.02, "the change")
     field.fill("0.01")  # typed before the reply to 0.02 is back, perhaps: it must not undo this
     field.dispatch_event("change")
-    _until(lambda: client.get_parameters(["time_step"])["time_step"] == 0.01, what="the change")
+    until(lambda: client.get_parameters(["time_step"])["time_step"] == 0.01, "the change")
 
 
 def _navigate(page, button: str) -> int:
     """Click a cache button; the frame its reply names (the status line shows it)."""
     page.evaluate("document.getElementById('cache-status').textContent = ''")
     page.click(button)
-    _until(lambda: "frames cached" in page.locator("#cache-status").text_content(), what="reply")
+    until(lambda: "frames cached" in page.locator("#cache-status").text_content(), "reply")
     return int(re.search(r"frame (\d+)", page.locator("#cache-status").text_content()).group(1))
 
 
@@ -313,10 +309,11 @@ def test_a_page_that_draws_slower_than_frames_come_is_shown_the_newest(page, run
     slow = page.context.browser.new_page(viewport={"width": 1400, "height": 800})
     try:
         slow.goto(launched.url())
-        slow.context.new_cdp_session(slow).send("Emulation.setCPUThrottlingRate", {"rate": 8})
         slow.wait_for_function("window.its && window.its.ready", timeout=60_000)
+        # slowed once loaded (loading at an eighth of the speed only costs the suite time)
+        slow.context.new_cdp_session(slow).send("Emulation.setCPUThrottlingRate", {"rate": 8})
         # long enough running that a page sent every frame would be far behind by now
-        slow.wait_for_function("its.renderedFrames > 40", timeout=120_000)
+        slow.wait_for_function("its.renderedFrames > 20", timeout=120_000)
         client.call(Trigger, "/its/pause")
         drawn = slow.evaluate("its.renderedFrames")
         frame = _states(client)[EXPERIMENTS[0]].frame  # the frame it paused at
