@@ -15,6 +15,7 @@ import numpy as np
 import cantilever
 import cg_tolerance
 import shells
+from its_sim_node.physics import threads
 from its_sim_node.validation import stress
 from its_sim_node.validation import work_precision as wp
 from its_sim_node.validation import figures as readme
@@ -308,6 +309,7 @@ def _plot_stress(outcomes):
 
 
 def main(argv) -> int:
+    threads.configure()  # as the simulation node: BLAS on one thread
     sections = argv[1:] or list(SECTIONS)
     unknown = [s for s in sections if s not in SECTIONS]
     if unknown:

@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty
 
+from its_sim_node.ros import middleware
 from its_sim_node.ros.qos import QUIET_PUBLISHER, QUIET_SUBSCRIPTION
 
 MESSAGES = 1000
@@ -32,6 +33,7 @@ def per_message(events, experiments: int = 4) -> float:
     callbacks."""
     publisher_events, subscription_events = events
     context = rclpy.Context()
+    middleware.use_profiles()  # as every ITS node
     rclpy.init(context=context)
     try:
         sender = Node("its_bench_sender", context=context)

@@ -18,7 +18,6 @@ import numpy as np
 import end_to_end
 from its_sim_node.validation import work_precision as wp
 from its_sim_node.physics import Evaluation, PhaseTimer, kernels, multigrid, threads
-from its_sim_node.physics import simulation as simulation_module
 from its_sim_node.physics.integrator import constraint_filter, stiffness_ratio, uses_multigrid
 from scenes import sampled_run, swinging_sheet
 
@@ -160,14 +159,12 @@ def real_time_table(progress, headline) -> list[str]:
             found = {}
             for label, cores in (("1 core", pinned), ("2 cores", every)):
                 os.sched_setaffinity(0, cores)
-                simulation_module._pool.cache_clear()  # sized by the cores this process may use
                 found[label] = _largest(
                     lambda n, dt=dt, experiments=experiments: _real_time_alone(n, dt, experiments),
                     progress,
                     f"dt {_label(dt)}, {experiments} experiment(s), alone on {label}",
                 )
             os.sched_setaffinity(0, pinned)
-            simulation_module._pool.cache_clear()
 
             def full(n, dt=dt, experiments=experiments):
                 result = end_to_end.launch_rate(
@@ -198,6 +195,7 @@ def start_kernel_threads() -> None:
     thread is pinned after this)."""
     pinned = os.sched_getaffinity(0)
     os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    threads.configure()  # as the simulation node: experiments side by side, BLAS on one thread
     threads.use()
     multigrid.dot(np.ones(6), np.ones(6), np.array([0, 1, 2]))  # a parallel loop of two parts
     os.sched_setaffinity(0, pinned)
@@ -411,5 +409,6 @@ if __name__ == "__main__":  # this section alone, printed (make bench publishes 
     from its_sim_node.validation import figures as readme
     from run import progress
 
+    threads.configure()  # as the simulation node: experiments side by side, BLAS on one thread
     print("\n".join(section(progress, readme.headline)))
     sys.exit(0)

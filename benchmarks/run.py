@@ -24,7 +24,6 @@ import time
 import numpy as np
 
 from its_sim_node.physics import Bounds, PhaseTimer, Settings, Sphere
-from its_sim_node.physics import simulation as simulation_module
 import end_to_end
 import executor
 import peers
@@ -231,7 +230,6 @@ def _several_experiments() -> list[str]:
     lines.append("|---|---|---|---|")
     for cores in (pinned, set(range(os.cpu_count() or 1))):
         os.sched_setaffinity(0, cores)
-        simulation_module._pool.cache_clear()  # sized by the cores this process may use
         one = four = float("inf")
         for _ in range(3):
             one = min(one, step_time(lambda: swinging_sheet(41), 60))
@@ -243,7 +241,6 @@ def _several_experiments() -> list[str]:
             f"{four / one:.2f}x the time of one",
         )
     os.sched_setaffinity(0, pinned)
-    simulation_module._pool.cache_clear()
     return lines + [""]
 
 

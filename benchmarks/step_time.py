@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from its_sim_node.physics import threads
 from scenes import swinging_sheet
 
 
@@ -30,6 +31,7 @@ def measure(n: int, steps: int) -> dict:
 
 
 def main(sizes):
+    threads.configure()  # as the simulation node: BLAS on one thread
     print(f"# {platform.processor() or platform.machine()}, python {platform.python_version()}")
     print("| N x N | vertices | ms/step | steps/s | CG iterations |")
     print("|---|---|---|---|---|")

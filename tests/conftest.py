@@ -14,6 +14,8 @@ import zlib
 
 import pytest
 
+from its_sim_node.ros import middleware
+
 TESTS = pathlib.Path(__file__).resolve().parent
 WORKERS_MAX = 8
 LAUNCHED = sorted(
@@ -36,6 +38,7 @@ os.environ["ROS_DOMAIN_ID"] = str(BASE + WORKER)
 os.environ["ITS_TEST_SPARE_DOMAIN"] = str(BASE + DOMAINS - 1)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
+middleware.use_profiles()  # the tests' own nodes with ITS's DDS profile, as every ITS process
 
 
 def _launching(path) -> str | None:

@@ -3,6 +3,8 @@ functions too): dependencies point one way, physics < scene < ros < recording < 
 app, and each outside library is imported only where its adapter lives."""
 
 import ast
+import json
+import os
 import pathlib
 import subprocess
 import sys
@@ -165,3 +167,43 @@ def test_what_does_not_step_starts_without_the_step(module, absent):
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     )
     assert loaded.stdout.strip() == "[]", f"{module} loads {loaded.stdout.strip()}"
+
+
+IMPORT_EFFECTS = """
+import json, os, sys
+import numba, numpy, scipy.linalg, threadpoolctl
+blas = lambda: sorted({i["num_threads"] for i in threadpoolctl.threadpool_info()
+                       if i["user_api"] == "blas"})
+before = blas()
+import its_sim_node.physics.simulation, its_sim_node.physics.multigrid
+import its_sim_node.ros.node, its_sim_node.scene.session, its_analysis_node.nodes.analysis
+seen = {"layer": numba.config.THREADING_LAYER, "blas": blas() == before,
+        "dds": [v for v in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+                if v in os.environ]}
+from its_sim_node.physics import threads
+seen["side by side"] = threads.side_by_side()
+seen["configured"] = threads.configure()
+seen["after"] = {"layer": numba.config.THREADING_LAYER, "blas": blas(),
+                 "side by side": threads.side_by_side()}
+print(json.dumps(seen))
+"""
+
+
+def test_importing_changes_nothing_in_the_process_until_an_entry_point_sets_it_up():
+    """Importing the physics core, the nodes and the session leaves numba's threading layer,
+    BLAS's threads and the DDS profile as they were (a library user's process is theirs);
+    threads.configure(), which the entry points call, sets the first two."""
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", IMPORT_EFFECTS], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0, done.stderr
+    seen = json.loads(done.stdout)
+    assert seen["layer"] == "default" and seen["blas"] and seen["dds"] == []
+    assert not seen["side by side"]  # not set up: experiments step one after another
+    assert seen["configured"]
+    assert seen["after"] == {"layer": "threadsafe", "blas": [1], "side by side": True}

@@ -16,6 +16,7 @@ import sys
 import tempfile
 
 from its_sim_node.errors import ITSError, UsageError
+from its_sim_node.physics.threads import cores
 from its_sim_node.ros import topics
 from its_sim_node.scene.options import add_run_arguments, sim_node_count
 
@@ -322,14 +323,6 @@ def main(argv=None) -> int:
         return 0
 
 
-def _cores() -> int:
-    """The cores `its launch` may use (its affinity: 1 under `taskset -c 0`); physics/threads.py
-    has the same for the step, but loads numba, which no `its` command needs."""
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
-
-
 def _launch_specs(args) -> list:
     """The processes of a session: the simulation and the analysis node, the recorder and
     the Rerun bridge when asked for."""
@@ -415,7 +408,7 @@ def _launch_specs(args) -> list:
     sims = [s for s in specs if s.name.startswith("sim")]
     threads = getattr(args, "threads", None)
     if threads is None:  # the cores the other processes leave, shared by the simulation nodes
-        threads = max(1, (_cores() - (len(specs) - len(sims))) // max(1, len(sims)))
+        threads = max(1, (cores() - (len(specs) - len(sims))) // max(1, len(sims)))
     for spec in sims:
         spec.argv[len(module) + 2 : len(module) + 2] = ["--threads", str(threads)]
     return specs
@@ -631,8 +624,10 @@ def cmd_recover(args) -> int:
 
 
 def cmd_resim(args) -> int:
+    from its_sim_node.physics import threads
     from its_sim_node.recording.resim import progress_printer, resim
 
+    threads.configure()  # as the simulation node stepped: experiments side by side
     report = resim(args.file, progress=progress_printer("its resim"))
     print(
         f"its resim: {report.frames} frames compared; largest deviation "

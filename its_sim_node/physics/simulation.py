@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-import functools
+import weakref
 
 import numpy as np
 
@@ -21,19 +21,6 @@ from .model import Bounds, Cube, Material, Model, Settings, Sphere
 from . import threads
 from .parameters import check, spec
 from .state import Control, Environment, ForceBreakdown, State, StepReport, Workspace
-
-
-@functools.lru_cache(maxsize=1)
-def _pool() -> concurrent.futures.ThreadPoolExecutor | None:
-    """Threads for stepping experiments side by side: one per core this process may use
-    (none when that is one core, e.g. under `taskset -c 0`), each running its experiment's
-    kernels on one thread."""
-    cores = threads.cores()
-    if cores < 2:
-        return None
-    return concurrent.futures.ThreadPoolExecutor(
-        cores, thread_name_prefix="its-experiment", initializer=threads.use, initargs=(1,)
-    )
 
 
 @dataclasses.dataclass
@@ -116,6 +103,7 @@ class Simulation:
         # one per core the process may use); several experiments step side by side, a core
         # each (the results are the same on any number, only the time differs)
         self.threads: int | None = None
+        self._pool: concurrent.futures.ThreadPoolExecutor | None = None  # made on first use
 
     # -- stepping --------------------------------------------------------------------------
 
@@ -189,11 +177,26 @@ class Simulation:
         """work(index) for each experiment index, in order: side by side in the stepping
         threads when there are several and more than one core, else one after another on this
         thread, whose parallel kernels then run on `threads` threads."""
-        pool = _pool() if len(indices) > 1 else None
+        pool = self._side_by_side() if len(indices) > 1 else None
         if pool is None:
             threads.use(self.threads)
             return [work(index) for index in indices]
         return list(pool.map(work, indices))
+
+    def _side_by_side(self) -> concurrent.futures.ThreadPoolExecutor | None:
+        """This simulation's threads for stepping experiments side by side, made on first use:
+        one per core this process may use, each running its experiment's kernels on one thread;
+        None on one core (under `taskset -c 0`, say) or in a process not set up for it
+        (threads.configure), where they step one after another."""
+        if self._pool is None and threads.side_by_side() and threads.cores() > 1:
+            self._pool = concurrent.futures.ThreadPoolExecutor(
+                threads.cores(),
+                thread_name_prefix="its-experiment",
+                initializer=threads.use,
+                initargs=(1,),
+            )
+            weakref.finalize(self, self._pool.shutdown, wait=False)  # its threads end with it
+        return self._pool
 
     # -- controls ----------------------------------------------------------------------------
 

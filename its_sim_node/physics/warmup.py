@@ -22,6 +22,8 @@ import time
 
 import numpy as np
 
+from . import threads
+
 MEMBRANES = ("spring", "discrete_shells", "stvk")
 BENDINGS = ("spring", "discrete_shells")
 
@@ -124,6 +126,7 @@ def main(argv=None) -> int:
             raise ValueError
     except ValueError:
         parser.error(f"--part {args.part}: give K/N with 1 <= K <= N, e.g. 1/2")
+    threads.configure()  # the layer the nodes run their parallel kernels on
     compile_all(part, parts, out=sys.stdout)
     return 0
 

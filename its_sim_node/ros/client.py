@@ -16,7 +16,7 @@ from its_msgs.msg import ExperimentState, MeshTopology
 
 from ..errors import ITSError
 from ..scene.spec import yaml_problem
-from . import topics
+from . import middleware, topics
 from .qos import LIVE  # volatile: frames published from now on
 from .qos import STATES as LATCHED  # transient_local: the topology and the latest states
 
@@ -48,6 +48,7 @@ class Client:
     def __init__(self, name: str = "its_cli", *, timeout: float = 5.0):
         self.timeout = timeout
         self.context = rclpy.Context()
+        middleware.use_profiles()  # before the process's first participant (if this is it)
         rclpy.init(context=self.context)
         self.node = Node(name, context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)

@@ -8,9 +8,10 @@ acknowledgements (ros/node.py), and so do a node's orderly stop and a recording'
 small frames each of those waits took seconds. The profile makes the heartbeat 10 ms while
 something is unacknowledged; when everything is, a writer sends none.
 
-Fast DDS reads the profile once, when the process's first participant is made; so this runs
-when `its_sim_node.ros` is imported, before any node of the process exists. Other RMWs ignore
-the variable.
+Fast DDS reads the profile once, when the process's first participant is made; so the entry
+points call `use_profiles()` before they start rclpy (ros/runner.py for every node, the Client
+for every command and test), and a library user making participants of their own may. Importing
+changes nothing. Other RMWs ignore the variable.
 """
 
 from __future__ import annotations

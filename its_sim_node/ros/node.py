@@ -27,6 +27,7 @@ from its_msgs.msg import ColliderArray, ExperimentState, Interaction, MeshTopolo
 from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 
 from ..errors import ITSError, UsageError
+from ..physics import threads
 from ..physics.parameters import specs
 from ..scene import parameters as scene_parameters
 from ..scene.options import RunOptions, add_run_arguments, sim_node_count
@@ -585,6 +586,8 @@ def _undelivered(node) -> str:
 
 
 def main(argv=None) -> int:
+    threads.configure()  # this process steps: experiments side by side, BLAS on one thread
+
     def build(args):
         if not 0 <= args.part < args.sim_nodes:
             raise UsageError(

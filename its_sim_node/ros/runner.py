@@ -23,6 +23,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from ..errors import ITSError
+from . import middleware
 
 STOP_GRACE = 3.0  # [s] the longest a node settles after it was asked to stop
 
@@ -43,6 +44,7 @@ def run(
     until unsettled(node), what it has left undone, is "" (or the node warns with it), and
     return after(node) (or 2 if building it failed)."""
     args, ros_args = parser.parse_known_args(argv)
+    middleware.use_profiles()  # before the process's first participant
     rclpy.init(
         args=["--ros-args", *ros_args] if ros_args else None,
         signal_handler_options=SignalHandlerOptions.NO,  # ours: stop in order (below)

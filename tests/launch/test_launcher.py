@@ -158,7 +158,7 @@ def test_each_simulation_node_gets_the_cores_the_other_processes_leave(monkeypat
     from its_analysis_node.app import cli
 
     def threads(cores, **options):
-        monkeypatch.setattr(cli, "_cores", lambda: cores)
+        monkeypatch.setattr(cli, "cores", lambda: cores)
         args = dict(scene="cylinder_drop", headless=True, duration=None, fast=False, paused=False)
         args.update(record=None, rerun=None, ui=None, only=None, ui_host="127.0.0.1")
         args.update(ui_port=0, ui_ws_port=0, sim_nodes=1)

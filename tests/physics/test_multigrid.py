@@ -29,6 +29,7 @@ from its_sim_node.physics import (
 from its_sim_node.physics.contacts import Contacts
 from its_sim_node.physics.integrator import constraint_filter
 from its_sim_node.physics.model import Model
+from its_sim_node.physics import threads as threads_module
 from its_sim_node.physics.solver import solve
 from oracles import dense_constrained_solve
 
@@ -372,8 +373,10 @@ def test_a_step_is_the_same_on_one_thread_as_on_two():
 
 
 def test_blas_runs_on_one_thread_after_steps_that_call_it():
-    """The coarsest level's Cholesky factor and block Jacobi's dot products call OpenBLAS; both
-    of the libraries the step loads (numpy's and scipy's) stay on one thread."""
+    """The coarsest level's Cholesky factor and block Jacobi's dot products call OpenBLAS; in a
+    process set up as the entry points set it up (threads.configure()), both of the libraries the
+    step loads (numpy's and scipy's) stay on one thread."""
+    threads_module.configure()
     for preconditioner in ("multigrid", "block_jacobi"):
         settings = Settings(time_step=1.0 / 60.0, preconditioner=preconditioner)
         sim = Simulation(generators.sheet(1.0, 1.0, columns=21), {"a": Material()}, settings)

@@ -17,6 +17,7 @@ from its_sim_node.physics import (
 )
 from its_sim_node.physics import contacts as contact_module
 from its_sim_node.physics import integrator as integrator_module
+from its_sim_node.physics import threads as threads_module
 from its_sim_node.physics.contacts import penetration_depth
 from layering import run_without_ros
 
@@ -147,6 +148,7 @@ def test_experiments_give_the_same_numbers_side_by_side_and_alone_on_any_threads
     """Two experiments stepped together (side by side where the process has two cores) with
     threads 1, 2 and None, and each stepped alone in a simulation of its own on one and on two
     threads: the same positions and velocities, bit for bit."""
+    assert threads_module.configure()  # as the simulation node: side by side where it can
     materials = {"shells": SOFT, "springs": Material(2e3, 1.0, 20.0, 0.1, "spring")}
 
     def run(experiments, threads):
