@@ -42,6 +42,7 @@ class _Drag:
     point: np.ndarray  # the target [m] ...
     given_in: int  # ... in this experiment's frame
     stiffness: float
+    grabbed_in: int  # the experiment it was grabbed in: a move names its frame by default
 
     @property
     def offset(self) -> np.ndarray:
@@ -266,16 +267,16 @@ class Simulation:
             except ParameterError as error:
                 raise ControlError(str(error)) from None
         anchors = np.array([e.state.positions[vertex] for e in self.experiments])
-        self._drag = _Drag(vertex, anchors, target, index, k)
-        self._drag_frame = index
+        self._drag = _Drag(vertex, anchors, target, index, k, grabbed_in=index)
 
     def move_drag(self, target, *, experiment: int | str | None = None) -> None:
         """Move the drag spring's fixed end to `target` [m] in the grabbing experiment's frame."""
         if self._drag is None:
             raise ControlError("no vertex is being dragged; grab one first")
-        index = self._drag_frame if experiment is None else self.experiment_index(experiment)
-        self._drag.point = _finite_point(target, "drag target")
-        self._drag.given_in = index
+        drag = self._drag
+        index = drag.grabbed_in if experiment is None else self.experiment_index(experiment)
+        drag.point = _finite_point(target, "drag target")
+        drag.given_in = index
 
     @property
     def drag_anchors(self) -> np.ndarray | None:
@@ -301,8 +302,9 @@ class Simulation:
 
     @property
     def drag_experiment(self) -> int | None:
-        """The experiment whose frame the drag target is given in (None: no drag)."""
-        return None if self._drag is None else self._drag_frame
+        """The experiment the drag was grabbed in, whose frame a move names by default (None:
+        no drag)."""
+        return None if self._drag is None else self._drag.grabbed_in
 
     @property
     def drag(self):

@@ -81,6 +81,25 @@ def test_cube_collider_stops_a_falling_dome():
     assert np.abs(state.velocities.mean(axis=0)).max() < 0.05
 
 
+def test_a_restored_drag_is_moved_in_the_experiment_it_was_grabbed_in():
+    """The grabbing experiment is part of the drag a snapshot keeps: restored over a drag
+    grabbed elsewhere, or into a simulation that never grabbed, a move without an experiment
+    is still given in its frame."""
+    sim = _sheet()
+    for index in (0, 1):  # both experiments' states apart, so their frames differ
+        sim.experiments[index].state.positions[4] += (0.0, 0.0, 0.1 * index)
+    sim.grab(4, (0.0, 0.0, 1.0), experiment="springs")
+    grabbed = sim.save()
+    sim.grab(4, (0.0, 0.0, 1.0), experiment="shells")
+    fresh = _sheet()
+    for restored in (sim, fresh):
+        restored.restore(grabbed)
+        assert restored.drag_experiment == 1
+        restored.move_drag((0.1, 0.2, 0.9))
+        np.testing.assert_allclose(restored.control(1).drag_target, (0.1, 0.2, 0.9), atol=1e-12)
+        assert not np.allclose(restored.control(0).drag_target, (0.1, 0.2, 0.9))
+
+
 def test_drag_moves_the_vertex_toward_the_target_in_every_experiment():
     sim = _sheet()
     sim.set_collider("ball", enabled=False)
