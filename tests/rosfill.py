@@ -1,8 +1,9 @@
 """Fill any generated ROS message with distinct, exactly representable non-default values."""
 
 import array
-import importlib
 import itertools
+
+from its_sim_node.ros import definitions
 
 _counter = itertools.count(1)
 
@@ -33,11 +34,6 @@ def _scalar(kind):
     return n % 100 + 1
 
 
-def _message_class(type_name):
-    package, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
-
-
 def filled(message_class):
     """An instance of message_class with every field set to a non-default value."""
     message = message_class()
@@ -52,11 +48,11 @@ def _value(kind):
         if inner in _SEQUENCE_CODES:
             return array.array(_SEQUENCE_CODES[inner], [_scalar(inner) for _ in range(3)])
         if "/" in inner:
-            return [filled(_message_class(inner)) for _ in range(2)]
+            return [filled(definitions.message_class(inner)) for _ in range(2)]
         return [_scalar(inner) for _ in range(3)]
     if kind.endswith("]"):
         inner, size = kind[:-1].split("[")
         return [_scalar(inner) for _ in range(int(size))]
     if "/" in kind:
-        return filled(_message_class(kind))
+        return filled(definitions.message_class(kind))
     return _scalar(kind)

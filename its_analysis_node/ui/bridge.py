@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import functools
 import http.server
-import importlib
 import json
 import pathlib
 import threading
@@ -41,7 +40,7 @@ from its_msgs.srv import Drag, LoadScene, NavigateCache, PinVertex, RestoreFrame
 from its_sim_node.errors import ControlError, ITSError, UsageError
 from its_sim_node.ros import runner, topics
 from its_sim_node.ros.client import from_parameter_value, to_parameter_value
-from its_sim_node.ros.definitions import message_definition
+from its_sim_node.ros.definitions import message_class, message_definition
 from its_sim_node.ros.qos import QUIET_SUBSCRIPTION
 from its_sim_node.scene.spec import SCENES_DIR
 
@@ -80,11 +79,6 @@ _KINDS = {
     ParameterType.PARAMETER_STRING: "string",
     ParameterType.PARAMETER_DOUBLE_ARRAY: "vector",
 }
-
-
-def _message_class(type_name: str):
-    package, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
 class UiBridge(Node):
@@ -147,7 +141,7 @@ class UiBridge(Node):
                 schema = foxglove.Schema(
                     name=type_name, encoding="ros2msg", data=message_definition(type_name).encode()
                 )
-                cls = _message_class(type_name)
+                cls = message_class(type_name)
             except (ITSError, ImportError, AttributeError, ValueError) as error:
                 self.get_logger().warn(f"not handing on {topic} ({type_name}): {error}")
                 self._handed_on[topic] = None

@@ -17,6 +17,7 @@ import re
 import threading
 
 from its_sim_node.errors import ControlError
+from its_sim_node.ros.definitions import message_class
 
 _INTEGERS = {
     "octet": (0, 2**8 - 1),
@@ -85,11 +86,7 @@ def _value(kind: str, value, where: str):
     if "/" in kind:
         if not isinstance(value, dict):
             raise ControlError(f"{where} = {value!r}; must be an object")
-        package, name = kind.split("/")
-        import importlib
-
-        cls = getattr(importlib.import_module(f"{package}.msg"), name)
-        return from_json(cls, value, path=f"{where}.")
+        return from_json(message_class(kind), value, path=f"{where}.")
     raise ControlError(f"{where}: field type {kind} is not supported from JSON")
 
 

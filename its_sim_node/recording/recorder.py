@@ -8,7 +8,6 @@ every second; a write error stops the recorder at once with a non-zero exit.
 
 from __future__ import annotations
 
-import importlib
 import pathlib
 import sys
 import time
@@ -26,6 +25,7 @@ from rclpy.qos import (
 
 from ..errors import SceneError, UsageError
 from ..ros import runner, topics
+from ..ros.definitions import message_class
 from ..ros.qos import QUIET_SUBSCRIPTION
 from .bag import BagWriter, RecordingError, qos_dict
 
@@ -36,11 +36,6 @@ RECORDED_TOPICS = ("/parameter_events",)
 DERIVED_SUFFIXES = ("/view", topics.READY)
 # between the simulation nodes of one scene: the interactions and the states say it all
 INTERNAL_PREFIXES = (topics.PARTS,)
-
-
-def message_class(type_name: str):
-    package, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
 def _enum(value) -> str:

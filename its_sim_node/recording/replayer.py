@@ -21,7 +21,7 @@ from ..errors import UsageError
 from ..ros import runner
 from ..ros.services import keep_replies
 from . import bag
-from .recorder import message_class
+from ..ros.definitions import message_class
 
 
 class ReplayNode(Node):

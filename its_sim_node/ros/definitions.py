@@ -4,6 +4,7 @@ installed interface packages. No rclpy needed."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import pathlib
@@ -57,6 +58,13 @@ def split_type(type_name: str) -> tuple[str, str]:
     if len(parts) == 2:
         return parts[0], parts[1]
     raise RecordingError(f"type {type_name!r} is not of the form pkg/msg/Type")
+
+
+def message_class(type_name: str):
+    """The Python class of message type "pkg/msg/Type" (or a field's "pkg/Type") from its
+    installed package; ImportError or AttributeError where it has none."""
+    package, name = split_type(type_name)
+    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def _dependencies(package: str, text: str) -> list[str]:
