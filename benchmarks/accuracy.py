@@ -19,7 +19,7 @@ from its_sim_node.physics import threads
 from its_sim_node.validation import stress
 from its_sim_node.validation import work_precision as wp
 from its_sim_node.validation import figures as readme
-from run import OUT, machine, progress, pyplot
+from common import OUT, machine, progress, pyplot
 
 PRECISION_SWEEPS = {
     "implicit": [1 / 30 / 2**k for k in range(1, 10)],  # dt [s]: 1/60 .. 1/15360

@@ -12,7 +12,7 @@ what the table shows. The sheet's behaviour hardly depends on its resolution (th
 from __future__ import annotations
 
 from its_sim_node.validation import figures as readme
-from run import progress
+from common import progress
 from its_sim_node.physics import Settings
 from scenes import sampled_run, swinging_sheet
 from its_sim_node.validation.work_precision import distances

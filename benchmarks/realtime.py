@@ -407,7 +407,7 @@ if __name__ == "__main__":  # this section alone, printed (make bench publishes 
     import sys
 
     from its_sim_node.validation import figures as readme
-    from run import progress
+    from common import progress
 
     threads.configure()  # as the simulation node: experiments side by side, BLAS on one thread
     print("\n".join(section(progress, readme.headline)))

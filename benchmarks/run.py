@@ -17,7 +17,6 @@ Run pinned to one core (the Makefile uses taskset -c 0): unpinned runs vary by 1
 from __future__ import annotations
 
 import os
-import pathlib
 import sys
 import time
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from its_sim_node.physics import Bounds, PhaseTimer, Settings, Sphere
 import end_to_end
+from common import OUT, machine, progress, pyplot
 import executor
 import peers
 import publish_cost
@@ -34,12 +34,7 @@ import ui_latency
 from its_analysis_node.analysis.cache import FrameCache
 from scenes import swinging_sheet
 
-OUT = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
 SECOND = 1000  # steps: the benchmark scene's whole simulated second at dt = 1 ms
-
-
-def progress(text: str):
-    print(text, file=sys.stderr, flush=True)
 
 
 def phases(n: int, steps: int) -> dict:
@@ -71,12 +66,6 @@ def step_time(make, steps: int, repeats: int = 1) -> float:
             sim.step()
         best = min(best, 1e3 * (time.perf_counter() - start) / steps)
     return best
-
-
-def machine() -> str:
-    """The machine, and when: the line every page of make bench starts with."""
-    s = readme.stamp()
-    return f"{s['machine']}; measured {s['date']} at commit {s['commit']}"
 
 
 def main() -> int:
@@ -297,16 +286,6 @@ def _node_and_wire(step_101: float) -> list[str]:
         "",
     ]
     return lines
-
-
-def pyplot():
-    """matplotlib's pyplot on the file-only Agg backend (make bench runs without a display)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _plot(rows):

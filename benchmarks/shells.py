@@ -85,7 +85,7 @@ def report(progress) -> list[str]:
 
 
 def _plot(results: dict) -> None:
-    from run import OUT, pyplot
+    from common import OUT, pyplot
 
     plt = pyplot()
     fig, axes = plt.subplots(1, len(SHELLS), figsize=(12, 3.8))

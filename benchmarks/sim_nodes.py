@@ -12,7 +12,7 @@ import sys
 
 import end_to_end
 from its_sim_node.validation import figures as readme
-from run import OUT, machine, progress
+from common import OUT, machine, progress
 
 N = 41
 TIME_STEP = 1 / 60

@@ -207,3 +207,28 @@ def test_importing_changes_nothing_in_the_process_until_an_entry_point_sets_it_u
     assert not seen["side by side"]  # not set up: experiments step one after another
     assert seen["configured"]
     assert seen["after"] == {"layer": "threadsafe", "blas": [1], "side by side": True}
+
+
+def test_the_benchmarks_import_one_another_without_a_cycle():
+    """benchmarks/ is a folder of scripts importing each other by name (those imports inside
+    functions too): they form no cycle (run.py and realtime.py once imported each other)."""
+    folder = ROOT / "benchmarks"
+    scripts = {p.stem: p for p in folder.glob("*.py")}
+    graph = {
+        name: {n.split(".")[0] for n in _imports(path)} & set(scripts) - {name}
+        for name, path in scripts.items()
+    }
+    done, path = set(), []
+
+    def visit(name):
+        if name in path:
+            raise AssertionError(f"benchmarks import in a cycle: {' -> '.join(path + [name])}")
+        if name not in done:
+            path.append(name)
+            for other in sorted(graph[name]):
+                visit(other)
+            path.pop()
+            done.add(name)
+
+    for name in sorted(graph):
+        visit(name)
