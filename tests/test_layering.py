@@ -232,3 +232,49 @@ def test_the_benchmarks_import_one_another_without_a_cycle():
 
     for name in sorted(graph):
         visit(name)
+
+
+def _project_imports(path: pathlib.Path, modules: set[str]) -> set[str]:
+    """The project modules a file imports (inside functions too), each import resolved to the
+    module it loads: `from a.b import c` is module a.b.c where that is one, else a.b."""
+    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            candidates = [[alias.name] for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
+            candidates = [[f"{base}.{alias.name}", base] for alias in node.names]
+        else:
+            continue
+        for names in candidates:
+            found |= {next((n for n in names if n in modules), None)} - {None}
+    return found
+
+
+def test_no_module_imports_itself_through_others():
+    """No import cycle among the modules of both packages, counting imports inside functions
+    (ros/node.py and ros/parts.py once imported each other, one of them inside a function)."""
+    paths = {}
+    for path in _modules():
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        paths[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {m: _project_imports(p, set(paths)) - {m} for m, p in paths.items()}
+    done, chain = set(), []
+
+    def visit(module):
+        if module in chain:
+            cycle = chain[chain.index(module) :] + [module]
+            raise AssertionError(f"an import cycle: {' -> '.join(cycle)}")
+        if module not in done:
+            chain.append(module)
+            for other in sorted(graph[module]):
+                visit(other)
+            chain.pop()
+            done.add(module)
+
+    for module in sorted(graph):
+        visit(module)

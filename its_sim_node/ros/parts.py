@@ -24,7 +24,7 @@ from ..errors import ITSError, UsageError
 from ..scene.parts import Command, Coordinator, carry_out
 from ..scene.session import Session
 from . import messages, topics
-from .node import NODE_NAME, StateNode
+from .state_node import NODE_NAME, StateNode
 from .qos import PARTS
 
 LAG_WARNING = 5.0  # [s] part 0 names the parts it has waited for this long
