@@ -209,6 +209,29 @@ def test_importing_changes_nothing_in_the_process_until_an_entry_point_sets_it_u
     assert seen["after"] == {"layer": "threadsafe", "blas": [1], "side by side": True}
 
 
+def _a_cycle(graph: dict[str, set[str]]) -> list[str]:
+    """A cycle of the graph ({node: the nodes it points to}) as [a, b, ..., a], or []."""
+    done, chain = set(), []
+
+    def visit(node) -> list[str]:
+        if node in chain:
+            return chain[chain.index(node) :] + [node]
+        if node in done:
+            return []
+        chain.append(node)
+        for other in sorted(graph[node]):
+            if cycle := visit(other):
+                return cycle
+        chain.pop()
+        done.add(node)
+        return []
+
+    for node in sorted(graph):
+        if cycle := visit(node):
+            return cycle
+    return []
+
+
 def test_the_benchmarks_import_one_another_without_a_cycle():
     """benchmarks/ is a folder of scripts importing each other by name (those imports inside
     functions too): they form no cycle (run.py and realtime.py once imported each other)."""
@@ -218,20 +241,8 @@ def test_the_benchmarks_import_one_another_without_a_cycle():
         name: {n.split(".")[0] for n in _imports(path)} & set(scripts) - {name}
         for name, path in scripts.items()
     }
-    done, path = set(), []
-
-    def visit(name):
-        if name in path:
-            raise AssertionError(f"benchmarks import in a cycle: {' -> '.join(path + [name])}")
-        if name not in done:
-            path.append(name)
-            for other in sorted(graph[name]):
-                visit(other)
-            path.pop()
-            done.add(name)
-
-    for name in sorted(graph):
-        visit(name)
+    cycle = _a_cycle(graph)
+    assert not cycle, f"benchmarks import in a cycle: {' -> '.join(cycle)}"
 
 
 def _project_imports(path: pathlib.Path, modules: set[str]) -> set[str]:
@@ -263,18 +274,5 @@ def test_no_module_imports_itself_through_others():
         parts = path.relative_to(ROOT).with_suffix("").parts
         paths[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
     graph = {m: _project_imports(p, set(paths)) - {m} for m, p in paths.items()}
-    done, chain = set(), []
-
-    def visit(module):
-        if module in chain:
-            cycle = chain[chain.index(module) :] + [module]
-            raise AssertionError(f"an import cycle: {' -> '.join(cycle)}")
-        if module not in done:
-            chain.append(module)
-            for other in sorted(graph[module]):
-                visit(other)
-            chain.pop()
-            done.add(module)
-
-    for module in sorted(graph):
-        visit(module)
+    cycle = _a_cycle(graph)
+    assert not cycle, f"an import cycle: {' -> '.join(cycle)}"
