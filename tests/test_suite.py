@@ -28,8 +28,13 @@ def test_no_test_sleeps_to_wait(path):
     assert not sleeps, f"{path.name} sleeps at lines {sleeps}: wait with tests/waiting.py"
 
 
+# test_layering.py reads benchmarks/'s source text, as it reads the packages', for the import
+# graph (no cycle); it imports none of it
+READERS = ("test_suite.py", "test_layering.py")
+
+
 @pytest.mark.parametrize(
-    "path", [p for p in FILES if p.name != "test_suite.py"], ids=lambda p: str(p.relative_to(TESTS))
+    "path", [p for p in FILES if p.name not in READERS], ids=lambda p: str(p.relative_to(TESTS))
 )
 def test_no_test_imports_the_benchmarks(path):
     """No test puts benchmarks/ on its path (`ROOT / "benchmarks"`, "benchmarks/x.py");

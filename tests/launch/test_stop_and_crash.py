@@ -96,6 +96,7 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
         stderr=subprocess.STDOUT,
         text=True,
         start_new_session=True,
+        env=_udp_only(),
     )
     moments = MOMENTS
     try:
@@ -112,6 +113,18 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
 
 
 GROUP = 2  # five at a time lost 1.2 s once on a loaded machine: starved, not the flush
+# The simulation and the recorders talk over UDP only. Over Fast DDS's shared memory (its
+# default between processes of one machine) a reader killed with SIGKILL can stall the
+# writer's delivery to its other readers (eProsima/Fast-DDS#5469, Fast DDS 2.14), and this
+# check saw that: a live recorder got nothing for 2.2 s after another's kill (1 loaded run in
+# 10), a new one nothing for 30 s (a fresh clone's make test). A killed recorder must not stall
+# the other readers: that is the product's to mend; this test measures the recorder's flush.
+
+
+def _udp_only() -> dict[str, str]:
+    return {**os.environ, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}  # this module's domain too
+
+
 # [s] after a frame sent live is on disk, GROUP recorders at a time side by side: the five
 # places of a 0.2 s grid in the 0.5 s flush interval (0.2, 0.4, 0.1, 0.3, 0.0 past a flush)
 # and one after several flushes (the ten moments of 0.2-3.0 s this took before repeated these
@@ -130,6 +143,7 @@ def _kill_while_recording(client, seen, tmp_path, group, interval):
             stderr=subprocess.STDOUT,
             text=True,
             start_new_session=True,
+            env=_udp_only(),
         )
         said[k] = []
         ready[k] = _line_event(recorders[k], "ready: ", said[k])  # its subscriptions matched
