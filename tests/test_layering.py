@@ -75,20 +75,20 @@ def _folder(path: pathlib.Path) -> str:
 
 
 def _imports(path: pathlib.Path) -> set[str]:
-    """Every module name an import statement of the file names, relative ones made absolute."""
+    """Every module name an import statement of the file names (inside functions too),
+    relative ones made absolute; `from a.b import c` names a.b and a.b.c (a module or not)."""
     package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
     names = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             names |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
+            module = node.module or ""
             if node.level:
                 base = package.split(".")
                 base = base[: len(base) - node.level + 1]
-                module = ".".join(base + ([node.module] if node.module else []))
-                names |= {f"{module}.{a.name}" if not node.module else module for a in node.names}
-            else:
-                names.add(node.module)
+                module = ".".join(base + ([module] if module else []))
+            names |= {module} | {f"{module}.{a.name}" for a in node.names}
     return names
 
 
@@ -245,27 +245,6 @@ def test_the_benchmarks_import_one_another_without_a_cycle():
     assert not cycle, f"benchmarks import in a cycle: {' -> '.join(cycle)}"
 
 
-def _project_imports(path: pathlib.Path, modules: set[str]) -> set[str]:
-    """The project modules a file imports (inside functions too), each import resolved to the
-    module it loads: `from a.b import c` is module a.b.c where that is one, else a.b."""
-    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            candidates = [[alias.name] for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                parts = package.split(".")
-                base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
-            candidates = [[f"{base}.{alias.name}", base] for alias in node.names]
-        else:
-            continue
-        for names in candidates:
-            found |= {next((n for n in names if n in modules), None)} - {None}
-    return found
-
-
 def test_no_module_imports_itself_through_others():
     """No import cycle among the modules of both packages, counting imports inside functions
     (ros/node.py and ros/parts.py once imported each other, one of them inside a function)."""
@@ -273,6 +252,6 @@ def test_no_module_imports_itself_through_others():
     for path in _modules():
         parts = path.relative_to(ROOT).with_suffix("").parts
         paths[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
-    graph = {m: _project_imports(p, set(paths)) - {m} for m, p in paths.items()}
+    graph = {m: _imports(p) & set(paths) - {m} for m, p in paths.items()}
     cycle = _a_cycle(graph)
     assert not cycle, f"an import cycle: {' -> '.join(cycle)}"
