@@ -189,9 +189,9 @@ class Simulation:
         one per core this process may use, each running its experiment's kernels on one thread;
         None on one core (under `taskset -c 0`, say) or in a process not set up for it
         (threads.configure), where they step one after another."""
-        if self._pool is None and threads.side_by_side() and threads.cores() > 1:
+        if self._pool is None and threads.side_by_side() and (cores := threads.cores()) > 1:
             self._pool = concurrent.futures.ThreadPoolExecutor(
-                threads.cores(),
+                cores,
                 thread_name_prefix="its-experiment",
                 initializer=threads.use,
                 initargs=(1,),

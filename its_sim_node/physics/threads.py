@@ -6,8 +6,8 @@ so a step gives the same result on one thread as on many, and `its resim` repeat
 bit on any machine.
 
 Importing this changes nothing in the process. `configure()`, which every ITS entry point that
-steps calls (the simulation node, `its resim`, `its demo`, the warm-up, the benchmarks) and a
-library user may call, sets two things for the whole process, once:
+steps calls (the simulation node, `its resim`, the warm-up, the benchmarks) and a library
+user may call, sets two things for the whole process, once:
 - numba's threading layer to one that allows parallel kernels launched from several threads at
   once (OpenMP or TBB; numba's own workqueue aborts the process). Without it experiments step
   one after another, never side by side.
@@ -37,7 +37,7 @@ def cores() -> int:
 def configure() -> bool:
     """Set numba's threading layer and BLAS's threads for the process (above), once; whether
     experiments may step side by side (False when a parallel kernel ran before this call on a
-    layer that does not allow it, or no threadsafe layer is installed)."""
+    layer that does not allow it)."""
     import numba
     import numpy.linalg  # noqa: F401  numpy's OpenBLAS, loaded before the limit below
     import scipy.linalg  # noqa: F401  scipy's own OpenBLAS, which numba's np.dot calls
