@@ -183,7 +183,8 @@ def test_pulling_a_vertex_of_the_second_experiment_pulls_every_experiment(page, 
         assert np.linalg.norm(now - target) < np.linalg.norm(start[name] - target) - 0.05, name
     page.mouse.up()
     until(lambda: all(s.drag_vertex == -1 for s in _states(client).values()), "release")
-    assert "released vertex 48" in page.evaluate("its.message()")
+    # the page shows the release's reply, which may come a moment after the frame showing it
+    assert _shows(page, "released vertex 48", timeout=10), page.evaluate("its.message()")
 
 
 def _in_sight(page, experiment: str, vertex: int) -> bool:
