@@ -14,7 +14,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from its_msgs.msg import ExperimentState
 from its_sim_node.recording import bag
 from its_sim_node.ros import topics
-from waiting import SYSTEM_DEADLINE
+from waiting import SYSTEM_DEADLINE, Sampled
 from its_sim_node.ros.client import Client
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
@@ -121,6 +121,16 @@ GROUP = 2  # five at a time lost 1.2 s once on a loaded machine: starved, not th
 # the other readers: that is the product's to mend; this test measures the recorder's flush.
 
 
+def _waited_for_a_core(pid: int) -> int | None:
+    """How long [ns] the process's main thread (where its callbacks run) has been ready to run
+    but waiting for a core, by the kernel's count (/proc/PID/schedstat); None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/schedstat") as counts:
+            return int(counts.read().split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _udp_only() -> dict[str, str]:
     return {**os.environ, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}  # this module's domain too
 
@@ -135,7 +145,7 @@ MOMENTS = [0.8, 0.2, 2.8, 0.6, 1.0, 0.4]
 def _kill_while_recording(client, seen, tmp_path, group, interval):
     """Start a recorder for each (k, moment) of the group, and once each holds a frame sent
     live on disk, kill each SIGKILL at its moment after that; check what each kept."""
-    recorders, said, ready = {}, {}, {}
+    recorders, said, ready, waited = {}, {}, {}, {}
     for k, _ in group:
         recorders[k] = subprocess.Popen(
             [ITS, "record", str(tmp_path / f"killed{k}.mcap"), "--flush-interval", str(interval)],
@@ -147,13 +157,16 @@ def _kill_while_recording(client, seen, tmp_path, group, interval):
         )
         said[k] = []
         ready[k] = _line_event(recorders[k], "ready: ", said[k])  # its subscriptions matched
+        waited[k] = Sampled(lambda pid=recorders[k].pid: _waited_for_a_core(pid))
     for k, _ in group:
         out = tmp_path / f"killed{k}.mcap"
         assert client.spin_until(ready[k].is_set, timeout=30), f"recorder {k}: {said[k]}"
         # and the frames reach it: one is on disk (the simulation's side of the subscription
         # can be discovered a moment later than the recorder's)
+        published = len(seen["springs"])
         assert client.spin_until(lambda out=out: _recorded(out)["springs"], timeout=30), (
-            f"recorder {k}: no frame on disk: {''.join(said[k])}"
+            f"recorder {k}: no frame on disk in 30 s while the simulation published "
+            f"{len(seen['springs']) - published}; it said: {''.join(said[k])}"
         )
         # the first frames it gets are the latched backlog, all at once: wait until a flush
         # after them holds a frame sent live, then the flush interval is wall time
@@ -169,12 +182,15 @@ def _kill_while_recording(client, seen, tmp_path, group, interval):
         recorders[k].send_signal(signal.SIGKILL)
     for k, moment in group:
         recorders[k].wait(timeout=10)
+        waited[k].stop()
         kept = bag.recover(tmp_path / f"killed{k}.mcap", tmp_path / f"recovered{k}.mcap")
         frames = sorted(_recorded(tmp_path / f"recovered{k}.mcap")["springs"])
         assert frames == list(range(frames[0], frames[-1] + 1)), f"recorder {k}: a gap"
         # what it had received up to one flush interval before the kill is on disk (a message
-        # received is logged at once; the frames still on their way to it when a loaded
-        # machine runs it late are not the flush's to keep), and a tenth of a second for the
-        # scheduler
+        # received is logged at once), and a tenth of a second for the scheduler and the
+        # flush itself; on a loaded machine also the time the recorder spent ready to run but
+        # waiting for a core since its last kept message (it cannot flush while it does not
+        # run, nor take the frames on their way to it), as its kernel counted it
         lost = (killed_at[k] - kept["last"]) / 1e9  # [s] of messages received
-        assert lost <= interval + 0.1, (k, moment, lost, kept)
+        starved = waited[k].between(kept["last"], killed_at[k]) / 1e9  # [s]
+        assert lost <= interval + 0.1 + starved, (k, moment, lost, starved, kept)
