@@ -44,6 +44,7 @@ ANALYSIS = {
 ALLOWED = {
     "its_sim_node": {"its_sim_node.errors", "its_sim_node.ros"},  # __main__.py, errors.py
     "its_sim_node/physics": CORE,
+    "its_sim_node/physics/terms": CORE,
     "its_sim_node/scene": SCENE,
     "its_sim_node/validation": SCENE | {"its_sim_node.validation"},
     "its_sim_node/ros": ROS_LAYER,

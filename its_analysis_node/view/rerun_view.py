@@ -20,6 +20,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from its_sim_node.physics import terms
+
 from ..analysis.histogram import segment_colors
 
 PIN_COLOR = (40, 90, 255)
@@ -254,8 +256,7 @@ def _parameter_table(p: dict, status: str) -> str:
         ("bending model", p["bending_model"]),
         (
             "bending stiffness",
-            f"{p['bending_stiffness']:g} "
-            + ("N m" if p["bending_model"] == "discrete_shells" else "N/m"),
+            f"{p['bending_stiffness']:g} " + terms.BENDINGS[p["bending_model"]].stiffness_unit,
         ),
         ("bending damping", f"{p['bending_damping']:g}"),
         ("integrator", p["integrator"]),

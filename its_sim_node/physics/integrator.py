@@ -13,7 +13,7 @@ import functools
 import numpy as np
 
 from . import contacts as contact
-from . import kernels, multigrid
+from . import kernels, multigrid, terms
 from .evaluation import Evaluation, helpers
 from .model import Material, Model, Settings
 from .solver import CgResult, ConstraintFilter, filtered_product, projected_start, solve
@@ -410,42 +410,7 @@ def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:
     tests/oracles.py)."""
     _, elements = helpers(model)
     x = np.ascontiguousarray(x, float)
-    if material.membrane_model == "stvk":
-        mu, lam = material.lame
-        energy = kernels.stvk_energy(
-            x, elements.triangles, model.triangle_gradients, model.triangle_area, mu, lam
-        )
-    elif material.membrane_model == "discrete_shells":
-        k_scale, k_a = material.discrete_shells_membrane
-        energy = kernels.spring_energy(
-            x, model.edges, model.edge_rest_length, elements.edge_weight, k_scale
-        ) + kernels.area_energy(x, elements.triangles, model.triangle_area, k_a)
-    else:
-        energy = kernels.spring_energy(
-            x,
-            model.edges,
-            model.edge_rest_length,
-            elements.edge_weight,
-            material.membrane_stiffness,
-        )
-    if material.bending_stiffness > 0 and model.hinge_count:
-        if material.bending_model == "spring":
-            energy += kernels.spring_energy(
-                x,
-                elements.opposite,
-                model.hinge_rest_length,
-                model.hinge_weight,
-                material.bending_stiffness,
-            )
-        else:
-            energy += kernels.hinge_energy(
-                x,
-                elements.hinges,
-                model.hinge_rest_angle,
-                model.hinge_weight,
-                material.bending_stiffness,
-            )
-    return energy
+    return terms.elastic_energy(terms.At(model, elements, material, x))
 
 
 def mechanical_energy(

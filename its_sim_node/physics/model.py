@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import ParameterError
+from .terms.registry import BENDINGS, DEFAULT_BENDING, DEFAULT_MEMBRANE, MEMBRANES
 from .geometry import hinge_geometry
 from .mesh import Mesh, Topology, frozen, triangle_areas
 from .mesh import validate as validate_mesh
@@ -21,8 +22,8 @@ from .parameters import parameter, validate
 if TYPE_CHECKING:  # the solver loads the compiled kernels: only a built Model needs them
     from .solver import BlockPattern
 
-BENDING_MODELS = ("spring", "discrete_shells")
-MEMBRANE_MODELS = ("spring", "discrete_shells", "stvk")
+BENDING_MODELS = tuple(BENDINGS)
+MEMBRANE_MODELS = tuple(MEMBRANES)
 INTEGRATORS = ("implicit", "explicit")
 PRECONDITIONERS = ("auto", "block_jacobi", "multigrid")
 STIFFNESS_LIMIT = 1e11  # [N/m] beyond it float64 rounding of a stretch outweighs any load
@@ -61,12 +62,12 @@ class Material:
         maximum=DAMPING_LIMIT,
     )
     bending_model: str = parameter(
-        "discrete_shells",
+        DEFAULT_BENDING,
         "spring (the thesis, Fig. 3) or discrete_shells (Grinspun et al. 2003)",
         choices=BENDING_MODELS,
     )
     membrane_model: str = parameter(
-        "spring",
+        DEFAULT_MEMBRANE,
         "spring (the thesis: a spring on every edge, membrane_stiffness), discrete_shells "
         "(Grinspun et al. 2003: edge-length and triangle-area energies) or stvk (St. "
         "Venant-Kirchhoff triangles); the last two from young_modulus, poisson_ratio, thickness",
@@ -95,18 +96,6 @@ class Material:
         mu = E / (2 (1 + nu)), lambda = E nu / (1 - nu^2)."""
         e, nu, t = self.young_modulus, self.poisson_ratio, self.thickness
         return e * t / (2.0 * (1.0 + nu)), e * t * nu / (1.0 - nu * nu)
-
-    @property
-    def discrete_shells_membrane(self) -> tuple[float, float]:
-        """(k_s, k_A): the edge springs' constant [N/m] and the area energy's k_A [N/m] of the
-        Discrete Shells membrane for these constants. Its edge-length energy k_L (1 - l/L)^2 L
-        is a spring of constant 2 k_L / L, which a triangle lattice needs to be 4 mu t / sqrt 3
-        for the continuum's shear modulus whatever the edge length (so k_L = 2 mu t L / sqrt 3
-        per edge); the lattice's lambda is then mu, and the area energy adds 2 k_A:
-        k_A = (lambda t - mu t) / 2, which is negative below nu = 1/3 and is then 0 (the
-        lattice's bulk stiffness is the least these two energies can have)."""
-        mu, lam = self.lame
-        return 4.0 * mu / np.sqrt(3.0), max(0.0, 0.5 * (lam - mu))
 
     @property
     def plate_rigidity(self) -> float:

@@ -88,7 +88,8 @@ class Scatter:
         return _pair_slots(self.pattern, self._edges, self.lumped)
 
     @functools.cached_property
-    def bending_spring_slots(self) -> np.ndarray:
+    def opposite_slots(self) -> np.ndarray:
+        """(h, 4) the edge_slots of the pair of vertices opposite every hinge's edge."""
         return _pair_slots(self.pattern, self._hinges[:, 2:], self.lumped)
 
     @functools.cached_property

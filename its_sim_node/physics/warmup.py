@@ -22,10 +22,7 @@ import time
 
 import numpy as np
 
-from . import threads
-
-MEMBRANES = ("spring", "discrete_shells", "stvk")
-BENDINGS = ("spring", "discrete_shells")
+from . import terms, threads
 
 
 def _runs(part: int, parts: int) -> list[dict]:
@@ -34,7 +31,7 @@ def _runs(part: int, parts: int) -> list[dict]:
     runs = [
         {"membrane": m, "bending": b, "preconditioner": p, "integrator": i}
         for (m, b), p, i in itertools.product(
-            itertools.product(MEMBRANES, BENDINGS),
+            itertools.product(terms.MEMBRANES, terms.BENDINGS),
             ("block_jacobi", "multigrid"),
             ("implicit", "explicit"),
         )
@@ -56,7 +53,7 @@ def _step(run: dict) -> None:
         membrane_model=run["membrane"],
         bending_model=run["bending"],
         membrane_stiffness=500.0,
-        bending_stiffness=0.5 if run["bending"] == "spring" else 1e-3,
+        bending_stiffness=1e-3,
         young_modulus=1e5,
         thickness=1e-3,
     )
@@ -93,8 +90,8 @@ def _statics() -> None:
     model = Model.build(generators.sheet(1.0, 0.2, columns=6, rows=2))
     x = np.array(model.rest_positions)
     x[:, 2] += 0.01 * x[:, 0] ** 2
-    for membrane in MEMBRANES:
-        material = Material(membrane_model=membrane, bending_model="discrete_shells")
+    for membrane in terms.MEMBRANES:
+        material = Material(membrane_model=membrane)
         stiffness_matrix(model, material, Settings(), x)
         potential_energy(model, material, Settings(), x, np.zeros_like(x))
 

@@ -20,6 +20,7 @@ from ..errors import ControlError, MeshError, ParameterError, SceneError
 from ..physics import Bounds, Cube, Material, Settings, Sphere, generators, load_mesh
 from ..physics import parameters as specs
 from ..physics.mesh import Mesh, rotation_from_degrees
+from ..physics import terms
 from ..physics.model import Model
 
 if TYPE_CHECKING:
@@ -50,7 +51,7 @@ PLATE_CONSTANTS = ("young_modulus", "poisson_ratio", "thickness")
 class ExperimentSpec:
     """plate_bending: the entry gives the material's constants (young_modulus, poisson_ratio,
     thickness) and no bending_stiffness, which then follows from them on the scene's mesh
-    (statics.plate_bending_stiffness of the plate's D)."""
+    (the bending term's plate_stiffness, e.g. hinges.py's)."""
 
     name: str
     material: Material
@@ -224,7 +225,6 @@ def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
     out on the mesh here."""
     # the step's modules load the compiled kernels: reading a scene file does not need them
     from ..physics import Simulation
-    from ..physics.statics import plate_bending_stiffness
 
     mesh = build_mesh(spec) if mesh is None else mesh
     try:
@@ -235,7 +235,9 @@ def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
     for e in spec.experiments:
         material = e.material
         if e.plate_bending:
-            k_b = plate_bending_stiffness(model, material.plate_rigidity)
+            k_b = terms.module(terms.BENDINGS, material.bending_model).plate_stiffness(
+                model, material
+            )
             material = dataclasses.replace(material, bending_stiffness=k_b)
         materials[e.name] = material
     settings = spec.settings
@@ -405,11 +407,12 @@ def _experiments(r: _Reader, value) -> tuple[ExperimentSpec, ...]:
         values = {k: v for k, v in item.items() if k != "name"}
         material = r.build(Material, values, key)
         plate = "bending_stiffness" not in values and any(c in values for c in PLATE_CONSTANTS)
-        if plate and material.bending_model != "discrete_shells":
+        if plate and not terms.BENDINGS[material.bending_model].from_plate:
+            plated = ", ".join(n for n, e in terms.BENDINGS.items() if e.from_plate)
             r.fail(
                 key,
                 "bending_stiffness follows from young_modulus, poisson_ratio and thickness only "
-                f"for bending_model discrete_shells, not {material.bending_model}; give "
+                f"for bending_model {plated}, not {material.bending_model}; give "
                 "bending_stiffness",
             )
         result.append(ExperimentSpec(name, material, plate))

@@ -9,7 +9,7 @@ are applied scaled by LINEAR (small enough that geometric nonlinearity is below 
 answer) and the displacement divided by it. Bending: Discrete Shells with k_b from the plate's D
 on each mesh (`statics.plate_bending_stiffness`). Membranes: `stvk` (St. Venant-Kirchhoff
 triangles of E, nu and t), `discrete_shells` (the paper's edge-length and area energies of the
-same constants, Material.discrete_shells_membrane) and `spring` (an edge spring of k = sqrt(3)/2
+same constants, terms/discrete_shells_membrane.py) and `spring` (an edge spring of k = sqrt(3)/2
 E t, the spring network whose equilateral patch has the plate's E t, with the implied nu = 1/3
 springs always have).
 """

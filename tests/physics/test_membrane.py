@@ -22,6 +22,7 @@ from its_sim_node.physics import (
 )
 from its_sim_node.physics.integrator import elastic_energy
 from its_sim_node.physics.model import Model
+from its_sim_node.physics.terms import discrete_shells_membrane as ds_membrane
 from oracles import area_terms, numeric_jacobian, stvk_energy, stvk_terms
 
 EPS = 1e-6
@@ -261,9 +262,9 @@ DISCRETE_SHELLS = dataclasses.replace(STVK, membrane_model="discrete_shells", po
 
 def test_discrete_shells_membrane_constants_follow_from_e_nu_t():
     mu, lam = DISCRETE_SHELLS.lame
-    k_s, k_a = DISCRETE_SHELLS.discrete_shells_membrane
+    k_s, k_a = ds_membrane.constants(DISCRETE_SHELLS)
     assert k_s == pytest.approx(4 * mu / np.sqrt(3)) and k_a == pytest.approx(0.5 * (lam - mu))
-    assert dataclasses.replace(DISCRETE_SHELLS, poisson_ratio=0.2).discrete_shells_membrane[1] == 0
+    assert ds_membrane.constants(dataclasses.replace(DISCRETE_SHELLS, poisson_ratio=0.2))[1] == 0
 
 
 def test_discrete_shells_membrane_force_energy_and_oracle():
@@ -283,7 +284,7 @@ def test_discrete_shells_membrane_force_energy_and_oracle():
     force = Evaluation(model, still, STILL, Control(), x, v, jacobian=False).force
     np.testing.assert_allclose(force, -gradient, atol=1e-6 * np.abs(gradient).max())
     # the area part against its numpy twin, damping included
-    k_s, k_a = material.discrete_shells_membrane
+    k_s, k_a = ds_membrane.constants(material)
     area_force, _, _ = area_terms(x, v, model.triangles, model.triangle_area, k_a, beta)
     expected = np.zeros_like(x)
     np.add.at(expected, model.triangles.reshape(-1), area_force.reshape(-1, 3))
