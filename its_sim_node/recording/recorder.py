@@ -52,6 +52,9 @@ class RecorderNode(Node):
         self._recorded: dict[str, object] = {}
         self._scene_attached = False
         self._ready = None
+        self._matched_at = None  # [monotonic s] when every wanted topic was matched
+        self.served = False  # the latched topology has come: the simulation sends to us
+        self.rejoin: str | None = None  # why this node should be built again in a new context
         self._parameter_client = self.create_client(GetParameters, "/its_sim/get_parameters")
         self.create_timer(discovery_period, self._discover)
         self.create_timer(0.25, self._flush)
@@ -99,13 +102,14 @@ class RecorderNode(Node):
             self._recorded[topic] = self.create_subscription(
                 cls,
                 topic,
-                self._writer_for(channel),
+                self._writer_for(channel, topic),
                 qos,
                 raw=True,
                 event_callbacks=QUIET_SUBSCRIPTION,  # its QoS is the publishers' (ros/qos.py)
             )
             self.get_logger().info(f"recording {topic} [{type_name}]")
         self._report_ready()
+        self._check_served()
         if not self._scene_attached and self._parameter_client.service_is_ready():
             self._scene_attached = True
             future = self._parameter_client.call_async(GetParameters.Request(names=["scene"]))
@@ -126,7 +130,26 @@ class RecorderNode(Node):
             t in self._recorded and self._recorded[t].get_publisher_count() for t in wanted
         ):
             self._ready = self.create_subscription(Empty, topics.READY, lambda _: None, 1)
+            self._matched_at = time.monotonic()
             self.get_logger().info(f"ready: {len(wanted) + 1} topics matched")
+
+    def _check_served(self):
+        """A simulation publishes its topology latched: a recorder matched with it receives
+        that at once. One that has not after UNSERVED_GRACE is not being sent to: the
+        simulation has not discovered this recorder's participant, though the recorder
+        discovered the simulation's (seen with Fast DDS 2.14 for 2 of about 380 recorders started
+        right after one was killed: then nothing ever arrived). Then it asks to be
+        built again in a new context: a new participant, discovered afresh."""
+        if self.served or self.rejoin or self._matched_at is None:
+            return
+        waited = time.monotonic() - self._matched_at
+        if waited >= UNSERVED_GRACE:
+            self.rejoin = (
+                f"matched with the simulation's topics {waited:.0f} s ago but sent nothing, "
+                "not even its latched topology: the simulation has not discovered this "
+                "recorder; joining again with a new participant"
+            )
+            self.get_logger().warn(self.rejoin)
 
     def _attach_scene(self, future):
         values = [] if future.exception() is not None else future.result().values
@@ -155,8 +178,11 @@ class RecorderNode(Node):
             self._draining_since = now
         return now - max(self.last_write, self._draining_since) >= QUIET
 
-    def _writer_for(self, channel: int):
+    def _writer_for(self, channel: int, topic: str):
+        topology = topic == topics.TOPOLOGY
+
         def write(data: bytes, info):
+            self.served = self.served or topology
             # log time: when received (rosbag2 does the same); publish time: the publisher's
             # source timestamp from the middleware
             if self.failed:
@@ -185,6 +211,8 @@ class RecorderNode(Node):
 
 
 QUIET = 0.3  # [s] without a message, after a stop was asked for: everything sent is written
+UNSERVED_GRACE = 5.0  # [s] after its topics matched, the latched topology must have come
+REJOINS = 3  # new participants a recorder tries before it gives up
 
 
 def _parser():
@@ -209,13 +237,23 @@ def _parser():
 
 
 def main(argv=None) -> int:
+    writers, joins = [], [0]  # the one file, and the participants it was recorded through
+
     def build(args):
-        if not args.flush_interval > 0:
-            raise UsageError(f"--flush-interval {args.flush_interval} must be > 0 s")
-        path = pathlib.Path(args.file)
-        if path.parent and not path.parent.exists():
-            raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
-        return RecorderNode(BagWriter(path, flush_interval=args.flush_interval))
+        if not writers:
+            if not args.flush_interval > 0:
+                raise UsageError(f"--flush-interval {args.flush_interval} must be > 0 s")
+            path = pathlib.Path(args.file)
+            if path.parent and not path.parent.exists():
+                raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
+            writers.append(BagWriter(path, flush_interval=args.flush_interval))
+        joins[0] += 1
+        return RecorderNode(writers[0])
+
+    def rebuild(node) -> bool:
+        if node.rejoin and joins[0] > REJOINS:
+            node.failed = f"{node.rejoin}: gave up after {joins[0]} participants"
+        return bool(node.rejoin) and not node.failed
 
     def finish(node) -> int:
         try:
@@ -234,6 +272,7 @@ def main(argv=None) -> int:
         build,
         argv,
         done=lambda node: node.failed,
+        rebuild=rebuild,
         # asked to stop: first write what is still arriving (the simulation stops first)
         unsettled=lambda node: (
             ""

@@ -39,31 +39,36 @@ def run(
     period: float = 0.1,
     linger: float = 0.0,
     after=lambda node: 0,
+    rebuild=lambda node: False,
 ) -> int:
     """Parse argv, start rclpy, build(args) the node, spin it until Ctrl-C or done(node), then
     until unsettled(node), what it has left undone, is "" (or the node warns with it), and
-    return after(node) (or 2 if building it failed)."""
+    return after(node) (or 2 if building it failed). When rebuild(node) turns true instead, the
+    node and its context are torn down and both made again (a new DDS participant)."""
     args, ros_args = parser.parse_known_args(argv)
     middleware.use_profiles()  # before the process's first participant
-    rclpy.init(
-        args=["--ros-args", *ros_args] if ros_args else None,
-        signal_handler_options=SignalHandlerOptions.NO,  # ours: stop in order (below)
-    )
     stop = _StopRequest()
     try:
-        try:
-            node = build(args)
-        except ITSError as error:
-            print(f"{prog}: {error}", file=sys.stderr)
-            rclpy.try_shutdown()
-            return 2
-        spin(
-            node,
-            done=lambda: stop.requested or done(node),
-            unsettled=lambda: unsettled(node),
-            period=period,
-            linger=linger,
-        )
+        while True:
+            rclpy.init(
+                args=["--ros-args", *ros_args] if ros_args else None,
+                signal_handler_options=SignalHandlerOptions.NO,  # ours: stop in order (below)
+            )
+            try:
+                node = build(args)
+            except ITSError as error:
+                print(f"{prog}: {error}", file=sys.stderr)
+                rclpy.try_shutdown()
+                return 2
+            spin(
+                node,
+                done=lambda node=node: stop.requested or done(node) or rebuild(node),
+                unsettled=lambda node=node: unsettled(node),
+                period=period,
+                linger=linger,
+            )
+            if stop.requested or not rebuild(node):
+                break
     finally:
         stop.restore()
     return after(node)
