@@ -193,6 +193,10 @@ class BagWriter:
         self._unflushed = 0
 
     @property
+    def flush_interval(self) -> float:
+        return self._flush_interval
+
+    @property
     def message_count(self) -> int:
         return sum(self._counts.values())
 

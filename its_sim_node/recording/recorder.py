@@ -57,7 +57,9 @@ class RecorderNode(Node):
         self.rejoin: str | None = None  # why this node should be built again in a new context
         self._parameter_client = self.create_client(GetParameters, "/its_sim/get_parameters")
         self.create_timer(discovery_period, self._discover)
-        self.create_timer(0.25, self._flush)
+        # a write flushes when due; the timer flushes what waits when no message comes to do
+        # it, a tenth of the interval late at most (0.25 s was half of a 0.5 s interval)
+        self.create_timer(min(0.25, writer.flush_interval / 10), self._flush)
         self._discover()
 
     def _discover(self):
