@@ -21,6 +21,7 @@ from .state import (
     Control,
     Environment,
     ForceBreakdown,
+    NoTimer,
     PhaseTimer,
     State,
     StepReport,
@@ -89,8 +90,7 @@ def _solve_step(
     implicit steps' velocity changes, newest first, or None (see _first_guess)."""
     elements = evaluation.elements()
     b = evaluation.rhs(h, elements)
-    if timer:
-        timer.mark("rhs")
+    timer.mark("rhs")
     blocks = np.empty((evaluation.model.vertex_count, 3, 3))
     kernels.element_blocks(elements, h, blocks)
     options = dict(tolerance=settings.cg_tolerance, max_iterations=settings.cg_max_iterations)
@@ -103,8 +103,7 @@ def _solve_step(
     for pattern, matrix in _smoothings(evaluation) if chosen else ():
         try:
             grid = multigrid.Multigrid(pattern, matrix(h), constraints)
-            if timer:
-                timer.mark("preconditioner")
+            timer.mark("preconditioner")
             result = multigrid.solve(
                 elements,
                 h,
@@ -121,8 +120,7 @@ def _solve_step(
             continue
     if result is None:
         kernels.invert_blocks(blocks)
-        if timer:
-            timer.mark("preconditioner")
+        timer.mark("preconditioner")
         if project:
             parts = multigrid.partition(model.vertex_count)
             guess = _projected_guess(
@@ -136,9 +134,8 @@ def _solve_step(
         result = solve(
             elements, h, b, constraints, prescribed, guess, inverse_blocks=blocks, **options
         )
-    if timer:
-        timer.mark("cg")
-        timer.cg_iterations += result.iteration_count
+    timer.mark("cg")
+    timer.cg_iterations += result.iteration_count
     return result
 
 
@@ -195,6 +192,135 @@ def force_breakdown(
     return evaluation.breakdown
 
 
+class BackwardEuler:
+    """Baraff & Witkin's linearised backward Euler (1998): one solve of
+    (M - h df/dv - h^2 df/dx) dv = h (f0 + h df/dx v0) a step, then x1 = x0 + h v1. Its CG
+    starts from the last steps' velocity changes, which it keeps in the state."""
+
+    name = "implicit"
+    jacobian = True  # its evaluations keep the Jacobians' terms
+    watches_energy = False
+
+    def trial(self, evaluation, h, constraints, prescribed, state, settings, timer) -> "Trial":
+        x0, v0 = state.positions, state.velocities
+        history = _history(state, h)
+        timer.mark("other")
+        result = _solve_step(evaluation, h, constraints, prescribed, history, settings, timer)
+        clamped = 0
+        if result.indefinite and not settings.clamp_compression:
+            # Compression turned the exact Jacobian indefinite: backward Euler's
+            # linearisation has no meaning there; solve this step with the clamp.
+            evaluation = evaluation.clamped()
+            result = _solve_step(evaluation, h, constraints, prescribed, history, settings, timer)
+            clamped = 1
+        dv = result.x.reshape(-1, 3)
+        v1 = v0 + dv
+        x1 = x0 + h * v1
+        cg = (result.iteration_count, result.residual_norm, result.converged)
+        return Trial(evaluation, dv, x1, v1, cg, clamped)
+
+    def accepted(self, state: State, dv: np.ndarray, h: float) -> None:
+        state.previous_acceleration = state.acceleration
+        state.acceleration = dv / h
+
+
+class ExplicitEuler:
+    """Forward Euler: v1 = v0 + h f0 / m (filtered by the constraints), x1 = x0 + h v0. It adds
+    energy to every undamped oscillation, so its frames are watched (EnergyWatch)."""
+
+    name = "explicit"
+    jacobian = False
+    watches_energy = True
+
+    def trial(self, evaluation, h, constraints, prescribed, state, settings, timer) -> "Trial":
+        x0, v0 = state.positions, state.velocities
+        free = constraints.apply(h * evaluation.force / evaluation.masses[:, None])
+        dv = free + prescribed.reshape(-1, 3)
+        return Trial(evaluation, dv, x0 + h * v0, v0 + dv, None, 0)
+
+    def accepted(self, state: State, dv: np.ndarray, h: float) -> None:
+        pass
+
+
+INTEGRATORS = {i.name: i for i in (BackwardEuler(), ExplicitEuler())}
+
+
+class Trial:
+    """One attempted step: the evaluation it was solved from (clamped, if it had to be), the
+    velocity change dv and the new x1, v1 (n, 3); cg: (iterations, residual, converged) of
+    its solve or None; clamped: 1 if it was solved again with the compression clamp."""
+
+    def __init__(self, evaluation, dv, x1, v1, cg, clamped):
+        self.evaluation, self.dv, self.x1, self.v1 = evaluation, dv, x1, v1
+        self.cg, self.clamped = cg, clamped
+        self.finite = bool(np.isfinite(x1).all() and np.isfinite(v1).all())
+
+
+class _Tally:
+    """What a frame's steps add up to, for its StepReport."""
+
+    def __init__(self, smallest: float):
+        self.steps = self.rejected = self.clamped = 0
+        self.smallest = smallest
+        self.cg = (0, 0.0, True)
+
+    def report(self, diverged: bool) -> StepReport:
+        return StepReport(
+            self.steps, self.rejected, self.smallest, diverged, *self.cg, self.clamped
+        )
+
+
+def adaptive_step(
+    integrator, evaluation, constraints, prescribed, state, settings, remaining, tally, timer
+):
+    """One step of at most `remaining` seconds by the adaptive rule (thesis 4.1.4): a trial
+    whose largest free velocity change or position change exceeds its bound (or that is not
+    finite) is retried with half the step, down to settings.min_time_step, where it is taken.
+    Returns (trial, h, too_large)."""
+    x0 = state.positions
+    while True:
+        h = min(state.time_step, remaining)
+        if h == state.time_step:
+            tally.smallest = min(tally.smallest, h)
+        trial = integrator.trial(evaluation, h, constraints, prescribed, state, settings, timer)
+        evaluation = trial.evaluation
+        tally.clamped += trial.clamped
+        if trial.cg is not None:
+            tally.cg = trial.cg
+        free_change = trial.dv - prescribed.reshape(-1, 3)
+        too_large = not trial.finite or (
+            _max_norm(free_change) > settings.max_velocity_change
+            or _max_norm(trial.x1 - x0) > settings.max_position_change
+        )
+        if too_large and settings.adaptive and h > settings.min_time_step * (1 + 1e-12):
+            state.time_step = max(h / 2, settings.min_time_step)
+            tally.rejected += 1
+            continue
+        return trial, h, too_large
+
+
+class EnergyWatch:
+    """Explicit frames' divergence watch. Forward Euler can gain energy slowly enough that no
+    single step exceeds the adaptive bounds, so the mechanical energy is measured from a
+    reference taken when the explicit integrator starts or any input (material, settings,
+    pins, drag) changes (kept in the workspace), and a frame that ends more than
+    ENERGY_GROWTH_LIMIT energy scales above it diverged (the scale: kinetic, elastic and drag
+    energy at the reference plus the weight times the mesh's size)."""
+
+    def __init__(self, model, material, settings, control, state, workspace):
+        self.inputs = (model, material, settings, control)
+        reference = workspace.energy_reference
+        if reference is None or not _same_inputs(reference[0], *self.inputs):
+            energy = mechanical_energy(*self.inputs, state.positions, state.velocities)
+            scale = _energy_scale(*self.inputs, state)
+            workspace.energy_reference = (self.inputs, energy, scale)
+        _, self.energy, self.scale = workspace.energy_reference
+
+    def diverged(self, state: State) -> bool:
+        gained = mechanical_energy(*self.inputs, state.positions, state.velocities) - self.energy
+        return not gained <= ENERGY_GROWTH_LIMIT * self.scale
+
+
 def advance(
     model: Model,
     material: Material,
@@ -206,141 +332,85 @@ def advance(
     workspace: Workspace | None = None,
     timer: PhaseTimer | None = None,
 ) -> StepReport:
-    """Advance the state by one frame of settings.time_step simulated seconds, in place.
+    """Advance the state by one frame of settings.time_step simulated seconds, in place, with
+    the integrator settings.integrator names (INTEGRATORS).
 
-    Each step takes min(current step, time left in the frame). With settings.adaptive, a step
-    whose largest free velocity change or position change exceeds its bound is rejected and
-    retried with half the step down to settings.min_time_step; at the floor it is taken and
-    reported as diverged. After an accepted step the current step grows by step_growth toward
-    the requested one. A step that produces non-finite values is never applied.
-
-    Forward Euler adds energy to every undamped oscillation whatever the step, and can do so
-    slowly enough that no single step exceeds the bounds. So explicit frames also watch the
-    mechanical energy: it is measured from a reference taken when the explicit integrator
-    starts or any input (material, settings, pins, drag) changes, and a frame that ends more
-    than ENERGY_GROWTH_LIMIT energy scales above it (the scale: kinetic, elastic and drag
-    energy at the reference plus the weight times the mesh's size) reports divergence.
+    Each step takes min(current step, time left in the frame) by the adaptive rule
+    (`adaptive_step`); at the floor a step that still exceeds the bounds is taken and reported
+    as diverged. After an accepted step the current step grows by step_growth toward the
+    requested one. A step that produces non-finite values is never applied. An integrator that
+    watches its energy has its frame checked by EnergyWatch.
 
     workspace: what the experiment keeps between steps to save work (a fresh one when None);
     timer: a PhaseTimer that accumulates the time of each phase (the benchmarks' view).
     """
     workspace = Workspace() if workspace is None else workspace
+    timer = NoTimer() if timer is None else timer
     # A diverging run overflows; that is detected below and reported, not printed by numpy.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        report = _advance(model, material, settings, environment, control, state, workspace, timer)
-    if timer:
-        timer.mark("other")
-        timer.steps += report.step_count
+        report = _frame(model, material, settings, environment, control, state, workspace, timer)
+    timer.mark("other")
+    timer.steps += report.step_count
     return report
 
 
-def _advance(model, material, settings, environment, control, state, workspace, timer):
-    if timer:
-        timer.start()
+def _frame(model, material, settings, environment, control, state, workspace, timer):
+    timer.start()
+    integrator = INTEGRATORS[settings.integrator]
     if not settings.adaptive:
         state.time_step = settings.time_step
     state.time_step = min(state.time_step, settings.time_step)
     pinned = control.fully_pinned(model.vertex_count)
-    collide = environment.active
     remaining = settings.time_step
-    steps = rejected = clamped = 0
-    smallest = state.time_step
-    diverged = False
-    cg = (0, 0.0, True)
-    watch_energy = settings.integrator == "explicit"
-    if watch_energy:
-        reference = workspace.energy_reference
-        if reference is None or not _same_inputs(reference[0], model, material, settings, control):
-            energy = mechanical_energy(
-                model, material, settings, control, state.positions, state.velocities
-            )
-            scale = _energy_scale(model, material, settings, control, state)
-            workspace.energy_reference = ((model, material, settings, control), energy, scale)
+    tally = _Tally(state.time_step)
+    watch = None
+    if integrator.watches_energy:
+        watch = EnergyWatch(model, material, settings, control, state, workspace)
     else:
         workspace.energy_reference = None
+    diverged = False
     while remaining > 1e-12 * settings.time_step:
         x0, v0 = state.positions, state.velocities
-        implicit = settings.integrator == "implicit"
-        if timer:
-            timer.mark("other")
+        timer.mark("other")
         evaluation = _reuse(workspace, state, model, material, settings, control) or Evaluation(
-            model, material, settings, control, x0, v0, jacobian=implicit
+            model, material, settings, control, x0, v0, jacobian=integrator.jacobian
         )
-        if timer:
-            timer.mark("forces")
+        timer.mark("forces")
         held = contact.release(state.contacts, evaluation.force, settings.contact_release_force)
         constraints = constraint_filter(control, held)
         prescribed = constraints.removed(-v0).reshape(-1)  # stop removed directions
-        while True:
-            h = min(state.time_step, remaining)
-            if h == state.time_step:
-                smallest = min(smallest, h)
-            if implicit:
-                history = _history(state, h)
-                if timer:
-                    timer.mark("other")
-                result = _solve_step(
-                    evaluation, h, constraints, prescribed, history, settings, timer
-                )
-                if result.indefinite and not settings.clamp_compression:
-                    # Compression turned the exact Jacobian indefinite: backward Euler's
-                    # linearisation has no meaning there; solve this step with the clamp.
-                    evaluation = evaluation.clamped()
-                    result = _solve_step(
-                        evaluation, h, constraints, prescribed, history, settings, timer
-                    )
-                    clamped += 1
-                dv = result.x.reshape(-1, 3)
-                v1 = v0 + dv
-                x1 = x0 + h * v1
-                cg = (result.iteration_count, result.residual_norm, result.converged)
-            else:
-                free = constraints.apply(h * evaluation.force / evaluation.masses[:, None])
-                dv = free + prescribed.reshape(-1, 3)
-                v1 = v0 + dv
-                x1 = x0 + h * v0
-            finite = bool(np.isfinite(x1).all() and np.isfinite(v1).all())
-            free_change = dv - prescribed.reshape(-1, 3)
-            too_large = not finite or (
-                _max_norm(free_change) > settings.max_velocity_change
-                or _max_norm(x1 - x0) > settings.max_position_change
-            )
-            if too_large and settings.adaptive and h > settings.min_time_step * (1 + 1e-12):
-                state.time_step = max(h / 2, settings.min_time_step)
-                rejected += 1
-                continue
+        trial, h, too_large = adaptive_step(
+            integrator,
+            evaluation,
+            constraints,
+            prescribed,
+            state,
+            settings,
+            remaining,
+            tally,
+            timer,
+        )
+        diverged = diverged or too_large
+        if not trial.finite:
             break
-        if too_large:
-            diverged = True
-        if not finite:
-            break
-        if collide:
-            if timer:
-                timer.mark("other")
+        if environment.active:
+            timer.mark("other")
             held = contact.resolve(
-                x1, v1, held, environment.colliders, environment.bounds, free=~pinned
+                trial.x1, trial.v1, held, environment.colliders, environment.bounds, free=~pinned
             )
-            if timer:
-                timer.mark("contacts")
-        state.positions, state.velocities = x1, v1
+            timer.mark("contacts")
+        state.positions, state.velocities = trial.x1, trial.v1
         state.contacts = held
-        if implicit:
-            state.previous_acceleration = state.acceleration
-            state.acceleration = dv / h
+        integrator.accepted(state, trial.dv, h)
         state.time += h
         remaining -= h
-        steps += 1
+        tally.steps += 1
         if settings.adaptive and not too_large:
             state.time_step = min(settings.time_step, state.time_step * settings.step_growth)
-    if watch_energy and not diverged:
-        _, reference_energy, scale = workspace.energy_reference
-        gained = (
-            mechanical_energy(model, material, settings, control, state.positions, state.velocities)
-            - reference_energy
-        )
-        diverged = not gained <= ENERGY_GROWTH_LIMIT * scale
+    if watch is not None and not diverged:
+        diverged = watch.diverged(state)
     state.frame += 1
-    return StepReport(steps, rejected, smallest, diverged, *cg, clamped)
+    return tally.report(diverged)
 
 
 def _reuse(workspace: Workspace, state: State, model, material, settings, control):

@@ -152,6 +152,21 @@ class Workspace:
     energy_reference: tuple | None = None
 
 
+class NoTimer:
+    """The timer of an untimed step: marks nothing, reads no clock (a step always times itself
+    through one of these or a PhaseTimer, never through guards of its own)."""
+
+    def __init__(self):
+        self.steps = 0
+        self.cg_iterations = 0
+
+    def start(self) -> None:
+        pass
+
+    def mark(self, phase: str) -> None:
+        pass
+
+
 class PhaseTimer:
     """Seconds spent in each phase of the steps it is handed to (`PHASES`), for the benchmarks:
     `advance(..., timer=PhaseTimer())`. The clock is a parameter, so the core reads no clock
