@@ -187,9 +187,12 @@ class BagWriter:
             self.flush()
 
     def flush(self) -> None:
-        """End the chunk in progress and hand everything to the operating system."""
+        """End the chunk in progress and hand everything to the operating system. The next
+        flush is due flush_interval after this one began (counted from its end, the time a
+        flush takes, longer on a loaded machine, was added to every interval)."""
+        began = self._clock()
         self._guard(self._writer.flush)
-        self._last_flush = self._clock()
+        self._last_flush = began
         self._unflushed = 0
 
     @property
