@@ -86,58 +86,20 @@ def resolve(
     before (kept while the vertex stays on the surface); free: (n,) bool, False for vertices
     that take no contact (fully pinned). Returns the contacts now in force.
     """
-    vertices, normals, obstacles = [], [], []
-    n = len(x)
-    movable = np.ones(n, bool) if free is None else free
+    found = ([], [], [])  # vertices, normals, obstacle numbers
+    movable = np.ones(len(x), bool) if free is None else free
     # the mesh's box: a collider or bound it does not reach, holding no contact, is skipped
     # (in plain floats: a scene's idle colliders cost microseconds, not numpy calls)
     from . import kernels  # here, not above: the Contacts record is read without the step
 
-    lower, upper = (tuple(corner.tolist()) for corner in kernels.bounding_box(x))
+    box = tuple(tuple(corner.tolist()) for corner in kernels.bounding_box(x))
     holding = set(contacts.obstacle.tolist())
-    for number, collider in enumerate(colliders):
-        if not collider.enabled:
-            continue
-        reach = collider.radius if isinstance(collider, Sphere) else collider.half_size
-        apart = any(
-            c + reach < lo or c - reach > hi for c, lo, hi in zip(collider.center, lower, upper)
-        )
-        if apart and number not in holding:
-            continue
-        mine = contacts.obstacle == number
-        held = np.zeros(n, bool)
-        held[contacts.vertex[mine]] = True
-        previous = np.zeros((n, 3))
-        previous[contacts.vertex[mine]] = contacts.normal[mine]
-        if isinstance(collider, Sphere):
-            index, normal, point = _sphere(x, collider, held)
-        else:
-            index, normal, point = _cube(x, collider, held, previous)
-        keep = movable[index]
-        index, normal, point = index[keep], normal[keep], point[keep]
-        x[index] = point
-        vertices.append(index), normals.append(normal)
-        obstacles.append(np.full(len(index), number))
+    _on_colliders(x, contacts, colliders, movable, box, holding, found)
     if bounds is not None:
-        if vertices:  # projections onto colliders moved vertices
-            lower, upper = (tuple(corner.tolist()) for corner in kernels.bounding_box(x))
-        base = len(colliders)
-        for axis in range(3):
-            for side, limit in ((0, bounds.lower[axis]), (1, bounds.upper[axis])):
-                number = base + 2 * axis + side
-                within = lower[axis] >= limit if side == 0 else upper[axis] <= limit
-                if within and number not in holding:
-                    continue
-                mine = contacts.obstacle == number
-                outside = x[:, axis] < limit if side == 0 else x[:, axis] > limit
-                held = np.zeros(n, bool)
-                held[contacts.vertex[mine]] = True
-                index = np.flatnonzero((outside | held) & movable)
-                x[index, axis] = limit
-                normal = np.zeros((len(index), 3))
-                normal[:, axis] = 1.0 if side == 0 else -1.0
-                vertices.append(index), normals.append(normal)
-                obstacles.append(np.full(len(index), number))
+        if found[0]:  # projections onto colliders moved vertices
+            box = tuple(tuple(corner.tolist()) for corner in kernels.bounding_box(x))
+        _on_bounds(x, contacts, bounds, len(colliders), movable, box, holding, found)
+    vertices, normals, obstacles = found
     if not vertices:
         return Contacts.empty()
     result = Contacts(
@@ -149,6 +111,66 @@ def resolve(
     stop = inward < 0
     np.subtract.at(v, result.vertex[stop], inward[stop, None] * result.normal[stop])
     return result
+
+
+def _held(contacts: Contacts, number: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) whether each vertex held a contact with obstacle `number`, and the ones that did."""
+    mine = contacts.obstacle == number
+    held = np.zeros(n, bool)
+    held[contacts.vertex[mine]] = True
+    return held, mine
+
+
+def _on_colliders(x, contacts, colliders, movable, box, holding, found) -> None:
+    """Project the vertices inside an enabled collider (or holding a contact with it) onto
+    its surface; append (vertices, normals, numbers) to found."""
+    lower, upper = box
+    n = len(x)
+    for number, collider in enumerate(colliders):
+        if not collider.enabled:
+            continue
+        reach = collider.radius if isinstance(collider, Sphere) else collider.half_size
+        apart = any(
+            c + reach < lo or c - reach > hi for c, lo, hi in zip(collider.center, lower, upper)
+        )
+        if apart and number not in holding:
+            continue
+        held, mine = _held(contacts, number, n)
+        if isinstance(collider, Sphere):
+            index, normal, point = _sphere(x, collider, held)
+        else:
+            previous = np.zeros((n, 3))
+            previous[contacts.vertex[mine]] = contacts.normal[mine]
+            index, normal, point = _cube(x, collider, held, previous)
+        keep = movable[index]
+        index, normal, point = index[keep], normal[keep], point[keep]
+        x[index] = point
+        _found(found, index, normal, number)
+
+
+def _on_bounds(x, contacts, bounds, base, movable, box, holding, found) -> None:
+    """Clamp the vertices outside the world box (or holding a contact with one of its six
+    planes, numbered from `base`) onto it; append (vertices, normals, numbers) to found."""
+    lower, upper = box
+    for axis in range(3):
+        for side, limit in ((0, bounds.lower[axis]), (1, bounds.upper[axis])):
+            number = base + 2 * axis + side
+            within = lower[axis] >= limit if side == 0 else upper[axis] <= limit
+            if within and number not in holding:
+                continue
+            outside = x[:, axis] < limit if side == 0 else x[:, axis] > limit
+            held, _ = _held(contacts, number, len(x))
+            index = np.flatnonzero((outside | held) & movable)
+            x[index, axis] = limit
+            normal = np.zeros((len(index), 3))
+            normal[:, axis] = 1.0 if side == 0 else -1.0
+            _found(found, index, normal, number)
+
+
+def _found(found, index, normal, number) -> None:
+    found[0].append(index)
+    found[1].append(normal)
+    found[2].append(np.full(len(index), number))
 
 
 def release(contacts: Contacts, force: np.ndarray, limit: float) -> Contacts:

@@ -61,6 +61,55 @@ def _precondition(inverse_blocks, r, out):
 
 
 @numba.jit(**_OPTIONS)
+def _pcg_start(elements, h, b, index, projector, z, x0, work):
+    """CG's start: x = S x0 + (I - S) z, its residual r = S (b - A x), and the reference the
+    residual is measured against, |S (b - A z)|."""
+    x = x0 - z
+    filter_in_place(x, index, projector)
+    x += z
+    element_product(elements, 1.0, h, h * h, x, work)
+    r = b - work
+    filter_in_place(r, index, projector)
+    has_z = False
+    for k in range(z.shape[0]):
+        if z[k] != 0.0:
+            has_z = True
+            break
+    if has_z:
+        element_product(elements, 1.0, h, h * h, z, work)
+        ref_vec = b - work
+    else:
+        ref_vec = b.copy()
+    filter_in_place(ref_vec, index, projector)
+    return x, r, np.sqrt(np.dot(ref_vec, ref_vec))
+
+
+@numba.jit(**_OPTIONS)
+def _pcg_update(x, r, d, q, work, inverse_blocks, alpha):
+    """One pass of an iteration: x += alpha d, r -= alpha q, work = P^-1 r; returns
+    (r . P^-1 r, |r|^2)."""
+    delta_new = 0.0
+    r_sq = 0.0
+    for i in range(inverse_blocks.shape[0]):
+        j = 3 * i
+        x[j] += alpha * d[j]
+        x[j + 1] += alpha * d[j + 1]
+        x[j + 2] += alpha * d[j + 2]
+        r0 = r[j] - alpha * q[j]
+        r1 = r[j + 1] - alpha * q[j + 1]
+        r2 = r[j + 2] - alpha * q[j + 2]
+        r[j], r[j + 1], r[j + 2] = r0, r1, r2
+        r_sq += r0 * r0 + r1 * r1 + r2 * r2
+        m = inverse_blocks[i]
+        w0 = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
+        w1 = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
+        w2 = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
+        work[j], work[j + 1], work[j + 2] = w0, w1, w2
+        delta_new += r0 * w0 + r1 * w1 + r2 * w2
+    return delta_new, r_sq
+
+
+@numba.jit(**_OPTIONS)
 def modified_pcg(
     elements,
     h,
@@ -81,25 +130,7 @@ def modified_pcg(
     of non-positive curvature)."""
     n3 = b.shape[0]
     work = np.empty(n3)
-    # x = S x0 + (I - S) z
-    x = x0 - z
-    filter_in_place(x, index, projector)
-    x += z
-    element_product(elements, 1.0, h, h * h, x, work)
-    r = b - work
-    filter_in_place(r, index, projector)
-    has_z = False
-    for k in range(n3):
-        if z[k] != 0.0:
-            has_z = True
-            break
-    if has_z:
-        element_product(elements, 1.0, h, h * h, z, work)
-        ref_vec = b - work
-    else:
-        ref_vec = b.copy()
-    filter_in_place(ref_vec, index, projector)
-    reference = np.sqrt(np.dot(ref_vec, ref_vec))
+    x, r, reference = _pcg_start(elements, h, b, index, projector, z, x0, work)
     if reference == 0.0:
         return z.copy(), 0, 0.0, True, False
     threshold = tolerance * reference
@@ -118,25 +149,7 @@ def modified_pcg(
         if curvature <= 0.0:
             indefinite = True
             break
-        alpha = delta / curvature
-        delta_new = 0.0
-        r_sq = 0.0
-        for i in range(inverse_blocks.shape[0]):  # one pass: x, r, |r|^2, P^-1 r, r.P^-1 r
-            j = 3 * i
-            x[j] += alpha * d[j]
-            x[j + 1] += alpha * d[j + 1]
-            x[j + 2] += alpha * d[j + 2]
-            r0 = r[j] - alpha * q[j]
-            r1 = r[j + 1] - alpha * q[j + 1]
-            r2 = r[j + 2] - alpha * q[j + 2]
-            r[j], r[j + 1], r[j + 2] = r0, r1, r2
-            r_sq += r0 * r0 + r1 * r1 + r2 * r2
-            m = inverse_blocks[i]
-            w0 = m[0, 0] * r0 + m[0, 1] * r1 + m[0, 2] * r2
-            w1 = m[1, 0] * r0 + m[1, 1] * r1 + m[1, 2] * r2
-            w2 = m[2, 0] * r0 + m[2, 1] * r1 + m[2, 2] * r2
-            work[j], work[j + 1], work[j + 2] = w0, w1, w2
-            delta_new += r0 * w0 + r1 * w1 + r2 * w2
+        delta_new, r_sq = _pcg_update(x, r, d, q, work, inverse_blocks, delta / curvature)
         r_norm = np.sqrt(r_sq)
         beta = delta_new / delta
         delta = delta_new

@@ -118,13 +118,7 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
     attributes) and `#` comments are accepted and carry nothing the simulation uses. A vertex
     attribute `rgb=(r g b)` colours the mesh (the mean over the vertices that have one).
     """
-    vertex_rows: dict[int, int] = {}
-    vertex_ids: list[int] = []
-    vertex_lines: list[int] = []
-    positions: list[tuple[float, float, float]] = []
-    colors: list[tuple[float, float, float]] = []
-    faces: list[tuple[int, int, int, int]] = []  # (line number, id1, id2, id3)
-    face_ids: set[int] = set()
+    reader = _HoppeReader(source)
     for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
@@ -136,76 +130,99 @@ def parse_hoppe(text: str, *, source: str = "<string>") -> Mesh:
             attributes, line = match.group(1), line[: match.start()].strip()
         keyword, *fields = line.split()
         if keyword == "Vertex":
-            if len(fields) != 4:
-                raise MeshError(f"{where}: expected 'Vertex id x y z', got {raw.strip()!r}")
-            vid = _positive_id(fields[0], where, "vertex")
-            if vid in vertex_rows:
-                raise MeshError(f"{where}: vertex id {vid} defined twice")
-            try:
-                xyz = tuple(float(f) for f in fields[1:])
-            except ValueError:
-                raise MeshError(
-                    f"{where}: vertex {vid} coordinates are not numbers: {' '.join(fields[1:])!r}"
-                ) from None
-            if not np.all(np.isfinite(xyz)):
-                raise MeshError(f"{where}: vertex {vid} has a non-finite coordinate {xyz}")
-            vertex_rows[vid] = len(positions)
-            vertex_ids.append(vid)
-            vertex_lines.append(number)
-            positions.append(xyz)
-            rgb = _RGB.search(attributes)
-            if rgb:
-                try:
-                    colors.append(tuple(float(c) for c in rgb.group(1).split()))
-                except ValueError:
-                    raise MeshError(
-                        f"{where}: rgb attribute is not three numbers: {rgb.group(0)!r}"
-                    ) from None
-                if len(colors[-1]) != 3:
-                    raise MeshError(
-                        f"{where}: rgb attribute needs three numbers, got {rgb.group(0)!r}"
-                    )
+            reader.vertex(fields, attributes, number, where, raw)
         elif keyword == "Face":
-            if len(fields) < 1:
-                raise MeshError(f"{where}: expected 'Face id v1 v2 v3', got {raw.strip()!r}")
-            fid = _positive_id(fields[0], where, "face")
-            if len(fields) != 4:
-                raise MeshError(
-                    f"{where}: face {fid} has {len(fields) - 1} vertices; "
-                    "only triangles are allowed"
-                )
-            if fid in face_ids:
-                raise MeshError(f"{where}: face id {fid} defined twice")
-            face_ids.add(fid)
-            faces.append((number, fid, *(_positive_id(f, where, "vertex") for f in fields[1:])))
-        elif keyword in ("Corner", "Edge"):
-            continue
-        else:
+            reader.face(fields, number, where, raw)
+        elif keyword not in ("Corner", "Edge"):
             raise MeshError(
                 f"{where}: unknown line type {keyword!r}; "
                 "allowed: Vertex, Face, Corner, Edge, # comments"
             )
-    if not faces:
-        raise MeshError(f"{source}: no Face lines; a mesh needs at least one triangle")
-    triangles = np.empty((len(faces), 3), np.int64)
-    for row, (number, _, *ids) in enumerate(faces):
-        for column, vid in enumerate(ids):
-            if vid not in vertex_rows:
+    return reader.mesh()
+
+
+class _HoppeReader:
+    """What the lines of a `.m` file have defined so far (parse_hoppe)."""
+
+    def __init__(self, source: str):
+        self.source = source
+        self.vertex_rows: dict[int, int] = {}
+        self.vertex_ids: list[int] = []
+        self.vertex_lines: list[int] = []
+        self.positions: list[tuple[float, float, float]] = []
+        self.colors: list[tuple[float, float, float]] = []
+        self.faces: list[tuple[int, int, int, int]] = []  # (line number, id1, id2, id3)
+        self.face_ids: set[int] = set()
+
+    def vertex(self, fields, attributes, number, where, raw) -> None:
+        if len(fields) != 4:
+            raise MeshError(f"{where}: expected 'Vertex id x y z', got {raw.strip()!r}")
+        vid = _positive_id(fields[0], where, "vertex")
+        if vid in self.vertex_rows:
+            raise MeshError(f"{where}: vertex id {vid} defined twice")
+        try:
+            xyz = tuple(float(f) for f in fields[1:])
+        except ValueError:
+            raise MeshError(
+                f"{where}: vertex {vid} coordinates are not numbers: {' '.join(fields[1:])!r}"
+            ) from None
+        if not np.all(np.isfinite(xyz)):
+            raise MeshError(f"{where}: vertex {vid} has a non-finite coordinate {xyz}")
+        self.vertex_rows[vid] = len(self.positions)
+        self.vertex_ids.append(vid)
+        self.vertex_lines.append(number)
+        self.positions.append(xyz)
+        rgb = _RGB.search(attributes)
+        if rgb:
+            try:
+                self.colors.append(tuple(float(c) for c in rgb.group(1).split()))
+            except ValueError:
                 raise MeshError(
-                    f"{source}:{number}: face refers to vertex id {vid}, "
-                    "which no Vertex line defines"
-                )
-            triangles[row, column] = vertex_rows[vid]
-    color = tuple(np.clip(np.mean(colors, axis=0), 0.0, 1.0)) if colors else POWDER_BLUE
-    names = FileNames(
-        tuple(vertex_ids),
-        tuple(vertex_lines),
-        tuple(f[1] for f in faces),
-        tuple(f[0] for f in faces),
-    )
-    return Mesh(
-        np.array(positions, float), triangles, tuple(float(c) for c in color), source, names
-    )
+                    f"{where}: rgb attribute is not three numbers: {rgb.group(0)!r}"
+                ) from None
+            if len(self.colors[-1]) != 3:
+                raise MeshError(f"{where}: rgb attribute needs three numbers, got {rgb.group(0)!r}")
+
+    def face(self, fields, number, where, raw) -> None:
+        if len(fields) < 1:
+            raise MeshError(f"{where}: expected 'Face id v1 v2 v3', got {raw.strip()!r}")
+        fid = _positive_id(fields[0], where, "face")
+        if len(fields) != 4:
+            raise MeshError(
+                f"{where}: face {fid} has {len(fields) - 1} vertices; only triangles are allowed"
+            )
+        if fid in self.face_ids:
+            raise MeshError(f"{where}: face id {fid} defined twice")
+        self.face_ids.add(fid)
+        self.faces.append((number, fid, *(_positive_id(f, where, "vertex") for f in fields[1:])))
+
+    def mesh(self) -> Mesh:
+        if not self.faces:
+            raise MeshError(f"{self.source}: no Face lines; a mesh needs at least one triangle")
+        triangles = np.empty((len(self.faces), 3), np.int64)
+        for row, (number, _, *ids) in enumerate(self.faces):
+            for column, vid in enumerate(ids):
+                if vid not in self.vertex_rows:
+                    raise MeshError(
+                        f"{self.source}:{number}: face refers to vertex id {vid}, "
+                        "which no Vertex line defines"
+                    )
+                triangles[row, column] = self.vertex_rows[vid]
+        colors = self.colors
+        color = tuple(np.clip(np.mean(colors, axis=0), 0.0, 1.0)) if colors else POWDER_BLUE
+        names = FileNames(
+            tuple(self.vertex_ids),
+            tuple(self.vertex_lines),
+            tuple(f[1] for f in self.faces),
+            tuple(f[0] for f in self.faces),
+        )
+        return Mesh(
+            np.array(self.positions, float),
+            triangles,
+            tuple(float(c) for c in color),
+            self.source,
+            names,
+        )
 
 
 def _positive_id(field: str, where: str, kind: str) -> int:
@@ -254,32 +271,49 @@ def validate(mesh: Mesh) -> None:
     duplicate triangles, edges shared by more than two triangles, and vertices no triangle uses
     (they would have no mass).
     """
+    named = _Namer(mesh)
+    _check_arrays(mesh, named)
+    _check_triangles(mesh, named)
+
+
+class _Namer:
+    """Vertices and faces as a mesh's messages name them: by the file's ids when it has them."""
+
+    def __init__(self, mesh: Mesh):
+        self.names, self.t = mesh.names, mesh.triangles
+
+    def vertex(self, v) -> str:
+        return self.names.vertex(int(v)) if self.names else f"vertex {int(v)}"
+
+    def face(self, f) -> str:
+        if self.names:
+            return f"{self.names.face(int(f))} of {self.names.vertices(self.t[f])}"
+        return f"face {int(f)} (vertices {self.t[f].tolist()})"
+
+    def faces(self, fs) -> str:
+        return ", ".join(self.face(f) for f in fs)
+
+    def vertices(self, vs) -> str:
+        return self.names.vertices(vs) if self.names else f"vertices {vs.tolist()}"
+
+
+def _check_arrays(mesh: Mesh, named: _Namer) -> None:
+    """The arrays' shapes, finite coordinates within COORDINATE_LIMIT, indices in range."""
     x, t, src = mesh.positions, mesh.triangles, mesh.source
-    names = mesh.names
-
-    def vertex(v) -> str:
-        return names.vertex(int(v)) if names else f"vertex {int(v)}"
-
-    def face(f) -> str:
-        if names:
-            return f"{names.face(int(f))} of {names.vertices(t[f])}"
-        return f"face {int(f)} (vertices {t[f].tolist()})"
-
-    def faces(fs) -> str:
-        return ", ".join(face(f) for f in fs)
-
     if x.ndim != 2 or x.shape[1] != 3 or len(x) == 0:
         raise MeshError(f"{src}: positions must be an (n, 3) array with n > 0, got shape {x.shape}")
     if t.ndim != 2 or t.shape[1] != 3 or len(t) == 0:
         raise MeshError(f"{src}: triangles must be an (m, 3) array with m > 0, got shape {t.shape}")
     bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
     if bad.size:
-        raise MeshError(f"{src}: {vertex(bad[0])} has a non-finite coordinate {x[bad[0]].tolist()}")
+        raise MeshError(
+            f"{src}: {named.vertex(bad[0])} has a non-finite coordinate {x[bad[0]].tolist()}"
+        )
     bad = np.flatnonzero(np.abs(x).max(axis=1) > COORDINATE_LIMIT)
     if bad.size:
         raise MeshError(
-            f"{src}: {vertex(bad[0])} lies at {x[bad[0]].tolist()}; each coordinate must be <= "
-            f"{COORDINATE_LIMIT:g} m in magnitude ({bad.size} such vertices)"
+            f"{src}: {named.vertex(bad[0])} lies at {x[bad[0]].tolist()}; each coordinate must "
+            f"be <= {COORDINATE_LIMIT:g} m in magnitude ({bad.size} such vertices)"
         )
     bad = np.flatnonzero((t < 0).any(axis=1) | (t >= len(x)).any(axis=1))
     if bad.size:
@@ -287,6 +321,11 @@ def validate(mesh: Mesh) -> None:
             f"{src}: face {bad[0]} refers to vertex {t[bad[0]].tolist()}, "
             f"allowed indices are 0..{len(x) - 1}"
         )
+
+
+def _check_triangles(mesh: Mesh, named: _Namer) -> None:
+    """No degenerate or duplicate triangle, no edge of more than two, no unused vertex."""
+    x, t, src = mesh.positions, mesh.triangles, mesh.source
     repeated = (t[:, 0] == t[:, 1]) | (t[:, 1] == t[:, 2]) | (t[:, 0] == t[:, 2])
     area = triangle_areas(x, t)
     scale = max(np.ptp(x, axis=0).max(), 1e-300)
@@ -295,8 +334,8 @@ def validate(mesh: Mesh) -> None:
         f = int(np.flatnonzero(degenerate)[0])
         why = "repeats a vertex" if repeated[f] else f"has area {area[f]:.3g} m^2"
         raise MeshError(
-            f"{src}: {face(f)} is degenerate ({why}); every triangle needs three distinct, "
-            "non-collinear vertices"
+            f"{src}: {named.face(f)} is degenerate ({why}); every triangle needs three "
+            "distinct, non-collinear vertices"
         )
     keys = np.sort(t, axis=1)
     _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
@@ -304,22 +343,21 @@ def validate(mesh: Mesh) -> None:
         dup = keys[first[counts > 1][0]]
         same = np.flatnonzero((keys == dup).all(axis=1))
         raise MeshError(
-            f"{src}: {faces(same)} are the same triangle; duplicate triangles are not allowed"
+            f"{src}: {named.faces(same)} are the same triangle; duplicate triangles are not allowed"
         )
     edges, edge_faces = _edge_faces(t)
     counts = np.bincount(edge_faces[0], minlength=len(edges))
     if (counts > 2).any():
         e = int(np.flatnonzero(counts > 2)[0])
         shared = edge_faces[1][edge_faces[0] == e]
-        ends = names.vertices(edges[e]) if names else f"vertices {edges[e].tolist()}"
         raise MeshError(
-            f"{src}: the edge between {ends} is shared by {faces(shared)}; a manifold mesh has "
-            "at most two faces per edge"
+            f"{src}: the edge between {named.vertices(edges[e])} is shared by "
+            f"{named.faces(shared)}; a manifold mesh has at most two faces per edge"
         )
     unused = np.setdiff1d(np.arange(len(x)), t.ravel())
     if unused.size:
         raise MeshError(
-            f"{src}: {vertex(unused[0])} belongs to no triangle "
+            f"{src}: {named.vertex(unused[0])} belongs to no triangle "
             f"({unused.size} such vertices); remove unused vertices"
         )
 
