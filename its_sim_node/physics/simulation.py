@@ -96,9 +96,6 @@ class Simulation:
         ]
         self._pins: dict[int, int] = {}
         self._drag: _Drag | None = None
-        # the experiments this process steps (None: all); the others are stepped by other
-        # simulation nodes (ros/parts.py) and here only keep their frame count and clock
-        self.own: tuple[int, ...] | None = None
         self._initial = self.save()
         # the threads one experiment's step runs its kernels on when it steps alone (None:
         # one per core the process may use); several experiments step side by side, a core
@@ -108,8 +105,9 @@ class Simulation:
 
     # -- stepping --------------------------------------------------------------------------
 
-    def step(self, *, timer=None) -> list[StepReport]:
-        """Advance every experiment by one frame (settings.time_step simulated seconds).
+    def step(self, experiments=None, *, timer=None) -> list[StepReport | None]:
+        """Advance every experiment (or those of the indices `experiments`) by one frame
+        (settings.time_step simulated seconds); the report of each, None for one not stepped.
 
         The experiments are independent within a frame, so with several of them and more than
         one core available they step in threads (the compiled kernels release the GIL); one
@@ -133,16 +131,19 @@ class Simulation:
             )
             return experiment.report
 
-        indices = range(len(self.experiments)) if self.own is None else self.own
+        indices = range(len(self.experiments)) if experiments is None else experiments
         reports: list[StepReport | None] = [None] * len(self.experiments)
-        for index in set(range(len(self.experiments))) - set(indices):
-            state = self.experiments[index].state  # another node's: only its clock moves
-            state.time += self.settings.time_step
-            state.frame += 1
         done = self._each(one, indices)
         for index, report in zip(indices, done):
             reports[index] = report
         return reports
+
+    def pass_frame(self, index: int) -> None:
+        """Count a frame of experiment `index` stepped elsewhere (by another process): its
+        clock and frame count move on, its state stays."""
+        state = self.experiments[index].state
+        state.time += self.settings.time_step
+        state.frame += 1
 
     def control(self, index: int) -> Control:
         """The controls as experiment `index` sees them."""

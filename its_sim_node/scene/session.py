@@ -82,7 +82,7 @@ class Session:
     spec: the parsed scene; options: how it runs (its `scene` is the file's path); part:
     (index, count) when the experiments are shared among `count` simulation nodes and this
     is the `index`th (0: the one users talk to): it steps experiments index, index + count, ...
-    and keeps only the clock of the others (`Simulation.own`, ros/parts.py).
+    and keeps only the clock of the others (`own`, `Simulation.pass_frame`, ros/parts.py).
     """
 
     def __init__(
@@ -98,7 +98,7 @@ class Session:
             raise ControlError(f"part {index} of {count}: must be 0 <= part < count")
         self.part = part
         self.spec = spec
-        self.sim = self._share(build_simulation(spec))
+        self.sim = build_simulation(spec)
         self.options = options
         self.paused = paused
         self.finished = False  # a scripted run (exit_at_end) reached its duration
@@ -123,17 +123,12 @@ class Session:
         options = RunOptions(scene=str(path), **options)
         return cls(load_scene(path), options, paused=paused, part=part)
 
-    def _share(self, sim: Simulation) -> Simulation:
-        index, count = self.part
-        if count > 1:
-            sim.own = tuple(range(index, len(sim.experiments), count))
-        return sim
-
     @property
     def own(self) -> tuple[int, ...]:
-        """The experiments this session steps (every one unless it is a part)."""
-        own = self.sim.own
-        return tuple(range(len(self.sim.experiments))) if own is None else own
+        """The experiments this session steps: every one, or a part's share of them (every
+        count-th from its index)."""
+        index, count = self.part
+        return tuple(range(index, len(self.sim.experiments), count))
 
     # -- what the node reads ---------------------------------------------------------------
 
@@ -170,7 +165,10 @@ class Session:
         """One frame of every experiment; keeps it in the history, pauses at the duration."""
         sim = self.sim
         sim.threads = self.options.threads or None  # a run option, changeable while running
-        self.reports = sim.step()
+        own = self.own
+        self.reports = sim.step(own)
+        for index in set(range(len(sim.experiments))) - set(own):
+            sim.pass_frame(index)  # another part's: only its clock moves here
         if self.history.maxlen:
             self.history.append((self.frame, sim.save()))
         diverged = [e.name for e, r in zip(sim.experiments, self.reports) if r and r.diverged]
@@ -302,7 +300,7 @@ class Session:
 
     def apply_load(self, path: str, spec: SceneSpec, sim: Simulation) -> str:
         """Run what `build(path)` made, between two frames."""
-        self.spec, self.sim = spec, self._share(sim)
+        self.spec, self.sim = spec, sim
         self._forget()
         self._record("load_scene", name=path)
         self.changes |= {"declarations", "publishers", "topology", "pacing", "frame"}
