@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -38,6 +40,23 @@ INTERACTIONS = _reliable(1000, DurabilityPolicy.TRANSIENT_LOCAL)
 STATES = _reliable(50, DurabilityPolicy.TRANSIENT_LOCAL)
 ACKNOWLEDGE_EVERY = STATES.depth // 2  # frames
 ACKNOWLEDGE_TIMEOUT = 2.0  # [s]
+# In real time the simulation does not wait for its readers, so its state topics keep frames by
+# time: HISTORY_SECONDS of them (a recorder starved on a loaded machine lost 2 frames at 100
+# frames/s with the 50 of STATES), within HISTORY_BYTES a topic.
+HISTORY_SECONDS = 2.0  # [s] of wall time
+HISTORY_BYTES = 64 * 2**20
+
+
+def states(frame_rate: float | None, frame_bytes: int) -> QoSProfile:
+    """The state topics' QoS for a run of `frame_rate` frames per wall-clock second (None: as
+    fast as the readers take them, which STATES's depth serves) of about frame_bytes each."""
+    if frame_rate is None:
+        return STATES
+    wanted = math.ceil(HISTORY_SECONDS * frame_rate)
+    depth = max(STATES.depth, min(wanted, HISTORY_BYTES // max(frame_bytes, 1)))
+    return _reliable(depth, DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 # New frames only: the analysis node's inputs and outputs, and the viewer's.
 LIVE = _reliable(100, DurabilityPolicy.VOLATILE)
 # Between the simulation nodes of one scene: a lost command would leave the parts out of step,

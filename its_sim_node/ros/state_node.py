@@ -14,7 +14,7 @@ from its_msgs.msg import ExperimentState
 
 from ..scene.session import Session
 from . import messages, topics
-from .qos import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, QUIET_PUBLISHER, STATES
+from .qos import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, QUIET_PUBLISHER, states
 
 NODE_NAME = "its_sim"
 
@@ -72,12 +72,14 @@ class StateNode(Node):
 
     def _readers_caught_up(self) -> bool:
         """Whether the next frame may be stepped. As fast as possible (real_time off), the
-        simulation can outrun its readers, and the state topics keep only STATES.depth frames
-        for them: so every ACKNOWLEDGE_EVERY frames it waits until the reliable readers (the
+        simulation can outrun its readers, and the state topics keep only qos.STATES.depth
+        frames for them: so every ACKNOWLEDGE_EVERY frames it waits until the reliable readers (the
         recorder, the analysis node) have acknowledged every frame sent, polling a few
         milliseconds per timer tick so that services stay answered, and after
         ACKNOWLEDGE_TIMEOUT goes on and says which topic lags. In real time the frames come far
-        slower than any reader takes them, and a wait would only make the run stutter."""
+        slower than any reader takes them, and a wait would only make the run stutter: the
+        topics keep qos.HISTORY_SECONDS of frames instead (qos.states, chosen when they are
+        made)."""
         if self._unacknowledged < ACKNOWLEDGE_EVERY or self.session.options.real_time:
             return True
         now = time.monotonic()
@@ -119,10 +121,14 @@ class StateNode(Node):
         """A state topic for each experiment this node steps (again after a scene load)."""
         for publisher in self._state_pubs.values():
             self.destroy_publisher(publisher)
-        names = [e.name for e in self.session.sim.experiments]
+        sim, options = self.session.sim, self.session.options
+        names = [e.name for e in sim.experiments]
+        rate = options.real_time_factor / sim.settings.time_step if options.real_time else None
+        # positions, velocities and the three forces: float32 x 3 per vertex each
+        qos = states(rate, 5 * 3 * 4 * sim.model.vertex_count)
         self._state_pubs = {
             index: self.create_publisher(
-                ExperimentState, topics.state(names[index]), STATES, event_callbacks=QUIET_PUBLISHER
+                ExperimentState, topics.state(names[index]), qos, event_callbacks=QUIET_PUBLISHER
             )
             for index in self.session.own
         }
