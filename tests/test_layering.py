@@ -256,3 +256,32 @@ def test_no_module_imports_itself_through_others():
     graph = {m: _imports(p) & set(paths) - {m} for m, p in paths.items()}
     cycle = _a_cycle(graph)
     assert not cycle, f"an import cycle: {' -> '.join(cycle)}"
+
+
+FUNCTION_LINES = 60  # the physics core's functions, each at most
+CLASS_LINES = 300  # every class of the packages, at most
+
+
+def _definitions(path: pathlib.Path, kinds):
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, kinds):
+            yield node.name, node.end_lineno - node.lineno + 1
+
+
+def test_no_physics_function_over_60_lines_and_no_class_over_300():
+    functions = (ast.FunctionDef, ast.AsyncFunctionDef)
+    long = []
+    for path in _modules():
+        where = path.relative_to(ROOT)
+        if str(where).startswith("its_sim_node/physics/"):
+            long += [
+                f"{where}: {name}() {lines}"
+                for name, lines in _definitions(path, functions)
+                if lines > FUNCTION_LINES
+            ]
+        long += [
+            f"{where}: class {name} {lines}"
+            for name, lines in _definitions(path, ast.ClassDef)
+            if lines > CLASS_LINES
+        ]
+    assert not long, f"over {FUNCTION_LINES} / {CLASS_LINES} lines: {long}"

@@ -8,9 +8,7 @@ grabbed vertex.
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
-import weakref
 
 import numpy as np
 
@@ -101,7 +99,7 @@ class Simulation:
         # one per core the process may use); several experiments step side by side, a core
         # each (the results are the same on any number, only the time differs)
         self.threads: int | None = None
-        self._pool: concurrent.futures.ThreadPoolExecutor | None = None  # made on first use
+        self._pool = threads.Pool()  # experiments side by side
 
     # -- stepping --------------------------------------------------------------------------
 
@@ -133,7 +131,7 @@ class Simulation:
 
         indices = range(len(self.experiments)) if experiments is None else experiments
         reports: list[StepReport | None] = [None] * len(self.experiments)
-        done = self._each(one, indices)
+        done = self._pool.each(one, indices, self.threads)
         for index, report in zip(indices, done):
             reports[index] = report
         return reports
@@ -173,34 +171,8 @@ class Simulation:
         """`forces` of several experiments, in their order: side by side in the stepping
         threads when there are several and more than one core (each is its experiment's own
         arithmetic, so the numbers are the same either way)."""
-        return self._each(self.forces, [self.experiment_index(key) for key in experiments])
-
-    def _each(self, work, indices) -> list:
-        """work(index) for each experiment index, in order: side by side in the stepping
-        threads when there are several and more than one core, else one after another on this
-        thread, whose parallel kernels then run on `threads` threads."""
-        pool = self._side_by_side() if len(indices) > 1 else None
-        if pool is None:
-            threads.use(self.threads)
-            return [work(index) for index in indices]
-        return list(pool.map(work, indices))
-
-    def _side_by_side(self) -> concurrent.futures.ThreadPoolExecutor | None:
-        """This simulation's threads for stepping experiments side by side, made on first use:
-        one per core this process may use, each running its experiment's kernels on one thread;
-        None on one core (under `taskset -c 0`, say) or in a process not set up for it
-        (threads.configure), where they step one after another."""
-        if self._pool is None and threads.side_by_side() and (cores := threads.cores()) > 1:
-            self._pool = concurrent.futures.ThreadPoolExecutor(
-                cores,
-                thread_name_prefix="its-experiment",
-                initializer=threads.use,
-                initargs=(1,),
-            )
-            weakref.finalize(self, self._pool.shutdown, wait=False)  # its threads end with it
-        return self._pool
-
-    # -- controls ----------------------------------------------------------------------------
+        indices = [self.experiment_index(key) for key in experiments]
+        return self._pool.each(self.forces, indices, self.threads)
 
     def experiment_index(self, key: int | str) -> int:
         """The position of an experiment given by position or name."""
@@ -209,11 +181,7 @@ class Simulation:
             if key not in names:
                 raise ControlError(f"unknown experiment {key!r}; experiments: {', '.join(names)}")
             return names.index(key)
-        if (
-            isinstance(key, bool)
-            or not isinstance(key, (int, np.integer))
-            or not (0 <= key < len(names))
-        ):
+        if not _is_index(key, len(names)):
             raise ControlError(
                 f"experiment {key!r} out of range; allowed 0..{len(names) - 1} "
                 f"or a name: {', '.join(names)}"
@@ -222,11 +190,7 @@ class Simulation:
 
     def _vertex(self, vertex) -> int:
         n = self.model.vertex_count
-        if (
-            isinstance(vertex, bool)
-            or not isinstance(vertex, (int, np.integer))
-            or not (0 <= vertex < n)
-        ):
+        if not _is_index(vertex, n):
             raise ControlError(f"vertex {vertex!r} does not exist; allowed 0..{n - 1}")
         return int(vertex)
 
@@ -397,6 +361,12 @@ class Simulation:
     def mark_initial(self) -> None:
         """Make the present state, parameters and controls what reset returns to."""
         self._initial = self.save()
+
+
+def _is_index(value, count: int) -> bool:
+    """Whether value is an integer (not a bool) in 0..count-1."""
+    integer = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+    return integer and 0 <= value < count
 
 
 def _finite_point(point, what: str = "point") -> np.ndarray:

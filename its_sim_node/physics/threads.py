@@ -20,8 +20,10 @@ user may call, sets two things for the whole process, once:
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import os
+import weakref
 
 THREADSAFE = ("omp", "tbb")  # numba's layers that take launches from several threads at once
 
@@ -66,3 +68,31 @@ def use(count: int | None = None) -> int:
     if numba.get_num_threads() != wanted:
         numba.set_num_threads(wanted)
     return wanted
+
+
+class Pool:
+    """Threads for stepping experiments side by side, made on first use: one per core the
+    process may use, each running its experiment's kernels on one thread. None are made on
+    one core (under `taskset -c 0`, say) or in a process not set up for it (configure), where
+    experiments step one after another; the pool's threads end with the pool."""
+
+    def __init__(self):
+        self._threads: concurrent.futures.ThreadPoolExecutor | None = None
+
+    def each(self, work, indices, count: int | None = None) -> list:
+        """work(index) for each index, in order: side by side when there are several and more
+        than one core, else one after another on this thread, whose parallel kernels then run
+        on `count` threads (use)."""
+        pool = self._side_by_side() if len(indices) > 1 else None
+        if pool is None:
+            use(count)
+            return [work(index) for index in indices]
+        return list(pool.map(work, indices))
+
+    def _side_by_side(self) -> concurrent.futures.ThreadPoolExecutor | None:
+        if self._threads is None and side_by_side() and (n := cores()) > 1:
+            self._threads = concurrent.futures.ThreadPoolExecutor(
+                n, thread_name_prefix="its-experiment", initializer=use, initargs=(1,)
+            )
+            weakref.finalize(self, self._threads.shutdown, wait=False)
+        return self._threads

@@ -15,7 +15,7 @@ from its_msgs.msg import ExperimentState, Interaction
 
 from ..ros import messages, topics
 from ..scene.options import RunOptions
-from ..scene.session import Session
+from ..scene.session import Session, replay
 from ..scene.spec import parse_scene, yaml_problem
 from . import bag
 
@@ -97,7 +97,7 @@ def resim(path, *, progress=None) -> ResimReport:
             if action.kind == "restore" and action.value == "states":
                 pending_restore = {}  # the states are the next recorded frame's
             else:
-                session.replay(action)
+                replay(session, action)
             applied += 1
         names = [e.name for e in session.sim.experiments]
         index = names.index(state.experiment)

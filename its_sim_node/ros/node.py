@@ -14,10 +14,8 @@ import time
 import traceback
 
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.duration import Duration
-from rclpy.parameter import Parameter
 from rclpy.task import Future
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
@@ -28,11 +26,10 @@ from its_msgs.srv import Drag, LoadScene, PinVertex, RestoreFrame
 from ..errors import ITSError, UsageError
 from ..physics import threads
 from ..physics.parameters import specs
-from ..scene import parameters as scene_parameters
 from ..scene.options import RunOptions, add_run_arguments, sim_node_count
 from ..scene.session import Session
 from . import messages, runner, topics
-from .parameters import descriptor, plain, ros_value
+from .parameters import ParameterBridge
 from .qos import (
     ACKNOWLEDGE_TIMEOUT,
     INTERACTIONS,
@@ -62,25 +59,18 @@ class SimNode(StateNode):
     ):
         super().__init__(NODE_NAME, session, context=context)
         self.session_id = messages.session_id()
-        self._wait_for = None if wait_for is None else set(wait_for)
-        self._wait_until = time.monotonic() + wait_seconds if wait_for is not None else None
-        self._syncing = False  # the node itself is setting parameters: accept as they are
-        self._declared: list[str] = []
-        self._declare_parameters()
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._barrier = None if wait_for is None else _Barrier(self, wait_for, wait_seconds)
+        self._parameter_bridge = ParameterBridge(self, self._on_set_parameters)
 
         self._topology_pub = self.create_publisher(MeshTopology, topics.TOPOLOGY, LATCHED)
         self._colliders_pub = self.create_publisher(ColliderArray, topics.COLLIDERS, LATCHED)
         self._interactions_pub = self.create_publisher(
             Interaction, topics.INTERACTIONS, INTERACTIONS
         )
-        # a readiness barrier: no message is ever sent, the subscriber count is what counts
-        self._ready_pub = self.create_publisher(Empty, topics.READY, 1)
         self._loading = None  # the path of a scene being built on a worker thread
         self._restored = []  # the ExperimentState messages of a restore, for the parts
-        self._parts = None  # the other simulation nodes stepping this scene's experiments
-        if session.part[1] > 1:
-            self._parts = PartLink(self)
+        # the other simulation nodes stepping this scene's experiments
+        self._parts = PartLink(self) if session.part[1] > 1 else None
         self._drag_sub = self.create_subscription(
             PointStamped, topics.DRAG_TARGET, self._on_drag_target, 10
         )
@@ -217,9 +207,7 @@ class SimNode(StateNode):
         else:
             self._loading = request.path
             self.get_logger().info(f"loading {request.path!r}; the running scene goes on")
-            built = Future()
-            threading.Thread(target=self._build, args=(request.path, built), daemon=True).start()
-            outcome = await built
+            outcome = await _built(self.session, request.path)
             self._loading = None
 
             def load():
@@ -234,14 +222,6 @@ class SimNode(StateNode):
         response.experiments = [e.name for e in sim.experiments]
         return response
 
-    def _build(self, path: str, built: Future) -> None:
-        """On a worker thread: what loading `path` would run, or the error it raised."""
-        try:
-            outcome = self.session.build(path)
-        except Exception as error:  # handed to the request, which answers with it
-            outcome = error
-        built.set_result(outcome)  # the service's task resumes on the node's thread
-
     def _srv_restore(self, request, response):
         vertex_count = self.session.sim.model.vertex_count
 
@@ -255,17 +235,10 @@ class SimNode(StateNode):
 
         return self._carry_out(response, restore)
 
-    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        if self._syncing:
-            return SetParametersResult(successful=True)
-        values = {p.name: plain(p.value) for p in parameters}
-        try:
-            self.session.set_parameters(values)
-        except ITSError as error:
-            self.get_logger().warn(f"rejected parameter change: {error}")
-            return SetParametersResult(successful=False, reason=str(error))
+    def _on_set_parameters(self, values: dict):
+        """A parameter change through ROS: the session's to check and carry out."""
+        self.session.set_parameters(values)
         self._publish_changes()
-        return SetParametersResult(successful=True)
 
     def _publish_changes(self, *, forwarded: bool = False):
         """Publish the interactions carried out, then what they changed, in that order (a
@@ -286,9 +259,9 @@ class SimNode(StateNode):
             )
         for change in changes:
             if change == "declarations":
-                self._declare_parameters()
+                self._parameter_bridge.declare()
             elif change == "values":
-                self._sync_parameter_values()
+                self._parameter_bridge.show_values()
             elif change == "publishers":
                 self._make_state_publishers()
             elif change == "topology":
@@ -299,31 +272,6 @@ class SimNode(StateNode):
                 self._restart_timer()
             elif change == "frame":
                 self._publish_states(latch=self.session.paused)
-
-    # -- parameters ------------------------------------------------------------------------
-
-    def _declare_parameters(self):
-        """Declare every parameter of the running scene (again after a scene load: the run
-        options stay, the scene's own are replaced)."""
-        options = set(specs(RunOptions))
-        for name in self._declared:
-            self.undeclare_parameter(name)
-        self._declared = []
-        for entry in scene_parameters.entries(self.session.sim, self.session.options):
-            if self.has_parameter(entry.name):
-                continue
-            self.declare_parameter(entry.name, ros_value(entry.value), descriptor(entry.spec))
-            if entry.name not in options:
-                self._declared.append(entry.name)
-
-    def _sync_parameter_values(self):
-        """Make the declared parameters show the session's values again (after a reset)."""
-        entries = scene_parameters.entries(self.session.sim, self.session.options)
-        self._syncing = True
-        try:
-            self.set_parameters([Parameter(e.name, value=ros_value(e.value)) for e in entries])
-        finally:
-            self._syncing = False
 
     # -- stepping and publishing ----------------------------------------------------------
 
@@ -340,31 +288,15 @@ class SimNode(StateNode):
         waiters, self._tick_waiters = self._tick_waiters, []
         for waiter in waiters:
             waiter.set_result(None)
-        if self._wait_until is not None:
-            # each node subscribes to /its/ready once its own inputs are connected
-            ready = self._ready_pub.get_subscription_count() >= len(self._wait_for)
-            if ready and self._subscribed():
-                self.get_logger().info("every node is ready; starting")
-                self._wait_until = None
-            elif time.monotonic() > self._wait_until:
-                self.get_logger().warn("no subscriber on some state topics; starting anyway")
-                self._wait_until = None
-            return
+        if self._barrier is not None:
+            if not self._barrier.passed():
+                return
+            self._barrier = None
         if self._parts is not None and not self._parts.ready_for_frame():
             return  # lock step: a part has not carried out everything sent yet
         if self.session.running and self._readers_caught_up():
             self._take_drag_targets()
             self.advance()
-
-    def _subscribed(self) -> bool:
-        """Whether every state topic has a subscriber, the other parts' as many as this one's."""
-        fewest = self.fewest_subscribers()
-        if not fewest:
-            return False
-        parts = self._parts
-        return parts is None or (
-            parts.connected and all(n >= fewest for n in parts.subscribers.values())
-        )
 
     def advance(self):
         """One frame of every experiment, then publish it."""
@@ -410,6 +342,53 @@ class SimNode(StateNode):
             self.session.sim.colliders, self.session.time, self.session_id
         )
         self._colliders_pub.publish(msg)
+
+
+def _built(session: Session, path: str) -> Future:
+    """What loading `path` would run, built on a worker thread: a future of it, or of the
+    error it raised (the service's task resumes on the node's thread and answers with it)."""
+    built = Future()
+
+    def build():
+        try:
+            outcome = session.build(path)
+        except Exception as error:  # handed to the request
+            outcome = error
+        built.set_result(outcome)
+
+    threading.Thread(target=build, daemon=True).start()
+    return built
+
+
+class _Barrier:
+    """The first frame's wait: until every state topic has a subscriber (the other parts' as
+    many as this one's) and the `wait_for` nodes have reported ready, at most `seconds`. Each
+    node subscribes to /its/ready once its own inputs are connected: no message is ever sent,
+    the subscriber count is what counts."""
+
+    def __init__(self, node: SimNode, wait_for, seconds: float):
+        self.node, self.count = node, len(set(wait_for))
+        self.until = time.monotonic() + seconds
+        self.ready = node.create_publisher(Empty, topics.READY, 1)
+
+    def passed(self) -> bool:
+        node = self.node
+        if self.ready.get_subscription_count() >= self.count and self._subscribed():
+            node.get_logger().info("every node is ready; starting")
+            return True
+        if time.monotonic() > self.until:
+            node.get_logger().warn("no subscriber on some state topics; starting anyway")
+            return True
+        return False
+
+    def _subscribed(self) -> bool:
+        fewest = self.node.fewest_subscribers()
+        if not fewest:
+            return False
+        parts = self.node._parts
+        return parts is None or (
+            parts.connected and all(n >= fewest for n in parts.subscribers.values())
+        )
 
 
 def _parser():

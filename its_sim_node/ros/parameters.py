@@ -10,9 +10,18 @@ from __future__ import annotations
 
 import sys
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.parameter import Parameter
 
-from ..physics.parameters import Spec
+from ..errors import ITSError
+from ..physics.parameters import Spec, specs
+from ..scene import parameters as scene_parameters
+from ..scene.options import RunOptions
 
 _BIG = sys.float_info.max
 _INT_LIMIT = 2**63 - 1
@@ -47,3 +56,56 @@ def plain(value):
     if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
         return list(value)
     return value
+
+
+class ParameterBridge:
+    """A node's ROS parameters as the session's: every parameter of the running scene and the
+    run options declared with its descriptor, a change through ROS handed to `apply(values)`
+    (which raises ITSError to refuse it, with the reason), the values shown again when the
+    session changed them itself."""
+
+    def __init__(self, node, apply):
+        self.node, self.apply = node, apply
+        self._syncing = False  # the node itself is setting parameters: accept as they are
+        self._declared: list[str] = []
+        self.declare()
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _entries(self):
+        session = self.node.session
+        return scene_parameters.entries(session.sim, session.options)
+
+    def declare(self) -> None:
+        """Declare every parameter of the running scene (again after a scene load: the run
+        options stay, the scene's own are replaced)."""
+        options = set(specs(RunOptions))
+        node = self.node
+        for name in self._declared:
+            node.undeclare_parameter(name)
+        self._declared = []
+        for entry in self._entries():
+            if node.has_parameter(entry.name):
+                continue
+            node.declare_parameter(entry.name, ros_value(entry.value), descriptor(entry.spec))
+            if entry.name not in options:
+                self._declared.append(entry.name)
+
+    def show_values(self) -> None:
+        """Make the declared parameters show the session's values again (after a reset)."""
+        self._syncing = True
+        try:
+            self.node.set_parameters(
+                [Parameter(e.name, value=ros_value(e.value)) for e in self._entries()]
+            )
+        finally:
+            self._syncing = False
+
+    def _on_set(self, parameters):
+        if self._syncing:
+            return SetParametersResult(successful=True)
+        try:
+            self.apply({p.name: plain(p.value) for p in parameters})
+        except ITSError as error:
+            self.node.get_logger().warn(f"rejected parameter change: {error}")
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import ControlError
 from ..physics import State
-from .session import Interaction, Session
+from .session import Interaction, Session, replay
 
 
 @dataclasses.dataclass
@@ -76,7 +76,7 @@ def carry_out(session: Session, command: Command) -> Outcome:
                 raise ControlError(f"interaction {i.sequence} restores states the command lacks")
             session.restore(states=command.states)
         else:
-            session.replay(i)
+            replay(session, i)
         session.interaction_count = i.sequence + 1
     _, changes = session.take()  # part 0 published the interactions
     stepped = False

@@ -339,34 +339,6 @@ class Session:
         self.changes.add("frame")
         return f"restored frame {self.frame}; continuing with the current parameters"
 
-    # -- re-simulation -------------------------------------------------------------------------
-
-    def replay(self, i: Interaction) -> None:
-        """Carry out a recorded interaction as the node did. Play, pause and step only pace
-        the run (the caller steps to each recorded frame); a restore from states is the
-        caller's, since the states are in the recorded frames, not the interaction."""
-        kind = i.kind
-        if kind in ("play", "pause", "step"):
-            return
-        if kind == "reset":
-            self.reset()
-        elif kind == "pin":
-            self.pin(i.vertex, i.dof_mask)
-        elif kind == "unpin":
-            self.unpin(i.vertex)
-        elif kind in ("drag_start", "drag_move"):
-            self.drag(i.vertex, i.point, experiment=i.experiment, stiffness=i.stiffness)
-        elif kind == "drag_end":
-            self.release()
-        elif kind == "set_parameter":
-            self.set_parameters({i.name: yaml.safe_load(i.value)})
-        elif kind == "load_scene":
-            self.load(i.name)
-        elif kind == "restore" and i.value == "history":
-            self.restore(frame=i.frame)
-        else:
-            raise ControlError(f"interaction {kind!r} cannot be replayed; known: {KINDS}")
-
     # -- helpers -------------------------------------------------------------------------------
 
     def _record(self, kind: str, **fields) -> None:
@@ -382,6 +354,34 @@ class Session:
         """After a reset or a load: no history, no reports."""
         self.history.clear()
         self.reports = [None] * len(self.sim.experiments)
+
+
+def replay(session: Session, i: Interaction) -> None:
+    """Carry out a recorded interaction on a session as the node did (re-simulation: its
+    resim, the simulation parts). Play, pause and step only pace the run (the caller steps to
+    each recorded frame); a restore from states is the caller's, since the states are in the
+    recorded frames, not the interaction."""
+    kind = i.kind
+    if kind in ("play", "pause", "step"):
+        return
+    if kind == "reset":
+        session.reset()
+    elif kind == "pin":
+        session.pin(i.vertex, i.dof_mask)
+    elif kind == "unpin":
+        session.unpin(i.vertex)
+    elif kind in ("drag_start", "drag_move"):
+        session.drag(i.vertex, i.point, experiment=i.experiment, stiffness=i.stiffness)
+    elif kind == "drag_end":
+        session.release()
+    elif kind == "set_parameter":
+        session.set_parameters({i.name: yaml.safe_load(i.value)})
+    elif kind == "load_scene":
+        session.load(i.name)
+    elif kind == "restore" and i.value == "history":
+        session.restore(frame=i.frame)
+    else:
+        raise ControlError(f"interaction {kind!r} cannot be replayed; known: {KINDS}")
 
 
 def _check_state(name: str, state: State, vertex_count: int) -> None:

@@ -9,7 +9,7 @@ import yaml
 
 from its_sim_node.errors import ControlError, ParameterError, SceneError
 from its_sim_node.scene.options import RunOptions
-from its_sim_node.scene.session import KINDS, Session
+from its_sim_node.scene.session import KINDS, Session, replay
 from its_sim_node.scene.spec import parse_scene
 
 SCENE = {
@@ -211,7 +211,7 @@ def test_replaying_the_interactions_reproduces_the_run_bit_for_bit():
     pending = list(log)
     for count, expected in zip(counts, frames):
         while pending and pending[0].sequence < count:
-            again.replay(pending.pop(0))
+            replay(again, pending.pop(0))
         again.advance()
         for a, b in zip(_positions(again), expected):
             np.testing.assert_array_equal(a, b)
