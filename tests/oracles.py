@@ -5,7 +5,6 @@ test_forces.py); the twins are what a reader checks against the papers.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 
 import numpy as np
@@ -322,70 +321,60 @@ def compress(
     window: int = 50,
     max_iterations: int = 500,
 ):
-    """histogram.compress written as numpy calls, pass for pass (the rule is in its docstring):
-    the twin its compiled passes are checked against; (minimum, maximum, iterations, stopped
-    by oscillation)."""
-    ordered = np.sort(np.asarray(values, float))
-    if ordered.size == 0:
+    """The thesis's histogram compression (4.3.1) written afresh from its pseudo-code, with
+    the fixes the README names, as plainly as possible: each pass builds the histogram table
+    (every value counted into its segment; values outside the range into the end segments),
+    finds the first and the last segment holding more than twice the average, moves the
+    boundaries (half a segment inward for an inner segment; to the mean of the values the end
+    segment holds for an end one), and records the adjustment in a buffer of the last
+    `window`. It stops when no boundary moves by more than a thousandth of a segment, when a
+    move would collapse the range (the range before it is kept), or when the buffer is full and
+    its mean adjustment is under 5 % of a segment on both sides (oscillation). Returns
+    (minimum, maximum, passes, stopped by oscillation)."""
+    values = np.asarray(values, float).reshape(-1)
+    if values.size == 0:
         return (minimum, maximum, 0, False)
-    prefix = np.concatenate([[0.0], np.cumsum(ordered)])
-    history: collections.deque = collections.deque(maxlen=window)
-    drift_low = drift_high = 0.0  # sums of the adjustments in the window
-    size = segment_count
-    average = ordered.size / size
-
-    def end_mean(lo: float, hi: float, first: bool) -> float:
-        # the mean of the values in the first segment (all below hi) or the last (all >= lo)
-        a, b = (
-            (0, np.searchsorted(ordered, hi, "left"))
-            if first
-            else (np.searchsorted(ordered, lo, "left"), ordered.size)
-        )
-        return float((prefix[b] - prefix[a]) / (b - a)) if b > a else (lo if first else hi)
-
+    buffer = []  # (lower, upper) adjustments of the last `window` passes
     for iteration in range(1, max_iterations + 1):
-        width = (maximum - minimum) / size
-        bounds = minimum + width * np.arange(1, size)
-        edges = np.concatenate([[0], np.searchsorted(ordered, bounds, "left"), [ordered.size]])
-        counts = np.diff(edges)
-        crowded = np.flatnonzero(counts / average > 2.0)
-        lower = int(crowded[0]) if crowded.size else size
-        upper = int(crowded[-1]) if crowded.size else -1
-        # avoid compression to range size zero
-        if lower == upper:
-            if upper == size - 1:
-                lower = upper - 1  # FIX: the pseudo-code compares (==) where it assigns
+        segment_size = (maximum - minimum) / segment_count
+        inner_bounds = [minimum + segment_size * k for k in range(1, segment_count)]
+        segment_of = np.searchsorted(inner_bounds, values, side="right")  # bound <= v: above it
+        counts = np.bincount(segment_of, minlength=segment_count)
+        average = values.size / segment_count
+        crowded = [k for k in range(segment_count) if counts[k] / average > 2.0]
+        lower_counter = crowded[0] if crowded else segment_count
+        upper_counter = crowded[-1] if crowded else -1
+        if lower_counter == upper_counter:  # avoid compression to range size zero
+            if upper_counter == segment_count - 1:
+                lower_counter = upper_counter - 1  # fixed: `==` where `=` is meant
             else:
-                upper = lower + 1  # FIX: == again, and its `else` belongs to this inner if
-        new_min, new_max = minimum, maximum
-        if lower == size:
-            pass  # no crowded segment
-        elif lower != 0:
-            new_min = minimum + 0.5 * width  # crowded segment above the lower boundary
+                upper_counter = lower_counter + 1  # fixed: the `else` of the inner `if`
+        low, high = minimum, maximum
+        if lower_counter == segment_count:
+            pass  # no segment found
+        elif lower_counter != 0:
+            low = minimum + 0.5 * segment_size
         else:
-            new_min = end_mean(minimum, minimum + width, True)  # crowded at the lower boundary
-        if upper == -1:
+            held = values[segment_of == 0]
+            low = float(held.mean()) if held.size else minimum
+        if upper_counter == -1:
             pass
-        elif upper != size - 1:
-            new_max = maximum - 0.5 * width
-        else:
-            # FIX: the pseudo-code sets minBoundary here; the upper boundary is meant
-            new_max = end_mean(maximum - width, maximum, False)
-        if new_max <= new_min:  # would collapse the range: keep the last valid one
+        elif upper_counter != segment_count - 1:
+            high = maximum - 0.5 * segment_size
+        else:  # fixed: the pseudo-code sets the minimum boundary here
+            held = values[segment_of == segment_count - 1]
+            high = float(held.mean()) if held.size else maximum
+        if high <= low:
             return (minimum, maximum, iteration, False)
-        # boundariesChanged: a move under a thousandth of a segment changes nothing visible
-        # (and a boundary converging geometrically would otherwise never stop)
-        if abs(new_min - minimum) <= 1e-3 * width and abs(new_max - maximum) <= 1e-3 * width:
-            return (new_min, new_max, iteration, False)
-        change = (new_min - minimum, new_max - maximum)
-        if len(history) == window:
-            old = history[0]
-            drift_low, drift_high = drift_low - old[0], drift_high - old[1]
-        history.append(change)
-        drift_low, drift_high = drift_low + change[0], drift_high + change[1]
-        minimum, maximum = new_min, new_max
-        if len(history) == window:
-            limit = 0.05 * (maximum - minimum) / size * window
-            if abs(drift_low) < limit and abs(drift_high) < limit:
+        moved = max(abs(low - minimum), abs(high - maximum))
+        if moved <= 1e-3 * segment_size:
+            return (low, high, iteration, False)
+        buffer = (buffer + [(low - minimum, high - maximum)])[-window:]
+        minimum, maximum = low, high
+        if len(buffer) == window:
+            mean_low = sum(d for d, _ in buffer) / window
+            mean_high = sum(d for _, d in buffer) / window
+            tolerance = 0.05 * (maximum - minimum) / segment_count
+            if abs(mean_low) < tolerance and abs(mean_high) < tolerance:
                 return (minimum, maximum, iteration, True)
     return (minimum, maximum, max_iterations, False)

@@ -62,10 +62,16 @@ def test_expansion_follows_values_beyond_the_range():
     ],
 )
 def test_compiled_compression_takes_the_plain_twins_passes(values, start, segments, window, passes):
-    """The compiled passes end where the numpy twin's do, on the same pass, bit for bit."""
+    """The compiled passes end where the thesis's algorithm written afresh (tests/oracles.py)
+    does: on the same pass, for the same reason, at the same boundaries but for the rounding
+    of two ways of summing a segment's values (prefix sums here, numpy's mean there)."""
     got = H.compress(values, *start, segments, window=window, max_iterations=passes)
-    expected = oracles.compress(values, *start, segments, window=window, max_iterations=passes)
-    assert (got.minimum, got.maximum, got.iterations, got.stopped_by_oscillation) == expected
+    low, high, iterations, oscillation = oracles.compress(
+        values, *start, segments, window=window, max_iterations=passes
+    )
+    assert (got.iterations, got.stopped_by_oscillation) == (iterations, oscillation)
+    assert got.minimum == pytest.approx(low, rel=1e-12, abs=1e-12 * abs(high - low))
+    assert got.maximum == pytest.approx(high, rel=1e-12, abs=1e-12 * abs(high - low))
 
 
 def test_oscillation_stops_the_compression():
