@@ -185,7 +185,11 @@ def _kill_while_recording(client, seen, tmp_path, group, interval):
         waited[k].stop()
         kept = bag.recover(tmp_path / f"killed{k}.mcap", tmp_path / f"recovered{k}.mcap")
         frames = sorted(_recorded(tmp_path / f"recovered{k}.mcap")["springs"])
-        assert frames == list(range(frames[0], frames[-1] + 1)), f"recorder {k}: a gap"
+        # no gap in what it kept: every frame published in its span is there (the simulation
+        # publishes only to subscribers, so before this probe was there only the latched frame 0
+        # went out, which a late recorder receives with the others the topic keeps)
+        inside = [f for f in seen["springs"] if frames[0] <= f <= frames[-1]]
+        assert not set(inside) - set(frames), f"recorder {k}: a gap"
         # what it had received up to one flush interval before the kill is on disk (a message
         # received is logged at once), and a tenth of a second for the scheduler and the
         # flush itself; on a loaded machine also the time the recorder spent ready to run but
