@@ -12,10 +12,15 @@ from __future__ import annotations
 
 import dataclasses
 
+from typing import TYPE_CHECKING
+
 from ..errors import ParameterError
-from ..physics import Cube, Material, Settings, Simulation, Sphere
+from ..physics.model import Cube, Material, Settings, Sphere
 from ..physics.parameters import Spec, specs
 from .options import RunOptions
+
+if TYPE_CHECKING:  # the step's modules load the compiled kernels: `its parameters` needs none
+    from ..physics.simulation import Simulation
 
 
 @dataclasses.dataclass(frozen=True)
