@@ -118,11 +118,28 @@ def _known(name: str, field: str, allowed: dict[str, Spec]) -> None:
 
 
 def apply(sim: Simulation, plan: Plan) -> bool:
-    """Carry out a validated plan between two frames; True when the colliders changed. (The
-    run options are the caller's to take from the plan.)"""
-    sim.settings = plan.settings
-    for experiment, material in zip(sim.experiments, plan.materials):
-        experiment.material = material
-    changed = plan.colliders != sim.colliders
-    sim.colliders = plan.colliders
-    return changed
+    """Carry out a validated plan between two frames through the Simulation's checked setters,
+    each given the fields the plan changes; True when the colliders changed. (The run options
+    are the caller's to take from the plan.)"""
+    if changes := _changed(sim.settings, plan.settings):
+        sim.set_settings(**changes)
+    for index, material in enumerate(plan.materials):
+        if changes := _changed(sim.experiments[index].material, material):
+            sim.set_material(index, **changes)
+    if [c.name for c in plan.colliders] != [c.name for c in sim.colliders]:
+        raise ParameterError("a parameter change cannot add, remove or rename colliders")
+    moved = False
+    for old, new in zip(sim.colliders, plan.colliders):
+        if changes := _changed(old, new):
+            sim.set_collider(old.name, **changes)
+            moved = True
+    return moved
+
+
+def _changed(old, new) -> dict:
+    """The fields of dataclass `new` whose values differ from `old`'s."""
+    return {
+        f.name: getattr(new, f.name)
+        for f in dataclasses.fields(new)
+        if getattr(new, f.name) != getattr(old, f.name)
+    }
