@@ -20,10 +20,8 @@ user may call, sets two things for the whole process, once:
 
 from __future__ import annotations
 
-import concurrent.futures
 import functools
 import os
-import weakref
 
 THREADSAFE = ("omp", "tbb")  # numba's layers that take launches from several threads at once
 
@@ -77,7 +75,7 @@ class Pool:
     experiments step one after another; the pool's threads end with the pool."""
 
     def __init__(self):
-        self._threads: concurrent.futures.ThreadPoolExecutor | None = None
+        self._threads = None  # a concurrent.futures.ThreadPoolExecutor once made
 
     def each(self, work, indices, count: int | None = None) -> list:
         """work(index) for each index, in order: side by side when there are several and more
@@ -89,8 +87,11 @@ class Pool:
             return [work(index) for index in indices]
         return list(pool.map(work, indices))
 
-    def _side_by_side(self) -> concurrent.futures.ThreadPoolExecutor | None:
+    def _side_by_side(self):
         if self._threads is None and side_by_side() and (n := cores()) > 1:
+            import concurrent.futures  # here: the command line reads cores() alone
+            import weakref
+
             self._threads = concurrent.futures.ThreadPoolExecutor(
                 n, thread_name_prefix="its-experiment", initializer=use, initargs=(1,)
             )
