@@ -207,7 +207,7 @@ class SimNode(StateNode):
         else:
             self._loading = request.path
             self.get_logger().info(f"loading {request.path!r}; the running scene goes on")
-            outcome = await _built(self.session, request.path)
+            outcome = await _built(self, request.path)
             self._loading = None
 
             def load():
@@ -344,20 +344,27 @@ class SimNode(StateNode):
         self._colliders_pub.publish(msg)
 
 
-def _built(session: Session, path: str) -> Future:
-    """What loading `path` would run, built on a worker thread: a future of it, or of the
-    error it raised (the service's task resumes on the node's thread and answers with it)."""
-    built = Future()
+async def _built(node: SimNode, path: str):
+    """What loading `path` would run, built on a worker thread, or the error it raised. The
+    worker only triggers a guard condition; the future awaited here is completed on the node's
+    executor, where the service's task resumes: an rclpy Future completed from another thread
+    can leave that task unwoken and the executor spinning (a node that answered nothing more
+    for 14 minutes after a run of loads, once in 10 loaded runs of test_bad_input.py)."""
+    built, outcome = Future(), []
+    guard = node.create_guard_condition(lambda: built.done() or built.set_result(outcome[0]))
 
     def build():
         try:
-            outcome = session.build(path)
+            outcome.append(node.session.build(path))
         except Exception as error:  # handed to the request
-            outcome = error
-        built.set_result(outcome)
+            outcome.append(error)
+        guard.trigger()
 
     threading.Thread(target=build, daemon=True).start()
-    return built
+    try:
+        return await built
+    finally:
+        node.destroy_guard_condition(guard)
 
 
 class _Barrier:
