@@ -1,8 +1,9 @@
-"""`make bench` (accuracy part): validation, run time against error, CG's tolerance, stress.
+"""`make bench` (accuracy part): validation, run time against error, CG's tolerance, stress,
+the undamped sheet's energy.
 
-Writes docs/benchmarks/accuracy.md, work-precision.png and stress.png. Progress goes to
-stderr. `python accuracy.py validation|shells|precision|tolerance|stress` runs those sections and
-keeps the page's others as they were.
+Writes docs/benchmarks/accuracy.md, work-precision.png, stress.png and energy.png. Progress goes
+to stderr. `python accuracy.py validation|shells|precision|tolerance|stress|energy` runs those
+sections and keeps the page's others as they were.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ import numpy as np
 import cantilever
 import cg_tolerance
 import shells
-from its_sim_node.physics import threads
+from its_sim_node.physics import statics, threads
+from its_sim_node.physics.integrator import mechanical_energy
 from its_sim_node.validation import stress
 from its_sim_node.validation import work_precision as wp
 from its_sim_node.validation import figures as readme
@@ -23,12 +25,14 @@ from common import OUT, machine, progress, pyplot
 
 PRECISION_SWEEPS = {
     "implicit": [1 / 30 / 2**k for k in range(1, 10)],  # dt [s]: 1/60 .. 1/15360
+    "bdf2": [1 / 30 / 2**k for k in range(1, 10)],
     "implicit-cg": [1e-1, 1e-2, 1e-3, 1e-4, 1e-6],  # CG tolerance at dt = 1/960 s
     "adaptive": [3e-2, 1e-2, 3e-3, 1e-3, 3e-4],  # max position change per step [m]
     "explicit": [1 / 30 / 2**k for k in (9, 10, 11)],  # dt [s]
 }
 LABELS = {
     "implicit": "implicit Euler, fixed dt",
+    "bdf2": "BDF2, fixed dt",
     "implicit-cg": "implicit Euler, dt = 1/960 s, CG tolerance",
     "adaptive": "implicit Euler, adaptive step (position bound)",
     "explicit": "explicit Euler, fixed dt",
@@ -131,19 +135,35 @@ def _order_check(n: int, reference) -> list[str]:
     return lines
 
 
+ORDER_NAMES = {
+    "implicit": ("Implicit Euler", "first order: 1 and -1"),
+    "bdf2": ("BDF2", "second order: 2 and -2"),
+}
+COMPARED_STEPS = (1 / 60, 1 / 960)  # BDF2 against implicit Euler over these steps
+
+
 def _orders(n: int, curves) -> list[str]:
     lines = []
-    implicit = [r for r in curves[(n, "implicit")] if r.frame_error > 0]
-    tail = implicit[-4:]
-    for label, key in (("the first 0.4 s", "early_error"), ("the 60 frames", "frame_error")):
-        errors = [getattr(r, key) for r in tail]
-        order = wp.slope([r.knob for r in tail], errors)
-        cost = wp.slope([r.wall for r in tail], errors)
-        lines.append(
-            f"Implicit Euler over {label}, four smallest steps: error ~ dt^{order:.2f}, "
-            f"~ wall^{cost:.2f} (first order: 1 and -1)."
-        )
-    lines.append("")
+    for method, (name, expected) in ORDER_NAMES.items():
+        runs = [r for r in curves[(n, method)] if r.frame_error > 0]
+        for label, key, tail in (
+            ("the first 0.4 s", "early_error", runs[:5]),
+            ("the 60 frames", "frame_error", runs[-4:]),
+        ):
+            errors = [getattr(r, key) for r in tail]
+            order = wp.slope([r.knob for r in tail], errors)
+            cost = wp.slope([r.wall for r in tail], errors)
+            lines.append(
+                f"{name} over {label}, steps {tail[0].knob:.3g} to {tail[-1].knob:.3g} s: "
+                f"error ~ dt^{order:.2f}, ~ wall^{cost:.2f} ({expected})."
+            )
+            if key == "early_error":
+                readme.headline(
+                    "precision",
+                    f"- {n} x {n}: {name} over {label}, dt 1/60 to 1/960 s: error ~ dt^{order:.2f}",
+                )
+        lines.append("")
+    lines += _against_backward_euler(n, curves)
     for early, window in ((True, "the first 0.4 s"), (False, "the 60 frames")):
         best = []
         for method in PRECISION_SWEEPS:
@@ -173,6 +193,54 @@ def _orders(n: int, curves) -> list[str]:
             else f"- **no method reaches 1 mm RMS over {window}**"
         )
     return lines + [""]
+
+
+def _against_backward_euler(n: int, curves) -> list[str]:
+    """BDF2's error over its implicit Euler's at the same step and at the same wall time (on
+    implicit Euler's curve, interpolated in log-log), for the steps of COMPARED_STEPS."""
+    euler = {r.knob: r for r in curves[(n, "implicit")]}
+    lines = [
+        f"BDF2 against implicit Euler at {n} x {n} (error ratio: BDF2's over implicit Euler's; at "
+        "equal wall time, implicit Euler's error interpolated on its curve at BDF2's wall time):",
+        "",
+        "| dt [s] | BDF2 wall [s] | implicit Euler wall [s] | window | ratio at the same dt "
+        "| ratio at the same wall time |",
+        "|---|---|---|---|---|---|",
+    ]
+    worst, largest_step = {}, {}
+    for run in curves[(n, "bdf2")]:
+        if not COMPARED_STEPS[1] * 0.999 <= run.knob <= COMPARED_STEPS[0] * 1.001:
+            continue
+        same_step = euler[run.knob]
+        for window, key in (("first 0.4 s", "early_error"), ("60 frames", "frame_error")):
+            at_wall = _interpolated_error(curves[(n, "implicit")], run.wall, key)
+            ratios = (getattr(run, key) / getattr(same_step, key), getattr(run, key) / at_wall)
+            worst[window] = max(worst.get(window, 0.0), ratios[1])
+            if abs(run.knob - COMPARED_STEPS[0]) < 1e-9:
+                largest_step[window] = ratios[0]
+            lines.append(
+                f"| 1/{round(1 / run.knob)} | {run.wall:.2f} | {same_step.wall:.2f} | {window} "
+                f"| {ratios[0]:.3f} | {ratios[1]:.3f} |"
+            )
+    lines.append("")
+    for window, wall in worst.items():
+        readme.headline(
+            "precision",
+            f"- {n} x {n}, {window}: BDF2's error {largest_step[window]:.2f} of implicit Euler's "
+            f"at dt = 1/60 s, at most {wall:.2f} of it at equal wall time (dt 1/60 to 1/960 s)",
+        )
+    return lines
+
+
+def _interpolated_error(runs, wall: float, key: str) -> float:
+    """The error of a method's curve (runs) at a wall time, log-log between the runs around it
+    (the nearest end's slope beyond them)."""
+    points = sorted((r.wall, getattr(r, key)) for r in runs if getattr(r, key) > 0)
+    walls = np.log([p[0] for p in points])
+    errors = np.log([p[1] for p in points])
+    i = int(np.clip(np.searchsorted(walls, math.log(wall)), 1, len(points) - 1))
+    f = (math.log(wall) - walls[i - 1]) / (walls[i] - walls[i - 1])
+    return float(math.exp(errors[i - 1] + f * (errors[i] - errors[i - 1])))
 
 
 def _plot_precision(curves):
@@ -220,6 +288,106 @@ def _plot_precision(curves):
     fig.savefig(OUT / "work-precision.png")
 
 
+ENERGY_STEPS = (1 / 60, 1 / 240)  # [s]
+ENERGY_DURATION = 10.0  # [s]
+ENERGY_SIDE = 11
+
+
+def energy_section() -> list[str]:
+    """Backward Euler and BDF2 on the undamped tilted sheet: the energy the swing keeps."""
+    n = ENERGY_SIDE
+    sim = wp.tilted_sheet(n)
+    model, material = sim.model, sim.experiments[0].material
+    start = sim.experiments[0].state.positions
+    hanging = statics.equilibrium(
+        model, material, sim.settings, [0, n - 1], start=start, tolerance=1e-4
+    )  # 1e-4 of a vertex's weight left (Newton stalls near 1e-5 on the nearly slack sheet):
+    # the hanging energy to far more digits than the table shows
+    rest = statics.potential_energy(
+        model, material, sim.settings, hanging.positions, np.zeros((model.vertex_count, 3))
+    )
+    kept = {}
+    for method in ("implicit", "bdf2"):
+        for dt in ENERGY_STEPS:
+            progress(f"bench: energy {method} dt = {dt:.3g}")
+            kept[(method, dt)] = _energy_kept(n, method, dt, rest)
+    _plot_energy(kept)
+    marks = (1.0, 5.0, 10.0)
+    lines = [
+        "## Energy of the undamped swinging sheet",
+        "",
+        f"The run-time-against-error sheet ({n} x {n}, no damping) swinging for "
+        f"{ENERGY_DURATION:g} s. Energy kept: (E(t) - E_hang) / (E(0) - E_hang), E the "
+        "mechanical energy (kinetic, elastic, gravity) and E_hang that of the sheet hanging at "
+        "rest (statics.equilibrium). The exact motion keeps all of it; what an integrator loses "
+        "is its numerical damping.",
+        "",
+        "| integrator | dt [s] | " + " | ".join(f"kept at {t:g} s" for t in marks) + " |",
+        "|---|---|" + "---|" * len(marks),
+    ]
+    for (method, dt), (times, fraction) in kept.items():
+        at = [float(np.interp(t, times, fraction)) for t in marks]
+        lines.append(
+            f"| {LABELS[method].split(',')[0]} | 1/{round(1 / dt)} | "
+            + " | ".join(f"{a:.3f}" for a in at)
+            + " |"
+        )
+        readme.headline(
+            "energy",
+            f"- undamped {n} x {n} sheet at dt = 1/{round(1 / dt)} s: "
+            f"{LABELS[method].split(',')[0]} keeps {at[-1]:.1%} of the swing's energy after "
+            f"{ENERGY_DURATION:g} s",
+        )
+    return lines + ["", "![energy kept against time](energy.png)", ""]
+
+
+def _energy_kept(n: int, method: str, dt: float, rest: float):
+    """(times, energy kept) every 1/30 s of a run."""
+    sim = wp.tilted_sheet(n, integrator=method, time_step=dt)
+    e = sim.experiments[0]
+
+    def energy():
+        return mechanical_energy(
+            sim.model,
+            e.material,
+            sim.settings,
+            sim.control(0),
+            e.state.positions,
+            e.state.velocities,
+        )
+
+    start = energy() - rest
+    per_sample = max(1, round((1 / 30) / dt))
+    times, fraction = [0.0], [1.0]
+    for sample in range(round(ENERGY_DURATION * 30)):
+        for _ in range(per_sample):
+            sim.step()
+        times.append((sample + 1) * per_sample * dt)
+        fraction.append((energy() - rest) / start)
+    return np.array(times), np.array(fraction)
+
+
+def _plot_energy(kept):
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
+    for (method, dt), (times, fraction) in kept.items():
+        style = "-" if method == "bdf2" else "--"
+        ax.plot(
+            times,
+            fraction,
+            style,
+            label=f"{LABELS[method].split(',')[0]}, dt = 1/{round(1 / dt)} s",
+        )
+    ax.set_xlabel("simulated time [s]")
+    ax.set_ylabel("energy kept")
+    ax.set_ylim(0, 1.1)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title(f"undamped {ENERGY_SIDE} x {ENERGY_SIDE} sheet")
+    fig.tight_layout()
+    fig.savefig(OUT / "energy.png")
+
+
 def stress_section() -> list[str]:
     cases = stress.matrix()
     outcomes = []
@@ -228,19 +396,24 @@ def stress_section() -> list[str]:
             progress(f"bench: stress case {index + 1} / {len(cases)}")
         outcomes.append(stress.run(case))
     failed = [o for o in outcomes if not o.passed]
-    growth = max((o.energy_growth for o in outcomes if o.last_integrator == "implicit"), default=0)
+    growths = {
+        i: max((o.energy_growth for o in outcomes if o.last_integrator == i), default=0)
+        for i in stress.IMPLICIT
+    }
     readme.headline(
         "stress",
-        f"- stress matrix: {len(outcomes)} cases, {len(failed)} failed; largest implicit "
-        f"energy growth {growth:.3g} energy scales",
+        f"- stress matrix: {len(outcomes)} cases, {len(failed)} failed; largest energy growth "
+        + ", ".join(f"{i} {g:.3g}" for i, g in growths.items())
+        + " energy scales",
     )
     lines = [
         "## Stress matrix",
         "",
         f"{len(outcomes)} cases, {len(failed)} failed. Stiffness in m g / L "
         "(9.81 N/m per unit); each case 0.5 s simulated or "
-        f"{stress.WALL_LIMIT:g} s of wall time, whichever comes first. Pass: implicit never "
-        "NaN or unbounded energy; explicit stable or divergence reported. Energy growth: the "
+        f"{stress.WALL_LIMIT:g} s of wall time, whichever comes first. Pass: implicit "
+        "(backward Euler, BDF2) never NaN or unbounded energy; explicit stable or divergence "
+        "reported. Energy growth: the "
         "largest rise above the energy at the start (or at a parameter change), in units of "
         "the scene's energy scale (m g L plus the kinetic and elastic energy at the start).",
         "",
@@ -272,8 +445,13 @@ def _plot_stress(outcomes):
 
     colors = ListedColormap(["#4caf50", "#ffc107", "#ff7043", "#b71c1c"])
     swing = [o for o in outcomes if o.case.group == "swing"]
+    count = len(stress.INTEGRATORS)
     fig, axes = plt.subplots(
-        1, 4, figsize=(15, 4), dpi=110, gridspec_kw=dict(width_ratios=[1, 1, 1, 1.3])
+        1,
+        count + 1,
+        figsize=(4 * count + 3, 4),
+        dpi=110,
+        gridspec_kw=dict(width_ratios=[1] * count + [1.3]),
     )
     for ax, integrator in zip(axes, stress.INTEGRATORS):
         grid = np.full((len(stress.STIFFNESSES), len(stress.TIME_STEPS)), np.nan)
@@ -297,7 +475,7 @@ def _plot_stress(outcomes):
         ]
     )
     left = np.zeros(len(groups))
-    ax = axes[3]
+    ax = axes[-1]
     for k, verdict in enumerate(VERDICTS):
         ax.barh(groups, counts[:, k], left=left, color=colors.colors[k], label=verdict)
         left += counts[:, k]
@@ -357,6 +535,7 @@ SECTIONS = {  # name on the command line: (the page's heading, what writes it)
     "precision": ("Run time against error", precision_section),
     "tolerance": ("CG's tolerance at the benchmark sizes", cg_tolerance.section),
     "stress": ("Stress matrix", stress_section),
+    "energy": ("Energy of the undamped swinging sheet", lambda: energy_section()),
 }
 
 

@@ -23,6 +23,7 @@ from .state import (
     ForceBreakdown,
     NoTimer,
     PhaseTimer,
+    Previous,
     State,
     StepReport,
     Workspace,
@@ -84,12 +85,14 @@ def _smoothings(evaluation: Evaluation) -> tuple:
 
 
 def _solve_step(
-    evaluation: Evaluation, h, constraints, prescribed, history, settings, timer
+    evaluation: Evaluation, h, constraints, prescribed, history, settings, timer, rhs=None
 ) -> CgResult:
-    """The implicit step's solve, matrix-free, from an evaluation. history: the last two
-    implicit steps' velocity changes, newest first, or None (see _first_guess)."""
+    """The implicit step's solve, matrix-free, from an evaluation: A = M - h df/dv - h^2 df/dx
+    and b = rhs(evaluation, elements), backward Euler's (Evaluation.rhs) unless given.
+    history: the last two implicit steps' velocity changes, newest first, or None (see
+    _first_guess)."""
     elements = evaluation.elements()
-    b = evaluation.rhs(h, elements)
+    b = evaluation.rhs(h, elements) if rhs is None else rhs(evaluation, elements)
     timer.mark("rhs")
     blocks = np.empty((evaluation.model.vertex_count, 3, 3))
     kernels.element_blocks(elements, h, blocks)
@@ -175,7 +178,7 @@ def force_breakdown(
     workspace: the next step starts from exactly this state and these inputs and takes it
     instead of evaluating them again (what a published frame's forces would otherwise cost
     twice)."""
-    implicit = settings.integrator == "implicit"
+    implicit = INTEGRATORS[settings.integrator].jacobian
     evaluation = Evaluation(
         model,
         material,
@@ -203,25 +206,136 @@ class BackwardEuler:
 
     def trial(self, evaluation, h, constraints, prescribed, state, settings, timer) -> "Trial":
         x0, v0 = state.positions, state.velocities
-        history = _history(state, h)
-        timer.mark("other")
-        result = _solve_step(evaluation, h, constraints, prescribed, history, settings, timer)
-        clamped = 0
-        if result.indefinite and not settings.clamp_compression:
-            # Compression turned the exact Jacobian indefinite: backward Euler's
-            # linearisation has no meaning there; solve this step with the clamp.
-            evaluation = evaluation.clamped()
-            result = _solve_step(evaluation, h, constraints, prescribed, history, settings, timer)
-            clamped = 1
+        if not evaluation.jacobian:  # BDF2's first step: its frame evaluated forces only
+            evaluation = evaluation.with_jacobian()
+            timer.mark("forces")
+        evaluation, result, clamped = _implicit_solve(
+            evaluation, h, h, constraints, prescribed, state, settings, timer
+        )
         dv = result.x.reshape(-1, 3)
         v1 = v0 + dv
         x1 = x0 + h * v1
-        cg = (result.iteration_count, result.residual_norm, result.converged)
-        return Trial(evaluation, dv, x1, v1, cg, clamped)
+        return Trial(evaluation, dv, x1, v1, _cg(result), clamped)
 
-    def accepted(self, state: State, dv: np.ndarray, h: float) -> None:
-        state.previous_acceleration = state.acceleration
-        state.acceleration = dv / h
+    def accepted(self, state: State, trial: "Trial", h: float) -> None:
+        _keep_acceleration(state, trial.dv, h)
+        state.previous = None
+
+
+def _implicit_solve(
+    evaluation, h, h_system, constraints, prescribed, state, settings, timer, rhs=None
+):
+    """The implicit solve of a step of h seconds whose system is backward Euler's at step
+    h_system (see _solve_step): (the evaluation solved from, its CgResult, 1 if it was solved
+    again with the compression clamp else 0)."""
+    history = _history(state, h)
+    timer.mark("other")
+    solve_with = functools.partial(
+        _solve_step,
+        h=h_system,
+        constraints=constraints,
+        prescribed=prescribed,
+        history=history,
+        settings=settings,
+        timer=timer,
+        rhs=rhs,
+    )
+    result = solve_with(evaluation)
+    if result.indefinite and not settings.clamp_compression:
+        # Compression turned the exact Jacobian indefinite: the linearisation has no meaning
+        # there; solve this step with the clamp.
+        evaluation = evaluation.clamped()
+        return evaluation, solve_with(evaluation), 1
+    return evaluation, result, 0
+
+
+def _cg(result: CgResult) -> tuple:
+    return (result.iteration_count, result.residual_norm, result.converged)
+
+
+def _keep_acceleration(state: State, dv: np.ndarray, h: float) -> None:
+    state.previous_acceleration = state.acceleration
+    state.acceleration = dv / h
+
+
+# A step more than this many times the one before is taken by backward Euler: variable-step
+# BDF2 is zero-stable only for ratios below 1 + sqrt(2) (Grigorieff 1983), and a frame's short
+# last step followed by a full one can give any ratio
+BDF2_MAX_STEP_RATIO = 2.0
+
+
+def bdf2_coefficients(ratio: float) -> tuple[float, float, float]:
+    """(a1, a2, beta) of the variable-step BDF2 for a step `ratio` times the one before:
+    y1 = a1 y0 + a2 y_before + beta h y1' (a1 + a2 = 1). At ratio 1: (4/3, -1/3, 2/3); exact
+    for polynomials of degree two at any ratio."""
+    w = ratio
+    return (1.0 + w) ** 2 / (1.0 + 2.0 * w), -(w * w) / (1.0 + 2.0 * w), (1.0 + w) / (1.0 + 2.0 * w)
+
+
+class BDF2:
+    """The two-step backward differentiation formula with variable steps (Choi & Ko 2002 for
+    cloth): with (a1, a2, beta) = bdf2_coefficients(h / h_before) and H = beta h,
+
+        x1 = x0 + a2 (x_before - x0) + H v1,  M (v1 - v0 - a2 (v_before - v0)) = H f(x1, v1).
+
+    One linear solve a step: one Newton step from the prediction that the velocity stays,
+    x_p = x0 + a2 (x_before - x0) + H v0 and v_p = v0, with the forces and Jacobians there
+    (K = df/dx, D = df/dv at x_p). Then x1 - x_p = H dv, and the system is backward Euler's at
+    step H,
+
+        (M - H D - H^2 K) dv = H f(x_p, v0) + a2 M (v_before - v0),
+
+    so the constraint filter, the drag, both preconditioners and the multigrid serve it
+    unchanged. Linearised about (x0, v0) instead, every inexact part of the Jacobians (the
+    compression clamp, the hinges' Gauss-Newton blocks) and the stiff springs' curvature would
+    leave an O(h^2) error a step: first order (docs/physics.md has the measurements). Removed
+    directions (pins, contacts) keep their position, as backward Euler's do. A step with no step
+    before it (State.previous is None) or more than BDF2_MAX_STEP_RATIO times it is backward
+    Euler's. It needs no Jacobians at (x0, v0), except for such a step."""
+
+    name = "bdf2"
+    jacobian = False  # at the state a step starts from: its own are at the prediction
+    watches_energy = False
+
+    def trial(self, evaluation, h, constraints, prescribed, state, settings, timer) -> "Trial":
+        before = state.previous
+        if before is None or h > BDF2_MAX_STEP_RATIO * before.step:
+            return BACKWARD_EULER.trial(
+                evaluation, h, constraints, prescribed, state, settings, timer
+            )
+        _, a2, beta = bdf2_coefficients(h / before.step)
+        big_h = beta * h
+        x0, v0 = state.positions, state.velocities
+        shift = a2 * (before.positions - x0)  # the history's position, from x0
+        timer.mark("other")
+        at_prediction = Evaluation(
+            evaluation.model,
+            evaluation.material,
+            evaluation.settings,
+            evaluation.control,
+            x0 + shift + big_h * v0,
+            v0,
+            jacobian=True,
+        )
+        timer.mark("forces")
+        inertia = (a2 * evaluation.masses[:, None] * (before.velocities - v0)).reshape(-1)
+
+        def rhs(e, elements):
+            return big_h * e.force.reshape(-1) + inertia
+
+        _, result, clamped = _implicit_solve(
+            at_prediction, h, big_h, constraints, prescribed, state, settings, timer, rhs
+        )
+        dv = result.x.reshape(-1, 3)
+        v1 = v0 + dv
+        x1 = x0 + shift + big_h * v1
+        x1 -= constraints.removed(shift).reshape(-1, 3)
+        # A retry starts again from (x0, v0): the trial hands on the evaluation there
+        return Trial(evaluation, dv, x1, v1, _cg(result), clamped)
+
+    def accepted(self, state: State, trial: "Trial", h: float) -> None:
+        _keep_acceleration(state, trial.dv, h)
+        state.previous = Previous(state.positions, state.velocities, h)
 
 
 class ExplicitEuler:
@@ -238,11 +352,12 @@ class ExplicitEuler:
         dv = free + prescribed.reshape(-1, 3)
         return Trial(evaluation, dv, x0 + h * v0, v0 + dv, None, 0)
 
-    def accepted(self, state: State, dv: np.ndarray, h: float) -> None:
-        pass
+    def accepted(self, state: State, trial: "Trial", h: float) -> None:
+        state.previous = None
 
 
-INTEGRATORS = {i.name: i for i in (BackwardEuler(), ExplicitEuler())}
+BACKWARD_EULER = BackwardEuler()
+INTEGRATORS = {i.name: i for i in (BACKWARD_EULER, ExplicitEuler(), BDF2())}
 
 
 class Trial:
@@ -294,6 +409,7 @@ def adaptive_step(
         )
         if too_large and settings.adaptive and h > settings.min_time_step * (1 + 1e-12):
             state.time_step = max(h / 2, settings.min_time_step)
+            state.previous = None  # the retry is backward Euler's (BDF2's docstring)
             tally.rejected += 1
             continue
         return trial, h, too_large
@@ -399,9 +515,9 @@ def _frame(model, material, settings, environment, control, state, workspace, ti
                 trial.x1, trial.v1, held, environment.colliders, environment.bounds, free=~pinned
             )
             timer.mark("contacts")
+        integrator.accepted(state, trial, h)  # sees the state the step started from
         state.positions, state.velocities = trial.x1, trial.v1
         state.contacts = held
-        integrator.accepted(state, trial.dv, h)
         state.time += h
         remaining -= h
         tally.steps += 1
@@ -424,7 +540,8 @@ def _reuse(workspace: Workspace, state: State, model, material, settings, contro
         and key[1] is state.velocities
         and _same_inputs(key[2:], model, material, settings, control)
     )
-    return evaluation if same and evaluation.jacobian else None
+    needs = INTEGRATORS[settings.integrator].jacobian
+    return evaluation if same and (evaluation.jacobian or not needs) else None
 
 
 def _same_inputs(inputs: tuple, model, material, settings, control) -> bool:

@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # the solver loads the compiled kernels: only a built Model n
 
 BENDING_MODELS = tuple(BENDINGS)
 MEMBRANE_MODELS = tuple(MEMBRANES)
-INTEGRATORS = ("implicit", "explicit")
+INTEGRATORS = ("implicit", "explicit", "bdf2")  # integrator.INTEGRATORS: one object each
 PRECONDITIONERS = ("auto", "block_jacobi", "multigrid")
 STIFFNESS_LIMIT = 1e11  # [N/m] beyond it float64 rounding of a stretch outweighs any load
 DAMPING_LIMIT = 1e9  # [N s/m]
@@ -135,7 +135,8 @@ class Settings:
     )
     integrator: str = parameter(
         "implicit",
-        "implicit (backward Euler, Baraff-Witkin) or explicit (forward Euler)",
+        "implicit (backward Euler, Baraff-Witkin: damps motion), bdf2 (second-order backward"
+        " differentiation, the same cost a step: keeps motion) or explicit (forward Euler)",
         choices=INTEGRATORS,
     )
     adaptive: bool = parameter(True, "halve the step on large changes and regrow it (4.1.4)")

@@ -28,7 +28,9 @@ class State:
     time_step: the current adaptive step [s]; contacts: vertices held by a surface;
     acceleration, previous_acceleration: (n, 3) dv/h of the last two implicit steps [m/s^2],
     from which the next solve's first guess is extrapolated (so they are part of what makes a
-    run repeat bit for bit); frame: frames advanced since the start.
+    run repeat bit for bit); previous: the step before, which BDF2 builds on (None where the
+    next step starts afresh: after a start, a reset, another integrator's step or a rejected
+    step); frame: frames advanced since the start.
     """
 
     positions: np.ndarray
@@ -38,6 +40,7 @@ class State:
     contacts: contact.Contacts = dataclasses.field(default_factory=contact.Contacts.empty)
     acceleration: np.ndarray | None = None
     previous_acceleration: np.ndarray | None = None
+    previous: "Previous | None" = None
     frame: int = 0
 
     @classmethod
@@ -54,7 +57,21 @@ class State:
             previous_acceleration=None
             if self.previous_acceleration is None
             else self.previous_acceleration.copy(),
+            previous=None if self.previous is None else self.previous.copy(),
         )
+
+
+@dataclasses.dataclass(frozen=True)
+class Previous:
+    """Where an experiment was one step ago: positions and velocities (n, 3) [m], [m/s] at the
+    start of its last accepted step, and that step's length [s]."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    step: float
+
+    def copy(self) -> "Previous":
+        return Previous(self.positions.copy(), self.velocities.copy(), self.step)
 
 
 @dataclasses.dataclass(frozen=True)

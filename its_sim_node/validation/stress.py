@@ -6,8 +6,8 @@ BLOW_UP times the scene's energy scale, or a vertex 100 m away), energy growth, 
 CG did not converge, rejected steps, the smallest step, divergence the integrator reported,
 and the deepest vertex penetration into a collider.
 
-Pass: the implicit integrator never produces NaN or unbounded energy; the explicit one is
-either stable or reports divergence (never a silent NaN or a silent blow-up).
+Pass: the implicit integrators (backward Euler and BDF2) never produce NaN or unbounded energy;
+the explicit one is either stable or reports divergence (never a silent NaN or a silent blow-up).
 Stiffness is in units of m g / L (1 kg, 9.81 m/s^2, 1 m: 9.81 N/m per unit).
 """
 
@@ -35,7 +35,7 @@ GRID = 9  # vertices per side of the sheets
 class Case:
     group: str
     name: str
-    integrator: str  # implicit, explicit, explicit-adaptive
+    integrator: str  # implicit, bdf2, explicit, explicit-adaptive
     stiffness: float  # [m g / L]
     time_step: float  # [s]
     duration: float = 0.5  # simulated [s]
@@ -62,7 +62,7 @@ class Outcome:
     def passed(self) -> bool:
         if self.nan:
             return False
-        if self.last_integrator == "implicit":
+        if self.last_integrator in IMPLICIT:
             return not self.blow_up
         return not self.blow_up or self.diverged
 
@@ -95,7 +95,7 @@ def _settings(case: Case, **changes) -> Settings:
         gravity=(0.0, 0.0, -9.81),
         time_step=case.time_step,
         total_mass=1.0,
-        integrator="implicit" if case.integrator == "implicit" else "explicit",
+        integrator=case.integrator if case.integrator in IMPLICIT else "explicit",
         adaptive=case.integrator != "explicit",
         min_time_step=case.time_step / 1000.0,
         max_position_change=0.05,
@@ -176,8 +176,8 @@ def _changes(kind: str, case: Case) -> list:
         ]
     if kind == "to explicit":
         return [(half, lambda s: s.set_settings(integrator="explicit", adaptive=True))]
-    if kind == "to implicit":
-        return [(half, lambda s: s.set_settings(integrator="implicit"))]
+    if kind in ("to implicit", "to bdf2"):
+        return [(half, lambda s: s.set_settings(integrator=kind[3:]))]
     if kind == "mass":
         return [(half, lambda s: s.set_settings(total_mass=1e-3))]
     raise ValueError(kind)
@@ -250,7 +250,8 @@ def _floor_energy(sim: Simulation) -> float:
     return float(np.sum(masses) * -sim.settings.gravity[2] * x[:, 2].min())
 
 
-INTEGRATORS = ("implicit", "explicit", "explicit-adaptive")
+IMPLICIT = ("implicit", "bdf2")
+INTEGRATORS = IMPLICIT + ("explicit", "explicit-adaptive")
 
 
 def matrix() -> list[Case]:
@@ -260,7 +261,7 @@ def matrix() -> list[Case]:
         for k in STIFFNESSES:
             for dt in TIME_STEPS:
                 cases.append(Case("swing", "sheet swinging", integrator, k, dt))
-    for integrator in ("implicit", "explicit-adaptive"):
+    for integrator in IMPLICIT + ("explicit-adaptive",):
         for collider in ("sphere", "cube"):
             for speed in (0.5, 1.0, 2.0, 4.0, 8.0):
                 for dt in (1e-3, 1e-2, 1.0 / 30.0):
@@ -289,33 +290,32 @@ def matrix() -> list[Case]:
                         "drag", f"drag {drag:g} m g/L", integrator, 1e4, dt, setup=(("drag", drag),)
                     )
                 )
-    for clamp in (True, False):
-        for k in (1e3, 1e5, 1e7):
-            for dt in (1e-3, 1e-2, 1.0 / 30.0):
-                cases.append(
-                    Case(
-                        "compression",
-                        f"squeezed to 60 %, clamp {'on' if clamp else 'off'}",
-                        "implicit",
-                        k,
-                        dt,
-                        setup=(("clamp", clamp), ("scale", 0.6)),
+    for integrator in IMPLICIT:
+        for clamp in (True, False):
+            for k in (1e3, 1e5, 1e7):
+                for dt in (1e-3, 1e-2, 1.0 / 30.0):
+                    cases.append(
+                        Case(
+                            "compression",
+                            f"squeezed to 60 %, clamp {'on' if clamp else 'off'}",
+                            integrator,
+                            k,
+                            dt,
+                            setup=(("clamp", clamp), ("scale", 0.6)),
+                        )
                     )
-                )
-    for change in ("stiffen", "soften", "bending model", "mass", "to explicit"):
+    changes = [(c, i) for i in IMPLICIT for c in ("stiffen", "soften", "bending model", "mass")]
+    changes += [
+        ("to explicit", "implicit"),
+        ("to bdf2", "implicit"),
+        ("to explicit", "bdf2"),
+        ("to implicit", "bdf2"),
+        ("to implicit", "explicit-adaptive"),
+        ("to bdf2", "explicit-adaptive"),
+    ]
+    for change, integrator in changes:
         for dt in (1e-3, 1.0 / 30.0):
-            cases.append(Case("changes", change, "implicit", 1e4, dt, setup=(("change", change),)))
-    for dt in (1e-3, 1.0 / 30.0):
-        cases.append(
-            Case(
-                "changes",
-                "to implicit",
-                "explicit-adaptive",
-                1e4,
-                dt,
-                setup=(("change", "to implicit"),),
-            )
-        )
+            cases.append(Case("changes", change, integrator, 1e4, dt, setup=(("change", change),)))
     return cases + _multigrid_cases(cases)
 
 
@@ -328,7 +328,7 @@ def _multigrid_cases(cases: list[Case]) -> list[Case]:
         chosen = case.group in ("swing", "compression") or (
             case.group == "drop" and setup["speed"] in (1.0, 4.0)
         )
-        if case.integrator == "implicit" and chosen:
+        if case.integrator in IMPLICIT and chosen:
             setup.update(like=case.group, preconditioner="multigrid")
             out.append(dataclasses.replace(case, group="multigrid", setup=tuple(setup.items())))
     return out

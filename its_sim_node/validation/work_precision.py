@@ -113,7 +113,7 @@ def _reference_key(ode, x, n, duration, frames, tolerance) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class Run:
-    method: str  # explicit, implicit, implicit-cg, adaptive
+    method: str  # explicit, implicit, bdf2, implicit-cg, adaptive
     knob: float  # dt [s], CG tolerance, or the adaptive position bound [m]
     wall: float  # [s] for the 2 s
     final_error: float  # RMS vertex distance at the final time [m]
@@ -126,7 +126,7 @@ class Run:
 def simulate(n: int, method: str, knob: float, *, duration: float = DURATION, frames: int = FRAMES):
     """(positions at the sample times, wall time [s], diverged) of one configuration."""
     interval = duration / frames
-    if method in ("explicit", "implicit"):
+    if method in ("explicit", "implicit", "bdf2"):
         settings = dict(integrator=method, time_step=knob)
     elif method == "implicit-cg":
         settings = dict(time_step=interval / 32, cg_tolerance=knob)

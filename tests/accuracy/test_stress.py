@@ -23,6 +23,10 @@ CASES = [
     _case("compression", "implicit", 1e7, 1 / 30, duration=0.3, clamp=False, scale=0.6),
     _case("drag", "implicit", 1e4, 1 / 30, duration=0.3, drag=1e6),
     _case("changes", "implicit", 1e4, 1 / 30, duration=0.3, change="to explicit"),
+    _case("swing", "bdf2", 1e7, 1 / 30, duration=0.5),
+    _case("drop", "bdf2", 1e4, 1 / 30, duration=0.5, collider="cube", speed=8.0),
+    _case("compression", "bdf2", 1e7, 1 / 30, duration=0.3, clamp=False, scale=0.6),
+    _case("changes", "explicit-adaptive", 1e4, 1 / 30, duration=0.3, change="to bdf2"),
 ]
 
 

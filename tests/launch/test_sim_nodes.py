@@ -60,7 +60,11 @@ class Frames:
         self.last[msg.experiment] = msg
 
     def wait(self, condition, what: str, timeout: float = 20.0):
-        assert self.client.spin_until(condition, timeout), f"timed out waiting for {what}"
+        if not self.client.spin_until(condition, timeout):
+            seen = {n: (m.frame, m.interaction_count) for n, m in self.last.items()}
+            raise AssertionError(
+                f"timed out waiting for {what}; last (frame, interactions) seen: {seen}"
+            )
 
     def at(self, frame: int, count: int = 0) -> dict[str, ExperimentState]:
         """Every experiment's frame `frame` once each has published it counting `count`
@@ -91,73 +95,82 @@ def test_four_experiments_on_two_sim_nodes_act_as_one_system(tmp_path):
         stderr=subprocess.STDOUT,
         text=True,
     )
-    with Client("its_test_sim_nodes", timeout=SYSTEM_DEADLINE) as client:
-        frames = Frames(client)
-        start = frames.at(0)
-        assert {m.experiment_index for m in start.values()} == {0, 1, 2, 3}
-        # the graph's names travel apart from the data: wait for them, do not take a snapshot
-        frames.wait(
-            lambda: {"its_sim", "its_sim_1"} <= set(client.node.get_node_names()),
-            "both simulation nodes in the ROS graph",
-        )
+    try:
+        with Client("its_test_sim_nodes", timeout=SYSTEM_DEADLINE) as client:
+            frames = Frames(client)
+            start = frames.at(0)
+            assert {m.experiment_index for m in start.values()} == {0, 1, 2, 3}
+            # the graph's names travel apart from the data: wait for them, do not take a snapshot
+            frames.wait(
+                lambda: {"its_sim", "its_sim_1"} <= set(client.node.get_node_names()),
+                "both simulation nodes in the ROS graph",
+            )
 
-        # a pin while paused shows at once in every experiment, on both nodes
-        client.call(PinVertex, "/its/pin", PinVertex.Request(vertex=5, dof_mask=4, pin=True))
-        pinned = frames.at(0, count=1)
-        for msg in pinned.values():
-            assert list(msg.constrained_vertices) == [0, 5]
-            assert list(msg.constrained_dof_masks) == [7, 4]
+            # a pin while paused shows at once in every experiment, on both nodes
+            client.call(PinVertex, "/its/pin", PinVertex.Request(vertex=5, dof_mask=4, pin=True))
+            pinned = frames.at(0, count=1)
+            for msg in pinned.values():
+                assert list(msg.constrained_vertices) == [0, 5]
+                assert list(msg.constrained_dof_masks) == [7, 4]
 
-        # grab in e1, which the other node steps: every experiment pulls at the same offset
-        target = np.array([0.9, 0.2, 1.6])
-        client.call(
-            Drag,
-            "/its/drag",
-            Drag.Request(grab=True, vertex=30, experiment="e1", target=Point(x=0.9, y=0.2, z=1.6)),
-        )
-        for _ in range(5):
+            # grab in e1, which the other node steps: every experiment pulls at the same offset
+            target = np.array([0.9, 0.2, 1.6])
+            client.call(
+                Drag,
+                "/its/drag",
+                Drag.Request(
+                    grab=True, vertex=30, experiment="e1", target=Point(x=0.9, y=0.2, z=1.6)
+                ),
+            )
+            for _ in range(5):
+                client.call(Trigger, "/its/step")
+            stepped = frames.at(5, count=7)
+            offset = target - _vertex(pinned["e1"], 30)
+            for name, msg in stepped.items():
+                own = np.array(msg.drag_target)
+                assert msg.drag_vertex == 30
+                np.testing.assert_allclose(own - _vertex(pinned[name], 30), offset, atol=1e-6)
+                before = np.linalg.norm(_vertex(pinned[name], 30) - own)
+                assert np.linalg.norm(_vertex(msg, 30) - own) < before, name
+                assert np.frombuffer(msg.velocities, np.float32).reshape(-1, 3)[5, 2] == 0.0
+            np.testing.assert_allclose(stepped["e1"].drag_target, target, rtol=0, atol=1e-12)
+
+            # a shared parameter reaches both nodes' experiments in the same frame
+            client.set_parameter("gravity", "[0.5, 0, -9.81]")
             client.call(Trigger, "/its/step")
-        stepped = frames.at(5, count=7)
-        offset = target - _vertex(pinned["e1"], 30)
-        for name, msg in stepped.items():
-            own = np.array(msg.drag_target)
-            assert msg.drag_vertex == 30
-            np.testing.assert_allclose(own - _vertex(pinned[name], 30), offset, atol=1e-6)
-            before = np.linalg.norm(_vertex(pinned[name], 30) - own)
-            assert np.linalg.norm(_vertex(msg, 30) - own) < before, name
-            assert np.frombuffer(msg.velocities, np.float32).reshape(-1, 3)[5, 2] == 0.0
-        np.testing.assert_allclose(stepped["e1"].drag_target, target, rtol=0, atol=1e-12)
+            changed = frames.at(6, count=9)
+            assert {tuple(m.parameters.gravity) for m in changed.values()} == {(0.5, 0.0, -9.81)}
 
-        # a shared parameter reaches both nodes' experiments in the same frame
-        client.set_parameter("gravity", "[0.5, 0, -9.81]")
-        client.call(Trigger, "/its/step")
-        changed = frames.at(6, count=9)
-        assert {tuple(m.parameters.gravity) for m in changed.values()} == {(0.5, 0.0, -9.81)}
-
-        client.call(Drag, "/its/drag", Drag.Request(grab=False))
-        client.call(Trigger, "/its/play")
-        frames.wait(lambda: all(frames.last[n].frame >= 40 for n in NAMES), "40 frames")
-        client.call(Trigger, "/its/pause")
-        # in lock step: when paused, every experiment shows the same frame
-        frames.wait(
-            lambda: (
-                len({frames.last[n].frame for n in NAMES}) == 1
-                and all(frames.last[n].paused for n in NAMES)
-            ),
-            "every experiment paused at one frame",
-        )
-        last = frames.last["e0"].frame
-        # a restore from states given by the user reaches the other node's experiments too
-        client.call(
-            RestoreFrame, "/its/restore_frame", RestoreFrame.Request(states=list(stepped.values()))
-        )
-        frames.wait(
-            lambda: all(
-                frames.last[n].frame == 5 and frames.last[n].positions == stepped[n].positions
-                for n in NAMES
-            ),
-            "every experiment back at the given frame 5",
-        )
+            client.call(Drag, "/its/drag", Drag.Request(grab=False))
+            client.call(Trigger, "/its/play")
+            frames.wait(lambda: all(frames.last[n].frame >= 40 for n in NAMES), "40 frames")
+            client.call(Trigger, "/its/pause")
+            # in lock step: when paused, every experiment shows the same frame
+            frames.wait(
+                lambda: (
+                    len({frames.last[n].frame for n in NAMES}) == 1
+                    and all(frames.last[n].paused for n in NAMES)
+                ),
+                "every experiment paused at one frame",
+            )
+            last = frames.last["e0"].frame
+            # a restore from states given by the user reaches the other node's experiments too
+            client.call(
+                RestoreFrame,
+                "/its/restore_frame",
+                RestoreFrame.Request(states=list(stepped.values())),
+            )
+            frames.wait(
+                lambda: all(
+                    frames.last[n].frame == 5 and frames.last[n].positions == stepped[n].positions
+                    for n in NAMES
+                ),
+                "every experiment back at the given frame 5",
+            )
+    except AssertionError as error:  # what the launched system said, beside what the test saw
+        launcher.send_signal(signal.SIGINT)
+        said = launcher.communicate(timeout=30)[0]
+        raise AssertionError(f"{error}\n--- the launcher's output ---\n{said[-6000:]}") from None
     launcher.send_signal(signal.SIGINT)
     output, _ = launcher.communicate(timeout=30)
     assert launcher.returncode == 0, output

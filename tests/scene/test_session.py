@@ -184,9 +184,11 @@ def test_a_state_that_cannot_be_run_is_refused(change, message):
 
 def test_replaying_the_interactions_reproduces_the_run_bit_for_bit():
     """What `its resim` relies on: the record of a session, replayed into a fresh one at the
-    same frames, gives the same positions."""
+    same frames, gives the same positions (BDF2's history included, across switches of the
+    integrator)."""
     live = _session()
     script = {
+        2: lambda s: s.set_parameters({"integrator": "bdf2"}),
         3: lambda s: s.pin(12, 5),
         5: lambda s: s.drag(24, (1.2, 1.0, 0.4), experiment="springs"),
         8: lambda s: s.move_drag((1.0, 1.3, 0.6)),
@@ -196,7 +198,9 @@ def test_replaying_the_interactions_reproduces_the_run_bit_for_bit():
         ),
         12: lambda s: s.release(),
         14: lambda s: s.reset(),
+        15: lambda s: s.set_parameters({"integrator": "implicit"}),
         16: lambda s: s.set_parameters({"gravity": [0.0, 1.0, -9.81]}),
+        17: lambda s: s.set_parameters({"integrator": "bdf2"}),
     }
     log, counts, frames = [], [], []
     for frame in range(20):
