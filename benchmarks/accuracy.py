@@ -62,21 +62,17 @@ def precision_section() -> list[str]:
             "| over the first 0.4 s [m] | diverged |",
             "|---|---|---|---|---|---|---|",
         ]
-        for method, knobs in PRECISION_SWEEPS.items():
-            runs = []
-            for knob in knobs:
-                if method == "explicit" and n > 11 and knob < knobs[1]:
-                    continue  # minutes of forward Euler that only diverge the same way
-                progress(f"bench: {n} x {n} {method} {knob:.3g}")
-                run = wp.measure(n, method, knob, reference)
-                runs.append(run)
-                lines.append(
-                    f"| {LABELS[method]} | {knob:.3g} | {run.wall:.2f} | "
-                    f"{run.final_error:.3g} | {run.frame_error:.3g} | {run.early_error:.3g} | "
-                    f"{'yes' if run.diverged else 'no'} |"
-                )
-            curves[(n, method)] = runs
-        lines += [""]
+        rows = {method: [] for method in PRECISION_SWEEPS}
+        for method, knob in _sweep_order(n):
+            progress(f"bench: {n} x {n} {method} {knob:.3g}")
+            run = wp.measure(n, method, knob, reference)
+            curves.setdefault((n, method), []).append(run)
+            rows[method].append(
+                f"| {LABELS[method]} | {knob:.3g} | {run.wall:.2f} | "
+                f"{run.final_error:.3g} | {run.frame_error:.3g} | {run.early_error:.3g} | "
+                f"{'yes' if run.diverged else 'no'} |"
+            )
+        lines += [row for method in PRECISION_SWEEPS for row in rows[method]] + [""]
         lines += _order_check(n, reference)
         lines += _orders(n, curves)
     _plot_precision(curves)
@@ -95,6 +91,25 @@ def precision_section() -> list[str]:
         "",
     ]
     return lines
+
+
+def _sweep_order(n: int) -> list[tuple[str, float]]:
+    """The sweeps' (method, knob) runs in the order they are made: implicit Euler and BDF2
+    alternating step by step (their wall times are compared, and the machine's speed drifts
+    from minute to minute), then the others."""
+    pairs = [
+        (method, step)
+        for step in PRECISION_SWEEPS["implicit"]
+        for method in ("implicit", "bdf2")
+        if step in PRECISION_SWEEPS[method]
+    ]
+    for method, knobs in PRECISION_SWEEPS.items():
+        for knob in knobs:
+            if method == "explicit" and n > 11 and knob < knobs[1]:
+                continue  # minutes of forward Euler that only diverge the same way
+            if (method, knob) not in pairs:
+                pairs.append((method, knob))
+    return pairs
 
 
 ORDER_STEPS = [1 / 30 / 2**k for k in range(5, 13)]  # 1/960 .. 1/122880 s
