@@ -8,6 +8,10 @@ import math
 from its_sim_node.validation import shells
 from its_sim_node.validation.shells import MODELS, SHELLS, Result, solve
 
+# (membrane, bending) pairs of the table: every membrane with Discrete Shells' hinges, and the
+# continuum membrane with the shape-operator bending
+PAIRS = [(membrane, "discrete_shells") for membrane in MODELS] + [("stvk", "shape_operator")]
+
 
 def _order(coarse: Result, fine: Result) -> str:
     """The observed order of convergence between two refinements (n doubled)."""
@@ -37,16 +41,16 @@ def report(progress) -> list[str]:
         lines += [
             f"### {problem.name} (reference {problem.reference:g})",
             "",
-            "| membrane | n | vertices | displacement | / reference | error | order | Newton "
-            "| seconds |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "| membrane | bending | n | vertices | displacement | / reference | error | order "
+            "| Newton | seconds |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
-        for membrane in MODELS:
+        for membrane, bending in PAIRS:
             runs = []
             for n in sizes:
-                progress(f"bench: {problem.name}, n = {n}, {membrane} membrane")
-                runs.append(solve(shell, n, membrane))
-            results[(shell, membrane)] = runs
+                progress(f"bench: {problem.name}, n = {n}, {membrane} membrane, {bending}")
+                runs.append(solve(shell, n, membrane, bending))
+            results[(shell, membrane, bending)] = runs
             for k, r in enumerate(runs):
                 order = _order(runs[k - 1], r) if k else "-"
                 shown = (
@@ -55,14 +59,14 @@ def report(progress) -> list[str]:
                     else f"no equilibrium: {r.failure} | - | -"
                 )
                 lines.append(
-                    f"| {membrane} | {r.n} | {r.vertices} | {shown} | {order} | {r.newton} | "
-                    f"{r.seconds:.2f} |"
+                    f"| {membrane} | {bending} | {r.n} | {r.vertices} | {shown} | {order} | "
+                    f"{r.newton} | {r.seconds:.2f} |"
                 )
             finest = runs[-1]
             readme.headline(
                 "shells",
-                f"- {problem.name}, {membrane} membrane, {finest.vertices} vertices: "
-                f"{100 * (finest.ratio - 1):+.1f} % of the reference",
+                f"- {problem.name}, {membrane} membrane, {bending} bending, {finest.vertices} "
+                f"vertices: {100 * (finest.ratio - 1):+.1f} % of the reference",
             )
         lines.append("")
     lines += [
@@ -74,7 +78,11 @@ def report(progress) -> list[str]:
         "same answer, 40 % too stiff, on every mesh. On the roof the membrane matters too: the "
         "edge-based membranes lock (too stiff, barely converging), the continuum's converges "
         "to about 8 % too stiff, where the bending's error is left. The pinched cylinder is too "
-        "soft and falls toward the reference slowly.",
+        "soft and falls toward the reference slowly. The shape-operator bending has the plate's "
+        "Poisson term: it takes the hemisphere to the reference; it measures the change of "
+        "curvature at the rest lengths, so a change of curvature made by stretching stores "
+        "nothing, and the roof and the cylinder, carried by membrane and bending together, come "
+        "out too soft.",
         "",
     ]
     _plot(results)
@@ -90,9 +98,10 @@ def _plot(results: dict) -> None:
     plt = pyplot()
     fig, axes = plt.subplots(1, len(SHELLS), figsize=(12, 3.8))
     for ax, shell in zip(axes, SHELLS):
-        for membrane in MODELS:
-            runs = [r for r in results[(shell, membrane)] if math.isfinite(r.ratio)]
-            ax.plot([r.vertices for r in runs], [r.ratio for r in runs], "o-", label=membrane)
+        for membrane, bending in PAIRS:
+            runs = [r for r in results[(shell, membrane, bending)] if math.isfinite(r.ratio)]
+            label = membrane if bending == "discrete_shells" else f"{membrane} + {bending}"
+            ax.plot([r.vertices for r in runs], [r.ratio for r in runs], "o-", label=label)
         ax.axhline(1.0, color="k", lw=0.8)
         ax.axhspan(0.95, 1.05, color="0.9")
         ax.set_xscale("log")

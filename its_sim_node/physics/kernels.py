@@ -317,6 +317,82 @@ def hinge_energy(x, hinges, rest_angle, weight, k_b):
 
 
 @numba.jit(**_OPTIONS)
+def _plate_measures(x, hinges, rest_angle, gradient, u):
+    """Per hinge: u = theta - theta0 (wrapped) and the angle's gradient (h, 4, 3)."""
+    g = np.empty((4, 3))
+    for h in range(hinges.shape[0]):
+        i, j, a, bb = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
+        u[h] = _turn(_dihedral(x, i, j, a, bb, g, True), rest_angle[h])
+        for k in range(4):
+            for col in range(3):
+                gradient[h, k, col] = g[k, col]
+
+
+@numba.jit(**_OPTIONS)
+def plate_forces(
+    x,
+    v,
+    hinges,
+    rest_angle,
+    q_ptr,
+    q_index,
+    q_value,
+    q_diagonal,
+    k,
+    c,
+    jacobian,
+    force,
+    gradient,
+    s_k,
+    s_c,
+):
+    """Bending `shape_operator` (terms/shape_operator.py): E = k u^T Q u over the hinges'
+    turns u, its forces summed into force (n, 3) in hinge order, damping c (h,) on each angle's
+    rate; the gradient (h, 4, 3) always, and with jacobian the coefficients s_k, s_c (h,) of
+    the rank-one blocks (Q's diagonal: the Gauss-Newton blocks of each hinge alone)."""
+    count = hinges.shape[0]
+    u = np.empty(count)
+    _plate_measures(x, hinges, rest_angle, gradient, u)
+    for h in range(count):
+        qu = 0.0
+        for p in range(q_ptr[h], q_ptr[h + 1]):
+            qu += q_value[p] * u[q_index[p]]
+        rate = 0.0
+        for m in range(4):
+            vm = hinges[h, m]
+            rate += (
+                gradient[h, m, 0] * v[vm, 0]
+                + gradient[h, m, 1] * v[vm, 1]
+                + gradient[h, m, 2] * v[vm, 2]
+            )
+        magnitude = -(2.0 * k * qu + c[h] * rate)
+        for m in range(4):
+            vm = hinges[h, m]
+            force[vm, 0] += magnitude * gradient[h, m, 0]
+            force[vm, 1] += magnitude * gradient[h, m, 1]
+            force[vm, 2] += magnitude * gradient[h, m, 2]
+        if jacobian:
+            s_k[h] = 2.0 * k * q_diagonal[h]
+            s_c[h] = c[h]
+
+
+@numba.jit(**_OPTIONS)
+def plate_energy(x, hinges, rest_angle, q_ptr, q_index, q_value, k):
+    """k u^T Q u [J] (plate_forces)."""
+    count = hinges.shape[0]
+    u = np.empty(count)
+    gradient = np.empty((count, 4, 3))
+    _plate_measures(x, hinges, rest_angle, gradient, u)
+    energy = 0.0
+    for h in range(count):
+        qu = 0.0
+        for p in range(q_ptr[h], q_ptr[h + 1]):
+            qu += q_value[p] * u[q_index[p]]
+        energy += u[h] * qu
+    return k * energy
+
+
+@numba.jit(**_OPTIONS)
 def spring_energy(x, pairs, rest, weight, k_scale):
     """forces.spring_energy with k = k_scale * weight: sum of k/2 (l - L)^2 [J]."""
     energy = 0.0

@@ -51,19 +51,21 @@ class Material:
     bending_stiffness: float = parameter(
         1.0,
         "spring model: k_b of the opposite-vertex springs, scaled per hinge by |e|/h_e [N/m]; "
-        "discrete_shells: k_b of E = k_b (theta - theta0)^2 |e|/h_e [N m]",
+        "discrete_shells: k_b of E = k_b (theta - theta0)^2 |e|/h_e [N m]; shape_operator: the "
+        "plate's D [N m]",
         minimum=0.0,
         maximum=STIFFNESS_LIMIT,
     )
     bending_damping: float = parameter(
         0.01,
-        "bending damping: spring model [N s/m], discrete_shells [N m s]",
+        "bending damping: spring model [N s/m], discrete_shells and shape_operator [N m s]",
         minimum=0.0,
         maximum=DAMPING_LIMIT,
     )
     bending_model: str = parameter(
         DEFAULT_BENDING,
-        "spring (the thesis, Fig. 3) or discrete_shells (Grinspun et al. 2003)",
+        "spring (the thesis, Fig. 3), discrete_shells (Grinspun et al. 2003) or shape_operator "
+        "(the plate's bending energy on each triangle's shape operator, with poisson_ratio)",
         choices=BENDING_MODELS,
     )
     membrane_model: str = parameter(
@@ -77,7 +79,11 @@ class Material:
         1.0e7, "stvk: Young's modulus E", unit="Pa", above=0.0, maximum=1e13
     )
     poisson_ratio: float = parameter(
-        0.3, "stvk: Poisson's ratio nu (plane stress)", unit="1", minimum=-0.99, maximum=0.5
+        0.3,
+        "stvk and shape_operator: Poisson's ratio nu (plane stress)",
+        unit="1",
+        minimum=-0.99,
+        maximum=0.5,
     )
     thickness: float = parameter(
         1.0e-3, "stvk: shell thickness t", unit="m", above=0.0, maximum=1e3

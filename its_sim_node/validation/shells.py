@@ -163,8 +163,9 @@ SHELLS = {
 }
 
 
-def material(problem: Problem, membrane: str) -> Material:
-    """The problem's material for a membrane model, bending from the plate on its mesh."""
+def material(problem: Problem, membrane: str, bending: str = "discrete_shells") -> Material:
+    """The problem's material for a membrane and a bending model, bending from the plate on its
+    mesh (calibrated for Discrete Shells, the plate's D itself for shape_operator)."""
     base = Material(
         membrane_model=membrane,
         young_modulus=problem.young_modulus,
@@ -172,9 +173,15 @@ def material(problem: Problem, membrane: str) -> Material:
         thickness=problem.thickness,
         membrane_damping=0.0,
         bending_damping=0.0,
-        bending_model="discrete_shells",
+        bending_model=bending,
     )
     rigidity = base.plate_rigidity
+    if bending == "shape_operator":
+        return dataclasses.replace(
+            base,
+            membrane_stiffness=math.sqrt(3.0) / 2.0 * problem.young_modulus * problem.thickness,
+            bending_stiffness=rigidity,
+        )
     k = math.sqrt(3.0) / 2.0 * problem.young_modulus * problem.thickness
     return dataclasses.replace(
         base,
@@ -196,8 +203,8 @@ class Result:
     failure: str = ""
 
 
-def solve(shell: str, n: int, membrane: str) -> Result:
-    """One shell at one refinement with one membrane model."""
+def solve(shell: str, n: int, membrane: str, bending: str = "discrete_shells") -> Result:
+    """One shell at one refinement with one membrane and one bending model."""
     build, _ = SHELLS[shell]
     problem = build(n)
     settings = Settings(gravity=(0.0, 0.0, 0.0))
@@ -205,7 +212,7 @@ def solve(shell: str, n: int, membrane: str) -> Result:
     try:
         result = equilibrium(
             problem.model,
-            material(problem, membrane),
+            material(problem, membrane, bending),
             settings,
             np.zeros(0, np.int64),
             held=problem.held,

@@ -136,7 +136,8 @@ def test_rigid_motions_leave_energy_and_forces_unchanged(membrane, bending):
 @pytest.mark.parametrize("membrane, bending", _cases())
 def test_the_linearisation_is_the_forces_derivative_at_rest(membrane, bending):
     """At rest (here rotated, so that no axis is special) every term's Jacobian form is exact,
-    Gauss-Newton or not: the assembled K = -df/dx matches the forces' central differences."""
+    Gauss-Newton or not: the assembled K = -df/dx matches the forces' central differences, with
+    what a term says its linearisation leaves out (`omitted_stiffness`) added back."""
     sheet = generators.sheet(0.4, 0.3, columns=4, rows=3)
     curved = np.array(sheet.positions, float)
     curved[:, 2] += 0.8 * curved[:, 0] ** 2  # a curved rest shape: rest angles not zero
@@ -152,6 +153,9 @@ def test_the_linearisation_is_the_forces_derivative_at_rest(membrane, bending):
     for k in (0, 4, 8):
         values[d + k] -= evaluation.masses
     stiffness = model.pattern.matrix(values).toarray()
+    omitted = getattr(terms.module(terms.BENDINGS, bending), "omitted_stiffness", None)
+    if omitted is not None:  # a term whose linearisation drops couplings says which
+        stiffness += omitted(model, material, x)
     eps = 1e-6
     numeric = np.empty_like(stiffness)
     for j in range(x.size):

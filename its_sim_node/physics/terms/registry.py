@@ -26,6 +26,7 @@ MEMBRANES = {
 BENDINGS = {
     "spring": Entry("bending_springs", stiffness_unit="N/m"),
     "discrete_shells": Entry("hinges", stiffness_unit="N m", from_plate=True),
+    "shape_operator": Entry("shape_operator", stiffness_unit="N m", from_plate=True),
 }
 DEFAULT_MEMBRANE = "spring"
 DEFAULT_BENDING = "discrete_shells"

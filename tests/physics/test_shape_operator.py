@@ -1,0 +1,91 @@
+"""Bending `shape_operator` (physics/terms/shape_operator.py): the compiled kernel against its
+numpy twin, the plate's energy under uniform curvature on both triangulations, and a step with
+either preconditioner. (Energy, gradient, rigid motions and the linearisation: test_terms.py.)"""
+
+import numpy as np
+import pytest
+import scipy.sparse
+
+from its_sim_node.physics import Material, Settings, Simulation, generators, terms
+from its_sim_node.physics.evaluation import helpers
+from its_sim_node.physics.model import Model
+from tests.oracles import plate_energy, plate_terms
+
+TERM = terms.module(terms.BENDINGS, "shape_operator")
+
+
+def _dense_coupling(model, nu):
+    (ptr, index, value), _ = TERM.coupling(model, nu)
+    count = model.hinge_count
+    return scipy.sparse.csr_matrix((value, index, ptr), shape=(count, count)).toarray()
+
+
+def test_the_kernel_is_its_numpy_twin():
+    model = Model.build(generators.half_sphere(1.0))
+    _, elements = helpers(model)
+    rng = np.random.default_rng(3)
+    x = np.array(model.rest_positions) + 0.03 * rng.standard_normal((model.vertex_count, 3))
+    v = rng.standard_normal(x.shape)
+    material = Material(bending_model="shape_operator", bending_stiffness=0.7, bending_damping=0.2)
+    at = terms.At(model, elements, material, x, v, jacobian=True)
+    force = np.zeros_like(x)
+    (form,) = TERM.evaluate(at, force)
+    q = _dense_coupling(model, material.poisson_ratio)
+    damping = 0.2 * np.asarray(model.hinge_weight)
+    rest = np.asarray(model.hinge_rest_angle)
+    twin = plate_terms(x, v, np.asarray(model.hinges), rest, q, 0.7, damping)
+    expected = np.zeros_like(x)
+    np.add.at(expected, np.asarray(model.hinges), twin.force)
+    np.testing.assert_allclose(force, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
+    np.testing.assert_allclose(form.s_k, twin.stiffness, rtol=1e-13)
+    np.testing.assert_allclose(form.s_c, twin.damping, rtol=1e-13)
+    energy = TERM.energy(at)
+    assert energy == pytest.approx(plate_energy(x, np.asarray(model.hinges), rest, q, 0.7), 1e-12)
+
+
+def _curvature_energy_ratio(columns: int, diagonal: str, curvature) -> float:
+    """The term's energy of a flat sheet bent to z = x^T K x / 2 (small), over the plate's
+    D/2 [nu tr(K)^2 + (1 - nu) tr(K^2)] A."""
+    model = Model.build(generators.sheet(1.0, 1.0, columns=columns, diagonal=diagonal))
+    _, elements = helpers(model)
+    nu, eps = 0.3, 1e-4
+    k = np.array(curvature, float)
+    x = np.array(model.rest_positions)
+    r = x[:, :2] - 0.5
+    x[:, 2] = 0.5 * eps * np.einsum("ni,ij,nj->n", r, k, r)
+    material = Material(bending_model="shape_operator", bending_stiffness=1.0, poisson_ratio=nu)
+    energy = TERM.energy(terms.At(model, elements, material, np.ascontiguousarray(x)))
+    plate = 0.5 * (nu * np.trace(k) ** 2 + (1 - nu) * np.trace(k @ k)) * eps**2
+    return energy / plate
+
+
+@pytest.mark.parametrize("diagonal", ["right", "alternate"])
+def test_uniform_curvature_has_the_plates_energy_with_its_poisson_ratio(diagonal):
+    """Exact for twist (no boundary edge carries it); cylindrical, spherical and saddle bending
+    within the free edges' relaxation, a layer of one triangle that halves with the cell."""
+    assert _curvature_energy_ratio(21, diagonal, [[0, 1], [1, 0]]) == pytest.approx(1.0, abs=1e-5)
+    for curvature in ([[1, 0], [0, 0]], [[1, 0], [0, 1]], [[1, 0], [0, -1]]):
+        coarse = 1.0 - _curvature_energy_ratio(21, diagonal, curvature)
+        fine = 1.0 - _curvature_energy_ratio(41, diagonal, curvature)
+        assert 0.0 < fine < 0.04 and fine == pytest.approx(coarse / 2, rel=0.1), curvature
+
+
+@pytest.mark.parametrize("preconditioner", ["block_jacobi", "multigrid"])
+def test_a_curved_shell_steps_with_either_preconditioner(preconditioner):
+    material = Material(
+        membrane_model="stvk",
+        bending_model="shape_operator",
+        bending_stiffness=Material(thickness=2e-3).plate_rigidity,
+        thickness=2e-3,
+        bending_damping=0.0,
+    )
+    sim = Simulation(
+        generators.half_sphere(0.5, rings=6),
+        {"e": material},
+        Settings(time_step=1 / 60, preconditioner=preconditioner, cg_max_iterations=5000),
+    )
+    sim.pin(0)
+    for _ in range(5):
+        (report,) = sim.step()
+        assert report.cg_converged and not report.diverged
+    assert np.isfinite(sim.experiments[0].state.positions).all()
