@@ -65,7 +65,7 @@ def test_every_parameter_is_declared_with_its_unit_and_range(sim):
     assert "[s]" in step.description and "allowed: > 0 and <= 1" in step.description
     assert step.floating_point_range[0].to_value == 1.0 and step.additional_constraints == "> 0"
     assert d["experiments.b.bending_model"].additional_constraints == (
-        "one of: spring, discrete_shells"
+        "one of: spring, discrete_shells, shape_operator"
     )
     assert d["cg_max_iterations"].type == ParameterType.PARAMETER_INTEGER
     assert d["cg_max_iterations"].integer_range[0].to_value == 100_000

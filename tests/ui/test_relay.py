@@ -94,7 +94,7 @@ def test_a_parameter_is_described_from_its_ros_descriptor():
     choice = relay.describe_parameter(
         "integrator", "implicit", descriptor(spec(Settings, "integrator")), "string"
     )
-    assert choice["choices"] == ["implicit", "explicit"] and choice["unit"] == ""
+    assert choice["choices"] == ["implicit", "explicit", "bdf2"] and choice["unit"] == ""
     open_range = ParameterDescriptor(
         floating_point_range=[FloatingPointRange(from_value=-1.7e308, to_value=1.7e308)]
     )
