@@ -17,7 +17,6 @@ import cantilever
 import cg_tolerance
 import shells
 from its_sim_node.physics import statics, threads
-from its_sim_node.physics.integrator import mechanical_energy
 from its_sim_node.validation import stress
 from its_sim_node.validation import work_precision as wp
 from its_sim_node.validation import figures as readme
@@ -343,42 +342,35 @@ def energy_section() -> list[str]:
     for (method, dt), (times, fraction) in kept.items():
         at = [float(np.interp(t, times, fraction)) for t in marks]
         lines.append(
-            f"| {LABELS[method].split(',')[0]} | 1/{round(1 / dt)} | "
+            f"| {_integrator(method)} | 1/{round(1 / dt)} | "
             + " | ".join(f"{a:.3f}" for a in at)
             + " |"
         )
         readme.headline(
             "energy",
             f"- undamped {n} x {n} sheet at dt = 1/{round(1 / dt)} s: "
-            f"{LABELS[method].split(',')[0]} keeps {at[-1]:.1%} of the swing's energy after "
+            f"{_integrator(method)} keeps {at[-1]:.1%} of the swing's energy after "
             f"{ENERGY_DURATION:g} s",
         )
     return lines + ["", "![energy kept against time](energy.png)", ""]
 
 
+def _integrator(method: str) -> str:
+    """The integrator a sweep's method runs ("implicit Euler" of "implicit Euler, fixed dt")."""
+    return LABELS[method].split(",")[0]
+
+
 def _energy_kept(n: int, method: str, dt: float, rest: float):
     """(times, energy kept) every 1/30 s of a run."""
     sim = wp.tilted_sheet(n, integrator=method, time_step=dt)
-    e = sim.experiments[0]
-
-    def energy():
-        return mechanical_energy(
-            sim.model,
-            e.material,
-            sim.settings,
-            sim.control(0),
-            e.state.positions,
-            e.state.velocities,
-        )
-
-    start = energy() - rest
+    start = stress.energy(sim) - rest
     per_sample = max(1, round((1 / 30) / dt))
     times, fraction = [0.0], [1.0]
     for sample in range(round(ENERGY_DURATION * 30)):
         for _ in range(per_sample):
             sim.step()
         times.append((sample + 1) * per_sample * dt)
-        fraction.append((energy() - rest) / start)
+        fraction.append((stress.energy(sim) - rest) / start)
     return np.array(times), np.array(fraction)
 
 
@@ -391,7 +383,7 @@ def _plot_energy(kept):
             times,
             fraction,
             style,
-            label=f"{LABELS[method].split(',')[0]}, dt = 1/{round(1 / dt)} s",
+            label=f"{_integrator(method)}, dt = 1/{round(1 / dt)} s",
         )
     ax.set_xlabel("simulated time [s]")
     ax.set_ylabel("energy kept")

@@ -127,12 +127,10 @@ class Evaluation:
         drag = (int(self.drag_vertex), float(self.drag_stiffness))
         return forms.pack(self.masses, self.forms, drag)
 
-    def rhs(self, h: float, elements: tuple, v: np.ndarray | None = None) -> np.ndarray:
-        """b = h (f0 + h df/dx v) (3n,) without the matrix (Baraff & Witkin 1998, eq. 15), v
-        the evaluation's velocities unless given ((n, 3): BDF2 passes its own)."""
-        v = self.v if v is None else np.ascontiguousarray(v, float)
-        kv = np.empty(v.size)
-        kernels.element_product(elements, 0.0, 0.0, -1.0, v.reshape(-1), kv)
+    def rhs(self, h: float, elements: tuple) -> np.ndarray:
+        """b = h (f0 + h df/dx v0) (3n,) without the matrix (Baraff & Witkin 1998, eq. 15)."""
+        kv = np.empty(self.v.size)
+        kernels.element_product(elements, 0.0, 0.0, -1.0, self.v.reshape(-1), kv)
         return (h * (self.force.reshape(-1) + h * kv)).reshape(-1)
 
     def system(self, h: float) -> tuple[np.ndarray, np.ndarray]:

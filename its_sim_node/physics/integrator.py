@@ -307,13 +307,14 @@ class BDF2:
         big_h = beta * h
         x0, v0 = state.positions, state.velocities
         shift = a2 * (before.positions - x0)  # the history's position, from x0
+        base = x0 + shift  # x1 = base + H v1
         timer.mark("other")
         at_prediction = Evaluation(
             evaluation.model,
             evaluation.material,
             evaluation.settings,
             evaluation.control,
-            x0 + shift + big_h * v0,
+            base + big_h * v0,
             v0,
             jacobian=True,
         )
@@ -328,8 +329,7 @@ class BDF2:
         )
         dv = result.x.reshape(-1, 3)
         v1 = v0 + dv
-        x1 = x0 + shift + big_h * v1
-        x1 -= constraints.removed(shift).reshape(-1, 3)
+        x1 = base + big_h * v1 - constraints.removed(shift).reshape(-1, 3)
         # A retry starts again from (x0, v0): the trial hands on the evaluation there
         return Trial(evaluation, dv, x1, v1, _cg(result), clamped)
 

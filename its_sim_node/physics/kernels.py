@@ -317,15 +317,17 @@ def hinge_energy(x, hinges, rest_angle, weight, k_b):
 
 
 @numba.jit(**_OPTIONS)
-def _plate_measures(x, hinges, rest_angle, gradient, u):
-    """Per hinge: u = theta - theta0 (wrapped) and the angle's gradient (h, 4, 3)."""
+def _plate_measures(x, hinges, rest_angle, with_gradient, gradient, u):
+    """Per hinge: u = theta - theta0 (wrapped) and, with_gradient, the angle's gradient
+    (h, 4, 3)."""
     g = np.empty((4, 3))
     for h in range(hinges.shape[0]):
         i, j, a, bb = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
-        u[h] = _turn(_dihedral(x, i, j, a, bb, g, True), rest_angle[h])
-        for k in range(4):
-            for col in range(3):
-                gradient[h, k, col] = g[k, col]
+        u[h] = _turn(_dihedral(x, i, j, a, bb, g, with_gradient), rest_angle[h])
+        if with_gradient:
+            for k in range(4):
+                for col in range(3):
+                    gradient[h, k, col] = g[k, col]
 
 
 @numba.jit(**_OPTIONS)
@@ -352,7 +354,7 @@ def plate_forces(
     the rank-one blocks (Q's diagonal: the Gauss-Newton blocks of each hinge alone)."""
     count = hinges.shape[0]
     u = np.empty(count)
-    _plate_measures(x, hinges, rest_angle, gradient, u)
+    _plate_measures(x, hinges, rest_angle, True, gradient, u)
     for h in range(count):
         qu = 0.0
         for p in range(q_ptr[h], q_ptr[h + 1]):
@@ -381,8 +383,7 @@ def plate_energy(x, hinges, rest_angle, q_ptr, q_index, q_value, k):
     """k u^T Q u [J] (plate_forces)."""
     count = hinges.shape[0]
     u = np.empty(count)
-    gradient = np.empty((count, 4, 3))
-    _plate_measures(x, hinges, rest_angle, gradient, u)
+    _plate_measures(x, hinges, rest_angle, False, np.empty((0, 4, 3)), u)
     energy = 0.0
     for h in range(count):
         qu = 0.0

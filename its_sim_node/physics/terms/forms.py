@@ -192,6 +192,14 @@ def in_kernel_order(forms) -> list:
     return sorted(forms, key=lambda f: kinds.index(type(f)))
 
 
+def hinge_rank_one(at, gradient, s_k, s_c) -> tuple:
+    """The linearisation of a term of one scalar per hinge: its rank-one blocks (RankOne) in the
+    hinges' slots, or () when at.jacobian is false."""
+    if not at.jacobian:
+        return ()
+    return (RankOne(at.elements.hinges, gradient, s_k, s_c, "hinge_slots"),)
+
+
 def pack(masses: np.ndarray, forms, drag: tuple[int, float]) -> tuple:
     """The compiled kernels' element tuple (masses, pair set, pair set, rank-one set, drag,
     triangle set) of these forms, in their order: absent sets empty, the rank-one forms

@@ -33,9 +33,7 @@ def evaluate(at, force) -> tuple:
         s_k,
         s_c,
     )
-    if not at.jacobian:
-        return ()
-    return (forms.RankOne(at.elements.hinges, gradient, s_k, s_c, "hinge_slots"),)
+    return forms.hinge_rank_one(at, gradient, s_k, s_c)
 
 
 def energy(at) -> float:

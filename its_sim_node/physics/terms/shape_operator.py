@@ -78,8 +78,9 @@ def _triangle_forms(model, nu) -> tuple:
     m = np.empty((len(triangles), 3, 3))
     hinge_of = np.full((len(triangles), 3), -1, np.int64)
     sign, lift = np.ones((len(triangles), 3)), np.empty((len(triangles), 3))
+    lookup = _EdgeLookup(hinges, len(x))
     for k in range(3):
-        h, same, opposite, height = _across(x, triangles, hinges, k, p, area, plane)
+        h, same, opposite, height = _across(x, triangles, hinges, lookup, k, p, area, plane)
         st = np.linalg.solve(basis, (opposite - p[:, 0])[:, :, None])[:, :, 0]
         weights = np.stack([1.0 - st[:, 0] - st[:, 1], st[:, 0], st[:, 1]], axis=1)
         # q's coefficient of each K_ab at o minus its interpolation from the corners
@@ -105,23 +106,35 @@ def _triangle_forms(model, nu) -> tuple:
     return hinge_of, sign, form
 
 
-def _across(x, triangles, hinges, k, p, area, plane) -> tuple:
+class _EdgeLookup:
+    """The hinge of an edge (i, j), by its vertices in either order."""
+
+    def __init__(self, hinges, vertex_count: int):
+        self.n = vertex_count
+        keys = self._key(hinges[:, 0], hinges[:, 1])
+        self.order = np.argsort(keys)
+        self.keys = keys[self.order]
+
+    def _key(self, i, j):
+        return np.minimum(i, j) * self.n + np.maximum(i, j)
+
+    def __call__(self, i, j) -> np.ndarray:
+        """(m,) the hinges of edges (i, j) or -1 where an edge is on the boundary."""
+        if not len(self.keys):
+            return np.full(len(i), -1)
+        key = self._key(i, j)
+        found = np.minimum(np.searchsorted(self.keys, key), len(self.keys) - 1)
+        return np.where(self.keys[found] == key, self.order[found], -1)
+
+
+def _across(x, triangles, hinges, lookup, k, p, area, plane) -> tuple:
     """Edge k of every triangle (opposite corner k, traversed i -> j): (its hinge or -1, whether
     the hinge's angle has the triangle's sense, the vertex across it in the triangle's plane
     (m, 2), its rest height over the edge); a boundary edge has a mirrored vertex stand in."""
-    n = len(x)
-    keys = np.minimum(hinges[:, 0], hinges[:, 1]) * n + np.maximum(hinges[:, 0], hinges[:, 1])
-    order = np.argsort(keys)
     i, j, o = triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3], triangles[:, k]
-    key = np.minimum(i, j) * n + np.maximum(i, j)
-    if len(keys):
-        found = np.minimum(np.searchsorted(keys[order], key), len(keys) - 1)
-        inner = keys[order][found] == key
-        h = np.where(inner, order[found], -1)
-        hi, hj, ha, hb = hinges[np.maximum(h, 0)].T
-    else:
-        inner, h = np.zeros(len(key), bool), np.full(len(key), -1)
-        hi, hj, ha, hb = i, j, o, o
+    h = lookup(i, j)
+    inner = h >= 0
+    hi, hj, ha, hb = hinges[np.maximum(h, 0)].T if len(hinges) else (i, j, o, o)
     a_side = ha == o
     other = np.where(a_side, hb, ha)
     # the hinge's angle is measured on the side of (i, j, a): the same sense as this
@@ -171,9 +184,7 @@ def evaluate(at, force) -> tuple:
         s_k,
         s_c,
     )
-    if not at.jacobian:
-        return ()
-    return (forms.RankOne(at.elements.hinges, gradient, s_k, s_c, "hinge_slots"),)
+    return forms.hinge_rank_one(at, gradient, s_k, s_c)
 
 
 def energy(at) -> float:
