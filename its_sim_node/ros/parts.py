@@ -28,7 +28,8 @@ from .state_node import NODE_NAME, StateNode
 from .qos import PARTS
 
 LAG_WARNING = 5.0  # [s] part 0 names the parts it has waited for this long
-HELLO_PERIOD = 0.1  # [s] how often a part says it is there until it steps its first frame
+HELLO_PERIOD = 0.1  # [s] how often a part says it is there until it steps its first frame, and
+# looks whether its readers changed after that
 
 
 def node_name(part: int) -> str:
@@ -176,6 +177,7 @@ class PartNode(StateNode):
         self._queue: collections.deque = collections.deque()
         self._report_pub = self.create_publisher(PartReport, topics.PART_REPORT, PARTS)
         self.create_subscription(PartCommand, topics.PART_COMMAND, self._on_command, PARTS)
+        self._reported_subscribers = None
         self._hello = self.create_timer(HELLO_PERIOD, self._say_hello)
         self._retry = self.create_timer(0.002, self._drain)
         self._retry.cancel()  # (frame 0 is published on part 0's first command, named)
@@ -188,13 +190,16 @@ class PartNode(StateNode):
         return bool(self.failed)
 
     def _say_hello(self):
-        if self._stepped:
-            self._hello.cancel()
+        """Until its first frame, a part reports every HELLO_PERIOD; after it, whenever the
+        fewest readers of its state topics changed (part 0's first frame waits for as many
+        readers on every part, and a reader may join after the last command's report)."""
+        if self._stepped and self.fewest_subscribers() == self._reported_subscribers:
             return
         self._report()
 
     def _report(self, anchors=None, error: str = ""):
         session = self.session
+        self._reported_subscribers = self.fewest_subscribers()
         self._report_pub.publish(
             PartReport(
                 node=self.get_name(),
@@ -202,7 +207,7 @@ class PartNode(StateNode):
                 part=session.part[0],
                 sequence=self._sequence,
                 frame=session.frame,
-                subscribers=self.fewest_subscribers(),
+                subscribers=self._reported_subscribers,
                 experiments=list(session.own),
                 anchors=[] if anchors is None else np.asarray(anchors).reshape(-1).tolist(),
                 error=error,

@@ -2,17 +2,21 @@
 in another: what a node declares and answers, without starting processes."""
 
 import threading
+import time
 
 import pytest
 import rclpy
+from rclpy.qos import qos_profile_sensor_data
 from rcl_interfaces.msg import ParameterType
 from std_srvs.srv import Trigger
 
-from its_msgs.msg import Interaction
+from its_msgs.msg import ExperimentState, Interaction, PartReport
 from its_msgs.srv import NavigateCache, PinVertex, SetHistogram
 from its_sim_node.ros.client import Client, ClientError
+from its_sim_node.ros import topics
 from its_sim_node.ros.node import SimNode
-from its_sim_node.ros.qos import INTERACTIONS
+from its_sim_node.ros.parts import PartNode
+from its_sim_node.ros.qos import INTERACTIONS, PARTS
 from its_sim_node.scene.session import Session
 
 SCENE = """\
@@ -240,3 +244,41 @@ def test_the_per_frame_endpoints_add_no_event_handlers_to_every_wait():
         assert topology_sub.event_handlers
     finally:
         running.close()
+
+
+def test_a_part_that_has_stepped_reports_a_reader_that_joins_later(tmp_path):
+    """Part 0's first frame waits for as many readers on every part as on its own: a part
+    that has already stepped (frames stepped while paused) says so when a reader joins after
+    its last report, not only when it answers the next command."""
+    scene = tmp_path / "in_process.yaml"
+    scene.write_text(SCENE)
+    part = InProcess(
+        lambda c: PartNode(Session.of(str(scene), paused=True, part=(1, 2)), context=c)
+    )
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    probe = rclpy.create_node("its_part_probe", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(probe)
+    reports = []
+    probe.create_subscription(PartReport, topics.PART_REPORT, reports.append, PARTS)
+
+    def spin_until(condition, what, timeout=10.0):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            executor.spin_once(timeout_sec=0.05)
+
+    try:
+        spin_until(lambda: reports, "the part's first report")
+        assert reports[-1].subscribers == 0
+        part.node._stepped = True  # as after its first frame (a command from part 0)
+        probe.create_subscription(
+            ExperimentState, topics.state("b"), lambda _: None, qos_profile_sensor_data
+        )
+        spin_until(lambda: reports[-1].subscribers == 1, "a report that counts the new reader")
+    finally:
+        executor.shutdown()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=context)
+        part.close()
