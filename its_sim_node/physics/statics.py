@@ -154,8 +154,11 @@ def _newton(model, material, settings, free, loads, x, tolerance, max_iterations
             break
         k = _stiffness(evaluation)[free][:, free]
         energy = potential_energy(model, material, settings, x, loads)
+        exact = _exact_product(model, material, settings, free, x)
         while True:
-            step = _solve(k, r, damping)
+            step = _newton_step(k, exact, r) if damping == 0 else None
+            if step is None:
+                step = _solve(k, r, damping)
             dx = np.zeros(3 * n)
             dx[free] = step
             dx = dx.reshape(n, 3)
@@ -181,6 +184,62 @@ def _newton(model, material, settings, free, loads, x, tolerance, max_iterations
         f"residual {size:.3g} N after {max_iterations} Newton steps "
         f"(asked for {tolerance * scale:.3g} N)"
     )
+
+
+def _exact_product(model, material, settings, free, x):
+    """v -> K v on the free directions with the exact K = -df/dx at x, from central
+    differences of the forces (what the assembled K leaves out included: Gauss-Newton parts,
+    clamps, couplings a term omits)."""
+    n = model.vertex_count
+    size = float(np.ptp(x, axis=0).max())
+
+    def product(v):
+        largest = float(np.abs(v).max())
+        if largest == 0:
+            return np.zeros_like(v)
+        epsilon = 1e-7 * size / largest
+        dx = np.zeros(3 * n)
+        dx[free] = epsilon * v
+        dx = dx.reshape(n, 3)
+        up = _evaluate(model, material, settings, x + dx, jacobian=False).force
+        down = _evaluate(model, material, settings, x - dx, jacobian=False).force
+        return -(up - down).ravel()[free] / (2.0 * epsilon)
+
+    return product
+
+
+def _newton_step(k, exact, r, max_iterations: int = 60, tolerance: float = 1e-9):
+    """The Newton step K dx = r with the exact K (`exact`, a product), by conjugate gradients
+    preconditioned with the assembled K (factorised): one product when the assembled K is
+    exact, a few where a term's linearisation leaves couplings out. None where the assembled K
+    is singular or the exact one not positive along the way (the caller damps instead)."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.sparse.linalg.MatrixRankWarning)
+        try:
+            factor = scipy.sparse.linalg.splu(k.tocsc())
+        except RuntimeError:  # exactly singular
+            return None
+    step = np.zeros_like(r)
+    residual = r.copy()
+    z = factor.solve(residual)
+    if not np.isfinite(z).all():
+        return None
+    direction, rz = z, float(residual @ z)
+    size = float(np.linalg.norm(r))
+    for _ in range(max_iterations):
+        kd = exact(direction)
+        curvature = float(direction @ kd)
+        if not curvature > 0:
+            return None
+        alpha = rz / curvature
+        step += alpha * direction
+        residual -= alpha * kd
+        if float(np.linalg.norm(residual)) <= tolerance * size:
+            break
+        z = factor.solve(residual)
+        rz, previous = float(residual @ z), rz
+        direction = z + (rz / previous) * direction
+    return step
 
 
 def _solve(k: scipy.sparse.csr_matrix, r: np.ndarray, damping: float) -> np.ndarray:
