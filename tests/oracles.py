@@ -380,23 +380,23 @@ def compress(
     return (minimum, maximum, max_iterations, False)
 
 
-def plate_terms(x, v, hinges, rest_angle, q, stiffness, damping) -> HingeTerms:
-    """Shape-operator bending E = k u^T Q u over the hinges' turns u = theta - theta0 (Q dense
-    (h, h), from the term's rest-shape coupling).
+def plate_terms(x, v, hinges, rest_angle, s, diagonal, stiffness, damping) -> HingeTerms:
+    """Shape-operator bending E = k u^T S u over the hinges' turns u = theta - theta0 (S dense
+    (h, h), the term's rest-shape coupling relaxed over the mid-edge slopes).
 
-    f = -(2 k (Q u) + c dtheta/dt) grad theta
-    df/dx ~= -2 k Q_hh grad theta grad theta^T for each hinge alone (the couplings of different
-      hinges of one triangle left out: terms/shape_operator.omitted_stiffness)
+    f = -(2 k (S u) + c dtheta/dt) grad theta
+    df/dx ~= -2 k d_h grad theta grad theta^T for each hinge alone, d (h,) the unrelaxed
+      coupling's diagonal (what is left out: terms/shape_operator.omitted_stiffness)
     df/dv = -c grad theta grad theta^T; c (h,) [N m s].
     """
     geometry = hinge_geometry(x, hinges)
     g = geometry.gradient
     u = np.angle(np.exp(1j * (geometry.angle - rest_angle)))
     rate = np.einsum("hkc,hkc->h", g, v[hinges])
-    force = -(2.0 * stiffness * (q @ u) + damping * rate)[:, None, None] * g
-    return HingeTerms(force, g, 2.0 * stiffness * np.diag(q), np.asarray(damping, float))
+    force = -(2.0 * stiffness * (s @ u) + damping * rate)[:, None, None] * g
+    return HingeTerms(force, g, 2.0 * stiffness * np.asarray(diagonal), np.asarray(damping, float))
 
 
-def plate_energy(x, hinges, rest_angle, q, stiffness) -> float:
+def plate_energy(x, hinges, rest_angle, s, stiffness) -> float:
     u = np.angle(np.exp(1j * (hinge_geometry(x, hinges).angle - rest_angle)))
-    return float(stiffness * u @ q @ u)
+    return float(stiffness * u @ s @ u)

@@ -317,7 +317,7 @@ def hinge_energy(x, hinges, rest_angle, weight, k_b):
 
 
 @numba.jit(**_OPTIONS)
-def _plate_measures(x, hinges, rest_angle, with_gradient, gradient, u):
+def hinge_turns(x, hinges, rest_angle, with_gradient, gradient, u):
     """Per hinge: u = theta - theta0 (wrapped) and, with_gradient, the angle's gradient
     (h, 4, 3)."""
     g = np.empty((4, 3))
@@ -331,34 +331,12 @@ def _plate_measures(x, hinges, rest_angle, with_gradient, gradient, u):
 
 
 @numba.jit(**_OPTIONS)
-def plate_forces(
-    x,
-    v,
-    hinges,
-    rest_angle,
-    q_ptr,
-    q_index,
-    q_value,
-    q_diagonal,
-    k,
-    c,
-    jacobian,
-    force,
-    gradient,
-    s_k,
-    s_c,
-):
-    """Bending `shape_operator` (terms/shape_operator.py): E = k u^T Q u over the hinges'
-    turns u, its forces summed into force (n, 3) in hinge order, damping c (h,) on each angle's
-    rate; the gradient (h, 4, 3) always, and with jacobian the coefficients s_k, s_c (h,) of
-    the rank-one blocks (Q's diagonal: the Gauss-Newton blocks of each hinge alone)."""
-    count = hinges.shape[0]
-    u = np.empty(count)
-    _plate_measures(x, hinges, rest_angle, True, gradient, u)
-    for h in range(count):
-        qu = 0.0
-        for p in range(q_ptr[h], q_ptr[h + 1]):
-            qu += q_value[p] * u[q_index[p]]
+def hinge_moment_forces(v, hinges, gradient, moment, c, stiffness, jacobian, force, s_k, s_c):
+    """Forces of an energy of the hinges' angles whose moments dE/dtheta (h,) are given
+    (bending `shape_operator`, terms/shape_operator.py), with damping c (h,) on each angle's
+    rate: f = -(moment + c dtheta/dt) grad theta, summed into force (n, 3) in hinge order; with
+    jacobian the coefficients s_k = stiffness and s_c = c (h,) of the rank-one blocks."""
+    for h in range(hinges.shape[0]):
         rate = 0.0
         for m in range(4):
             vm = hinges[h, m]
@@ -367,30 +345,15 @@ def plate_forces(
                 + gradient[h, m, 1] * v[vm, 1]
                 + gradient[h, m, 2] * v[vm, 2]
             )
-        magnitude = -(2.0 * k * qu + c[h] * rate)
+        magnitude = -(moment[h] + c[h] * rate)
         for m in range(4):
             vm = hinges[h, m]
             force[vm, 0] += magnitude * gradient[h, m, 0]
             force[vm, 1] += magnitude * gradient[h, m, 1]
             force[vm, 2] += magnitude * gradient[h, m, 2]
         if jacobian:
-            s_k[h] = 2.0 * k * q_diagonal[h]
+            s_k[h] = stiffness[h]
             s_c[h] = c[h]
-
-
-@numba.jit(**_OPTIONS)
-def plate_energy(x, hinges, rest_angle, q_ptr, q_index, q_value, k):
-    """k u^T Q u [J] (plate_forces)."""
-    count = hinges.shape[0]
-    u = np.empty(count)
-    _plate_measures(x, hinges, rest_angle, False, np.empty((0, 4, 3)), u)
-    energy = 0.0
-    for h in range(count):
-        qu = 0.0
-        for p in range(q_ptr[h], q_ptr[h + 1]):
-            qu += q_value[p] * u[q_index[p]]
-        energy += u[h] * qu
-    return k * energy
 
 
 @numba.jit(**_OPTIONS)

@@ -13,13 +13,21 @@ from its_sim_node.validation import cantilever, shells
 # (shell, n): the largest error allowed [fraction of the reference]; measured on 2026-12-15:
 # roof 16: -18.5 %, cylinder 8: +26.4 %, hemisphere 8: -36.3 %
 BOUNDS = {("roof", 16): 0.20, ("cylinder", 8): 0.28, ("hemisphere", 8): 0.38}
+# the same with the shape-operator bending, measured on 2026-12-21: roof 16: -11.8 %,
+# cylinder 8: +30.1 %, hemisphere 8: +7.2 %
+SHAPE_OPERATOR_BOUNDS = {("roof", 16): 0.13, ("cylinder", 8): 0.32, ("hemisphere", 8): 0.08}
 
 
-@pytest.mark.parametrize("shell, n", sorted(BOUNDS))
-def test_each_shell_is_within_its_bound_of_the_reference(shell, n):
-    result = shells.solve(shell, n, "stvk")
+@pytest.mark.parametrize(
+    "shell, n, bending",
+    [(*key, "discrete_shells") for key in sorted(BOUNDS)]
+    + [(*key, "shape_operator") for key in sorted(SHAPE_OPERATOR_BOUNDS)],
+)
+def test_each_shell_is_within_its_bound_of_the_reference(shell, n, bending):
+    result = shells.solve(shell, n, "stvk", bending)
     assert math.isfinite(result.ratio), result.failure
-    assert abs(result.ratio - 1.0) <= BOUNDS[(shell, n)]
+    bounds = BOUNDS if bending == "discrete_shells" else SHAPE_OPERATOR_BOUNDS
+    assert abs(result.ratio - 1.0) <= bounds[(shell, n)]
 
 
 def test_the_roof_converges_and_the_continuum_membrane_beats_the_edge_springs_there():

@@ -4,7 +4,6 @@ either preconditioner. (Energy, gradient, rigid motions and the linearisation: t
 
 import numpy as np
 import pytest
-import scipy.sparse
 
 from its_sim_node.physics import Material, Settings, Simulation, generators, terms
 from its_sim_node.physics.evaluation import helpers
@@ -12,12 +11,6 @@ from its_sim_node.physics.model import Model
 from tests.oracles import plate_energy, plate_terms
 
 TERM = terms.module(terms.BENDINGS, "shape_operator")
-
-
-def _dense_coupling(model, nu):
-    (ptr, index, value), _ = TERM.coupling(model, nu)
-    count = model.hinge_count
-    return scipy.sparse.csr_matrix((value, index, ptr), shape=(count, count)).toarray()
 
 
 def test_the_kernel_is_its_numpy_twin():
@@ -30,10 +23,11 @@ def test_the_kernel_is_its_numpy_twin():
     at = terms.At(model, elements, material, x, v, jacobian=True)
     force = np.zeros_like(x)
     (form,) = TERM.evaluate(at, force)
-    q = _dense_coupling(model, material.poisson_ratio)
+    coupling = TERM.coupling(model, material.poisson_ratio)
+    q = coupling.dense()
     damping = 0.2 * np.asarray(model.hinge_weight)
     rest = np.asarray(model.hinge_rest_angle)
-    twin = plate_terms(x, v, np.asarray(model.hinges), rest, q, 0.7, damping)
+    twin = plate_terms(x, v, np.asarray(model.hinges), rest, q, coupling.diagonal, 0.7, damping)
     expected = np.zeros_like(x)
     np.add.at(expected, np.asarray(model.hinges), twin.force)
     np.testing.assert_allclose(force, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
@@ -67,7 +61,7 @@ def test_uniform_curvature_has_the_plates_energy_with_its_poisson_ratio(diagonal
     for curvature in ([[1, 0], [0, 0]], [[1, 0], [0, 1]], [[1, 0], [0, -1]]):
         coarse = 1.0 - _curvature_energy_ratio(21, diagonal, curvature)
         fine = 1.0 - _curvature_energy_ratio(41, diagonal, curvature)
-        assert 0.0 < fine < 0.04 and fine == pytest.approx(coarse / 2, rel=0.1), curvature
+        assert 0.0 < fine < 0.05 and fine == pytest.approx(coarse / 2, rel=0.1), curvature
 
 
 @pytest.mark.parametrize("preconditioner", ["block_jacobi", "multigrid"])
@@ -89,3 +83,34 @@ def test_a_curved_shell_steps_with_either_preconditioner(preconditioner):
         (report,) = sim.step()
         assert report.cg_converged and not report.diverged
     assert np.isfinite(sim.experiments[0].state.positions).all()
+
+
+def test_mid_edge_slopes_give_a_quadratics_hessian_on_any_triangle():
+    """Morley's curvature: the slopes across the edges' midpoints of a quadratic that vanishes
+    at the corners give back its Hessian, whatever the triangle's shape."""
+    rng = np.random.default_rng(5)
+    corners = rng.uniform(-1.0, 1.0, (20, 3, 2))
+    hessian = rng.standard_normal((20, 3))  # K_xx, K_yy, K_xy
+    k = np.stack(
+        [
+            np.stack([hessian[:, 0], hessian[:, 2]], 1),
+            np.stack([hessian[:, 2], hessian[:, 1]], 1),
+        ],
+        1,
+    )
+    # the quadratic's linear part that makes it vanish at the corners
+    values = -0.5 * np.einsum("mki,mij,mkj->mk", corners, k, corners)
+    plane = np.linalg.solve(np.concatenate([corners, np.ones((20, 3, 1))], 2), values[..., None])[
+        ..., 0
+    ]
+    slopes = np.empty((20, 3))
+    for edge in range(3):
+        a, b = corners[:, (edge + 1) % 3], corners[:, (edge + 2) % 3]
+        middle, along = 0.5 * (a + b), b - a
+        normal = np.stack([along[:, 1], -along[:, 0]], 1) / np.linalg.norm(along, axis=1)[:, None]
+        inward = np.einsum("mc,mc->m", normal, corners[:, edge] - middle) > 0
+        normal[inward] *= -1.0
+        gradient = np.einsum("mij,mj->mi", k, middle) + plane[:, :2]
+        slopes[:, edge] = np.einsum("mc,mc->m", gradient, normal)
+    curvature = TERM._slope_curvature(corners)
+    np.testing.assert_allclose(np.einsum("mkl,ml->mk", curvature, slopes), hessian, atol=1e-9)

@@ -1,25 +1,35 @@
-"""Bending `shape_operator`: the Kirchhoff plate's bending energy on a discrete shape operator
-per triangle, with the plate's own Poisson response (docs/physics.md, "Shape-operator bending").
+"""Bending `shape_operator`: the Kirchhoff plate's bending energy on each triangle's change of
+curvature, with the plate's own Poisson response (docs/physics.md, "Shape-operator bending").
 
-Each triangle's shape operator is built from its three edges' mid-edge normals (the bisectors of
-the face normals on either side): S = sum over its edges l of (u_l / h_l) t_l t_l^T, with
-u_l = 2 sin(theta_l / 2) the in-plane turn of edge l's mid-edge normal, h_l the triangle's
-height over that edge and t_l the edge's in-plane normal, all three at the rest shape. Its
-energy is the plate's, (D / 2) A [nu tr(dS)^2 + (1 - nu) tr(dS^2)] with dS = S - S_rest and
-D = `bending_stiffness` [N m] (from young_modulus, poisson_ratio and thickness when a scene gives
-those), nu = `poisson_ratio`: a quadratic form u^T Q u in the hinges' u, Q fixed by the rest
-shape. An edge on the boundary has a free mid-edge normal (no moment across a free or simply
-supported edge): its u is eliminated from the triangle's form. The Jacobian is the Gauss-Newton
-part of each hinge alone (Q's diagonal; positive semi-definite); damping `bending_damping`
-[N m s] on each angle's rate, weighted as Discrete Shells' (|e| / h_e).
+Each triangle's curvature is Morley's: the quadratic over the triangle that vanishes at its
+corners and has given slopes sigma_l across the midpoints of its three edges (outward, against
+the triangle's own plane) has the Hessian K = B sigma (B fixed by the rest triangle). Across an
+inner edge, the two triangles' slopes add up to the hinge's turn u = theta - theta0: each takes
+half of it, plus or minus a share psi of its own (sigma = s u / 2 +- psi, s the turn's sense in
+the triangle); across a boundary edge the slope is free. The energy is the plate's,
+(D / 2) A [nu tr(K)^2 + (1 - nu) tr(K^2)] summed over the triangles, with D =
+`bending_stiffness` [N m] (from young_modulus, poisson_ratio and thickness when a scene gives
+those) and nu = `poisson_ratio`, at its minimum over the shares and the free slopes: quadratic in
+the turns, u^T S u with S the Schur complement of a fixed matrix over (u, psi, free slopes), so
+that E = D u^T S u, its moments dE/du = 2 D S u cost one solve with a factorisation made once
+for the rest shape, and rigid motions are force-free. Splitting each turn half and half
+(psi = 0) is Grinspun et al.'s mid-edge shape operator, exact only on equilateral triangles;
+relaxing the shares is what converges on any triangulation (Morley's element).
+
+The Jacobian is each hinge's Gauss-Newton block at psi = 0 (2 D A_hh grad theta grad theta^T,
+positive semi-definite; the relaxed S_hh is smaller, by 0.72 inside a regular mesh); damping
+`bending_damping` [N m s] on each angle's rate, weighted as Discrete Shells' (|e| / h_e).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import threading
 
 import numpy as np
 import scipy.sparse
+import scipy.sparse.linalg
 
 from .. import kernels
 from . import forms
@@ -27,83 +37,136 @@ from . import forms
 PART = "bending"
 
 
+@dataclasses.dataclass(frozen=True)
+class Coupling:
+    """E / D = u^T S u over the turns u, S = A - C R^-1 C^T: A (h, h) over the turns, C over
+    the turns and the relaxed slopes, R over the relaxed slopes (factorised); diagonal: A's."""
+
+    a: scipy.sparse.csr_matrix
+    c: scipy.sparse.csr_matrix
+    factor: object  # scipy.sparse.linalg.SuperLU of R
+    diagonal: np.ndarray
+    lock: threading.Lock = dataclasses.field(default_factory=threading.Lock, compare=False)
+
+    def moments(self, u: np.ndarray) -> np.ndarray:
+        """S u (h,)."""
+        if not len(u):
+            return np.zeros(0)
+        with self.lock:  # one SuperLU factor, solved from the experiments' threads
+            relaxed = self.factor.solve(-(self.c.T @ u))
+        return self.a @ u + self.c @ relaxed
+
+    def dense(self) -> np.ndarray:
+        """S (h, h), for the tests on small meshes."""
+        r = self.factor.solve(self.c.T.toarray()) if self.c.shape[1] else np.zeros((0, 0))
+        return self.a.toarray() - self.c.toarray() @ r
+
+
 @functools.lru_cache(maxsize=16)
-def coupling(model, poisson_ratio: float) -> tuple:
-    """(Q as CSR (indptr, indices, values), Q's diagonal) of a model for D = 1 (see
-    _triangle_forms)."""
-    hinge, sign, form = _triangle_forms(model, poisson_ratio)
-    inner = hinge >= 0  # (m, 3)
-    rows = np.broadcast_to(hinge[:, :, None], form.shape)
-    cols = np.broadcast_to(hinge[:, None, :], form.shape)
-    keep = inner[:, :, None] & inner[:, None, :]
-    values = (form * sign[:, :, None] * sign[:, None, :])[keep]
-    count = model.hinge_count
-    q = scipy.sparse.csr_matrix((values, (rows[keep], cols[keep])), shape=(count, count))
-    q.sum_duplicates()
-    q.sort_indices()
-    return (
-        (q.indptr.astype(np.int64), q.indices.astype(np.int64), q.data.astype(float)),
-        q.diagonal().astype(float),
-    )
-
-
-def _triangle_forms(model, nu) -> tuple:
-    """Every triangle's part of Q: (the hinge of each edge or -1 (m, 3), the hinge angle's sense
-    in the triangle (m, 3), the form over the edges' turns (m, 3, 3), a boundary edge's
-    eliminated). Edge k is the one opposite corner k, traversed i -> j in the triangle's order.
-
-    In the triangle's rest plane (2D frame p), a quadratic z = q(p) = p^T K p / 2 that vanishes
-    at the triangle's corners puts the opposite vertex o_l of edge l at the height
-    z_l = q(o_l) - sum_k lambda_k(o_l) q(p_k) (lambda: o_l's barycentric coordinates): z = M K,
-    exact for any quadratic. A turn u_l of the hinge lifts o_l by h'_l u_l (h'_l its rest height
-    over the edge), so K = M^-1 (h' u), and the plate's energy A D/2 [nu tr(K)^2 + (1 - nu)
-    tr(K^2)] is u^T C u. A boundary edge has a mirrored neighbour stand in, and its turn is
-    eliminated (minimised over: a free or simply supported edge carries no moment)."""
-    x = np.asarray(model.rest_positions, float)
+def coupling(model, poisson_ratio: float) -> Coupling:
+    """The coupling of a model's turns for D = 1 and Poisson's ratio nu (module docstring)."""
     triangles = np.asarray(model.triangles, np.int64)
-    hinges = np.asarray(model.hinges, np.int64)
-    corners = x[triangles]  # (m, 3, 3)
+    count = model.hinge_count
+    hinge_of, sense = _edges(model)
+    curvature = _slope_curvature(_rest_corners(model))  # (m, 3, 3): K per unit slope
+    area = np.asarray(model.triangle_area, float)
+    nu = float(poisson_ratio)
+    plate = 0.5 * (
+        nu * np.outer([1.0, 1.0, 0.0], [1.0, 1.0, 0.0]) + (1.0 - nu) * np.diag([1, 1, 2])
+    )
+    form = area[:, None, None] * np.einsum("mkl,kq,mqr->mlr", curvature, plate, curvature)
+
+    # each slope as <= 2 terms coefficient * unknown over (turns, shares, free slopes)
+    m = len(triangles)
+    inner = hinge_of >= 0
+    first = np.full(count, m)
+    rows = np.broadcast_to(np.arange(m)[:, None], hinge_of.shape)
+    np.minimum.at(first, hinge_of[inner], rows[inner])
+    share = np.where(first[np.maximum(hinge_of, 0)] == rows, 1.0, -1.0)
+    free_slot = 2 * count + np.cumsum(~inner).reshape(m, 3) - 1
+    index = np.stack(
+        [np.where(inner, hinge_of, free_slot), np.where(inner, count + hinge_of, 0)], 2
+    )
+    coefficient = np.stack([np.where(inner, 0.5 * sense, 1.0), np.where(inner, share, 0.0)], 2)
+    values = (
+        form[:, :, :, None, None]
+        * coefficient[:, :, None, :, None]
+        * coefficient[:, None, :, None, :]
+    )
+    size = 2 * count + int((~inner).sum())
+    full = scipy.sparse.coo_matrix(
+        (
+            values.ravel(),
+            (
+                np.broadcast_to(index[:, :, None, :, None], values.shape).ravel(),
+                np.broadcast_to(index[:, None, :, None, :], values.shape).ravel(),
+            ),
+        ),
+        shape=(size, size),
+    ).tocsr()
+    full.sum_duplicates()
+    a = full[:count, :count].tocsr()
+    c = full[:count, count:].tocsr()
+    r = full[count:, count:].tocsc()
+    factor = scipy.sparse.linalg.splu(r, permc_spec="MMD_AT_PLUS_A") if r.shape[0] else None
+    return Coupling(a, c, factor, a.diagonal().astype(float))
+
+
+def _rest_corners(model) -> np.ndarray:
+    """Each triangle's corners in its own rest plane (m, 3, 2)."""
+    x = np.asarray(model.rest_positions, float)
+    corners = x[np.asarray(model.triangles, np.int64)]
     e1 = corners[:, 1] - corners[:, 0]
     normal = np.cross(e1, corners[:, 2] - corners[:, 0])
-    area = 0.5 * np.linalg.norm(normal, axis=1)
-    normal /= 2.0 * area[:, None]
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
     e1 /= np.linalg.norm(e1, axis=1)[:, None]
     frame = np.stack([e1, np.cross(normal, e1)], axis=1)  # (m, 2, 3)
+    return np.einsum("mac,mkc->mka", frame, corners - corners[:, :1])
 
-    def plane(points):  # (m, 3) -> (m, 2)
-        return np.einsum("mac,mc->ma", frame, points - corners[:, 0])
 
-    p = np.stack([plane(corners[:, k]) for k in range(3)], axis=1)  # (m, 3, 2)
-    basis = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (m, 2, 2)
-    m = np.empty((len(triangles), 3, 3))
-    hinge_of = np.full((len(triangles), 3), -1, np.int64)
-    sign, lift = np.ones((len(triangles), 3)), np.empty((len(triangles), 3))
-    lookup = _EdgeLookup(hinges, len(x))
+def _slope_curvature(p: np.ndarray) -> np.ndarray:
+    """(m, 3, 3): column l the Hessian (K_xx, K_yy, K_xy) of the quadratic over the triangle
+    with corners p (m, 3, 2) that vanishes at the corners and has a unit outward slope across
+    the midpoint of edge l (opposite corner l) and none across the other two."""
+    m = len(p)
+    ones, zeros = np.ones(m), np.zeros(m)
+    # q = K_xx x^2 / 2 + K_yy y^2 / 2 + K_xy x y + b_x x + b_y y + c
+    conditions = [
+        np.stack([0.5 * x * x, 0.5 * y * y, x * y, x, y, ones], 1)
+        for x, y in (p[:, k].T for k in range(3))
+    ]
+    for edge in range(3):
+        a, b, opposite = p[:, (edge + 1) % 3], p[:, (edge + 2) % 3], p[:, edge]
+        middle = 0.5 * (a + b)
+        normal = np.stack([b[:, 1] - a[:, 1], a[:, 0] - b[:, 0]], 1)
+        normal /= np.linalg.norm(normal, axis=1)[:, None]
+        inward = np.einsum("mc,mc->m", normal, opposite - middle) > 0
+        normal[inward] *= -1.0
+        (mx, my), (nx, ny) = middle.T, normal.T
+        conditions.append(np.stack([mx * nx, my * ny, my * nx + mx * ny, nx, ny, zeros], 1))
+    system = np.stack(conditions, 1)  # (m, 6, 6)
+    unit = np.zeros((m, 6, 3))
+    unit[:, 3:] = np.eye(3)
+    return np.linalg.solve(system, unit)[:, :3]
+
+
+def _edges(model) -> tuple:
+    """Edge k of every triangle (opposite corner k, traversed i -> j): its hinge or -1 on the
+    boundary (m, 3), and the sense (+-1) in which the hinge's turn folds the triangle's
+    neighbour up out of the triangle's plane."""
+    triangles = np.asarray(model.triangles, np.int64)
+    hinges = np.asarray(model.hinges, np.int64)
+    lookup = _EdgeLookup(hinges, model.vertex_count)
+    hinge_of, sense = np.empty(triangles.shape, np.int64), np.empty(triangles.shape)
     for k in range(3):
-        h, same, opposite, height = _across(x, triangles, hinges, lookup, k, p, area, plane)
-        st = np.linalg.solve(basis, (opposite - p[:, 0])[:, :, None])[:, :, 0]
-        weights = np.stack([1.0 - st[:, 0] - st[:, 1], st[:, 0], st[:, 1]], axis=1)
-        # q's coefficient of each K_ab at o minus its interpolation from the corners
-        lifted = [
-            opposite[:, a] * opposite[:, b]
-            - np.einsum("mc,mc->m", weights, p[:, :, a] * p[:, :, b])
-            for a, b in ((0, 0), (1, 1), (0, 1))
-        ]
-        m[:, k] = np.stack([0.5 * lifted[0], 0.5 * lifted[1], lifted[2]], axis=1)
-        hinge_of[:, k] = h
-        sign[:, k] = np.where(same, 1.0, -1.0)
-        lift[:, k] = height
-    curvature = np.linalg.solve(m, lift[:, :, None] * np.eye(3))  # column l: K per unit turn
-    kxx, kyy, kxy = curvature[:, 0], curvature[:, 1], curvature[:, 2]  # (m, 3) each
-    trace = kxx + kyy
-
-    def outer(a, b):
-        return a[:, :, None] * b[:, None, :]
-
-    squares = outer(kxx, kxx) + outer(kyy, kyy) + 2.0 * outer(kxy, kxy)
-    form = 0.5 * area[:, None, None] * (nu * outer(trace, trace) + (1.0 - nu) * squares)
-    _eliminate_boundary_turns(form, hinge_of)
-    return hinge_of, sign, form
+        i, j, o = triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3], triangles[:, k]
+        h = lookup(i, j)
+        hi, hj, ha, _ = hinges[np.maximum(h, 0)].T if len(hinges) else (i, j, o, o)
+        # the hinge's angle is measured on the side of (i, j, a): the same sense as this
+        # triangle's where it is that face traversed i -> j, or the other face j -> i
+        same = np.where(ha == o, (hi == i) & (hj == j), (hi == j) & (hj == i))
+        hinge_of[:, k], sense[:, k] = h, np.where(same, 1.0, -1.0)
+    return hinge_of, sense
 
 
 class _EdgeLookup:
@@ -127,60 +190,30 @@ class _EdgeLookup:
         return np.where(self.keys[found] == key, self.order[found], -1)
 
 
-def _across(x, triangles, hinges, lookup, k, p, area, plane) -> tuple:
-    """Edge k of every triangle (opposite corner k, traversed i -> j): (its hinge or -1, whether
-    the hinge's angle has the triangle's sense, the vertex across it in the triangle's plane
-    (m, 2), its rest height over the edge); a boundary edge has a mirrored vertex stand in."""
-    i, j, o = triangles[:, (k + 1) % 3], triangles[:, (k + 2) % 3], triangles[:, k]
-    h = lookup(i, j)
-    inner = h >= 0
-    hi, hj, ha, hb = hinges[np.maximum(h, 0)].T if len(hinges) else (i, j, o, o)
-    a_side = ha == o
-    other = np.where(a_side, hb, ha)
-    # the hinge's angle is measured on the side of (i, j, a): the same sense as this
-    # triangle's where it is that face traversed i -> j, or the other face j -> i
-    same = np.where(a_side, (hi == i) & (hj == j), (hi == j) & (hj == i))
-    length = np.linalg.norm(x[j] - x[i], axis=1)
-    mirrored = p[:, (k + 1) % 3] + p[:, (k + 2) % 3] - p[:, k]
-    opposite = np.where(inner[:, None], plane(x[other]), mirrored)
-    across = np.linalg.norm(np.cross(x[j] - x[i], x[other] - x[i]), axis=1) / length
-    height = np.where(inner, across, 2.0 * area / length)
-    return h, same, opposite, height
-
-
-def _eliminate_boundary_turns(form, hinge_of) -> None:
-    """Each triangle's form with its boundary edges' turns minimised over (in place)."""
-    for t in np.nonzero((hinge_of < 0).any(axis=1))[0]:
-        free = hinge_of[t] < 0
-        kept = ~free
-        c = form[t]
-        reduced = np.zeros((3, 3))
-        if kept.any():
-            c_kf = c[np.ix_(kept, free)]
-            part = c[np.ix_(kept, kept)] - c_kf @ np.linalg.pinv(c[np.ix_(free, free)]) @ c_kf.T
-            reduced[np.ix_(kept, kept)] = part
-        form[t] = reduced
+def _turns(at, with_gradient: bool) -> tuple:
+    count = at.model.hinge_count
+    gradient = np.empty((count, 4, 3) if with_gradient else (0, 4, 3))
+    u = np.empty(count)
+    rest = np.asarray(at.model.hinge_rest_angle, float)
+    kernels.hinge_turns(at.x, at.elements.hinges, rest, with_gradient, gradient, u)
+    return u, gradient
 
 
 def evaluate(at, force) -> tuple:
     m, model = at.material, at.model
-    q, diagonal = coupling(model, m.poisson_ratio)
+    q = coupling(model, m.poisson_ratio)
+    u, gradient = _turns(at, with_gradient=True)
     count = model.hinge_count
-    gradient = np.empty((count, 4, 3))
     s_k, s_c = np.empty(count), np.empty(count)
-    damping = m.bending_damping * np.asarray(model.hinge_weight, float)
-    kernels.plate_forces(
-        at.x,
+    kernels.hinge_moment_forces(
         at.v,
         at.elements.hinges,
-        np.asarray(model.hinge_rest_angle, float),
-        *q,
-        diagonal,
-        m.bending_stiffness,
-        damping,
+        gradient,
+        2.0 * m.bending_stiffness * q.moments(u),
+        m.bending_damping * np.asarray(model.hinge_weight, float),
+        2.0 * m.bending_stiffness * q.diagonal,
         at.jacobian,
         force,
-        gradient,
         s_k,
         s_c,
     )
@@ -188,28 +221,27 @@ def evaluate(at, force) -> tuple:
 
 
 def energy(at) -> float:
-    q, _ = coupling(at.model, at.material.poisson_ratio)
-    rest = np.asarray(at.model.hinge_rest_angle, float)
-    return kernels.plate_energy(at.x, at.elements.hinges, rest, *q, at.material.bending_stiffness)
+    u, _ = _turns(at, with_gradient=False)
+    q = coupling(at.model, at.material.poisson_ratio)
+    return float(at.material.bending_stiffness * u @ q.moments(u))
 
 
 def omitted_stiffness(model, material, x) -> np.ndarray:
     """What the linearisation leaves out of -df/dx at a state where every turn is zero (the
-    rest shape, moved rigidly): the couplings of different hinges of one triangle,
-    2 D sum over l != m of Q_lm g_l g_m^T, dense (3n, 3n); for the tests on small meshes."""
+    rest shape, moved rigidly): 2 D G^T (S - diag(A)) G over the turns' gradients G, the
+    couplings of different hinges and the relaxation of each hinge's own, dense (3n, 3n); for
+    the tests on small meshes."""
     from ..geometry import hinge_geometry
 
-    (ptr, index, value), _ = coupling(model, material.poisson_ratio)
+    q = coupling(model, material.poisson_ratio)
     hinges = np.asarray(model.hinges, np.int64)
     gradient = hinge_geometry(np.asarray(x, float), hinges).gradient  # (h, 4, 3)
-    n = model.vertex_count
-    full = np.zeros((len(hinges), 3 * n))
+    full = np.zeros((len(hinges), 3 * model.vertex_count))
     for h, quad in enumerate(hinges):
         for k, vertex in enumerate(quad):
             full[h, 3 * vertex : 3 * vertex + 3] += gradient[h, k]
-    q = scipy.sparse.csr_matrix((value, index, ptr), shape=(len(hinges), len(hinges))).toarray()
-    np.fill_diagonal(q, 0.0)
-    return 2.0 * material.bending_stiffness * full.T @ q @ full
+    left = q.dense() - np.diag(q.diagonal)
+    return 2.0 * material.bending_stiffness * full.T @ left @ full
 
 
 def plate_stiffness(model, material) -> float:
