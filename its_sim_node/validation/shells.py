@@ -206,9 +206,17 @@ class Result:
 def solve(shell: str, n: int, membrane: str, bending: str = "discrete_shells") -> Result:
     """One shell at one refinement with one membrane and one bending model."""
     build, _ = SHELLS[shell]
-    problem = build(n)
+    return solve_problem(build(n), membrane, bending, shell, n)
+
+
+def solve_problem(
+    problem: Problem, membrane: str, bending: str, label: str = "", n: int = 0
+) -> Result:
+    """A problem's linear static answer (its measure of the displacement under LINEAR times
+    its loads, divided by LINEAR) with one membrane and one bending model."""
     settings = Settings(gravity=(0.0, 0.0, 0.0))
     start = time.perf_counter()
+    vertices = problem.model.vertex_count
     try:
         result = equilibrium(
             problem.model,
@@ -221,23 +229,14 @@ def solve(shell: str, n: int, membrane: str, bending: str = "discrete_shells") -
             max_iterations=50,
         )
     except SolverError as error:
-        return Result(
-            shell,
-            n,
-            membrane,
-            problem.model.vertex_count,
-            math.nan,
-            math.nan,
-            0,
-            time.perf_counter() - start,
-            str(error),
-        )
+        seconds = time.perf_counter() - start
+        return Result(label, n, membrane, vertices, math.nan, math.nan, 0, seconds, str(error))
     displacement = problem.measure(result.positions) / LINEAR
     return Result(
-        shell,
+        label,
         n,
         membrane,
-        problem.model.vertex_count,
+        vertices,
         displacement,
         displacement / problem.reference,
         result.iterations,
