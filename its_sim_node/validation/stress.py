@@ -90,6 +90,15 @@ def _material(stiffness: float, **changes) -> Material:
     return Material(**values)
 
 
+def _bending(model: str, stiffness: float) -> dict:
+    """The material changes of a case's bending model: shape_operator with the plate's D
+    whose Discrete Shells k_b on equilateral triangles (D / 6) is the default's."""
+    if model == "discrete_shells":
+        return {}
+    k_b = _material(stiffness).bending_stiffness
+    return dict(bending_model=model, bending_stiffness=6.0 * k_b, poisson_ratio=0.3)
+
+
 def _settings(case: Case, **changes) -> Settings:
     values = dict(
         gravity=(0.0, 0.0, -9.81),
@@ -114,7 +123,9 @@ def build(case: Case) -> tuple[Simulation, list]:
     settings = _settings(
         case, clamp_compression=clamp, preconditioner=setup.get("preconditioner", "auto")
     )
-    material = _material(case.stiffness)
+    material = _material(
+        case.stiffness, **_bending(setup.get("bending", "discrete_shells"), case.stiffness)
+    )
     colliders = ()
     mesh = generators.sheet(1.0, 1.0, columns=GRID)
     if group == "drop":
@@ -174,6 +185,8 @@ def _changes(kind: str, case: Case) -> list:
                 ),
             )
         ]
+    if kind == "to shape_operator":
+        return [(half, lambda s: s.set_material(0, **_bending(kind[3:], case.stiffness)))]
     if kind == "to explicit":
         return [(half, lambda s: s.set_settings(integrator="explicit", adaptive=True))]
     if kind in ("to implicit", "to bdf2"):
@@ -304,7 +317,21 @@ def matrix() -> list[Case]:
                             setup=(("clamp", clamp), ("scale", 0.6)),
                         )
                     )
-    changes = [(c, i) for i in IMPLICIT for c in ("stiffen", "soften", "bending model", "mass")]
+    for integrator in INTEGRATORS:
+        for k in (1e2, 1e4, 1e6):
+            for dt in (1e-3, 1.0 / 30.0):
+                shell = (("bending", "shape_operator"),)
+                cases.append(
+                    Case("swing", "swinging, shape_operator", integrator, k, dt, setup=shell)
+                )
+    for integrator in IMPLICIT:
+        for dt in (1e-2, 1.0 / 30.0):
+            setup = (("collider", "sphere"), ("speed", 8.0), ("bending", "shape_operator"))
+            cases.append(
+                Case("drop", "drop at 8 m/s, shape_operator", integrator, 1e4, dt, setup=setup)
+            )
+    kinds = ("stiffen", "soften", "bending model", "to shape_operator", "mass")
+    changes = [(c, i) for i in IMPLICIT for c in kinds]
     changes += [
         ("to explicit", "implicit"),
         ("to bdf2", "implicit"),

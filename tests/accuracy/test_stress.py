@@ -27,6 +27,18 @@ CASES = [
     _case("drop", "bdf2", 1e4, 1 / 30, duration=0.5, collider="cube", speed=8.0),
     _case("compression", "bdf2", 1e7, 1 / 30, duration=0.3, clamp=False, scale=0.6),
     _case("changes", "explicit-adaptive", 1e4, 1 / 30, duration=0.3, change="to bdf2"),
+    _case("swing", "implicit", 1e6, 1 / 30, duration=0.5, bending="shape_operator"),
+    _case(
+        "drop",
+        "bdf2",
+        1e4,
+        1 / 30,
+        duration=0.5,
+        collider="sphere",
+        speed=8.0,
+        bending="shape_operator",
+    ),
+    _case("changes", "implicit", 1e4, 1 / 30, duration=0.3, change="to shape_operator"),
 ]
 
 
