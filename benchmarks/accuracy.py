@@ -539,6 +539,11 @@ def _merged(old: str, new: str) -> str:
 SECTIONS = {  # name on the command line: (the page's heading, what writes it)
     "validation": ("Physics validation: cantilever strip", lambda: cantilever.report(progress)),
     "shells": ("Physics validation: the shell obstacle course", lambda: shells.report(progress)),
+    "plates": ("Physics validation: square plates", lambda: shells.plates_report(progress)),
+    "shell_cost": (
+        "Step cost of the shape-operator bending",
+        lambda: shells.cost_report(progress),
+    ),
     "precision": ("Run time against error", precision_section),
     "tolerance": ("CG's tolerance at the benchmark sizes", cg_tolerance.section),
     "stress": ("Stress matrix", stress_section),
