@@ -8,6 +8,8 @@ from its_sim_node.errors import SolverError
 from its_sim_node.validation.cantilever import (
     P_MAX,
     SZE,
+    THICKNESS,
+    YOUNG,
     calibrated_bending,
     large_deflection,
     small_deflection_ratio,
@@ -93,6 +95,35 @@ def report(progress) -> list[str]:
             readme.headline(
                 "validation",
                 f"- cantilever strip, 40 x 2 cells, stvk membrane: small deflection "
+                f"{100 * (ratio - 1):+.2f} % of Euler-Bernoulli, large deflections within "
+                f"{100 * worst:.1f} % of Sze, Liu & Lo",
+            )
+    lines += [
+        "",
+        "### The shape-operator bending (stvk membrane)",
+        "",
+        "The plate's own D = E t^3 / 12 (nu = 0), nothing calibrated; the clamp's two held "
+        "columns make rigid triangles, which the edge's hinges turn against.",
+        "",
+        "| columns x rows | small deflection / Euler-Bernoulli | worst large-deflection error |",
+        "|---|---|---|",
+    ]
+    rigidity = YOUNG * THICKNESS**3 / 12.0
+    for columns, rows in [(20, 1), (40, 1), (80, 1), (40, 4)]:
+        progress(f"bench: cantilever {columns} x {rows}, shape_operator bending")
+        options = dict(
+            bending_model="shape_operator", bending_stiffness=rigidity, membrane_model="stvk"
+        )
+        ratio = small_deflection_ratio(columns, rows + 1, **options)
+        worst = 0.0
+        for fraction, tip in large_deflection(columns, rows + 1, **options).items():
+            u, w = SZE[fraction]
+            worst = max(worst, abs(tip.shortening / u - 1), abs(tip.deflection / w - 1))
+        lines.append(f"| {columns} x {rows} | {ratio:.4f} | {100 * worst:.1f} % |")
+        if (columns, rows) == (40, 1):
+            readme.headline(
+                "validation",
+                f"- cantilever strip, 40 x 1 cells, shape_operator bending: small deflection "
                 f"{100 * (ratio - 1):+.2f} % of Euler-Bernoulli, large deflections within "
                 f"{100 * worst:.1f} % of Sze, Liu & Lo",
             )

@@ -75,7 +75,8 @@ class Evaluation:
             v,
         )
         n = model.vertex_count
-        at = terms.At(model, elements, material, x, v, jacobian, settings.clamp_compression)
+        pinned = control.fully_pinned(n) if len(control.constrained) else None
+        at = terms.At(model, elements, material, x, v, jacobian, settings.clamp_compression, pinned)
         f_membrane = np.zeros((n, 3))
         f_bending = None
         self.forms = []  # the terms' linearisations, in the order of their terms

@@ -591,13 +591,15 @@ def _projected_guess(product, dot, history, b, constraints, prescribed):
     return _first_guess(history) if start is None else start[0]
 
 
-def elastic_energy(model: Model, material: Material, x: np.ndarray) -> float:
-    """Membrane and bending energy at positions x [J] (damping stores none); compiled, since the
-    explicit integrator's divergence watch evaluates it every frame (its numpy twin is in
-    tests/oracles.py)."""
+def elastic_energy(
+    model: Model, material: Material, x: np.ndarray, pinned: np.ndarray | None = None
+) -> float:
+    """Membrane and bending energy at positions x [J] (damping stores none), pinned (n,) bool
+    the fully pinned vertices (terms.At); compiled, since the explicit integrator's divergence
+    watch evaluates it every frame (its numpy twin is in tests/oracles.py)."""
     _, elements = helpers(model)
     x = np.ascontiguousarray(x, float)
-    return terms.elastic_energy(terms.At(model, elements, material, x))
+    return terms.elastic_energy(terms.At(model, elements, material, x, pinned=pinned))
 
 
 def mechanical_energy(
@@ -614,7 +616,8 @@ def mechanical_energy(
     undamped step without contacts keeps constant."""
     masses = model.masses(settings.total_mass)
     energy = 0.5 * float(np.einsum("i,ij,ij->", masses, v, v))
-    energy += elastic_energy(model, material, x)
+    pinned = control.fully_pinned(model.vertex_count) if len(control.constrained) else None
+    energy += elastic_energy(model, material, x, pinned)
     if gravity:
         energy -= float(np.einsum("i,ij,j->", masses, x, np.asarray(settings.gravity)))
     if control.drag_vertex >= 0:

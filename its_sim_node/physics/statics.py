@@ -47,12 +47,12 @@ def _static(material: Material) -> Material:
     return dataclasses.replace(material, membrane_damping=0.0, bending_damping=0.0)
 
 
-def _evaluate(model, material, settings, x, *, jacobian: bool):
+def _evaluate(model, material, settings, x, *, jacobian: bool, control: Control | None = None):
     return Evaluation(
         model,
         material,
         settings,
-        Control(),
+        Control() if control is None else control,
         x,
         np.zeros_like(x),
         jacobian=jacobian,
@@ -77,12 +77,14 @@ def _stiffness(evaluation) -> scipy.sparse.csr_matrix:
     return evaluation.model.pattern.matrix(values).tocsr()
 
 
-def potential_energy(model: Model, material: Material, settings: Settings, x, loads) -> float:
-    """Elastic energy plus the potential of gravity and of the constant loads (n, 3) [J]."""
+def potential_energy(
+    model: Model, material: Material, settings: Settings, x, loads, control: Control | None = None
+) -> float:
+    """Elastic energy plus the potential of gravity and of the constant loads (n, 3) [J];
+    control: the held vertices (a triangle held at all three corners is rigid, terms.At)."""
     zero = np.zeros_like(x)
-    return mechanical_energy(model, material, settings, Control(), x, zero) - float(
-        np.sum(loads * x)
-    )
+    control = Control() if control is None else control
+    return mechanical_energy(model, material, settings, control, x, zero) - float(np.sum(loads * x))
 
 
 def equilibrium(
@@ -118,13 +120,23 @@ def equilibrium(
     if held is not None:
         free &= ~np.asarray(held, bool).reshape(n, 3)
     gravity = np.asarray(settings.gravity, float)
+    held_vertices = np.flatnonzero(~free.any(axis=1))
+    control = Control(constrained=held_vertices, masks=np.full(len(held_vertices), 7, np.uint8))
     iterations = 0
     for step in range(1, load_steps + 1):
         factor = step / load_steps
         scaled = dataclasses.replace(settings, gravity=tuple(factor * gravity))
         try:
             result = _newton(
-                model, material, scaled, free.ravel(), factor * loads, x, tolerance, max_iterations
+                model,
+                material,
+                scaled,
+                control,
+                free.ravel(),
+                factor * loads,
+                x,
+                tolerance,
+                max_iterations,
             )
         except EquilibriumError as error:
             if load_steps == 1:
@@ -136,7 +148,9 @@ def equilibrium(
     return Equilibrium(x, result.residual, iterations)
 
 
-def _newton(model, material, settings, free, loads, x, tolerance, max_iterations) -> Equilibrium:
+def _newton(
+    model, material, settings, control, free, loads, x, tolerance, max_iterations
+) -> Equilibrium:
     """Newton's method for one load level, from x (see equilibrium)."""
     material = _static(material)
     n = model.vertex_count
@@ -145,7 +159,7 @@ def _newton(model, material, settings, free, loads, x, tolerance, max_iterations
     size_floor = 1e-13 * float(np.ptp(x, axis=0).max())
     damping = 0.0
     for iteration in range(max_iterations + 1):
-        evaluation = _evaluate(model, material, settings, x, jacobian=True)
+        evaluation = _evaluate(model, material, settings, x, jacobian=True, control=control)
         r = (evaluation.force + loads).ravel()[free]
         size = float(np.abs(r).max()) if r.size else 0.0
         if size <= tolerance * scale:
@@ -153,8 +167,8 @@ def _newton(model, material, settings, free, loads, x, tolerance, max_iterations
         if iteration == max_iterations:
             break
         k = _stiffness(evaluation)[free][:, free]
-        energy = potential_energy(model, material, settings, x, loads)
-        exact = _exact_product(model, material, settings, free, x)
+        energy = potential_energy(model, material, settings, x, loads, control)
+        exact = _exact_product(model, material, settings, control, free, x)
         while True:
             step = _newton_step(k, exact, r) if damping == 0 else None
             if step is None:
@@ -167,7 +181,7 @@ def _newton(model, material, settings, free, loads, x, tolerance, max_iterations
             accepted = False
             for alpha in (1.0, 0.5, 0.25, 0.125, 1 / 16, 1 / 32):
                 trial = x + alpha * dx
-                trial_energy = potential_energy(model, material, settings, trial, loads)
+                trial_energy = potential_energy(model, material, settings, trial, loads, control)
                 if trial_energy <= energy + 1e-4 * alpha * float(-r @ step) or (
                     abs(trial_energy - energy) <= 1e-15 * max(abs(energy), 1.0)
                 ):
@@ -186,7 +200,7 @@ def _newton(model, material, settings, free, loads, x, tolerance, max_iterations
     )
 
 
-def _exact_product(model, material, settings, free, x):
+def _exact_product(model, material, settings, control, free, x):
     """v -> K v on the free directions with the exact K = -df/dx at x, from central
     differences of the forces (what the assembled K leaves out included: Gauss-Newton parts,
     clamps, couplings a term omits)."""
@@ -201,8 +215,8 @@ def _exact_product(model, material, settings, free, x):
         dx = np.zeros(3 * n)
         dx[free] = epsilon * v
         dx = dx.reshape(n, 3)
-        up = _evaluate(model, material, settings, x + dx, jacobian=False).force
-        down = _evaluate(model, material, settings, x - dx, jacobian=False).force
+        up = _evaluate(model, material, settings, x + dx, jacobian=False, control=control).force
+        down = _evaluate(model, material, settings, x - dx, jacobian=False, control=control).force
         return -(up - down).ravel()[free] / (2.0 * epsilon)
 
     return product

@@ -6,11 +6,12 @@ gives recovers nu).
 
 a = 1 m, t = 0.01 m, E = 2.1e11 Pa, nu = 0.3; each on three triangulations of n cells a side:
 `right` diagonals (every vertex of valence 6), `alternate` diagonals (valences 4 and 8) and
-`irregular` (the interior vertices of the grid jittered by up to 0.3 of a cell, a fixed seed,
-Delaunay-triangulated). Simply supported: the edges' vertices held in all directions. Clamped: a
-ring of one cell outside the plate held too, so that the edge's hinges turn against a fixed
-neighbour (as the cantilever's clamp). Twisted: three corners held vertically, the load P at the
-fourth, in-plane rigid motions held at two corners.
+`irregular` (the plate's interior vertices of the grid jittered by up to 0.3 of a cell, a fixed
+seed, Delaunay-triangulated). Simply supported: the edges' vertices held in all directions.
+Clamped: a ring of one cell outside the plate held too: its triangles, held at all three
+corners, are rigid, and the edge's hinges turn against them (as the cantilever's clamp).
+Twisted: three corners held vertically, the load P at the fourth, in-plane rigid motions held
+at two corners.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def square(n: int, triangulation: str, margin: int = 0) -> Model:
         grid = np.linspace(low, high, cells + 1)
         y, x = np.meshgrid(grid, grid, indexing="ij")
         points = np.column_stack([x.ravel(), y.ravel()])
-        inside = ((points > low + 0.5 * h) & (points < high - 0.5 * h)).all(axis=1)
+        inside = ((points > 0.5 * h) & (points < SIDE - 0.5 * h)).all(axis=1)  # the plate's
         jitter = np.random.default_rng(7).uniform(-0.3, 0.3, (int(inside.sum()), 2))
         points[inside] += h * jitter
         triangles = scipy.spatial.Delaunay(points).simplices

@@ -51,3 +51,12 @@ def test_the_problems_hold_only_what_their_references_hold():
 def test_the_cantilever_with_the_continuum_membrane_matches_euler_bernoulli():
     ratio = cantilever.small_deflection_ratio(40, 3, membrane_model="stvk")
     assert ratio == pytest.approx(1.0, abs=0.05)
+
+
+def test_the_cantilever_with_the_shape_operator_bending_matches_euler_bernoulli():
+    """The plate's own D, nothing calibrated: +0.22 % on 20 x 2 cells (2026-12-21)."""
+    rigidity = cantilever.YOUNG * cantilever.THICKNESS**3 / 12.0
+    ratio = cantilever.small_deflection_ratio(
+        20, 3, bending_model="shape_operator", bending_stiffness=rigidity, membrane_model="stvk"
+    )
+    assert ratio == pytest.approx(1.0, abs=0.005)

@@ -114,3 +114,32 @@ def test_mid_edge_slopes_give_a_quadratics_hessian_on_any_triangle():
         slopes[:, edge] = np.einsum("mc,mc->m", gradient, normal)
     curvature = TERM._slope_curvature(corners)
     np.testing.assert_allclose(np.einsum("mkl,ml->mk", curvature, slopes), hessian, atol=1e-9)
+
+
+def test_a_triangle_pinned_at_its_corners_is_rigid_and_the_forces_are_its_energys_gradient():
+    """Two pinned rows make the triangles between them rigid: the hinges along the second row
+    clamp (more energy for the same bent shape), and the forces stay -dE/dx."""
+    model = Model.build(generators.sheet(1.0, 0.5, columns=5, rows=4))
+    _, elements = helpers(model)
+    material = Material(bending_model="shape_operator", bending_stiffness=1.0, poisson_ratio=0.3)
+    x = np.array(model.rest_positions)
+    x[:, 2] = 0.2 * x[:, 1] ** 2 + 0.05 * np.sin(3.0 * x[:, 0])
+    pinned = np.asarray(model.rest_positions)[:, 1] < 0.2  # rows 0 and 1
+    x[pinned, 2] = 0.0
+
+    def at(shape, which):
+        return terms.At(
+            model, elements, material, np.ascontiguousarray(shape), np.zeros_like(x), pinned=which
+        )
+
+    assert TERM.energy(at(x, pinned)) > TERM.energy(at(x, None))
+    force = np.zeros_like(x)
+    TERM.evaluate(at(x, pinned), force)
+    eps = 1e-6
+    for vertex in np.flatnonzero(~pinned)[:6]:
+        for k in range(3):
+            up, down = x.copy(), x.copy()
+            up[vertex, k] += eps
+            down[vertex, k] -= eps
+            gradient = (TERM.energy(at(up, pinned)) - TERM.energy(at(down, pinned))) / (2 * eps)
+            assert force[vertex, k] == pytest.approx(-gradient, rel=1e-5, abs=1e-9)

@@ -40,7 +40,9 @@ __all__ = ["At", "BENDINGS", "DEFAULT_BENDING", "DEFAULT_MEMBRANE", "MEMBRANES",
 class At:
     """Where a term is evaluated: the model and its element arrays, the material, positions and
     velocities x, v (n, 3) contiguous [m], [m/s] (v only for forces); jacobian: return the
-    linearisation too; clamp: clamp the Jacobians under compression (Settings.clamp_compression).
+    linearisation too; clamp: clamp the Jacobians under compression (Settings.clamp_compression);
+    pinned: (n,) bool, the vertices held in all three directions, or None for none (a triangle
+    whose corners are all pinned is held rigid: terms/shape_operator.py).
     """
 
     model: Model
@@ -50,6 +52,7 @@ class At:
     v: np.ndarray | None = None
     jacobian: bool = False
     clamp: bool = True
+    pinned: np.ndarray | None = None
 
 
 def module(registry: dict[str, Entry], name: str):

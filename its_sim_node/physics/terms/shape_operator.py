@@ -6,7 +6,8 @@ corners and has given slopes sigma_l across the midpoints of its three edges (ou
 the triangle's own plane) has the Hessian K = B sigma (B fixed by the rest triangle). Across an
 inner edge, the two triangles' slopes add up to the hinge's turn u = theta - theta0: each takes
 half of it, plus or minus a share psi of its own (sigma = s u / 2 +- psi, s the turn's sense in
-the triangle); across a boundary edge the slope is free. The energy is the plate's,
+the triangle); across a boundary edge the slope is free. A triangle pinned at its three corners
+(terms.At.pinned) is rigid: it stores nothing and its neighbours take the whole turn (a clamp). The energy is the plate's,
 (D / 2) A [nu tr(K)^2 + (1 - nu) tr(K^2)] summed over the triangles, with D =
 `bending_stiffness` [N m] (from young_modulus, poisson_ratio and thickness when a scene gives
 those) and nu = `poisson_ratio`, at its minimum over the shares and the free slopes: quadratic in
@@ -50,26 +51,31 @@ class Coupling:
 
     def moments(self, u: np.ndarray) -> np.ndarray:
         """S u (h,)."""
-        if not len(u):
-            return np.zeros(0)
+        if self.factor is None:  # nothing to relax: no free triangle has a share
+            return self.a @ u
         with self.lock:  # one SuperLU factor, solved from the experiments' threads
             relaxed = self.factor.solve(-(self.c.T @ u))
         return self.a @ u + self.c @ relaxed
 
     def dense(self) -> np.ndarray:
         """S (h, h), for the tests on small meshes."""
-        r = self.factor.solve(self.c.T.toarray()) if self.c.shape[1] else np.zeros((0, 0))
-        return self.a.toarray() - self.c.toarray() @ r
+        if self.factor is None:
+            return self.a.toarray()
+        return self.a.toarray() - self.c.toarray() @ self.factor.solve(self.c.T.toarray())
 
 
 @functools.lru_cache(maxsize=16)
-def coupling(model, poisson_ratio: float) -> Coupling:
-    """The coupling of a model's turns for D = 1 and Poisson's ratio nu (module docstring)."""
+def coupling(model, poisson_ratio: float, rigid: bytes = b"") -> Coupling:
+    """The coupling of a model's turns for D = 1 and Poisson's ratio nu (module docstring);
+    rigid: the indices (int64 bytes) of triangles held rigid, which store nothing and take no
+    share of their edges' turns (their free neighbours take all of it: a clamp)."""
     triangles = np.asarray(model.triangles, np.int64)
-    count = model.hinge_count
+    count, m = model.hinge_count, len(triangles)
+    held = np.zeros(m, bool)
+    held[np.frombuffer(rigid, np.int64)] = True
     hinge_of, sense = _edges(model)
     curvature = _slope_curvature(_rest_corners(model))  # (m, 3, 3): K per unit slope
-    area = np.asarray(model.triangle_area, float)
+    area = np.where(held, 0.0, np.asarray(model.triangle_area, float))
     nu = float(poisson_ratio)
     plate = 0.5 * (
         nu * np.outer([1.0, 1.0, 0.0], [1.0, 1.0, 0.0]) + (1.0 - nu) * np.diag([1, 1, 2])
@@ -77,17 +83,24 @@ def coupling(model, poisson_ratio: float) -> Coupling:
     form = area[:, None, None] * np.einsum("mkl,kq,mqr->mlr", curvature, plate, curvature)
 
     # each slope as <= 2 terms coefficient * unknown over (turns, shares, free slopes)
-    m = len(triangles)
     inner = hinge_of >= 0
-    first = np.full(count, m)
     rows = np.broadcast_to(np.arange(m)[:, None], hinge_of.shape)
+    first, last = np.full(count, m), np.full(count, -1)
     np.minimum.at(first, hinge_of[inner], rows[inner])
-    share = np.where(first[np.maximum(hinge_of, 0)] == rows, 1.0, -1.0)
+    np.maximum.at(last, hinge_of[inner], rows[inner])
+    h = np.maximum(hinge_of, 0)
+    share = np.where(first[h] == rows, 1.0, -1.0)
+    across_held = held[np.where(first[h] == rows, last[h], first[h])] & inner
     free_slot = 2 * count + np.cumsum(~inner).reshape(m, 3) - 1
-    index = np.stack(
-        [np.where(inner, hinge_of, free_slot), np.where(inner, count + hinge_of, 0)], 2
+    index = np.stack([np.where(inner, hinge_of, free_slot), np.where(inner, count + h, 0)], 2)
+    coefficient = np.stack(
+        [
+            np.where(inner, np.where(across_held, sense, 0.5 * sense), 1.0),
+            np.where(inner & ~across_held, share, 0.0),
+        ],
+        2,
     )
-    coefficient = np.stack([np.where(inner, 0.5 * sense, 1.0), np.where(inner, share, 0.0)], 2)
+    coefficient[held] = 0.0
     values = (
         form[:, :, :, None, None]
         * coefficient[:, :, None, :, None]
@@ -105,11 +118,23 @@ def coupling(model, poisson_ratio: float) -> Coupling:
         shape=(size, size),
     ).tocsr()
     full.sum_duplicates()
+    # the shares and slopes some free triangle has (a rigid one's are not unknowns)
+    used = np.zeros(size, bool)
+    used[index[coefficient != 0.0]] = True
+    relaxed = count + np.flatnonzero(used[count:])
     a = full[:count, :count].tocsr()
-    c = full[:count, count:].tocsr()
-    r = full[count:, count:].tocsc()
+    c = full[:count][:, relaxed].tocsr()
+    r = full[relaxed][:, relaxed].tocsc()
     factor = scipy.sparse.linalg.splu(r, permc_spec="MMD_AT_PLUS_A") if r.shape[0] else None
     return Coupling(a, c, factor, a.diagonal().astype(float))
+
+
+def rigid_triangles(model, pinned) -> bytes:
+    """The `coupling` key of the triangles whose three corners are all pinned (n,) bool."""
+    if pinned is None:
+        return b""
+    corners = np.asarray(pinned, bool)[np.asarray(model.triangles, np.int64)]
+    return np.flatnonzero(corners.all(axis=1)).astype(np.int64).tobytes()
 
 
 def _rest_corners(model) -> np.ndarray:
@@ -201,7 +226,7 @@ def _turns(at, with_gradient: bool) -> tuple:
 
 def evaluate(at, force) -> tuple:
     m, model = at.material, at.model
-    q = coupling(model, m.poisson_ratio)
+    q = coupling(model, m.poisson_ratio, rigid_triangles(model, at.pinned))
     u, gradient = _turns(at, with_gradient=True)
     count = model.hinge_count
     s_k, s_c = np.empty(count), np.empty(count)
@@ -222,18 +247,18 @@ def evaluate(at, force) -> tuple:
 
 def energy(at) -> float:
     u, _ = _turns(at, with_gradient=False)
-    q = coupling(at.model, at.material.poisson_ratio)
+    q = coupling(at.model, at.material.poisson_ratio, rigid_triangles(at.model, at.pinned))
     return float(at.material.bending_stiffness * u @ q.moments(u))
 
 
-def omitted_stiffness(model, material, x) -> np.ndarray:
+def omitted_stiffness(model, material, x, pinned=None) -> np.ndarray:
     """What the linearisation leaves out of -df/dx at a state where every turn is zero (the
     rest shape, moved rigidly): 2 D G^T (S - diag(A)) G over the turns' gradients G, the
     couplings of different hinges and the relaxation of each hinge's own, dense (3n, 3n); for
     the tests on small meshes."""
     from ..geometry import hinge_geometry
 
-    q = coupling(model, material.poisson_ratio)
+    q = coupling(model, material.poisson_ratio, rigid_triangles(model, pinned))
     hinges = np.asarray(model.hinges, np.int64)
     gradient = hinge_geometry(np.asarray(x, float), hinges).gradient  # (h, 4, 3)
     full = np.zeros((len(hinges), 3 * model.vertex_count))
