@@ -1,7 +1,7 @@
 # The Scordelis-Lo roof (MacNeal & Harder 1985), dropped under its own weight, with each of the
 # three membrane models side by side: the thesis's edge springs, Discrete Shells' edge-length
-# and area energies, and St. Venant-Kirchhoff triangles. One material (E, nu, t; bending from
-# the plate's D on this mesh), rigid diaphragms at both curved ends (pins with dof yz), the
+# and area energies, and St. Venant-Kirchhoff triangles. One material (E, nu, t; the plate's own
+# bending, shape_operator, the default for a material given by its constants), rigid diaphragms at both curved ends (pins with dof yz), the
 # mid-span's axial slide held (dof x). The static answer at the middle of a free edge is a drop
 # of 0.3024 m; make bench solves it statically on finer meshes (docs/benchmarks/accuracy.md).
 name: scordelis_lo_roof

@@ -136,22 +136,28 @@ def test_unparsable_yaml_and_missing_file_are_named(tmp_path):
 
 
 def test_a_material_by_its_constants_bends_as_its_plate_and_weighs_by_its_density():
-    """young_modulus, poisson_ratio and thickness without bending_stiffness: k_b from the plate's
-    D = E t^3 / (12 (1 - nu^2)) on the scene's mesh; density instead of total_mass."""
+    """young_modulus, poisson_ratio and thickness without bending_stiffness: the plate's own
+    bending (shape_operator, D = E t^3 / (12 (1 - nu^2))) unless the entry names another model,
+    whose constant then follows from D on the scene's mesh (Discrete Shells' k_b); density
+    instead of total_mass."""
     from its_sim_node.physics.statics import plate_bending_stiffness
 
+    constants = {"membrane_model": "stvk", "young_modulus": 3e9, "thickness": 0.002}
     scene = {
         "mesh": {"generator": "sheet", "width": 2.0, "height": 1.0, "columns": 9, "rows": 5},
         "globals": {"density": 1200.0},
         "experiments": [
-            {"name": "plate", "membrane_model": "stvk", "young_modulus": 3e9, "thickness": 0.002},
+            {"name": "plate", **constants},
+            {"name": "hinges", "bending_model": "discrete_shells", **constants},
             {"name": "given", "thickness": 0.002, "bending_stiffness": 0.5},
         ],
     }
     sim = build_simulation(parse_scene(scene, source="plate.yaml"))
-    plate, given = (e.material for e in sim.experiments)
+    plate, hinges, given = (e.material for e in sim.experiments)
     rigidity = 3e9 * 0.002**3 / (12 * (1 - 0.3**2))
+    assert plate.bending_model == "shape_operator"
     assert plate.plate_rigidity == pytest.approx(rigidity)
-    assert plate.bending_stiffness == pytest.approx(plate_bending_stiffness(sim.model, rigidity))
-    assert given.bending_stiffness == 0.5
+    assert plate.bending_stiffness == pytest.approx(rigidity)
+    assert hinges.bending_stiffness == pytest.approx(plate_bending_stiffness(sim.model, rigidity))
+    assert given.bending_model == "discrete_shells" and given.bending_stiffness == 0.5
     assert sim.settings.total_mass == pytest.approx(1200.0 * 2.0 * 0.002)

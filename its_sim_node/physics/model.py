@@ -65,7 +65,8 @@ class Material:
     bending_model: str = parameter(
         DEFAULT_BENDING,
         "spring (the thesis, Fig. 3), discrete_shells (Grinspun et al. 2003) or shape_operator "
-        "(the plate's bending energy on each triangle's shape operator, with poisson_ratio)",
+        "(the plate's bending energy with poisson_ratio on Morley's triangle; the default where "
+        "a scene gives young_modulus, poisson_ratio or thickness instead of bending_stiffness)",
         choices=BENDING_MODELS,
     )
     membrane_model: str = parameter(

@@ -45,6 +45,7 @@ class MeshSpec:
 
 
 PLATE_CONSTANTS = ("young_modulus", "poisson_ratio", "thickness")
+PLATE_BENDING_MODEL = "shape_operator"  # where an entry gives those and no bending model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -405,8 +406,10 @@ def _experiments(r: _Reader, value) -> tuple[ExperimentSpec, ...]:
             r.fail(f"{key}.name", f"= {name!r} is used twice; names must be unique")
         names.add(name)
         values = {k: v for k, v in item.items() if k != "name"}
-        material = r.build(Material, values, key)
         plate = "bending_stiffness" not in values and any(c in values for c in PLATE_CONSTANTS)
+        if plate and "bending_model" not in values:  # a plate's constants: the plate's energy
+            values["bending_model"] = PLATE_BENDING_MODEL
+        material = r.build(Material, values, key)
         if plate and not terms.BENDINGS[material.bending_model].from_plate:
             plated = ", ".join(n for n, e in terms.BENDINGS.items() if e.from_plate)
             r.fail(
