@@ -353,12 +353,13 @@ def test_partition_cuts_a_level_into_equal_strips_by_its_size_alone():
 @pytest.mark.skipif(
     numba.config.NUMBA_NUM_THREADS < 2, reason="numba may start one thread only in this process"
 )
-def test_a_step_is_the_same_on_one_thread_as_on_two():
+@pytest.mark.parametrize("bending", ["discrete_shells", "shape_operator"])
+def test_a_step_is_the_same_on_one_thread_as_on_two(bending):
     """A sheet large enough for the smoother's four parts (4,096 vertices), forced to the
     multigrid, stepped on one thread and on two: the same numbers, bit for bit."""
     runs = []
     for threads in (1, 2):
-        material = Material(5e3, 0.0, 1e-3, 0.0, "discrete_shells")
+        material = Material(5e3, 0.0, 1e-3, 0.0, bending)
         settings = Settings(time_step=1.0 / 60.0, preconditioner="multigrid")
         sim = Simulation(generators.sheet(1.0, 1.0, columns=64), {"a": material}, settings)
         sim.pin(0)
