@@ -7,10 +7,10 @@ the triangle's own plane) has the Hessian K = B sigma (B fixed by the rest trian
 inner edge, the two triangles' slopes add up to the hinge's turn u = theta - theta0: each takes
 half of it, plus or minus a share psi of its own (sigma = s u / 2 +- psi, s the turn's sense in
 the triangle); across a boundary edge the slope is free. A triangle pinned at its three corners
-(terms.At.pinned) is rigid: it stores nothing and its neighbours take the whole turn (a clamp). The energy is the plate's,
-(D / 2) A [nu tr(K)^2 + (1 - nu) tr(K^2)] summed over the triangles, with D =
-`bending_stiffness` [N m] (from young_modulus, poisson_ratio and thickness when a scene gives
-those) and nu = `poisson_ratio`, at its minimum over the shares and the free slopes: quadratic in
+(terms.At.pinned) is rigid: it stores nothing and its neighbours take the whole turn (a clamp).
+The energy is the plate's, (D / 2) A [nu tr(K)^2 + (1 - nu) tr(K^2)] summed over the triangles,
+with D = `bending_stiffness` [N m] (from young_modulus, poisson_ratio and thickness when a scene
+gives those) and nu = `poisson_ratio`, at its minimum over the shares and the free slopes: quadratic in
 the turns, u^T S u with S the Schur complement of a fixed matrix over (u, psi, free slopes), so
 that E = D u^T S u, its moments dE/du = 2 D S u cost one solve with a factorisation made once
 for the rest shape, and rigid motions are force-free. Splitting each turn half and half
@@ -82,31 +82,13 @@ def coupling(model, poisson_ratio: float, rigid: bytes = b"") -> Coupling:
     )
     form = area[:, None, None] * np.einsum("mkl,kq,mqr->mlr", curvature, plate, curvature)
 
-    # each slope as <= 2 terms coefficient * unknown over (turns, shares, free slopes)
-    inner = hinge_of >= 0
-    rows = np.broadcast_to(np.arange(m)[:, None], hinge_of.shape)
-    first, last = np.full(count, m), np.full(count, -1)
-    np.minimum.at(first, hinge_of[inner], rows[inner])
-    np.maximum.at(last, hinge_of[inner], rows[inner])
-    h = np.maximum(hinge_of, 0)
-    share = np.where(first[h] == rows, 1.0, -1.0)
-    across_held = held[np.where(first[h] == rows, last[h], first[h])] & inner
-    free_slot = 2 * count + np.cumsum(~inner).reshape(m, 3) - 1
-    index = np.stack([np.where(inner, hinge_of, free_slot), np.where(inner, count + h, 0)], 2)
-    coefficient = np.stack(
-        [
-            np.where(inner, np.where(across_held, sense, 0.5 * sense), 1.0),
-            np.where(inner & ~across_held, share, 0.0),
-        ],
-        2,
-    )
-    coefficient[held] = 0.0
+    index, coefficient = _slopes(hinge_of, sense, held, count)
     values = (
         form[:, :, :, None, None]
         * coefficient[:, :, None, :, None]
         * coefficient[:, None, :, None, :]
     )
-    size = 2 * count + int((~inner).sum())
+    size = 2 * count + int((hinge_of < 0).sum())
     full = scipy.sparse.coo_matrix(
         (
             values.ravel(),
@@ -127,6 +109,34 @@ def coupling(model, poisson_ratio: float, rigid: bytes = b"") -> Coupling:
     r = full[relaxed][:, relaxed].tocsc()
     factor = scipy.sparse.linalg.splu(r, permc_spec="MMD_AT_PLUS_A") if r.shape[0] else None
     return Coupling(a, c, factor, a.diagonal().astype(float))
+
+
+def _slopes(hinge_of, sense, held, count: int) -> tuple:
+    """Each triangle's slope across each edge as at most two terms, (index, coefficient)
+    (m, 3, 2) over the unknowns (count turns, count shares, one free slope per boundary edge):
+    s u / 2 +- psi across an inner edge (the share's sign + in the hinge's first triangle), the
+    whole turn s u where the triangle across is rigid, the free slope across a boundary edge;
+    a rigid triangle's all zero."""
+    m = len(hinge_of)
+    inner = hinge_of >= 0
+    rows = np.broadcast_to(np.arange(m)[:, None], hinge_of.shape)
+    first, last = np.full(count, m), np.full(count, -1)
+    np.minimum.at(first, hinge_of[inner], rows[inner])
+    np.maximum.at(last, hinge_of[inner], rows[inner])
+    h = np.maximum(hinge_of, 0)
+    share = np.where(first[h] == rows, 1.0, -1.0)
+    across_held = held[np.where(first[h] == rows, last[h], first[h])] & inner
+    free_slot = 2 * count + np.cumsum(~inner).reshape(m, 3) - 1
+    index = np.stack([np.where(inner, hinge_of, free_slot), np.where(inner, count + h, 0)], 2)
+    coefficient = np.stack(
+        [
+            np.where(inner, np.where(across_held, sense, 0.5 * sense), 1.0),
+            np.where(inner & ~across_held, share, 0.0),
+        ],
+        2,
+    )
+    coefficient[held] = 0.0
+    return index, coefficient
 
 
 def rigid_triangles(model, pinned) -> bytes:
