@@ -10,12 +10,12 @@ the triangle); across a boundary edge the slope is free. A triangle pinned at it
 (terms.At.pinned) is rigid: it stores nothing and its neighbours take the whole turn (a clamp).
 The energy is the plate's, (D / 2) A [nu tr(K)^2 + (1 - nu) tr(K^2)] summed over the triangles,
 with D = `bending_stiffness` [N m] (from young_modulus, poisson_ratio and thickness when a scene
-gives those) and nu = `poisson_ratio`, at its minimum over the shares and the free slopes: quadratic in
-the turns, u^T S u with S the Schur complement of a fixed matrix over (u, psi, free slopes), so
-that E = D u^T S u, its moments dE/du = 2 D S u cost one solve with a factorisation made once
-for the rest shape, and rigid motions are force-free. Splitting each turn half and half
-(psi = 0) is Grinspun et al.'s mid-edge shape operator, exact only on equilateral triangles;
-relaxing the shares is what converges on any triangulation (Morley's element).
+gives those) and nu = `poisson_ratio`, at its minimum over the shares and the free slopes:
+quadratic in the turns, u^T S u with S the Schur complement of a fixed matrix over (u, psi, free
+slopes), so that E = D u^T S u, its moments dE/du = 2 D S u cost one solve with a factorisation
+made once for the rest shape, and rigid motions are force-free. Splitting each turn half and
+half (psi = 0) is Grinspun et al.'s mid-edge shape operator, exact only on equilateral
+triangles; relaxing the shares is what converges on any triangulation (Morley's element).
 
 The Jacobian is each hinge's Gauss-Newton block at psi = 0 (2 D A_hh grad theta grad theta^T,
 positive semi-definite; the relaxed S_hh is smaller, by 0.72 inside a regular mesh); damping
