@@ -281,8 +281,26 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+# commands that only send requests through a ros.client.Client and print the answers
+REQUESTS = {"play", "pause", "step", "reset", "pin", "drag", "release", "set", "get", "status"}
+
+
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    """The `its` command (argv: its arguments; None: the process's, as the script). Run as the
+    script, a request command ends the process when it has printed, without Python's
+    finalisation: the DDS participant's teardown there costs about a second."""
+    if argv is not None:
+        return _run(argv)
+    argv = sys.argv[1:]
+    code = _run(argv)
+    if argv[:1] and argv[0] in REQUESTS:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _run(argv) -> int:
     if argv[:1] == ["sim"]:
         from its_sim_node.ros.node import main as sim_main
 
@@ -488,7 +506,7 @@ def cmd_pin(args) -> int:
     from its_msgs.srv import PinVertex
 
     from its_sim_node.ros.client import Client
-    from its_sim_node.scene.spec import parse_dof
+    from its_sim_node.scene.text import parse_dof
 
     mask = 0 if args.off else parse_dof(args.dof)
     with Client(timeout=args.timeout) as client:

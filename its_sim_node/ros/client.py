@@ -4,6 +4,7 @@ and topics of a running simulation, each call with a timeout and a clear error."
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import rclpy
 import yaml
@@ -12,13 +13,14 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 
-from its_msgs.msg import ExperimentState, MeshTopology
-
 from ..errors import ITSError
-from ..scene.spec import yaml_problem
+from ..scene.text import yaml_problem
 from . import middleware, topics
 from .qos import LIVE  # volatile: frames published from now on
 from .qos import STATES as LATCHED  # transient_local: the topology and the latest states
+
+if TYPE_CHECKING:
+    from its_msgs.msg import ExperimentState, MeshTopology
 
 NODE = "its_sim"
 # A service server answers a new client only once it has discovered the client's reply reader;
@@ -151,6 +153,8 @@ class Client:
     # -- topics ----------------------------------------------------------------------------
 
     def topology(self) -> MeshTopology:
+        from its_msgs.msg import MeshTopology  # the messages only where a command reads them
+
         received = []
         sub = self.node.create_subscription(MeshTopology, topics.TOPOLOGY, received.append, LATCHED)
         try:
@@ -174,6 +178,8 @@ class Client:
         subscribing (seen on a volatile subscription) is newer than all of them; while it is
         paused none comes, and the latched ones are the newest once QUIET has passed without
         one arriving."""
+        from its_msgs.msg import ExperimentState
+
         latest: dict[str, ExperimentState] = {}
         live: set[str] = set()  # experiments whose frame in `latest` was published after now
         arrived = [time.monotonic()]

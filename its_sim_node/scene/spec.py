@@ -22,13 +22,13 @@ from ..physics import parameters as specs
 from ..physics.mesh import Mesh, rotation_from_degrees
 from ..physics import terms
 from ..physics.model import Model
+from .text import parse_dof, yaml_problem
 
 if TYPE_CHECKING:
     from ..physics import Simulation
 
 SCENES_DIR = pathlib.Path(__file__).resolve().parents[2] / "scenes"
 NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-DOF_LETTERS = {"x": 1, "y": 2, "z": 4}
 DENSITY_LIMIT = 1e5  # [kg/m^3]
 
 
@@ -111,14 +111,6 @@ def load_scene(path: str | pathlib.Path) -> SceneSpec:
     except (OSError, UnicodeDecodeError) as error:
         raise SceneError(f"{path}: cannot read: {error}") from None
     return parse_scene(data, source=str(path))
-
-
-def yaml_problem(error: yaml.YAMLError) -> str:
-    """PyYAML's error in one line: what and where ("expected ',' or ']' at line 2, column 5")."""
-    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-    mark = getattr(error, "problem_mark", None)
-    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-    return f"{problem}{where}"
 
 
 def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
@@ -265,25 +257,6 @@ def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
         sim.pin(pin.vertex, pin.mask)
     sim.mark_initial()
     return sim
-
-
-def parse_dof(text: str) -> int:
-    """'xyz', 'xz', 'z', ... -> removed-direction mask (x=1, y=2, z=4)."""
-    letters = str(text).lower()
-    if (
-        not letters
-        or any(c not in DOF_LETTERS for c in letters)
-        or len(set(letters)) != len(letters)
-    ):
-        raise ControlError(
-            f"dof {text!r} invalid; give the removed directions as letters from "
-            "'xyz', e.g. xyz (pinned), z, xy"
-        )
-    return sum(DOF_LETTERS[c] for c in letters)
-
-
-def format_dof(mask: int) -> str:
-    return "".join(c for c, bit in DOF_LETTERS.items() if mask & bit)
 
 
 # ---------------------------------------------------------------------------------------------
