@@ -285,3 +285,24 @@ def test_no_physics_function_over_60_lines_and_no_class_over_300():
             if lines > CLASS_LINES
         ]
     assert not long, f"over {FUNCTION_LINES} / {CLASS_LINES} lines: {long}"
+
+
+def test_every_module_imports():
+    """Every module of the two packages imports (a name one module takes from another that no
+    longer has it fails here, not in a launched system's log)."""
+    import importlib
+    import pkgutil
+
+    import its_analysis_node
+    import its_sim_node
+
+    failed = []
+    for package in (its_sim_node, its_analysis_node):
+        for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+            if module.name.endswith("__main__"):  # runs the program
+                continue
+            try:
+                importlib.import_module(module.name)
+            except Exception as error:  # noqa: BLE001 - every failure is the finding
+                failed.append(f"{module.name}: {error!r}")
+    assert not failed, failed

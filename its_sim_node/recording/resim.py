@@ -16,7 +16,8 @@ from its_msgs.msg import ExperimentState, Interaction
 from ..ros import messages, topics
 from ..scene.options import RunOptions
 from ..scene.session import Session, replay
-from ..scene.spec import parse_scene, yaml_problem
+from ..scene.spec import parse_scene
+from ..scene.text import yaml_problem
 from . import bag
 
 

@@ -26,7 +26,8 @@ from ..physics import Simulation, State, StepReport, load_mesh
 from ..physics.mesh import COORDINATE_LIMIT, MESH_SUFFIXES, rotation_from_degrees
 from . import memory, parameters
 from .options import RunOptions
-from .spec import SceneSpec, build_simulation, format_dof, load_scene
+from .spec import SceneSpec, build_simulation, load_scene
+from .text import format_dof
 
 # Interaction kinds, in the order of the Interaction message's KIND_* constants (tested)
 KINDS = (
