@@ -33,10 +33,11 @@ QUIET = 0.25
 AGREE = 0.5  # [s] for the experiments' newest frames to be one frame
 
 
-PARAMETER_SERVICES = (
+PARAMETER_SERVICES = (  # `its set` calls all four: made together, they settle together
     (DescribeParameters, "describe_parameters"),
     (ListParameters, "list_parameters"),
     (SetParameters, "set_parameters"),
+    (GetParameters, "get_parameters"),
 )
 
 
@@ -64,9 +65,12 @@ class Client:
         self.close()
 
     def close(self):
+        """Shut down and delete the participant now (its peers are told it has gone), not
+        at the interpreter's exit."""
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+        self.context.destroy()
 
     def spin_until(self, done, timeout: float | None = None) -> bool:
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
