@@ -23,11 +23,19 @@ RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 pytestmark = pytest.mark.usefixtures("stop_leftovers")
 
 
-def _watch(client) -> dict[str, list[int]]:
+def _watch(client, arrivals: dict | None = None) -> dict[str, list[int]]:
+    """The frames of each experiment as this client receives them; with arrivals, also when
+    (time.time_ns(), one per frame, in arrivals[experiment])."""
     frames = {e: [] for e in EXPERIMENTS}
+
+    def keep(message, e):
+        frames[e].append(message.frame)
+        if arrivals is not None:
+            arrivals.setdefault(e, []).append(time.time_ns())
+
     for e in EXPERIMENTS:
         client.node.create_subscription(
-            ExperimentState, topics.state(e), lambda m, e=e: frames[e].append(m.frame), RELIABLE
+            ExperimentState, topics.state(e), lambda m, e=e: keep(m, e), RELIABLE
         )
     return frames
 
@@ -101,11 +109,12 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
     moments = MOMENTS
     try:
         with Client("its_test_kill", timeout=SYSTEM_DEADLINE) as client:
-            seen = _watch(client)
+            arrivals = {}
+            seen = _watch(client, arrivals)
             assert client.spin_until(lambda: seen["springs"], timeout=30)
             for first in range(0, len(moments), GROUP):
                 group = list(enumerate(moments))[first : first + GROUP]
-                _kill_while_recording(client, seen, tmp_path, group, interval)
+                _kill_while_recording(client, seen, arrivals, tmp_path, group, interval)
     finally:
         os.killpg(sim.pid, signal.SIGINT)
         sim.communicate(timeout=30)
@@ -142,7 +151,7 @@ def _udp_only() -> dict[str, str]:
 MOMENTS = [0.8, 0.2, 2.8, 0.6, 1.0, 0.4]
 
 
-def _kill_while_recording(client, seen, tmp_path, group, interval):
+def _kill_while_recording(client, seen, arrivals, tmp_path, group, interval):
     """Start a recorder for each (k, moment) of the group, and once each holds a frame sent
     live on disk, kill each SIGKILL at its moment after that; check what each kept."""
     recorders, said, ready, waited = {}, {}, {}, {}
@@ -190,11 +199,18 @@ def _kill_while_recording(client, seen, tmp_path, group, interval):
         # went out, which a late recorder receives with the others the topic keeps)
         inside = [f for f in seen["springs"] if frames[0] <= f <= frames[-1]]
         assert not set(inside) - set(frames), f"recorder {k}: a gap"
-        # what it had received up to one flush interval before the kill is on disk (a message
-        # received is logged at once), and a tenth of a second for the scheduler and the
-        # flush itself; on a loaded machine also the time the recorder spent ready to run but
-        # waiting for a core since its last kept message (it cannot flush while it does not
-        # run, nor take the frames on their way to it), as its kernel counted it
-        lost = (killed_at[k] - kept["last"]) / 1e9  # [s] of messages received
+        # what it had received up to one flush interval before the kill is on disk: every
+        # frame this probe received by then (the recorder, on the same machine, received it
+        # too), with a tenth of a second for the scheduler and the flush itself; on a loaded
+        # machine also the time the recorder spent ready to run but waiting for a core since
+        # its last kept message (it cannot flush while it does not run), as its kernel
+        # counted it. (Measured from its last kept message instead, the check also charged
+        # the recorder with the gap before that message, when the simulation itself waited
+        # for a core and sent nothing: 0.615 s against 0.608 s allowed, once in 10 loaded.)
         starved = waited[k].between(kept["last"], killed_at[k]) / 1e9  # [s]
-        assert lost <= interval + 0.1 + starved, (k, moment, lost, starved, kept)
+        due = killed_at[k] - int((interval + 0.1 + starved) * 1e9)
+        owed = {
+            f for f, t in zip(seen["springs"], arrivals["springs"]) if f >= frames[0] and t <= due
+        }
+        lost = (killed_at[k] - kept["last"]) / 1e9  # [s] since its last kept message
+        assert not owed - set(frames), (k, moment, sorted(owed - set(frames)), lost, starved)
