@@ -45,7 +45,6 @@ class MeshSpec:
 
 
 PLATE_CONSTANTS = ("young_modulus", "poisson_ratio", "thickness")
-PLATE_BENDING_MODEL = "shape_operator"  # where an entry gives those and no bending model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -381,7 +380,7 @@ def _experiments(r: _Reader, value) -> tuple[ExperimentSpec, ...]:
         values = {k: v for k, v in item.items() if k != "name"}
         plate = "bending_stiffness" not in values and any(c in values for c in PLATE_CONSTANTS)
         if plate and "bending_model" not in values:  # a plate's constants: the plate's energy
-            values["bending_model"] = PLATE_BENDING_MODEL
+            values["bending_model"] = terms.PLATE_BENDING
         material = r.build(Material, values, key)
         if plate and not terms.BENDINGS[material.bending_model].from_plate:
             plated = ", ".join(n for n, e in terms.BENDINGS.items() if e.from_plate)

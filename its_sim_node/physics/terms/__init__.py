@@ -27,13 +27,28 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .registry import BENDINGS, DEFAULT_BENDING, DEFAULT_MEMBRANE, MEMBRANES, Entry
+from .registry import (
+    BENDINGS,
+    DEFAULT_BENDING,
+    DEFAULT_MEMBRANE,
+    MEMBRANES,
+    PLATE_BENDING,
+    Entry,
+)
 
 if TYPE_CHECKING:
     from ..model import Material, Model
     from .forms import Elements
 
-__all__ = ["At", "BENDINGS", "DEFAULT_BENDING", "DEFAULT_MEMBRANE", "MEMBRANES", "Entry"]
+__all__ = [
+    "At",
+    "BENDINGS",
+    "DEFAULT_BENDING",
+    "DEFAULT_MEMBRANE",
+    "MEMBRANES",
+    "PLATE_BENDING",
+    "Entry",
+]
 
 
 @dataclasses.dataclass(frozen=True)

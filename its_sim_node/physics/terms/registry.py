@@ -30,3 +30,4 @@ BENDINGS = {
 }
 DEFAULT_MEMBRANE = "spring"
 DEFAULT_BENDING = "discrete_shells"
+PLATE_BENDING = "shape_operator"  # of a material a scene gives by its plate's constants
