@@ -23,9 +23,9 @@ import time
 import numpy as np
 
 from its_sim_node.errors import SolverError
-from its_sim_node.physics import Material, Model, Settings, generators
+from its_sim_node.physics import Material, Model, Settings, generators, terms
 from its_sim_node.physics.mesh import Mesh
-from its_sim_node.physics.statics import equilibrium, plate_bending_stiffness
+from its_sim_node.physics.statics import equilibrium
 
 LINEAR = 1e-3  # load scale of the linear solve
 MODELS = ("stvk", "discrete_shells", "spring")
@@ -165,7 +165,8 @@ SHELLS = {
 
 def material(problem: Problem, membrane: str, bending: str = "discrete_shells") -> Material:
     """The problem's material for a membrane and a bending model, bending from the plate on its
-    mesh (calibrated for Discrete Shells, the plate's D itself for shape_operator)."""
+    mesh as the term makes it (terms' plate_stiffness: Discrete Shells' k_b calibrated on the
+    mesh, shape_operator's the plate's D itself), as a scene of the plate's constants does."""
     base = Material(
         membrane_model=membrane,
         young_modulus=problem.young_modulus,
@@ -175,18 +176,11 @@ def material(problem: Problem, membrane: str, bending: str = "discrete_shells") 
         bending_damping=0.0,
         bending_model=bending,
     )
-    rigidity = base.plate_rigidity
-    if bending == "shape_operator":
-        return dataclasses.replace(
-            base,
-            membrane_stiffness=math.sqrt(3.0) / 2.0 * problem.young_modulus * problem.thickness,
-            bending_stiffness=rigidity,
-        )
-    k = math.sqrt(3.0) / 2.0 * problem.young_modulus * problem.thickness
+    k_b = terms.module(terms.BENDINGS, bending).plate_stiffness(problem.model, base)
     return dataclasses.replace(
         base,
-        membrane_stiffness=k,
-        bending_stiffness=plate_bending_stiffness(problem.model, rigidity),
+        membrane_stiffness=math.sqrt(3.0) / 2.0 * problem.young_modulus * problem.thickness,
+        bending_stiffness=k_b,
     )
 
 
