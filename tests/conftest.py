@@ -38,6 +38,11 @@ os.environ["ROS_DOMAIN_ID"] = str(BASE + WORKER)
 os.environ["ITS_TEST_SPARE_DOMAIN"] = str(BASE + DOMAINS - 1)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
+# Two workers share the two cores with the node processes they launch: an OpenMP thread of a
+# parallel kernel that spins while it waits for work (libgomp's default) takes the core another
+# worker's processes need. Waiting passively, the suite took 132 and 132 s against 153 and 138 s
+# (alternating runs here, 2026-12-24). A step alone is faster spinning, so ITS keeps the default.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 middleware.use_profiles()  # the tests' own nodes with ITS's DDS profile, as every ITS process
 
 

@@ -250,8 +250,10 @@ class Simulation:
         return None if self._drag is None else self._drag.anchors.copy()
 
     def set_drag_anchors(self, anchors) -> None:
-        """Take the grab-time positions of the dragged vertex from the simulation nodes that
-        step the experiments this one does not (ros/parts.py)."""
+        """Set the dragged vertex's grab-time position in each experiment, (experiments, 3)
+        [m], from which each experiment's spring end keeps the target's offset: for experiments
+        whose states this simulation does not step itself (passed frames), whose positions at
+        the grab come from where they are stepped."""
         if self._drag is None:
             raise ControlError("no vertex is being dragged; no anchors to set")
         anchors = np.asarray(anchors, float)

@@ -216,14 +216,13 @@ class SimNode(StateNode):
                 return self.session.apply_load(request.path, *outcome)
 
             self._carry_out(response, load)
-        sim = self.session.sim
         response.scene = self.session.spec.name
-        response.vertex_count = sim.model.vertex_count
-        response.experiments = [e.name for e in sim.experiments]
+        response.vertex_count = self.session.vertex_count
+        response.experiments = self.session.experiment_names
         return response
 
     def _srv_restore(self, request, response):
-        vertex_count = self.session.sim.model.vertex_count
+        vertex_count = self.session.vertex_count
 
         def restore():
             if not request.states:
@@ -281,7 +280,7 @@ class SimNode(StateNode):
         options = self.session.options
         period = FAST_PERIOD
         if options.real_time:
-            period = self.session.sim.settings.time_step / options.real_time_factor
+            period = self.session.frame_period
         self._timer = self.create_timer(period, self._tick)
 
     def _tick(self):

@@ -94,7 +94,7 @@ class PartLink:
     def send(self, interactions, published, *, frame: int, publish: bool, states=()) -> None:
         """interactions: the records the session carried out; published: their messages."""
         session = self.node.session
-        vertex_count = session.sim.model.vertex_count
+        vertex_count = session.vertex_count
         command = self.coordinator.command(
             interactions,
             frame=frame,
@@ -246,7 +246,7 @@ class PartNode(StateNode):
             if msg.sequence != self._sequence + 1:
                 raise ITSError(f"command {msg.sequence} came after {self._sequence}; one is lost")
             self.session_id = msg.session
-            command = command_from_message(msg, session.sim.model.vertex_count)
+            command = command_from_message(msg, session.vertex_count)
             outcome = carry_out(session, command)
         except ITSError as error:
             self.failed = str(error)

@@ -145,6 +145,19 @@ class Session:
     def running(self) -> bool:
         return not self.paused and not self.finished
 
+    @property
+    def vertex_count(self) -> int:
+        return self.sim.model.vertex_count
+
+    @property
+    def experiment_names(self) -> list[str]:
+        return [e.name for e in self.sim.experiments]
+
+    @property
+    def frame_period(self) -> float:
+        """[s] of wall time between frames when run in real time."""
+        return self.sim.settings.time_step / self.options.real_time_factor
+
     def take(self) -> tuple[list[Interaction], list[str]]:
         """The interactions carried out and the changes made since the last take, in the
         order the node handles them."""
@@ -154,10 +167,9 @@ class Session:
         return done, changes
 
     def describe(self) -> str:
-        sim = self.sim
         return (
-            f"scene {self.spec.name!r}: {sim.model.vertex_count} vertices, experiments "
-            f"{', '.join(e.name for e in sim.experiments)}"
+            f"scene {self.spec.name!r}: {self.vertex_count} vertices, experiments "
+            f"{', '.join(self.experiment_names)}"
         )
 
     # -- stepping ----------------------------------------------------------------------------
