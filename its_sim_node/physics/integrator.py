@@ -204,18 +204,19 @@ class BackwardEuler:
     jacobian = True  # its evaluations keep the Jacobians' terms
     watches_energy = False
 
-    def trial(self, evaluation, h, constraints, prescribed, state, settings, timer) -> "Trial":
+    def trial(self, start, h, constraints, prescribed, state, settings, timer) -> "Trial":
         x0, v0 = state.positions, state.velocities
-        if not evaluation.jacobian:  # BDF2's first step: its frame evaluated forces only
-            evaluation = evaluation.with_jacobian()
-            timer.mark("forces")
+        timer.mark("other")
+        evaluation = start.evaluation(jacobian=True)
+        timer.mark("forces")
         evaluation, result, clamped = _implicit_solve(
             evaluation, h, h, constraints, prescribed, state, settings, timer
         )
+        start.keep(evaluation)  # clamped, if it had to be: a retry starts from that
         dv = result.x.reshape(-1, 3)
         v1 = v0 + dv
         x1 = x0 + h * v1
-        return Trial(evaluation, dv, x1, v1, _cg(result), clamped)
+        return Trial(dv, x1, v1, _cg(result), clamped)
 
     def accepted(self, state: State, trial: "Trial", h: float) -> None:
         _keep_acceleration(state, trial.dv, h)
@@ -291,35 +292,26 @@ class BDF2:
     leave an O(h^2) error a step: first order (docs/physics.md has the measurements). Removed
     directions (pins, contacts) keep their position, as backward Euler's do. A step with no step
     before it (State.previous is None) or more than BDF2_MAX_STEP_RATIO times it is backward
-    Euler's. It needs no Jacobians at (x0, v0), except for such a step."""
+    Euler's. It evaluates nothing at (x0, v0), except for such a step (or where a contact's
+    release asks for the forces there)."""
 
     name = "bdf2"
     jacobian = False  # at the state a step starts from: its own are at the prediction
     watches_energy = False
 
-    def trial(self, evaluation, h, constraints, prescribed, state, settings, timer) -> "Trial":
+    def trial(self, start, h, constraints, prescribed, state, settings, timer) -> "Trial":
         before = state.previous
         if before is None or h > BDF2_MAX_STEP_RATIO * before.step:
-            return BACKWARD_EULER.trial(
-                evaluation, h, constraints, prescribed, state, settings, timer
-            )
+            return BACKWARD_EULER.trial(start, h, constraints, prescribed, state, settings, timer)
         _, a2, beta = bdf2_coefficients(h / before.step)
         big_h = beta * h
         x0, v0 = state.positions, state.velocities
         shift = a2 * (before.positions - x0)  # the history's position, from x0
         base = x0 + shift  # x1 = base + H v1
         timer.mark("other")
-        at_prediction = Evaluation(
-            evaluation.model,
-            evaluation.material,
-            evaluation.settings,
-            evaluation.control,
-            base + big_h * v0,
-            v0,
-            jacobian=True,
-        )
+        at_prediction = start.evaluation_at(base + big_h * v0, v0)
         timer.mark("forces")
-        inertia = (a2 * evaluation.masses[:, None] * (before.velocities - v0)).reshape(-1)
+        inertia = (a2 * at_prediction.masses[:, None] * (before.velocities - v0)).reshape(-1)
 
         def rhs(e, elements):
             return big_h * e.force.reshape(-1) + inertia
@@ -330,8 +322,7 @@ class BDF2:
         dv = result.x.reshape(-1, 3)
         v1 = v0 + dv
         x1 = base + big_h * v1 - constraints.removed(shift).reshape(-1, 3)
-        # A retry starts again from (x0, v0): the trial hands on the evaluation there
-        return Trial(evaluation, dv, x1, v1, _cg(result), clamped)
+        return Trial(dv, x1, v1, _cg(result), clamped)
 
     def accepted(self, state: State, trial: "Trial", h: float) -> None:
         _keep_acceleration(state, trial.dv, h)
@@ -346,11 +337,14 @@ class ExplicitEuler:
     jacobian = False
     watches_energy = True
 
-    def trial(self, evaluation, h, constraints, prescribed, state, settings, timer) -> "Trial":
+    def trial(self, start, h, constraints, prescribed, state, settings, timer) -> "Trial":
         x0, v0 = state.positions, state.velocities
+        timer.mark("other")
+        evaluation = start.evaluation(jacobian=False)
+        timer.mark("forces")
         free = constraints.apply(h * evaluation.force / evaluation.masses[:, None])
         dv = free + prescribed.reshape(-1, 3)
-        return Trial(evaluation, dv, x0 + h * v0, v0 + dv, None, 0)
+        return Trial(dv, x0 + h * v0, v0 + dv, None, 0)
 
     def accepted(self, state: State, trial: "Trial", h: float) -> None:
         state.previous = None
@@ -360,13 +354,42 @@ BACKWARD_EULER = BackwardEuler()
 INTEGRATORS = {i.name: i for i in (BACKWARD_EULER, ExplicitEuler(), BDF2())}
 
 
-class Trial:
-    """One attempted step: the evaluation it was solved from (clamped, if it had to be), the
-    velocity change dv and the new x1, v1 (n, 3); cg: (iterations, residual, converged) of
-    its solve or None; clamped: 1 if it was solved again with the compression clamp."""
+class Start:
+    """The state a frame's next step starts from, with its inputs, and the evaluation there made
+    when a trial or a contact's release first asks for it (BDF2's steps need none), kept for
+    the retries of the step; `kept`, an evaluation of exactly these inputs made before."""
 
-    def __init__(self, evaluation, dv, x1, v1, cg, clamped):
-        self.evaluation, self.dv, self.x1, self.v1 = evaluation, dv, x1, v1
+    def __init__(self, model, material, settings, control, x0, v0, kept=None):
+        self.model, self.material, self.settings, self.control = model, material, settings, control
+        self.x0, self.v0 = x0, v0
+        self._evaluation = kept
+
+    def evaluation(self, *, jacobian: bool) -> Evaluation:
+        """The evaluation at (x0, v0), with the Jacobians' terms if `jacobian`."""
+        if self._evaluation is None:
+            self._evaluation = self.evaluation_at(self.x0, self.v0, jacobian=jacobian)
+        elif jacobian and not self._evaluation.jacobian:
+            self._evaluation = self._evaluation.with_jacobian()
+        return self._evaluation
+
+    def keep(self, evaluation: Evaluation) -> None:
+        """Start the step's retries from this evaluation at (x0, v0) (a clamped one)."""
+        self._evaluation = evaluation
+
+    def evaluation_at(self, x, v, *, jacobian: bool = True) -> Evaluation:
+        """An evaluation of these inputs at another state."""
+        return Evaluation(
+            self.model, self.material, self.settings, self.control, x, v, jacobian=jacobian
+        )
+
+
+class Trial:
+    """One attempted step: the velocity change dv and the new x1, v1 (n, 3); cg: (iterations,
+    residual, converged) of its solve or None; clamped: 1 if it was solved again with the
+    compression clamp."""
+
+    def __init__(self, dv, x1, v1, cg, clamped):
+        self.dv, self.x1, self.v1 = dv, x1, v1
         self.cg, self.clamped = cg, clamped
         self.finite = bool(np.isfinite(x1).all() and np.isfinite(v1).all())
 
@@ -386,7 +409,7 @@ class _Tally:
 
 
 def adaptive_step(
-    integrator, evaluation, constraints, prescribed, state, settings, remaining, tally, timer
+    integrator, start, constraints, prescribed, state, settings, remaining, tally, timer
 ):
     """One step of at most `remaining` seconds by the adaptive rule (thesis 4.1.4): a trial
     whose largest free velocity change or position change exceeds its bound (or that is not
@@ -397,8 +420,7 @@ def adaptive_step(
         h = min(state.time_step, remaining)
         if h == state.time_step:
             tally.smallest = min(tally.smallest, h)
-        trial = integrator.trial(evaluation, h, constraints, prescribed, state, settings, timer)
-        evaluation = trial.evaluation
+        trial = integrator.trial(start, h, constraints, prescribed, state, settings, timer)
         tally.clamped += trial.clamped
         if trial.cg is not None:
             tally.cg = trial.cg
@@ -488,16 +510,18 @@ def _frame(model, material, settings, environment, control, state, workspace, ti
     while remaining > 1e-12 * settings.time_step:
         x0, v0 = state.positions, state.velocities
         timer.mark("other")
-        evaluation = _reuse(workspace, state, model, material, settings, control) or Evaluation(
-            model, material, settings, control, x0, v0, jacobian=integrator.jacobian
-        )
-        timer.mark("forces")
-        held = contact.release(state.contacts, evaluation.force, settings.contact_release_force)
+        kept = _reuse(workspace, state, model, material, settings, control)
+        start = Start(model, material, settings, control, x0, v0, kept)
+        held = state.contacts
+        if held.count:  # a contact is released where the forces at x0 pull it off
+            force = start.evaluation(jacobian=integrator.jacobian).force
+            timer.mark("forces")
+            held = contact.release(held, force, settings.contact_release_force)
         constraints = constraint_filter(control, held)
         prescribed = constraints.removed(-v0).reshape(-1)  # stop removed directions
         trial, h, too_large = adaptive_step(
             integrator,
-            evaluation,
+            start,
             constraints,
             prescribed,
             state,

@@ -154,9 +154,9 @@ def test_a_rejected_step_is_retried_by_backward_euler(monkeypatch):
         name, jacobian, watches_energy = bdf2.name, bdf2.jacobian, bdf2.watches_energy
         accepted = bdf2.accepted
 
-        def trial(self, evaluation, h, constraints, prescribed, state, settings, timer):
+        def trial(self, start, h, constraints, prescribed, state, settings, timer):
             fresh.append(state.previous is None)
-            return bdf2.trial(evaluation, h, constraints, prescribed, state, settings, timer)
+            return bdf2.trial(start, h, constraints, prescribed, state, settings, timer)
 
     monkeypatch.setitem(integrator.INTEGRATORS, "bdf2", Watched())
     sim = _swinging("bdf2")
