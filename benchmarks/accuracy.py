@@ -64,7 +64,10 @@ def precision_section() -> list[str]:
         rows = {method: [] for method in PRECISION_SWEEPS}
         for method, knob in _sweep_order(n):
             progress(f"bench: {n} x {n} {method} {knob:.3g}")
-            run = wp.measure(n, method, knob, reference)
+            if _compared(method, knob):
+                run = _alternated(n, method, knob, reference)
+            else:
+                run = wp.measure(n, method, knob, reference)
             curves.setdefault((n, method), []).append(run)
             rows[method].append(
                 f"| {LABELS[method]} | {knob:.3g} | {run.wall:.2f} | "
@@ -109,6 +112,33 @@ def _sweep_order(n: int) -> list[tuple[str, float]]:
             if (method, knob) not in pairs:
                 pairs.append((method, knob))
     return pairs
+
+
+ROUNDS = 5  # alternating rounds of the runs BDF2 and implicit Euler are compared by
+_rounds: dict = {}  # (n, dt) -> {method: (positions, walls, diverged)}
+
+
+def _compared(method: str, knob: float) -> bool:
+    return method in ("implicit", "bdf2") and (
+        COMPARED_STEPS[1] * 0.999 <= knob <= COMPARED_STEPS[0] * 1.001
+    )
+
+
+def _alternated(n: int, method: str, knob: float, reference):
+    """The Run of a compared method at a step, its wall time the median of ROUNDS runs made
+    alternating with the other method's at that step (the machine's speed drifts from minute
+    to minute; a single run's time says little of a fifth of a second)."""
+    key = (n, knob)
+    if key not in _rounds:
+        made = {m: [None, [], False] for m in ("implicit", "bdf2")}
+        for _ in range(ROUNDS):
+            for m, kept in made.items():
+                positions, wall, diverged = wp.simulate(n, m, knob)
+                kept[0], kept[2] = positions, kept[2] or diverged  # deterministic: the same
+                kept[1].append(wall)
+        _rounds[key] = made
+    positions, walls, diverged = _rounds[key][method]
+    return wp.assess(method, knob, positions, float(np.median(walls)), diverged, reference)
 
 
 ORDER_STEPS = [1 / 30 / 2**k for k in range(5, 13)]  # 1/960 .. 1/122880 s
@@ -227,16 +257,22 @@ def _against_backward_euler(n: int, curves) -> list[str]:
             continue
         same_step = euler[run.knob]
         for window, key in (("first 0.4 s", "early_error"), ("60 frames", "frame_error")):
-            at_wall = _interpolated_error(curves[(n, "implicit")], run.wall, key)
+            at_wall, faster = _interpolated_error(curves[(n, "implicit")], run.wall, key)
             ratios = (getattr(run, key) / getattr(same_step, key), getattr(run, key) / at_wall)
             worst[window] = max(worst.get(window, 0.0), ratios[1])
             if abs(run.knob - COMPARED_STEPS[0]) < 1e-9:
                 largest_step[window] = ratios[0]
             lines.append(
-                f"| 1/{round(1 / run.knob)} | {run.wall:.2f} | {same_step.wall:.2f} | {window} "
-                f"| {ratios[0]:.3f} | {ratios[1]:.3f} |"
+                f"| 1/{round(1 / run.knob)} | {run.wall:.3f} | {same_step.wall:.3f} | {window} "
+                f"| {ratios[0]:.3f} | {ratios[1]:.3f}{' *' if faster else ''} |"
             )
-    lines.append("")
+    lines += [
+        "",
+        f"Wall times: the median of {ROUNDS} runs, BDF2's and implicit Euler's alternating at "
+        "each step. * BDF2 ran faster than implicit Euler's fastest run: the ratio is to the "
+        "error of that run, which took longer.",
+        "",
+    ]
     for window, wall in worst.items():
         readme.headline(
             "precision",
@@ -246,15 +282,23 @@ def _against_backward_euler(n: int, curves) -> list[str]:
     return lines
 
 
-def _interpolated_error(runs, wall: float, key: str) -> float:
-    """The error of a method's curve (runs) at a wall time, log-log between the runs around it
-    (the nearest end's slope beyond them)."""
+def _interpolated_error(runs, wall: float, key: str) -> tuple[float, bool]:
+    """The error of a method's curve (runs) at a wall time, log-log between the runs around it,
+    and whether the wall time is below the curve's fastest run (then that run's error: less
+    time would only have given a larger one). Beyond its slowest run, the last two runs' slope."""
     points = sorted((r.wall, getattr(r, key)) for r in runs if getattr(r, key) > 0)
-    walls = np.log([p[0] for p in points])
-    errors = np.log([p[1] for p in points])
-    i = int(np.clip(np.searchsorted(walls, math.log(wall)), 1, len(points) - 1))
+    # the fastest run to each error: a run both slower and less accurate than another is off
+    # the curve (at the largest steps a step's cost is mostly fixed)
+    curve = [p for k, p in enumerate(points) if all(q[1] > p[1] for q in points[:k])]
+    if wall <= curve[0][0]:
+        return curve[0][1], True
+    walls = np.log([p[0] for p in curve])
+    errors = np.log([p[1] for p in curve])
+    if len(curve) == 1:
+        return curve[0][1], False
+    i = int(np.clip(np.searchsorted(walls, math.log(wall)), 1, len(curve) - 1))
     f = (math.log(wall) - walls[i - 1]) / (walls[i] - walls[i - 1])
-    return float(math.exp(errors[i - 1] + f * (errors[i] - errors[i - 1])))
+    return float(math.exp(errors[i - 1] + f * (errors[i] - errors[i - 1]))), False
 
 
 def _plot_precision(curves):

@@ -168,7 +168,11 @@ def error_history(positions: np.ndarray, reference_positions: np.ndarray) -> np.
 
 
 def measure(n: int, method: str, knob: float, reference_positions) -> Run:
-    positions, wall, diverged = simulate(n, method, knob)
+    return assess(method, knob, *simulate(n, method, knob), reference_positions)
+
+
+def assess(method: str, knob: float, positions, wall: float, diverged: bool, reference_positions):
+    """The Run of a simulation's positions (simulate's), wall time and divergence."""
     final, over = errors(positions, reference_positions)
     early = errors(positions[: EARLY_FRAMES + 1], reference_positions[: EARLY_FRAMES + 1])[1]
     history = tuple(error_history(positions, reference_positions))
