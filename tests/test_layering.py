@@ -32,7 +32,7 @@ CORE = {
 }
 SCENE = CORE | {"yaml", "its_sim_node.scene"}
 ROS_LAYER = SCENE | ROS | {"its_sim_node.ros"}
-RECORDING = ROS_LAYER | {"mcap", "zstandard", "lz4", "its_sim_node.recording"}  # mcap's codecs
+RECORDING = ROS_LAYER | {"mcap", "mcap_ros2", "zstandard", "lz4", "its_sim_node.recording"}
 ANALYSIS = {
     "numpy",
     "numba",  # the histogram compression's passes

@@ -643,10 +643,13 @@ def cmd_recover(args) -> int:
 
 def cmd_resim(args) -> int:
     from its_sim_node.physics import threads
+    from its_sim_node.recording import bag, schemas
     from its_sim_node.recording.resim import progress_printer, resim
 
     threads.configure()  # as the simulation node stepped: experiments side by side
     report = resim(args.file, progress=progress_printer("its resim"))
+    for line in schemas.described(bag.summarize(args.file)["differences"]):
+        print(f"its resim: note: written by an earlier ITS: {line}", file=sys.stderr)
     print(
         f"its resim: {report.frames} frames compared; largest deviation "
         f"{report.deviation:.3g} m (frame {report.worst_frame})"

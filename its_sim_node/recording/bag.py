@@ -27,8 +27,8 @@ from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
 from ..errors import RecordingError
-from ..ros.definitions import message_definition, split_type, type_hash
-from . import integrity
+from ..ros.definitions import message_class, message_definition, split_type, type_hash
+from . import integrity, schemas
 
 MAGIC = integrity.MAGIC
 # A state's float32 vertex arrays hardly compress: on the benchmark sheet's states zstd (the mcap
@@ -223,27 +223,43 @@ class BagWriter:
 
 @dataclasses.dataclass(frozen=True)
 class Record:
-    """A message as read back: topic, ROS type (pkg/msg/Type), times [ns], CDR bytes."""
+    """A message as read back: topic, ROS type (pkg/msg/Type), times [ns], CDR bytes, and the
+    type's definition as the recording holds it (its ros2msg schema text)."""
 
     topic: str
     type_name: str
     log_time: int
     publish_time: int
     data: bytes
+    definition: str = ""
 
     def decode(self, cls):
-        """The message, deserialized as `cls` (its_msgs.msg.ExperimentState, ...)."""
+        """The message as this ITS's `cls` (its_msgs.msg.ExperimentState, ...): deserialised,
+        or, where the recording's definition of it differs from this ITS's, decoded by that
+        definition (schemas.py)."""
         from rclpy.serialization import deserialize_message
 
+        if self.definition and schemas.difference(self.type_name, self.definition):
+            return schemas.decode(self.type_name, self.definition, self.data, cls)
         try:
             return deserialize_message(self.data, cls)
         except Exception as error:  # rclpy raises its RMWError for bytes that are not a cls
             raise RecordingError(
                 f"a {self.type_name} message on {self.topic} cannot be read as this ITS's "
-                f"{cls.__name__} ({type(error).__name__}): the recording was made by an ITS "
-                "whose messages differ (before every message named its session, for one), or "
-                "the record is damaged"
+                f"{cls.__name__} ({type(error).__name__}): the record is damaged"
             ) from None
+
+    def in_current_layout(self) -> "Record":
+        """This record with its bytes laid out as this ITS's messages of its type are (itself
+        where they are already): what a publisher of this ITS's type may send."""
+        if not (self.definition and schemas.difference(self.type_name, self.definition)):
+            return self
+        from rclpy.serialization import serialize_message
+
+        message = self.decode(message_class(self.type_name))
+        return dataclasses.replace(
+            self, data=serialize_message(message), definition=message_definition(self.type_name)
+        )
 
 
 def _open(source):
@@ -331,20 +347,26 @@ def read_records(source, *, truncated_ok: bool = False, checked: bool = False):
         if len(data) < len(MAGIC) and MAGIC.startswith(bytes(data)):
             return  # killed before its first bytes reached the disk: nothing to read yet
         _start(data, name)
-        schemas: dict[int, Schema] = {}
+        types: dict[int, tuple[str, str]] = {}  # schema id -> (type name, definition)
         channels: dict[int, Channel] = {}
         for record in integrity.walk(data, integrity.Scan()):
             if isinstance(record, Schema):
-                schemas[record.id] = record
+                definition = bytes(record.data).decode("utf-8", "replace")
+                types[record.id] = (record.name, definition)
             elif isinstance(record, Channel):
                 channels[record.id] = record
             elif isinstance(record, Message):
                 channel = channels.get(record.channel_id)
-                schema = schemas.get(channel.schema_id) if channel else None
-                if schema is None:
+                known = types.get(channel.schema_id) if channel else None
+                if known is None:
                     continue  # its channel was in a damaged chunk (only when truncated_ok)
                 yield Record(
-                    channel.topic, schema.name, record.log_time, record.publish_time, record.data
+                    channel.topic,
+                    known[0],
+                    record.log_time,
+                    record.publish_time,
+                    record.data,
+                    known[1],
                 )
 
 
@@ -456,9 +478,22 @@ def attachments(source) -> dict[str, bytes]:
             stream.close()
 
 
+def differences(recorded_schemas) -> list[schemas.Difference]:
+    """How the recorded its_msgs types' layouts differ from this ITS's (schemas.difference), for
+    the mcap Schema records given; types of other packages are their packages' to keep."""
+    found = []
+    for schema in recorded_schemas:
+        if schema.encoding == "ros2msg" and schema.name.startswith("its_msgs/"):
+            changed = schemas.difference(schema.name, bytes(schema.data).decode("utf-8", "replace"))
+            if changed is not None:
+                found.append(changed)
+    return sorted(found, key=lambda d: d.type_name)
+
+
 def summarize(source) -> dict:
-    """Topics (type, message count, QoS durability), duration [s], start and end [ns] of a
-    complete recording, from its summary section."""
+    """Topics (type, message count, QoS durability), how the recorded message types differ from
+    this ITS's (`differences`), duration [s], start and end [ns] of a complete recording, from
+    its summary section."""
     check(source)
     stream, own, name = _open(source)
     try:
@@ -476,6 +511,7 @@ def summarize(source) -> dict:
             }
         return {
             "topics": topics,
+            "differences": differences(summary.schemas.values()),
             "start": stats.message_start_time,
             "end": stats.message_end_time,
             "duration": (stats.message_end_time - stats.message_start_time) / 1e9,

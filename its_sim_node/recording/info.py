@@ -5,7 +5,7 @@ from __future__ import annotations
 from its_msgs.msg import ExperimentState, Interaction, MeshTopology
 
 from ..ros import topics
-from . import bag
+from . import bag, schemas
 
 
 def info(path) -> str:
@@ -42,13 +42,16 @@ def info(path) -> str:
         lines.append(
             f"  {topic.ljust(width)}  {t['count']:7d}  {t['type']}  ({', '.join(t['durability'])})"
         )
+    if summary["differences"]:
+        lines.append("written by an earlier ITS, whose messages differ from this one's:")
+        lines += [f"  {line}" for line in schemas.described(summary["differences"])]
     if topology is not None:
         lines.append(
             f"scene:      {topology.scene}: {topology.vertex_count} vertices, mesh "
             f"{topology.mesh_source}"
         )
     if len(sessions) == 1:
-        lines.append(f"session:    {next(iter(sessions))}")
+        lines.append(f"session:    {next(iter(sessions)) or 'none named (an earlier ITS)'}")
     elif sessions:
         lines.append(
             f"sessions:   {len(sessions)} ITS systems shared the ROS domain while recording "

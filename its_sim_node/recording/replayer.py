@@ -20,7 +20,7 @@ from its_msgs.srv import Seek
 from ..errors import UsageError
 from ..ros import runner
 from ..ros.services import keep_replies
-from . import bag
+from . import bag, schemas
 from ..ros.definitions import message_class
 
 
@@ -36,14 +36,22 @@ class ReplayNode(Node):
         clock=time.monotonic,
         out=sys.stderr,
     ):
-        super().__init__("its_replay", context=context)
         summary = bag.summarize(path)
         self.path, self.rate, self.loop, self.clock, self.out = path, rate, loop, clock, out
         self.start_ns, self.end_ns = summary["start"], summary["end"]
         self.duration = summary["duration"]
-        self._records = list(bag.read_records(path, checked=True))  # summarize checked it
+        # summarize checked it; laid out as this ITS's messages, whatever its_msgs wrote it
+        self._records = [r.in_current_layout() for r in bag.read_records(path, checked=True)]
         if not self._records:
             raise bag.RecordingError(f"{path} holds no messages; nothing to replay")
+        if not 0 <= start <= self.duration:
+            raise bag.RecordingError(
+                f"--start {start:g} s is outside {path}, which holds {self.duration:.3f} s of "
+                f"messages; allowed 0..{self.duration:.3f}"
+            )
+        for line in schemas.described(summary["differences"]):
+            print(f"its replay: note: written by an earlier ITS: {line}", file=out)
+        super().__init__("its_replay", context=context)  # the file is readable: a node
         self._latched = set()
         self._outlets = {}
         for record in self._records:

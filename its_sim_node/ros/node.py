@@ -315,7 +315,7 @@ class SimNode(StateNode):
         self._publish_changes(forwarded=True)
         if session.finished:  # the last frame reaches the recorder before the node exits
             for topic in self._lagging(Duration(seconds=ACKNOWLEDGE_TIMEOUT)):
-                self.get_logger().warn(f"a reader of {topic} may miss the last frame")
+                self.get_logger().warn(f"{self.readers(topic)} may miss the last frame")
 
     def _also_delivered(self) -> list:
         return [self._interactions_pub]
@@ -450,10 +450,8 @@ def _undelivered(node) -> str:
     topics_left = node.undelivered()
     if not topics_left:
         return ""
-    return (
-        f"messages not acknowledged by a reader of {', '.join(topics_left)} "
-        "(a recording may lack the last of them)"
-    )
+    readers = "; ".join(node.readers(topic) for topic in topics_left)
+    return f"messages not acknowledged by {readers} (a recording may lack the last of them)"
 
 
 def main(argv=None) -> int:

@@ -9,6 +9,7 @@ import time
 
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 
 from its_msgs.msg import ExperimentState
 
@@ -90,7 +91,7 @@ class StateNode(Node):
             return False
         for topic in lagging:
             self.get_logger().warn(
-                f"a reader of {topic} has not acknowledged the last {self._unacknowledged} "
+                f"{self.readers(topic)} has not acknowledged the last {self._unacknowledged} "
                 f"frames within {ACKNOWLEDGE_TIMEOUT:g} s; it may miss frames",
                 throttle_duration_sec=10.0,
             )
@@ -107,6 +108,20 @@ class StateNode(Node):
     def _also_delivered(self) -> list:
         """Publishers besides the state topics whose readers must have everything at a stop."""
         return []
+
+    def readers(self, topic: str) -> str:
+        """The nodes reading `topic` reliably (one of which has not acknowledged), in words:
+        rclpy does not tell which of a topic's readers an acknowledgement lacks."""
+        names = sorted(
+            {
+                f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.get_subscriptions_info_by_topic(topic)
+                if i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            }
+        )
+        if not names:
+            return f"a reader of {topic}"
+        return f"{names[0] if len(names) == 1 else 'one of ' + ', '.join(names)} (of {topic})"
 
     def _lagging(self, timeout: Duration, publishers=None) -> list[str]:
         """The topics (of `publishers`, the state topics by default) whose reliable readers

@@ -282,3 +282,35 @@ def test_a_part_that_has_stepped_reports_a_reader_that_joins_later(tmp_path):
         probe.destroy_node()
         rclpy.try_shutdown(context=context)
         part.close()
+
+
+def test_a_stop_that_gives_up_names_the_nodes_reading_the_topic(tmp_path):
+    """What the node says when a reader has not acknowledged (rclpy does not tell which one of
+    a topic's reliable readers it is): the reliable readers by name, best-effort ones left out."""
+    scene = tmp_path / "in_process.yaml"
+    scene.write_text(SCENE)
+    running = InProcess(lambda c: SimNode(Session.of(str(scene), paused=True), context=c))
+    topic = topics.state("a")
+    try:
+        with Client("its_test_reliable_reader", timeout=10.0) as reliable:
+            with Client("its_test_sensor_reader", timeout=10.0) as best_effort:
+                reliable.node.create_subscription(ExperimentState, topic, lambda m: None, 10)
+                best_effort.node.create_subscription(
+                    ExperimentState, topic, lambda m: None, qos_profile_sensor_data
+                )
+                node = running.node
+
+                def both_in_the_graph():  # discovery of the nodes' names lags their matching
+                    info = node.get_subscriptions_info_by_topic(topic)
+                    return {i.node_name for i in info} >= {
+                        "its_test_reliable_reader",
+                        "its_test_sensor_reader",
+                    }
+
+                assert reliable.spin_until(both_in_the_graph), node.get_subscriptions_info_by_topic(
+                    topic
+                )
+                said = node.readers(topic)
+                assert said == f"/its_test_reliable_reader (of {topic})", said
+    finally:
+        running.close()
