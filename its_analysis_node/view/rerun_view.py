@@ -8,7 +8,8 @@ Takes an explicit `rr.RecordingStream` (testable in memory) and plain numpy data
     world/<exp>/points          Points3D control points (optional); world/<exp>/pinned: pins
     world/<exp>/drag            the drag spring while dragging
     world/<exp>/colliders/<c>   Ellipsoids3D / Boxes3D while enabled
-    histogram/<exp>             BarChart over the segment boundaries [N]
+    histogram/<exp>/bars        LineStrips2D: a bar a segment, in its colour (2D view)
+    histogram/<exp>/axis        Points2D labels: the range's ends [N], the tallest count
     time_step/<exp>/{current,requested}   Scalars [ms] (thesis Fig. 7, region I)
     parameters/<exp>            TextDocument: parameters in force, histogram range, status
 Timelines: `sim_time` (seconds) and `frame`.
@@ -28,15 +29,19 @@ PIN_COLOR = (40, 90, 255)
 POINT_COLOR = (40, 200, 60)
 DRAG_COLOR = (255, 40, 40)
 COLLIDER_COLOR = (150, 150, 150, 120)
+# The histogram's drawing: segments over HISTOGRAM_WIDTH, the tallest bar 1 high (y down in a 2D
+# view: bars are drawn upward from 0 to -height), the labels beneath the axis
+HISTOGRAM_WIDTH = 2.0
+AXIS_COLOR = (200, 200, 200)
 SCOPE_TEXT = {"frame": "this frame", "cache": "all cached frames"}
 
 
 def blueprint(
     experiments: list[str], *, center=(0.0, 0.0, 0.0), extent: float = 1.0
 ) -> rrb.Blueprint:
-    """The experiments side by side (thesis Figs. 7, 9, 11, 14); histograms, the time-step plot
-    and the parameter panels beneath. Each 3D view looks at the rest mesh (centre [m], largest
-    extent [m]) from the front, a little from the side and above, z up."""
+    """The experiments side by side (thesis Figs. 7, 9, 11, 14), each with its histogram (or
+    parameters) and time-step plot beneath it (`_panels`). Each 3D view looks at the rest mesh
+    (centre [m], largest extent [m]) from the front, a little from the side and above, z up."""
     c = np.asarray(center, float)
     eye = rrb.EyeControls3D(
         kind=rrb.Eye3DKind.Orbital,
@@ -45,25 +50,36 @@ def blueprint(
         eye_up=(0.0, 0.0, 1.0),
     )
     views = [rrb.Spatial3DView(origin=f"world/{e}", name=e, eye_controls=eye) for e in experiments]
-    histograms = [
-        rrb.BarChartView(origin=f"histogram/{e}", name=f"{e}: force histogram") for e in experiments
-    ]
-    texts = [
-        rrb.TextDocumentView(origin=f"parameters/{e}", name=f"{e}: parameters") for e in experiments
-    ]
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(*views),
-            rrb.Horizontal(
-                rrb.Tabs(*histograms, name="histograms"),
-                rrb.TimeSeriesView(origin="time_step", name="time step: current vs requested [ms]"),
-                rrb.Tabs(*texts, name="parameters"),
-                column_shares=[2, 2, 1],
-            ),
+            rrb.Horizontal(*[_panels(e) for e in experiments]),
             row_shares=[3, 2],
         ),
         collapse_panels=True,
     )
+
+
+def _panels(experiment: str) -> rrb.Vertical:
+    """Beneath an experiment's 3D view: its histogram (bars in their segments' colours, the
+    colour legend of the mesh) or its parameters, and its time steps; no legend over the data
+    (the titles say which line is which)."""
+    histogram = rrb.Spatial2DView(
+        origin=f"histogram/{experiment}",
+        name=f"{experiment}: force histogram",
+        visual_bounds=rrb.VisualBounds2D(
+            x_range=(-0.05 * HISTOGRAM_WIDTH, 1.05 * HISTOGRAM_WIDTH), y_range=(-1.5, 0.3)
+        ),
+    )
+    parameters = rrb.TextDocumentView(
+        origin=f"parameters/{experiment}", name=f"{experiment}: parameters"
+    )
+    time_step = rrb.TimeSeriesView(
+        origin=f"time_step/{experiment}",
+        name="time step [ms]: current (thick), requested (thin)",
+        plot_legend=rrb.PlotLegend(visible=False),
+    )
+    return rrb.Vertical(rrb.Tabs(histogram, parameters), time_step, row_shares=[3, 2])
 
 
 class RerunView:
@@ -92,6 +108,7 @@ class RerunView:
         self._parameters: dict[str, str] = {}
         self._histogram_text: dict[str, str] = {}
         self._logged_text: dict[str, str] = {}
+        self._axis_labels: dict[str, list[str]] = {}  # the histogram's labels as logged last
 
     def _time(self, frame: int, sim_time: float):
         self.rec.set_time("frame", sequence=int(frame))
@@ -120,12 +137,12 @@ class RerunView:
             )
             self.rec.log(
                 f"time_step/{name}/current",
-                rr.SeriesLines(names=f"{name} current", widths=2.0),
+                rr.SeriesLines(names=f"{name} current", widths=2.5, colors=(255, 170, 40)),
                 static=True,
             )
             self.rec.log(
                 f"time_step/{name}/requested",
-                rr.SeriesLines(names=f"{name} requested", widths=1.0),
+                rr.SeriesLines(names=f"{name} requested", widths=1.0, colors=(170, 170, 170)),
                 static=True,
             )
 
@@ -191,7 +208,7 @@ class RerunView:
         scope: str,
         all_experiments: bool,
     ):
-        """The frame's histogram: vertex colours by segment, the bar chart, the arrows.
+        """The frame's histogram: vertex colours by segment, the bars, the arrows.
         force, mode, scope: the names of the policy's tables (analysis/policy.py)."""
         self._time(frame, sim_time)
         boundaries = np.asarray(boundaries, float)
@@ -199,12 +216,7 @@ class RerunView:
         palette = segment_colors(len(counts))
         colors = palette[np.asarray(segments, np.int64)]
         self.rec.log(f"world/{name}/mesh", rr.Mesh3D.from_fields(vertex_colors=colors))
-        self.rec.log(
-            f"histogram/{name}",
-            rr.BarChart(
-                counts, abscissa=boundaries[:-1], widths=np.diff(boundaries), color=(70, 130, 180)
-            ),
-        )
+        self._log_bars(name, boundaries, counts, palette)
         forces = self._forces.get(name)
         x = self._positions.get(name)
         if self.arrows and forces is not None and x is not None and len(forces) == len(x):
@@ -221,6 +233,40 @@ class RerunView:
             f"(blue weak, red strong)"
         )
         self._log_text(name)
+
+    def _log_bars(self, name: str, boundaries, counts, palette):
+        """The histogram as coloured boxes, one a segment (Rerun's bar chart has one colour),
+        the range's ends and the tallest count written beneath and above."""
+        scale = HISTOGRAM_WIDTH / ((boundaries[-1] - boundaries[0]) or 1.0)
+        left = (boundaries[:-1] - boundaries[0]) * scale
+        width = np.diff(boundaries) * scale
+        tallest = float(counts.max()) if len(counts) else 0.0
+        height = counts / (tallest or 1.0)
+        middle = left + width / 2
+        self.rec.log(  # a bar: a line as wide as its segment (Rerun's boxes are outlines)
+            f"histogram/{name}/bars",
+            rr.LineStrips2D(
+                np.stack(
+                    [np.column_stack([middle, 0 * height]), np.column_stack([middle, -height])], 1
+                ),
+                radii=0.45 * width,
+                colors=palette,
+            ),
+        )
+        labels = [f"{boundaries[0]:.3g} N", f"{boundaries[-1]:.3g} N", f"{tallest:.0f} vertices"]
+        if labels == self._axis_labels.get(name):
+            return  # as logged last: the latest stays in force
+        self._axis_labels[name] = labels
+        self.rec.log(
+            f"histogram/{name}/axis",
+            rr.Points2D(
+                [[0.0, 0.12], [HISTOGRAM_WIDTH, 0.12], [0.5 * HISTOGRAM_WIDTH, -1.42]],
+                radii=0.0,
+                colors=AXIS_COLOR,
+                labels=labels,
+                show_labels=True,
+            ),
+        )
 
     def _log_text(self, name: str):
         text = self._parameters.get(name, "") + self._histogram_text.get(name, "")

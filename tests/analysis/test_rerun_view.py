@@ -70,7 +70,9 @@ def test_view_logs_meshes_colours_arrows_histograms_time_steps_and_parameters(tm
             (f"/world/{name}/drag", "LineStrips3D:strips"),
             (f"/world/{name}/wireframe", "LineStrips3D:strips"),
             (f"/world/{name}/colliders/ball", "Ellipsoids3D:half_sizes"),
-            (f"/histogram/{name}", "BarChart:values"),
+            (f"/histogram/{name}/bars", "LineStrips2D:strips"),
+            (f"/histogram/{name}/bars", "LineStrips2D:colors"),
+            (f"/histogram/{name}/axis", "Points2D:labels"),
             (f"/time_step/{name}/current", "Scalars:scalars"),
             (f"/time_step/{name}/requested", "Scalars:scalars"),
             (f"/parameters/{name}", "TextDocument:text"),
@@ -84,4 +86,8 @@ def test_blueprint_lays_the_experiments_side_by_side():
     root = bp.root_container
     top, bottom = root.contents
     assert [v.origin for v in top.contents] == ["world/a", "world/b", "world/c"]
-    assert len(bottom.contents) == 3
+    assert len(bottom.contents) == 3  # beneath each experiment its own panels
+    for name, column in zip("abc", bottom.contents):
+        tabs, time_step = column.contents
+        assert [v.origin for v in tabs.contents] == [f"histogram/{name}", f"parameters/{name}"]
+        assert time_step.origin == f"time_step/{name}"
