@@ -49,7 +49,7 @@ ALLOWED = {
     "its_sim_node/validation": SCENE | {"its_sim_node.validation"},
     "its_sim_node/ros": ROS_LAYER,
     "its_sim_node/recording": RECORDING,
-    "its_analysis_node": {"its_analysis_node.nodes"},
+    "its_analysis_node": {"its_analysis_node.nodes", "its_analysis_node.data"},
     "its_analysis_node/analysis": ANALYSIS,
     "its_analysis_node/view": ANALYSIS | {"rerun", "its_analysis_node.view"},
     "its_analysis_node/nodes": ROS_LAYER
@@ -61,6 +61,7 @@ ALLOWED = {
         "its_analysis_node.nodes",
     },
     "its_analysis_node/ui": ROS_LAYER | {"foxglove", "its_analysis_node.ui"},
+    "its_analysis_node/data": RECORDING | {"pandas", "pyarrow", "its_analysis_node.data"},
     "its_analysis_node/app": None,  # the top: anything of the project
 }
 
@@ -130,6 +131,7 @@ def test_only_the_recording_layer_imports_mcap_and_only_ros_layers_message_types
                 "its_sim_node/recording",
                 "its_analysis_node/nodes",
                 "its_analysis_node/ui",
+                "its_analysis_node/data",  # a recording's messages, decoded
                 "its_analysis_node/app",
             }, path
         if "foxglove" in tops:

@@ -12,7 +12,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
 
-def test_readme_python_examples_run(capsys):
+def test_readme_python_examples_run(capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)  # as a reader runs them: from the checkout
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
     assert blocks, "the README has no Python example"
     for block in blocks:

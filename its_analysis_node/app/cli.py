@@ -219,6 +219,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("input")
     p.add_argument("output")
     p = sub.add_parser(
+        "export",
+        help="a recording as tables and arrays for other tools",
+        description="Write a recording's per-frame figures, parameters and interactions, and "
+        "each experiment's vertices (positions, velocities, recorded forces) over its frames, "
+        "into DIR as Parquet, CSV or NumPy npz files (its_analysis_node.Recording gives the "
+        "same in Python).",
+    )
+    p.add_argument("file")
+    p.add_argument("--to", required=True, metavar="DIR", help="folder to write into")
+    p.add_argument(
+        "--format", default="parquet", choices=("parquet", "csv", "npz"), help="default parquet"
+    )
+    p = sub.add_parser(
         "resim",
         help="re-run a recording and report its deviation",
         description="Re-run the recorded scene with the recorded interactions and report the "
@@ -617,6 +630,14 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from ..data.export import export
+
+    for path in export(args.file, args.to, args.format):
+        print(f"its export: wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
 def cmd_recover(args) -> int:
     from its_sim_node.recording.bag import recover
 
@@ -773,6 +794,7 @@ COMMANDS = {
     "sweep": cmd_sweep,
     "info": cmd_info,
     "recover": cmd_recover,
+    "export": cmd_export,
     "resim": cmd_resim,
 }
 
