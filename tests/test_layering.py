@@ -61,7 +61,8 @@ ALLOWED = {
         "its_analysis_node.nodes",
     },
     "its_analysis_node/ui": ROS_LAYER | {"foxglove", "its_analysis_node.ui"},
-    "its_analysis_node/data": RECORDING | {"pandas", "pyarrow", "its_analysis_node.data"},
+    "its_analysis_node/data": RECORDING
+    | {"pandas", "pyarrow", "matplotlib", "its_analysis_node.data"},
     "its_analysis_node/app": None,  # the top: anything of the project
 }
 

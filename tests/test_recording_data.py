@@ -184,3 +184,43 @@ def test_the_readmes_example_runs(recorded):
     assert scope["figures"].shape[0] == 2 * FRAMES
     assert scope["x"].shape == (50, N, 3) and scope["lowest"].shape == (50,)
     assert scope["slowest"].to_dict() == {"a": 6, "b": 7}
+
+
+def test_plot_draws_every_experiment_on_one_figure(recorded, tmp_path):
+    import matplotlib.image
+
+    from its_analysis_node.data import plot
+
+    out = plot.plot(recorded, "cg_iterations", tmp_path / "cg.png")
+    image = matplotlib.image.imread(out)
+    assert image.shape[0] > 200 and image.shape[1] > 400
+    assert image[..., :3].std() > 0.05  # drawn on, not blank
+    force = plot.plot(recorded, "total_force", tmp_path / "f.png", experiments=["b"], vertex=3)
+    assert force.stat().st_size > 5000
+    with pytest.raises(RecordingError, match="total_force needs --vertex V, a vertex 0..3"):
+        plot.plot(recorded, "total_force", tmp_path / "x.png")
+    with pytest.raises(RecordingError, match="cannot plot 'energy'; allowed: time_step"):
+        plot.plot(recorded, "energy", tmp_path / "x.png")
+    with pytest.raises(RecordingError, match="experiment 'c' is not in"):
+        plot.plot(recorded, "time_step", tmp_path / "x.png", experiments=["c"])
+    with pytest.raises(RecordingError, match="cannot write"):
+        plot.plot(recorded, "time_step", tmp_path / "missing" / "x.png")
+
+
+def test_plot_lines_are_the_recorded_values(recorded, tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from its_analysis_node.data import plot
+
+    drawn, draw = {}, matplotlib.axes.Axes.plot
+
+    def keep(axes, x, y, *, label, **style):
+        drawn[label] = (np.asarray(x), np.asarray(y))
+        return draw(axes, x, y, label=label, **style)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", keep)
+    plot.plot(recorded, "height", tmp_path / "h.png", vertex=1)
+    assert sorted(drawn) == ["a", "b"]
+    t, z = drawn["b"]
+    np.testing.assert_allclose(t[:3], [0.0, 0.01, 0.02])
+    np.testing.assert_allclose(z[7], _position(1, 7)[1, 2], rtol=1e-6)

@@ -20,6 +20,7 @@ from its_sim_node.physics.threads import cores
 from its_sim_node.ros import topics
 from its_sim_node.scene.options import add_run_arguments, sim_node_count
 
+from ..data.names import PLOTTED as PLOT_WHATS
 from ..ui.options import add_ui_arguments
 
 EPILOG = """\
@@ -231,6 +232,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--format", default="parquet", choices=("parquet", "csv", "npz"), help="default parquet"
     )
+    p = sub.add_parser(
+        "plot",
+        help="a recording's figure or a vertex's force over time, every experiment on one plot",
+        description="Draw a per-frame figure of a recording (time_step, cg_iterations, "
+        "kinetic_energy, ...) or, with --vertex, one vertex's force, height or speed over "
+        "simulated time, every experiment (or those named) on one figure, into a PNG.",
+    )
+    p.add_argument("file")
+    p.add_argument("what", help="one of: " + ", ".join(PLOT_WHATS))
+    p.add_argument("--experiment", action="append", help="only this one (again for more)")
+    p.add_argument("--vertex", type=_vertex, help="the vertex of a force, height or speed")
+    p.add_argument("--out", help="the PNG to write (default FILE-WHAT.png beside FILE)")
     p = sub.add_parser(
         "resim",
         help="re-run a recording and report its deviation",
@@ -638,6 +651,16 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from ..data.plot import plot
+
+    source = pathlib.Path(args.file)
+    out = args.out or source.with_name(f"{source.stem}-{args.what}.png")
+    written = plot(args.file, args.what, out, experiments=args.experiment, vertex=args.vertex)
+    print(f"its plot: wrote {written}")
+    return 0
+
+
 def cmd_recover(args) -> int:
     from its_sim_node.recording.bag import recover
 
@@ -795,6 +818,7 @@ COMMANDS = {
     "info": cmd_info,
     "recover": cmd_recover,
     "export": cmd_export,
+    "plot": cmd_plot,
     "resim": cmd_resim,
 }
 

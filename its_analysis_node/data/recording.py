@@ -28,7 +28,9 @@ from its_sim_node.errors import RecordingError
 from its_sim_node.recording import bag
 from its_sim_node.ros import topics
 
-FORCES = {"membrane": "membrane_force", "bending": "bending_force", "total": "total_force"}
+from .names import FORCE_KINDS
+
+FORCES = {kind: f"{kind}_force" for kind in FORCE_KINDS}  # kind -> ExperimentState field
 FIGURES = (
     "sim_time",
     "time_step",

@@ -63,7 +63,8 @@ def info(path) -> str:
         p = state.parameters
         f = frames[name]
         lines.append(
-            f"  {name}: frames {min(f)}..{max(f)}; membrane {p.membrane_stiffness:g} N/m "
+            f"  {name}: frames {min(f)}..{max(f)}{_completeness(f)}; membrane "
+            f"{p.membrane_stiffness:g} N/m "
             f"(damping {p.membrane_damping:g}), bending {p.bending_model} "
             f"{p.bending_stiffness:g} (damping {p.bending_damping:g}); {p.integrator}, "
             f"dt {p.requested_time_step:g} s, mass {p.total_mass:g} kg, gravity "
@@ -72,3 +73,21 @@ def info(path) -> str:
     lines.append("interactions and parameter changes:" if changes else "interactions: none")
     lines += changes
     return "\n".join(lines)
+
+
+def _completeness(frames: list[int]) -> str:
+    """Whether every frame the simulation published between the first and last recorded is
+    in the recording (frames count up by one; a reset or a scene load starts again from 0, a
+    paused session publishes its frame again): empty when whole, else what is missing."""
+    missing, runs = [], 1
+    for before, after in zip(frames, frames[1:]):
+        if after > before + 1:
+            missing.append((before + 1, after - 1))
+        elif after < before:
+            runs += 1  # numbered again from a reset or a scene load
+    if not missing:
+        return f" (whole{f', {runs} runs from resets or loads' if runs > 1 else ''})"
+    count = sum(last - first + 1 for first, last in missing)
+    shown = ", ".join(f"{a}..{b}" if a != b else f"{a}" for a, b in missing[:3])
+    more = f" and {len(missing) - 3} more gaps" if len(missing) > 3 else ""
+    return f" ({count} published frames missing: {shown}{more})"
