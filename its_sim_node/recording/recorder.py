@@ -50,6 +50,8 @@ class RecorderNode(Node):
         self._draining_since = None  # [monotonic s] when the first drained() was asked
         self.failed: str | None = None
         self._recorded: dict[str, object] = {}
+        self._sequence: dict[str, int] = {}  # a state topic's last publication sequence number
+        self.lost: dict[str, int] = {}  # state messages that never arrived, by topic
         self._scene_attached = False
         self._ready = None
         self._matched_at = None  # [monotonic s] when every wanted topic was matched
@@ -182,6 +184,7 @@ class RecorderNode(Node):
 
     def _writer_for(self, channel: int, topic: str):
         topology = topic == topics.TOPOLOGY
+        state = topics.is_state(topic)
 
         def write(data: bytes, info):
             self.served = self.served or topology
@@ -189,6 +192,8 @@ class RecorderNode(Node):
             # source timestamp from the middleware
             if self.failed:
                 return
+            if state and isinstance(info, dict):
+                self._count_lost(topic, info.get("publication_sequence_number"))
             now = time.time_ns()
             self.last_write = time.monotonic()
             published = info.get("source_timestamp", now) if isinstance(info, dict) else now
@@ -198,6 +203,25 @@ class RecorderNode(Node):
                 self._fail(error)
 
         return write
+
+    def _count_lost(self, topic: str, sequence: int | None) -> None:
+        """Say so at once when a state topic's publication sequence numbers jump: the messages
+        between were published and never arrived (the publisher's history moved on while this
+        reader could not be reached), so the recording lacks them. A number lower than the last
+        is a new publisher (a scene load), not a loss."""
+        if sequence is None:
+            return
+        last = self._sequence.get(topic)
+        self._sequence[topic] = sequence
+        if last is None or sequence <= last + 1:
+            return
+        missing = sequence - last - 1
+        self.lost[topic] = self.lost.get(topic, 0) + missing
+        self.get_logger().warn(
+            f"{missing} message(s) of {topic} never arrived (published as numbers "
+            f"{last + 1}..{sequence - 1} of its publisher): the recording lacks them; "
+            "`its info` names the frames"
+        )
 
     def _flush(self):
         if self.failed:
@@ -266,6 +290,9 @@ def main(argv=None) -> int:
             print(f"its record: {node.failed}", file=sys.stderr)
             return 1
         print(f"its record: wrote {node.writer.message_count} messages to {node.writer.name}")
+        if node.lost:
+            lost = ", ".join(f"{count} of {topic}" for topic, count in sorted(node.lost.items()))
+            print(f"its record: state messages that never arrived: {lost}", file=sys.stderr)
         return 0
 
     return runner.run(

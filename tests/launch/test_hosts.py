@@ -17,8 +17,9 @@ import pytest
 from its_msgs.msg import ExperimentState
 from its_sim_node.recording import bag
 from its_sim_node.recording.resim import resim
+from its_sim_node.ros import topics
 
-from waiting import until
+from waiting import quiet_for, until
 
 from .conftest import NodeProcess
 
@@ -171,8 +172,8 @@ def _run_user(hosts: Hosts, env: dict, *argv: str) -> str:
 
 def _run_session(hosts: Hosts, env: dict, tmp_path, command: list[str], processes: dict, drive):
     """Start `command --only PROCESS` on each host of `processes` ({host: process}) with `env`,
-    drive() them, wait for the simulation to end its scripted run, stop the rest: every one
-    must exit 0."""
+    drive(nodes) them ({host: NodeProcess}), wait for the simulation to end its scripted run,
+    stop the rest: every one must exit 0. Returns the nodes, stopped."""
     os.environ.update(env)  # the namespaced processes inherit it (restored below)
     nodes = {}
     try:
@@ -180,7 +181,7 @@ def _run_session(hosts: Hosts, env: dict, tmp_path, command: list[str], processe
             nodes[host] = NodeProcess(
                 hosts.command(host, [*command, "--only", only]), tmp_path / f"{host}.log"
             )
-        drive()
+        drive(nodes)
         until(
             lambda: not nodes["sim"].alive(),
             lambda: f"the sim to end:\n{nodes['sim'].output()}",
@@ -192,6 +193,7 @@ def _run_session(hosts: Hosts, env: dict, tmp_path, command: list[str], processe
             os.environ.pop(key, None)
         codes = {host: node.stop(timeout=20) for host, node in nodes.items()}
     assert set(codes.values()) == {0}, {h: n.output()[-2000:] for h, n in nodes.items()}
+    return nodes
 
 
 @pytest.mark.parametrize("discovery", ["multicast", "static peers"])
@@ -205,7 +207,7 @@ def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scen
     run = ["--paused", "--fast", "--duration", str(DURATION)]
     processes = {"analysis": "analysis", "recorder": "recorder", "sim": "sim"}
 
-    def drive():
+    def drive(_):
         if static:  # the control: multicast is off, so a host no one names, naming no one, is alone
             blind = {**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": ""}
             done = subprocess.run(
@@ -267,7 +269,7 @@ def test_four_experiments_on_two_sim_nodes_on_two_hosts(hosts, tmp_path):
     launch = [ITS, "launch", str(scene), "--headless", "--record", str(out), "--sim-nodes", "2"]
     run = ["--paused", "--fast", "--duration", str(DURATION)]
 
-    def drive():
+    def drive(_):
         _run_user(hosts, env, "pin", "5", "--dof", "z")
         _run_user(hosts, env, "drag", str(DRAGGED), "0.9", "0.2", "1.6", "--experiment", "e1")
         _run_user(hosts, env, "play")
@@ -301,3 +303,59 @@ def test_four_experiments_on_two_sim_nodes_on_two_hosts(hosts, tmp_path):
         assert list(end.constrained_vertices) == [0, 5]
     report = resim(out)
     assert report.skipped == "" and report.deviation == 0.0
+
+
+PARTITION = 2.0  # [s] the recorder's host is cut off, 1 s into the run
+RUN = 3.0  # [s] simulated, in real time: frames 0..300
+
+
+def test_a_recorder_cut_off_for_two_seconds_keeps_every_frame_or_names_each_it_lacks(
+    hosts, scene_file, tmp_path
+):
+    """The recorder's host loses its link for PARTITION seconds while the simulation runs in
+    real time on its own host. Afterwards the recording holds every frame the simulation
+    published (the state topics keep 2 s of history, resent once the link is back), or the
+    recorder said when they never arrived and `its info` names exactly the frames missing."""
+    from its_sim_node.recording import info
+
+    hosts.multicast(False)
+    env = _environment(hosts, static=True)
+    out = tmp_path / "partitioned.mcap"
+    launch = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
+    veth = hosts.veths[HOSTS.index("recorder")]
+
+    def cut_off(nodes):
+        until(
+            lambda: "every node is ready; starting" in nodes["sim"].output(),
+            lambda: f"the run to start:\n{nodes['sim'].output()}",
+            timeout=60,
+        )
+        gone = lambda: not nodes["sim"].alive()  # noqa: E731
+        quiet_for(1.0, gone, "the simulation ended before the partition")  # into the run
+        _ip("link", "set", veth, "down")
+        try:  # the partition's length, in which the simulation runs on
+            quiet_for(PARTITION, gone, "the simulation ended while the recorder was cut off")
+        finally:
+            _ip("link", "set", veth, "up")
+
+    processes = {"analysis": "analysis", "recorder": "recorder", "sim": "sim"}
+    command = [*launch, "--duration", str(RUN)]
+    nodes = _run_session(hosts, env, tmp_path, command, processes, cut_off)
+    recorded: dict[str, list[int]] = {}
+    for record in bag.read_records(out, checked=True):
+        if record.topic.startswith("/its/experiments/") and record.topic.endswith("/state"):
+            message = record.decode(ExperimentState)
+            recorded.setdefault(message.experiment, []).append(message.frame)
+    published = set(range(round(RUN / STEP) + 1))  # real time, every frame stepped and sent
+    said = info.info(out)
+    log = nodes["recorder"].output()
+    for name, frames in recorded.items():
+        missing = sorted(published - set(frames))
+        print(f"{name}: {len(missing)} of {len(published)} frames missing after the partition")
+        if not missing:
+            assert f"{name}: frames 0..{max(published)} (whole)" in said
+            continue
+        # the recorder counted exactly these as never arrived, and its info names them
+        assert f"{len(missing)} of {topics.state(name)}" in log, log[-3000:]
+        assert f"{name}: frames 0..{max(published)}{info._completeness(frames)}" in said
+        assert f"{len(missing)} published frames missing" in said, said

@@ -101,3 +101,32 @@ def test_run_builds_the_node_again_in_a_new_context_when_asked():
     assert code == 11  # after() got the second node
     assert built[0].context is not built[1].context  # a new context: a new participant
     assert not built[1].context.ok()  # torn down
+
+
+def test_a_state_message_that_never_arrived_is_named_when_the_next_one_comes(tmp_path):
+    """The publisher's sequence numbers jump where messages were published and lost (a
+    partition longer than the topic's history): the recorder counts and says so at once; a
+    lower number is a new publisher (a scene load), not a loss."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = recorder.RecorderNode(BagWriter(tmp_path / "r.mcap"), context=context)
+    warned = []
+    node.get_logger().warn = warned.append
+    try:
+        channel = node.writer.channel(topics.state("a"), "its_msgs/msg/ExperimentState", [])
+        write = node._writer_for(channel, topics.state("a"))
+        for number in (1, 2, 3, 7, 8, 1, 2, 5):
+            write(b"\x00\x01\x00\x00", {"publication_sequence_number": number})
+        assert node.lost == {topics.state("a"): 3 + 2}
+        assert len(warned) == 2 and "3 message(s) of /its/experiments/a/state" in warned[0]
+        assert "numbers 4..6" in warned[0] and "numbers 3..4" in warned[1]
+        other = node._writer_for(
+            node.writer.channel("/its/colliders", "its_msgs/msg/ColliderArray", []),
+            "/its/colliders",
+        )
+        other(b"\x00\x01\x00\x00", {"publication_sequence_number": 9})  # not a state topic
+        assert node.lost == {topics.state("a"): 5}
+    finally:
+        node.destroy_node()
+        node.writer.close()
+        rclpy.try_shutdown(context=context)
