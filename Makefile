@@ -18,6 +18,7 @@ WEB := its_analysis_node/ui/web
 UI_BUNDLE := $(WEB)/dist/its.js
 UI_SOURCES := $(WEB)/package.json $(WEB)/package-lock.json $(wildcard $(WEB)/src/*.js)
 BROWSER := /usr/bin/chromium
+NFT := /usr/sbin/nft
 DEMO_OUT := out/demo
 PY_SOURCES := its_sim_node its_analysis_node tests benchmarks
 
@@ -73,12 +74,19 @@ $(BROWSER):
 	@apt-get install -y -qq chromium >/dev/null || \
 		(apt-get update -qq && apt-get install -y -qq chromium >/dev/null)
 
+# nftables, with which the launched tests drop a share of the datagrams between network-namespace
+# hosts (tests/launch/test_hosts.py: packet loss).
+$(NFT): | $(BROWSER)  # after it: one apt-get at a time holds the package lock
+	@echo "setup: installing nftables for the network fault tests"
+	@apt-get install -y -qq nftables >/dev/null || \
+		(apt-get update -qq && apt-get install -y -qq nftables >/dev/null)
+
 # The set-up steps side by side (the Python install, the page's bundle and the browser do not
 # wait for each other), then the suite on both cores (tests/conftest.py: each module that
 # launches node processes whole on one worker, on a ROS domain of its own, two side by side at
 # most, the rest shared out between them), ending with its ten slowest tests.
 test:
-	@$(MAKE) --no-print-directory -j3 setup $(BROWSER)
+	@$(MAKE) --no-print-directory -j3 setup $(BROWSER) $(NFT)
 	$(VENV)/bin/ruff check --quiet $(PY_SOURCES)
 	$(VENV)/bin/ruff format --check --quiet $(PY_SOURCES)
 	$(PY) -m pytest -q -n 2 --dist loadgroup --durations=10

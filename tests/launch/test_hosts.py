@@ -7,6 +7,7 @@ over UDP as between machines (FASTDDS_BUILTIN_TRANSPORTS=UDPv4: without it Fast 
 shared memory, which the namespaces share)."""
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -359,3 +360,83 @@ def test_a_recorder_cut_off_for_two_seconds_keeps_every_frame_or_names_each_it_l
         assert f"{len(missing)} of {topics.state(name)}" in log, log[-3000:]
         assert f"{name}: frames 0..{max(published)}{info._completeness(frames)}" in said
         assert f"{len(missing)} published frames missing" in said, said
+
+
+LOSS = 10  # [%] of UDP datagrams dropped each way at the recorder's and the analysis node's hosts
+
+
+def _lossy(hosts: Hosts, host: str, on: bool) -> int:
+    """Drop LOSS % of the UDP datagrams the host receives and of those it sends (nftables in
+    its namespace), or stop doing so; returns how many it dropped since it started."""
+    nft = hosts.command(host, ["nft"])
+    if not on:
+        listed = subprocess.run([*nft, "list", "table", "inet", "its_lossy"], capture_output=True)
+        dropped = sum(map(int, re.findall(rb"counter packets (\d+)", listed.stdout)))
+        subprocess.run([*nft, "delete", "table", "inet", "its_lossy"], capture_output=True)
+        return dropped
+    rules = [
+        "add table inet its_lossy",
+        "add chain inet its_lossy in { type filter hook input priority 0 ; }",
+        "add chain inet its_lossy out { type filter hook output priority 0 ; }",
+        f"add rule inet its_lossy in meta l4proto udp numgen random mod 100 < {LOSS} counter drop",
+        f"add rule inet its_lossy out meta l4proto udp numgen random mod 100 < {LOSS} counter drop",
+    ]
+    for rule in rules:
+        subprocess.run([*nft, *rule.split()], check=True, capture_output=True, text=True)
+    return 0
+
+
+def _delivery(path) -> tuple[dict[str, list[int]], np.ndarray, float, float]:
+    """Each experiment's recorded frames; every state's delay from publication to the
+    recorder [ms]; the wall time from the first stepped frame's publication (frame 1) to the
+    last's [s], and from frame 0's (published at start-up) to frame 1's: the start [s]."""
+    frames, delays, published = {}, [], {}
+    for record in bag.read_records(path, checked=True):
+        if record.topic.startswith("/its/experiments/") and record.topic.endswith("/state"):
+            state = record.decode(ExperimentState)
+            frames.setdefault(state.experiment, []).append(state.frame)
+            delays.append((record.log_time - record.publish_time) / 1e9 * 1e3)
+            published.setdefault(state.frame, record.publish_time / 1e9)
+    last = max(published)
+    return frames, np.asarray(delays), published[last] - published[1], published[1] - published[0]
+
+
+@pytest.mark.skipif(shutil.which("nft") is None, reason="no nft (nftables) to drop datagrams")
+def test_a_tenth_of_the_datagrams_lost_each_way_loses_no_frame_and_keeps_real_time(
+    hosts, scene_file, tmp_path
+):
+    """A real-time run with the simulation, the analysis node and the recorder on their own
+    hosts, once on a clean network and once with LOSS % of the UDP datagrams dropped each way
+    at the recorder's and the analysis node's hosts: reliable delivery resends what is lost, so
+    the recording holds every frame, the run keeps real time, and the delay is reported."""
+    hosts.multicast(False)
+    env = _environment(hosts, static=True)
+    processes = {"analysis": "analysis", "recorder": "recorder", "sim": "sim"}
+    published = set(range(round(RUN / STEP) + 1))
+    measured = {}
+    for loss in (False, True):
+        out = tmp_path / f"loss-{loss}.mcap"
+        command = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
+        for host in ("recorder", "analysis"):
+            _lossy(hosts, host, loss)
+        try:
+            _run_session(
+                hosts, env, tmp_path, [*command, "--duration", str(RUN)], processes, lambda _: None
+            )
+        finally:
+            dropped = sum(_lossy(hosts, host, False) for host in ("recorder", "analysis"))
+        assert (dropped > 0) == loss, dropped  # the fault was there, and only when meant
+        frames, delays, span, start = _delivery(out)
+        for name, numbers in frames.items():
+            assert set(numbers) == published, f"{name}: {len(published - set(numbers))} lost"
+        measured[loss] = (np.median(delays), np.percentile(delays, 99), delays.max(), span)
+        print(
+            f"{'with' if loss else 'without'} {LOSS} % loss: every one of {len(published)} "
+            f"frames recorded; delay median {measured[loss][0]:.1f} ms, 99th percentile "
+            f"{measured[loss][1]:.1f} ms, largest {measured[loss][2]:.0f} ms; frames 1 to "
+            f"{max(published)} published over {span:.2f} s of wall time ({RUN - STEP:g} s "
+            f"simulated); the start took {start:.2f} s; {dropped} datagrams dropped"
+        )
+    # real time: the simulation published at the pace it simulated, lossy readers or not
+    # (reliable delivery resends from the topic's history without holding the writer back)
+    assert abs(measured[True][3] - (RUN - STEP)) < 0.1 * RUN, measured
