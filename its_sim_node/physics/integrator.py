@@ -222,6 +222,10 @@ class BackwardEuler:
         _keep_acceleration(state, trial.dv, h)
         state.previous = None
 
+    def position_step(self, state: State, h: float) -> float:
+        """[s] the factor of v1 in a step's position change: x1 = x0 + h v1."""
+        return h
+
 
 def _implicit_solve(
     evaluation, h, h_system, constraints, prescribed, state, settings, timer, rhs=None
@@ -328,6 +332,12 @@ class BDF2:
         _keep_acceleration(state, trial.dv, h)
         state.previous = Previous(state.positions, state.velocities, h)
 
+    def position_step(self, state: State, h: float) -> None:
+        """None: its vertices entering an obstacle are projected onto it after the step, as
+        before. Landed within the solve (with H = beta h), the demo's stiff cylinder gained more
+        energy at its impact than projected (90 J against 48 J from 5.9 J): not understood yet."""
+        return None
+
 
 class ExplicitEuler:
     """Forward Euler: v1 = v0 + h f0 / m (filtered by the constraints), x1 = x0 + h v0. It adds
@@ -348,6 +358,10 @@ class ExplicitEuler:
 
     def accepted(self, state: State, trial: "Trial", h: float) -> None:
         state.previous = None
+
+    def position_step(self, state: State, h: float) -> None:
+        """None: x1 = x0 + h v0 does not follow the step's new velocities."""
+        return None
 
 
 BACKWARD_EULER = BackwardEuler()
@@ -535,9 +549,7 @@ def _frame(model, material, settings, environment, control, state, workspace, ti
             break
         if environment.active:
             timer.mark("other")
-            held = contact.resolve(
-                trial.x1, trial.v1, held, environment.colliders, environment.bounds, free=~pinned
-            )
+            trial, held = _contacts(integrator, start, trial, h, held, environment, ~pinned, state)
             timer.mark("contacts")
         integrator.accepted(state, trial, h)  # sees the state the step started from
         state.positions, state.velocities = trial.x1, trial.v1
@@ -551,6 +563,48 @@ def _frame(model, material, settings, environment, control, state, workspace, ti
         diverged = watch.diverged(state)
     state.frame += 1
     return tally.report(diverged)
+
+
+def _contacts(integrator, start, trial, h, held, environment, free, state):
+    """(the trial, the contacts after it): the trial's vertices on the obstacles' surfaces, their
+    inward motion stopped (contacts.resolve), the trial first landed on them (`_landed`)."""
+    trial, held = _landed(integrator, start, trial, h, held, environment, free, state)
+    obstacles = environment.colliders, environment.bounds
+    return trial, contact.resolve(trial.x1, trial.v1, held, *obstacles, free=free)
+
+
+def _landed(integrator, start, trial, h, held, environment, free, state):
+    """(the trial, the contacts to hold): where the trial took vertices into an obstacle they
+    did not touch when it started, the step solved again with each such vertex's normal
+    velocity prescribed so that it ends the step on the surface, the rest solved with it.
+    Projected there after the step instead, a vertex stretched the springs around it by the
+    depth it went in, storing k d^2 / 2 of energy the fall never gave: 5.8 J became 61 J at the
+    impact of the demo's stiff cylinder (k = 1e5 N/m, d up to 2.4 cm a step). Backward Euler's
+    steps only (`position_step`): forward Euler's positions do not follow its new velocities,
+    and BDF2's landed steps gained energy too (BDF2.position_step); theirs are projected."""
+    step = integrator.position_step(state, h)
+    if step is None:
+        return trial, held
+    x, v = trial.x1.copy(), trial.v1.copy()
+    found = contact.resolve(x, v, held, environment.colliders, environment.bounds, free=free)
+    depth = np.linalg.norm(x[found.vertex] - trial.x1[found.vertex], axis=1)
+    landing = found.select(~np.isin(found.vertex, held.vertex) & (depth > 0.0))
+    if not landing.count:
+        return trial, held
+    both = contact.Contacts(
+        np.concatenate([held.vertex, landing.vertex]),
+        np.concatenate([held.normal, landing.normal]),
+        np.concatenate([held.obstacle, landing.obstacle]),
+    )
+    constraints = constraint_filter(start.control, both)
+    prescribed = constraints.removed(-start.v0).reshape(-1, 3)
+    # each one's gap at the start along the normal, closed within the step's position change
+    gap = np.einsum("ij,ij->i", start.x0[landing.vertex] - x[landing.vertex], landing.normal)
+    np.add.at(prescribed, landing.vertex, -np.maximum(gap, 0.0)[:, None] * landing.normal / step)
+    again = integrator.trial(
+        start, h, constraints, prescribed.reshape(-1), state, start.settings, NoTimer()
+    )
+    return (again, both) if again.finite else (trial, held)
 
 
 def _reuse(workspace: Workspace, state: State, model, material, settings, control):

@@ -19,6 +19,8 @@ from its_sim_node.physics import contacts as contact_module
 from its_sim_node.physics import integrator as integrator_module
 from its_sim_node.physics import threads as threads_module
 from its_sim_node.physics.contacts import penetration_depth
+from its_sim_node.scene.session import Session
+from its_sim_node.scene.spec import SCENES_DIR
 from layering import run_without_ros
 
 SOFT = Material(
@@ -65,6 +67,37 @@ def test_floor_holds_and_a_drag_pulls_a_vertex_off_it():
     for experiment in sim.experiments:
         assert experiment.state.positions[40, 2] > -0.3
         assert 40 not in experiment.state.contacts.vertex
+
+
+def test_an_impact_adds_no_energy():
+    """The demo's stiff cylinder (membrane 1e5 N/m) falls onto the floor under backward Euler:
+    the vertices that go in are landed on it within the step's solve, not projected there after
+    it, which stretched the stiff springs around them (the mechanical energy went from 5.8 J to
+    61 J at the impact). Now it rises at most a fifth above its value before the impact and
+    falls after it. (BDF2's steps are still projected: integrator.BDF2.position_step.)"""
+    session = Session.of(SCENES_DIR / "cylinder_drop.yaml")
+    sim = session.sim
+    stiff = sim.experiment_index("stiff")
+    energies, touched = [], None
+    for frame in range(45):
+        session.advance()
+        state = sim.experiments[stiff].state
+        energies.append(
+            integrator_module.mechanical_energy(
+                sim.model,
+                sim.experiments[stiff].material,
+                sim.settings,
+                sim.control(stiff),
+                state.positions,
+                state.velocities,
+            )
+        )
+        if touched is None and state.contacts.count:
+            touched = frame
+    assert touched is not None, "the cylinder never reached the floor"
+    before = energies[touched - 1]
+    assert max(energies[touched:]) < 1.2 * before, (before, max(energies[touched:]))
+    assert energies[-1] < 0.7 * before  # the impact and the damping took energy out
 
 
 def test_cube_collider_stops_a_falling_dome():
