@@ -18,10 +18,9 @@ import zipfile
 import numpy as np
 
 from its_sim_node.errors import RecordingError
-from its_sim_node.recording import bag
 from its_sim_node.ros import topics
 
-from .recording import FORCES, Recording
+from .recording import VERTEX_FIELDS, Recording
 
 FORMATS = ("parquet", "csv", "npz")
 GROUP_FRAMES = 256  # frames of vertices per parquet row group and csv write
@@ -45,7 +44,7 @@ def export(path, out_dir, fmt: str = "parquet") -> list[pathlib.Path]:
         ("interactions", recording.interactions()),
     ):
         written.append(_table(table, out / f"{name}.{fmt}", fmt))
-    counts = {t: c["count"] for t, c in bag.summarize(path)["topics"].items()}
+    counts = {t: c["count"] for t, c in recording.summary["topics"].items()}
     for experiment in recording.experiments:
         target = out / f"vertices-{experiment}.{fmt}"
         states = counts.get(topics.state(experiment), 0)
@@ -66,22 +65,6 @@ def _table(table, target: pathlib.Path, fmt: str) -> pathlib.Path:
     return target
 
 
-FIELDS = ("positions", "velocities", *(f"{kind}_force" for kind in FORCES))
-
-
-def _frames(recording: Recording, experiment: str):
-    """(frame, {field: (vertices, 3) float32}) of each of the experiment's frames, for every
-    field of FIELDS: positions, velocities and the forces (NaN in a frame recorded without)."""
-    n = recording.topology.vertex_count
-    absent = np.full((n, 3), np.nan, np.float32)
-    for state in recording._states(experiment):
-        arrays = {}
-        for field in FIELDS:
-            values = getattr(state, FORCES.get(field.removesuffix("_force"), field))
-            arrays[field] = np.asarray(values, np.float32).reshape(n, 3) if len(values) else absent
-        yield int(state.frame), arrays
-
-
 COLUMNS = {"positions": ("x", "y", "z"), "velocities": ("vx", "vy", "vz")}
 
 
@@ -96,41 +79,41 @@ def _vertices_long(recording, experiment, target: pathlib.Path, fmt: str) -> pat
     import pandas
 
     n = recording.topology.vertex_count
-    group, fields, writer = [], FIELDS, None
+    group, written, parquet = [], 0, None
     target.unlink(missing_ok=True)
 
     def flush():
-        nonlocal writer
+        nonlocal written, parquet
         if not group:
             return
-        frame_numbers = np.repeat([f for f, _ in group], n)
+        frame_numbers = np.repeat([int(state.frame) for state, _ in group], n)
         table = {"frame": frame_numbers, "vertex": np.tile(np.arange(n), len(group))}
-        for field in fields:
+        for field in VERTEX_FIELDS:
             block = np.concatenate([arrays[field] for _, arrays in group])
             table.update(dict(zip(_columns(field), block.T)))
         frame = pandas.DataFrame(table)
         if fmt == "csv":
-            frame.to_csv(target, mode="a", header=writer is None, index=False)
-            writer = True
+            frame.to_csv(target, mode="a", header=not written, index=False)
         else:
             import pyarrow
             import pyarrow.parquet
 
             batch = pyarrow.Table.from_pandas(frame, preserve_index=False)
-            if writer is None:
-                writer = pyarrow.parquet.ParquetWriter(target, batch.schema)
-            writer.write_table(batch)
+            if parquet is None:
+                parquet = pyarrow.parquet.ParquetWriter(target, batch.schema)
+            parquet.write_table(batch)
+        written += len(group)
         group.clear()
 
-    for number, arrays in _frames(recording, experiment):
-        group.append((number, arrays))
+    for state, arrays in recording._vertex_frames(experiment):
+        group.append((state, arrays))
         if len(group) == GROUP_FRAMES:
             flush()
     flush()
-    if fmt == "parquet" and writer is not None:
-        writer.close()
-    if writer is None:  # no frame: the columns alone
-        columns = ["frame", "vertex", *(c for f in fields for c in _columns(f))]
+    if parquet is not None:
+        parquet.close()
+    if not written:  # no frame: the columns alone
+        columns = ["frame", "vertex", *(c for f in VERTEX_FIELDS for c in _columns(f))]
         _table(pandas.DataFrame(columns=columns), target, fmt)
     return target
 
@@ -147,13 +130,13 @@ def _vertices_npz(recording, experiment, target: pathlib.Path, states: int) -> p
                 dtype=np.float32,
                 shape=(max(states, 1), n, 3),
             )
-            for field in FIELDS
+            for field in VERTEX_FIELDS
         }
         numbers = []
-        for number, frame in _frames(recording, experiment):
+        for state, frame in recording._vertex_frames(experiment):
             for field, values in frame.items():
                 arrays[field][len(numbers)] = values
-            numbers.append(number)
+            numbers.append(int(state.frame))
         with zipfile.ZipFile(target, "w", zipfile.ZIP_STORED, allowZip64=True) as archive:
             with archive.open("frames.npy", "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asarray(numbers, np.int64))

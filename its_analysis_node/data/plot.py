@@ -42,11 +42,8 @@ def plot(path, what: str, out, *, experiments=None, vertex: int | None = None) -
             axes.plot(rows.sim_time, rows[what] * scale, label=name, linewidth=1.4)
     else:
         label = PER_VERTEX[what].format(v=vertex)
-        times = recording.figures().set_index(["experiment", "frame"]).sim_time
         for name in names:
-            frames, values = _vertex_series(recording, name, what, vertex)
-            t = times.loc[name].reindex(frames).to_numpy()
-            axes.plot(t, values, label=name, linewidth=1.4)
+            axes.plot(*_vertex_series(recording, name, what, vertex), label=name, linewidth=1.4)
     axes.set_xlabel("simulated time [s]")
     axes.set_ylabel(label)
     axes.set_title(f"{recording.topology.scene}: {label}")
@@ -63,12 +60,11 @@ def plot(path, what: str, out, *, experiments=None, vertex: int | None = None) -
 
 
 def _vertex_series(recording: Recording, name: str, what: str, vertex: int):
-    """(frame numbers, the vertex's value in each) for a per-vertex WHAT."""
-    if what.endswith("_force"):
-        frames, values = recording.forces(name, what.removesuffix("_force"))
-        return frames, np.linalg.norm(values[:, vertex], axis=1)
-    if what == "height":
-        frames, values = recording.positions(name)
-        return frames, values[:, vertex, 2]
-    frames, values = recording.velocities(name)
-    return frames, np.linalg.norm(values[:, vertex], axis=1)
+    """(simulated times, the vertex's value at each) of a per-vertex WHAT, in one pass."""
+    field = "positions" if what == "height" else "velocities" if what == "speed" else what
+    times, values = [], []
+    for state, arrays in recording._vertex_frames(name, (field,)):
+        times.append(state.sim_time)
+        point = arrays[field][vertex]
+        values.append(point[2] if what == "height" else np.linalg.norm(point))
+    return np.asarray(times), np.asarray(values)

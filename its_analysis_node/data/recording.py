@@ -31,6 +31,7 @@ from its_sim_node.ros import topics
 from .names import FORCE_KINDS
 
 FORCES = {kind: f"{kind}_force" for kind in FORCE_KINDS}  # kind -> ExperimentState field
+VERTEX_FIELDS = ("positions", "velocities", *FORCES.values())  # per vertex, xyz
 FIGURES = (
     "sim_time",
     "time_step",
@@ -68,8 +69,8 @@ class Recording:
 
     def __init__(self, path):
         self.path = path
-        bag.check(path)  # whole and intact, or a RecordingError naming what is wrong
-        self._checked = True
+        # topics and counts; whole and intact, or a RecordingError naming what is wrong
+        self.summary = bag.summarize(path)
         topology = None
         for record in self._records():
             if record.topic == topics.TOPOLOGY:
@@ -154,11 +155,8 @@ class Recording:
             row.update({f"point_{a}": float(c) for a, c in zip("xyz", i.point)})
             row.update({"stiffness": float(i.stiffness), "name": i.name, "value": i.value})
             rows.append(row)
-        return (
-            pandas.DataFrame(rows).sort_values("sequence", ignore_index=True)
-            if rows
-            else (pandas.DataFrame(rows))
-        )
+        table = pandas.DataFrame(rows)
+        return table.sort_values("sequence", ignore_index=True) if rows else table
 
     # -- per vertex --------------------------------------------------------------------------
 
@@ -210,15 +208,26 @@ class Recording:
             seen.add(key)
             yield state
 
-    def _vertex_arrays(self, experiment: str, field: str, frames):
+    def _vertex_frames(self, experiment: str, fields=VERTEX_FIELDS, frames=None):
+        """(state, {field: (vertices, 3) float32}) of each of the experiment's frames (as
+        _states), for `fields` of VERTEX_FIELDS: NaN where a frame was recorded without one."""
         if experiment is None:
             raise RecordingError(f"name an experiment; {self.path} holds {self.experiments}")
         n = self.topology.vertex_count
-        numbers, blocks = [], []
+        absent = np.full((n, 3), np.nan, np.float32)
         for state in self._states(experiment, frames):
-            values = np.asarray(getattr(state, field), np.float32)
+            arrays = {}
+            for field in fields:
+                values = np.asarray(getattr(state, field), np.float32)
+                arrays[field] = values.reshape(n, 3) if len(values) else absent
+            yield state, arrays
+
+    def _vertex_arrays(self, experiment: str, field: str, frames):
+        numbers, blocks = [], []
+        for state, arrays in self._vertex_frames(experiment, (field,), frames):
             numbers.append(int(state.frame))
-            blocks.append(values.reshape(n, 3) if len(values) else np.full((n, 3), np.nan))
+            blocks.append(arrays[field])
         if not blocks:
+            n = self.topology.vertex_count
             return np.zeros(0, np.int64), np.zeros((0, n, 3), np.float32)
         return np.asarray(numbers, np.int64), np.stack(blocks)

@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib
 
 from ..errors import RecordingError
-from ..ros.definitions import message_definition
+from ..ros.definitions import message_class, message_definition
 
 SEPARATOR = "=" * 80
 
@@ -137,7 +136,7 @@ def _fill(message, recorded) -> None:
         if hasattr(current, "get_fields_and_field_types"):  # a nested message
             _fill(current, value)
         elif hasattr(slot, "value_type") and hasattr(slot.value_type, "namespaces"):
-            element = _message_class(slot.value_type)
+            element = message_class("/".join([*slot.value_type.namespaces, slot.value_type.name]))
             items = []
             for item in value:
                 items.append(element())
@@ -145,8 +144,3 @@ def _fill(message, recorded) -> None:
             setattr(message, name, items)
         else:
             setattr(message, name, value)
-
-
-def _message_class(namespaced):
-    module = importlib.import_module(".".join(namespaced.namespaces))
-    return getattr(module, namespaced.name)
