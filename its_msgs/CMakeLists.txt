@@ -31,6 +31,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ForceHistogram.msg"
   "msg/Interaction.msg"
   "msg/MeshTopology.msg"
+  "msg/PackedExperimentState.msg"
   "msg/PartCommand.msg"
   "msg/PartReport.msg"
   "srv/Drag.srv"

@@ -38,6 +38,7 @@ ANALYSIS = {
     "numba",  # the histogram compression's passes
     "its_sim_node.errors",
     "its_sim_node.physics",
+    "its_sim_node.recording.packing",  # the cache packs as recordings do (plain numpy)
     "its_analysis_node.analysis",
 }
 # folder: the outside libraries and project packages its modules may import (stdlib always)

@@ -4,13 +4,10 @@ Plain numpy, no ROS. Per frame and experiment it keeps everything a view needs: 
 positions, the membrane, bending and total force vectors, the experiment's parameters, the time
 step and gravity, the pins and the drag. When full, the newest frame overwrites the oldest.
 
-Packing, per vertex, frame and experiment (the thesis needed about 125 B):
-- positions: 3 x uint16 in the frame's bounding box (6 B; error <= box size / 131070, 7.6 um
-  on a 1 m mesh)
-- membrane and bending forces: 3 x float16 each, times a power of two per frame that puts the
-  largest near 2^14 (12 B; relative error <= 2^-11 down to 2^-28 of the frame's largest, zero
-  below: float16's own range would leave forces under 6e-5 N subnormal, a few bits, where a
-  10,000-vertex sheet's bending forces lie, and numpy converts subnormals ten times slower)
+Packing, per vertex, frame and experiment (the thesis needed about 125 B), as
+its_sim_node.recording.packing describes it:
+- positions: 3 x uint16 in the frame's bounding box (6 B)
+- membrane and bending forces: 3 x float16 each, scaled by a power of two per frame (12 B)
 - total force: not stored; total = membrane + bending + m g exactly as the simulation sums it,
   plus a stored correction for the one vertex that the drag spring pulls.
 18 B in all. Recomputing forces from float32 positions instead would not do: a 1e5 N/m edge
@@ -25,8 +22,7 @@ import dataclasses
 import numpy as np
 
 from its_sim_node.errors import ControlError
-
-FLOAT16_TINY = float(np.finfo(np.float16).tiny)  # 2^-14, float16's smallest normal
+from its_sim_node.recording.packing import pack_half, pack_positions, unpack_positions
 
 
 @dataclasses.dataclass
@@ -128,14 +124,7 @@ class FrameCache:
         return True
 
     def _store(self, slot: int, e: int, f: Frame):
-        # by coordinate, (3, n): numpy's reductions and broadcasts along an (n, 3) array's
-        # columns run three values at a time, several times slower at 10,000 vertices
-        columns = np.asarray(f.positions, float).reshape(-1, 3).T.copy()
-        lower, upper = columns.min(axis=1), columns.max(axis=1)
-        step = np.maximum(upper - lower, 1e-12) / 65535.0
-        columns -= lower[:, None]
-        columns /= step[:, None]
-        self._positions[slot, e] = np.rint(columns, out=columns).T
+        self._positions[slot, e], lower, step = pack_positions(f.positions)
         self._box[slot, e] = (lower, step)
         has = f.membrane is not None and len(f.membrane) and f.total is not None and len(f.total)
         self._has_forces[slot, e] = bool(has)
@@ -143,11 +132,7 @@ class FrameCache:
             for k, (packed, vectors) in enumerate(
                 ((self._membrane, f.membrane), (self._bending, f.bending))
             ):
-                scale = _scale_of(vectors)
-                scaled = np.asarray(vectors, np.float32).reshape(-1, 3) * np.float32(scale)
-                scaled[np.abs(scaled) < FLOAT16_TINY] = 0.0  # under 2^-28 of the largest
-                packed[slot, e] = scaled
-                self._force_scale[slot, e, k] = scale
+                packed[slot, e], self._force_scale[slot, e, k] = pack_half(vectors)
             self._residual[slot, e] = 0.0
             if f.drag_vertex >= 0:
                 v = f.drag_vertex
@@ -205,8 +190,7 @@ class FrameCache:
         """One experiment of a cached frame, unpacked."""
         s = self.slot(position)
         e = self.experiments.index(experiment)
-        lower, step = self._box[s, e]
-        x = self._positions[s, e].astype(float) * step + lower
+        x = unpack_positions(self._positions[s, e], *self._box[s, e])
         meta = self._meta[s][e]
         membrane = bending = total = None
         if self._has_forces[s, e]:
@@ -230,18 +214,3 @@ class FrameCache:
                 if vectors is not None:
                     chunks.append(np.linalg.norm(vectors, axis=1).astype(np.float32))
         return np.concatenate(chunks) if chunks else np.zeros(0, np.float32)
-
-
-def _scale_of(vectors) -> float:
-    """The power of two that takes the largest finite magnitude among `vectors` into
-    [2^13, 2^14): exact to multiply and divide by, far below float16's largest (65504) and with
-    float16's normal range reaching 2^-28 of it. 1 when there is none (all zero or not finite;
-    infinities and NaN are stored as they are)."""
-    magnitudes = np.abs(np.asarray(vectors, np.float32))
-    top = float(magnitudes.max(initial=0.0))
-    if not np.isfinite(top):
-        finite = magnitudes[np.isfinite(magnitudes)]
-        top = float(finite.max(initial=0.0))
-    if top == 0.0:
-        return 1.0
-    return float(np.ldexp(1.0, 14 - np.frexp(top)[1]))

@@ -20,6 +20,8 @@ from its_sim_node.physics.threads import cores
 from its_sim_node.ros import topics
 from its_sim_node.scene.options import add_run_arguments, sim_node_count
 
+from its_sim_node.recording.stores import STORES
+
 from ..data.names import PLOTTED as PLOT_WHATS
 from ..ui.options import add_ui_arguments
 
@@ -95,6 +97,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--headless", action="store_true", help="start no viewer")
     add_run_arguments(p)
     p.add_argument("--record", metavar="FILE.mcap", help="record the session to an MCAP file")
+    p.add_argument(
+        "--store",
+        choices=list(STORES),
+        default="full",
+        help="what --record keeps of each state: full, no-forces or packed (its record --help)",
+    )
     p.add_argument(
         "--ui",
         action=argparse.BooleanOptionalAction,
@@ -252,6 +260,12 @@ def _parser() -> argparse.ArgumentParser:
         "is deterministic).",
     )
     p.add_argument("file")
+    p.add_argument(
+        "--to",
+        metavar="OUT.mcap",
+        help="also write the recording again with the re-simulation's forces in every state "
+        "(what --store no-forces left out; a packed recording's states unpacked)",
+    )
     sub.add_parser(
         "status",
         help="per experiment: frame, time, step, CG, divergence",
@@ -414,7 +428,9 @@ def _launch_specs(args) -> list:
     specs = [ProcessSpec("analysis", [*module, "analysis"])]
     nodes = ["its_analysis"]
     if getattr(args, "record", None):
-        specs.append(ProcessSpec("recorder", [*module, "record", args.record]))
+        specs.append(
+            ProcessSpec("recorder", [*module, "record", args.record, "--store", args.store])
+        )
         nodes.append("its_recorder")
     if rerun:
         view = [*module, "view", f"--{rerun[0]}", *rerun[1:]]
@@ -691,7 +707,7 @@ def cmd_resim(args) -> int:
     from its_sim_node.recording.resim import progress_printer, resim
 
     threads.configure()  # as the simulation node stepped: experiments side by side
-    report = resim(args.file, progress=progress_printer("its resim"))
+    report = resim(args.file, progress=progress_printer("its resim"), to=args.to)
     for line in schemas.described(bag.summarize(args.file)["differences"]):
         print(f"its resim: note: written by an earlier ITS: {line}", file=sys.stderr)
     print(
@@ -706,8 +722,11 @@ def cmd_resim(args) -> int:
             file=sys.stderr,
         )
     if report.skipped:
-        print(f"its resim: stopped early: {report.skipped}", file=sys.stderr)
+        unwritten = f"; {args.to} not written" if args.to else ""
+        print(f"its resim: stopped early: {report.skipped}{unwritten}", file=sys.stderr)
         return 1
+    if args.to:
+        print(f"its resim: wrote {args.to}, every state with the re-simulation's forces")
     return 0 if report.deviation == 0.0 else 1
 
 

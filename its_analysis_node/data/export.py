@@ -20,7 +20,7 @@ import numpy as np
 from its_sim_node.errors import RecordingError
 from its_sim_node.ros import topics
 
-from .recording import VERTEX_FIELDS, Recording
+from .recording import Recording
 
 FORMATS = ("parquet", "csv", "npz")
 GROUP_FRAMES = 256  # frames of vertices per parquet row group and csv write
@@ -88,7 +88,7 @@ def _vertices_long(recording, experiment, target: pathlib.Path, fmt: str) -> pat
             return
         frame_numbers = np.repeat([int(state.frame) for state, _ in group], n)
         table = {"frame": frame_numbers, "vertex": np.tile(np.arange(n), len(group))}
-        for field in VERTEX_FIELDS:
+        for field in recording.vertex_fields:
             block = np.concatenate([arrays[field] for _, arrays in group])
             table.update(dict(zip(_columns(field), block.T)))
         frame = pandas.DataFrame(table)
@@ -113,7 +113,7 @@ def _vertices_long(recording, experiment, target: pathlib.Path, fmt: str) -> pat
     if parquet is not None:
         parquet.close()
     if not written:  # no frame: the columns alone
-        columns = ["frame", "vertex", *(c for f in VERTEX_FIELDS for c in _columns(f))]
+        columns = ["frame", "vertex", *(c for f in recording.vertex_fields for c in _columns(f))]
         _table(pandas.DataFrame(columns=columns), target, fmt)
     return target
 
@@ -130,7 +130,7 @@ def _vertices_npz(recording, experiment, target: pathlib.Path, states: int) -> p
                 dtype=np.float32,
                 shape=(max(states, 1), n, 3),
             )
-            for field in VERTEX_FIELDS
+            for field in recording.vertex_fields
         }
         numbers = []
         for state, frame in recording._vertex_frames(experiment):

@@ -71,6 +71,8 @@ class Recording:
         self.path = path
         # topics and counts; whole and intact, or a RecordingError naming what is wrong
         self.summary = bag.summarize(path)
+        # what the recorder kept of each state (stores.STORES; earlier ITS kept every field)
+        self.store = bag.metadata(path, checked=True).get("its", {}).get("store", "full")
         topology = None
         for record in self._records():
             if record.topic == topics.TOPOLOGY:
@@ -90,7 +92,8 @@ class Recording:
     def __repr__(self) -> str:
         return (
             f"Recording({str(self.path)!r}: scene {self.topology.scene!r}, "
-            f"{self.topology.vertex_count} vertices, experiments {', '.join(self.experiments)})"
+            f"{self.topology.vertex_count} vertices, experiments {', '.join(self.experiments)}, "
+            f"store {self.store})"
         )
 
     # -- tables ------------------------------------------------------------------------------
@@ -208,11 +211,25 @@ class Recording:
             seen.add(key)
             yield state
 
-    def _vertex_frames(self, experiment: str, fields=VERTEX_FIELDS, frames=None):
+    @property
+    def vertex_fields(self) -> tuple[str, ...]:
+        """The per-vertex fields (of VERTEX_FIELDS) its states were recorded with."""
+        if self.store == "no-forces":
+            return tuple(f for f in VERTEX_FIELDS if f not in FORCES.values())
+        return VERTEX_FIELDS
+
+    def _vertex_frames(self, experiment: str, fields=None, frames=None):
         """(state, {field: (vertices, 3) float32}) of each of the experiment's frames (as
-        _states), for `fields` of VERTEX_FIELDS: NaN where a frame was recorded without one."""
+        _states), for `fields` of VERTEX_FIELDS (None: vertex_fields): NaN where a frame was
+        recorded without one."""
         if experiment is None:
             raise RecordingError(f"name an experiment; {self.path} holds {self.experiments}")
+        fields = self.vertex_fields if fields is None else fields
+        if set(fields) - set(self.vertex_fields):
+            raise RecordingError(
+                f"{self.path} was recorded with --store no-forces: its states carry no forces; "
+                f"`its resim {self.path} --to FULL.mcap` writes it again with them"
+            )
         n = self.topology.vertex_count
         absent = np.full((n, 3), np.nan, np.float32)
         for state in self._states(experiment, frames):

@@ -24,6 +24,11 @@ def fill_cache(node, path) -> int:
     """Load the recording's topology and frames into the node's cache; the newest frames stay
     when the file holds more than the ring. Returns the frames stored."""
     bag.check(path)  # once: every CRC; the reads below then only decode
+    if bag.metadata(path, checked=True).get("its", {}).get("store") == "no-forces":
+        node.get_logger().warn(
+            f"{path} was recorded with --store no-forces: its frames have no forces to colour "
+            f"or count in histograms; `its resim {path} --to FULL.mcap` writes it again with them"
+        )
     topology = None
     for record in bag.read_records(path, checked=True):
         if record.topic == topics.TOPOLOGY:

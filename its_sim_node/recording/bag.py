@@ -28,7 +28,7 @@ from mcap.writer import CompressionType, Writer
 
 from ..errors import RecordingError
 from ..ros.definitions import message_class, message_definition, split_type, type_hash
-from . import integrity, schemas
+from . import integrity, schemas, stores
 
 MAGIC = integrity.MAGIC
 # A state's float32 vertex arrays hardly compress: on the benchmark sheet's states zstd (the mcap
@@ -239,6 +239,8 @@ class Record:
         definition (schemas.py)."""
         from rclpy.serialization import deserialize_message
 
+        if self.type_name == stores.PACKED_TYPE and cls.__name__ == "ExperimentState":
+            return stores.unpack(self.decode(message_class(stores.PACKED_TYPE)))
         if self.definition and schemas.difference(self.type_name, self.definition):
             return schemas.decode(self.type_name, self.definition, self.data, cls)
         try:
@@ -251,14 +253,21 @@ class Record:
 
     def in_current_layout(self) -> "Record":
         """This record with its bytes laid out as this ITS's messages of its type are (itself
-        where they are already): what a publisher of this ITS's type may send."""
-        if not (self.definition and schemas.difference(self.type_name, self.definition)):
+        where they are already): what a publisher of this ITS's type may send. A packed state
+        becomes the ExperimentState it was packed from."""
+        type_name = stores.STATE_TYPE if self.type_name == stores.PACKED_TYPE else self.type_name
+        if type_name == self.type_name and not (
+            self.definition and schemas.difference(self.type_name, self.definition)
+        ):
             return self
         from rclpy.serialization import serialize_message
 
-        message = self.decode(message_class(self.type_name))
+        message = self.decode(message_class(type_name))
         return dataclasses.replace(
-            self, data=serialize_message(message), definition=message_definition(self.type_name)
+            self,
+            type_name=type_name,
+            data=serialize_message(message),
+            definition=message_definition(type_name),
         )
 
 
@@ -473,6 +482,50 @@ def attachments(source) -> dict[str, bytes]:
     try:
         reader = make_reader(stream)
         return {a.name: a.data for a in reader.iter_attachments()}
+    finally:
+        if own:
+            stream.close()
+
+
+def metadata(source, *, checked: bool = False) -> dict[str, dict[str, str]]:
+    """{name: {key: value}} of a complete recording's metadata records (a later record of a name
+    adds to an earlier one); checked: `check` already passed."""
+    if not checked:
+        check(source)
+    stream, own, _ = _open(source)
+    try:
+        found: dict[str, dict[str, str]] = {}
+        for record in make_reader(stream).iter_metadata():
+            found.setdefault(record.name, {}).update(record.metadata)
+        return found
+    finally:
+        if own:
+            stream.close()
+
+
+def carry_over(
+    source, writer: BagWriter, *, store: str, checked: bool = False
+) -> dict[str, list[dict]]:
+    """Copy a complete recording's attachments and metadata into `writer` (the metadata saying
+    `store`, what the new file keeps of its states); return its topics' offered QoS profiles,
+    {topic: profiles}, for the channels written anew. checked: as for read_records."""
+    if not checked:
+        check(source)
+    stream, own, _ = _open(source)
+    try:
+        reader = make_reader(stream)
+        for a in reader.iter_attachments():
+            writer.attach(a.name, a.data, media_type=a.media_type, log_time=a.log_time)
+        for m in reader.iter_metadata():
+            values = dict(m.metadata)
+            if m.name == "its":
+                values["store"] = store
+            writer.metadata(m.name, values)
+        summary = reader.get_summary()
+        return {
+            channel.topic: yaml.safe_load(channel.metadata.get("offered_qos_profiles", "[]")) or []
+            for channel in summary.channels.values()
+        }
     finally:
         if own:
             stream.close()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from its_msgs.msg import ExperimentState, Interaction, MeshTopology
 
 from ..ros import topics
-from . import bag, schemas
+from . import bag, schemas, stores
 
 
 def info(path) -> str:
@@ -21,12 +21,14 @@ def info(path) -> str:
     changes = []
     frames: dict[str, list[int]] = {}
     sessions: dict[str, int] = {}  # messages of each ITS system, in the order first recorded
+    with_forces = 0  # states that carry forces
     for record in bag.read_records(path, checked=True):  # summarize checked it
         if record.topic == topics.TOPOLOGY and topology is None:
             topology = record.decode(MeshTopology)
         elif topics.is_state(record.topic):
             state = record.decode(ExperimentState)
             sessions[state.session] = sessions.get(state.session, 0) + 1
+            with_forces += len(state.total_force) > 0
             first_states.setdefault(state.experiment, state)
             frames.setdefault(state.experiment, []).append(state.frame)
         elif record.topic == topics.INTERACTIONS:
@@ -45,6 +47,13 @@ def info(path) -> str:
     if summary["differences"]:
         lines.append("written by an earlier ITS, whose messages differ from this one's:")
         lines += [f"  {line}" for line in schemas.described(summary["differences"])]
+    # recordings from before the stores were offered kept every field
+    store = bag.metadata(path, checked=True).get("its", {}).get("store", "full")
+    states = sum(sessions.values())
+    lines.append(
+        f"store:      {store}: {stores.STORES.get(store, 'unknown to this ITS')}"
+        + (f"; {with_forces} of {states} states carry forces" if store != "no-forces" else "")
+    )
     if topology is not None:
         lines.append(
             f"scene:      {topology.scene}: {topology.vertex_count} vertices, mesh "

@@ -27,6 +27,7 @@ from ..errors import SceneError, UsageError
 from ..ros import runner, topics
 from ..ros.definitions import message_class
 from ..ros.qos import QUIET_SUBSCRIPTION
+from . import stores
 from .bag import BagWriter, RecordingError, qos_dict
 
 RECORDED_PREFIXES = (topics.PREFIX + "/",)
@@ -43,9 +44,19 @@ def _enum(value) -> str:
 
 
 class RecorderNode(Node):
-    def __init__(self, writer: BagWriter, *, context=None, discovery_period: float = 0.2):
+    """store: what is kept of each state (stores.STORES)."""
+
+    def __init__(
+        self,
+        writer: BagWriter,
+        *,
+        store: str = "full",
+        context=None,
+        discovery_period: float = 0.2,
+    ):
         super().__init__("its_recorder", context=context)
         self.writer = writer
+        self.store = store
         self.last_write = time.monotonic()  # [monotonic s] when a message was last written
         self._draining_since = None  # [monotonic s] when the first drained() was asked
         self.failed: str | None = None
@@ -96,8 +107,11 @@ class RecorderNode(Node):
                 else DurabilityPolicy.VOLATILE,
                 liveliness=LivelinessPolicy.AUTOMATIC,
             )
+            stored = type_name
+            if topics.is_state(topic) and self.store == "packed":
+                stored = stores.PACKED_TYPE
             try:
-                channel = self.writer.channel(topic, type_name, profiles)
+                channel = self.writer.channel(topic, stored, profiles)
                 cls = message_class(type_name)
             except (RecordingError, ImportError, AttributeError, ValueError) as error:
                 self.get_logger().warn(f"not recording {topic} ({type_name}): {error}")
@@ -185,6 +199,7 @@ class RecorderNode(Node):
     def _writer_for(self, channel: int, topic: str):
         topology = topic == topics.TOPOLOGY
         state = topics.is_state(topic)
+        convert = _converter(self.store) if state else None
 
         def write(data: bytes, info):
             self.served = self.served or topology
@@ -198,6 +213,8 @@ class RecorderNode(Node):
             self.last_write = time.monotonic()
             published = info.get("source_timestamp", now) if isinstance(info, dict) else now
             try:
+                if convert is not None:
+                    data = convert(data)
                 self.writer.write(channel, data, log_time=now, publish_time=published or now)
             except RecordingError as error:
                 self._fail(error)
@@ -236,6 +253,17 @@ class RecorderNode(Node):
         self.get_logger().error(self.failed)
 
 
+def _converter(store: str):
+    """bytes of a published ExperimentState -> bytes to record under `store`; None: as they are."""
+    if store == "full":
+        return None
+    from its_msgs.msg import ExperimentState
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    change = stores.pack if store == "packed" else stores.without_forces
+    return lambda data: serialize_message(change(deserialize_message(data, ExperimentState)))
+
+
 QUIET = 0.3  # [s] without a message, after a stop was asked for: everything sent is written
 UNSERVED_GRACE = 5.0  # [s] after its topics matched, the latched topology must have come
 REJOINS = 3  # new participants a recorder tries before it gives up
@@ -253,6 +281,14 @@ def _parser():
         ),
     )
     parser.add_argument("file", help="output .mcap file")
+    parser.add_argument(
+        "--store",
+        choices=list(stores.STORES),
+        default="full",
+        help="what is kept of each experiment state: "
+        + "; ".join(f"{name}: {what}" for name, what in stores.STORES.items())
+        + " (default full)",
+    )
     parser.add_argument(
         "--flush-interval",
         type=float,
@@ -273,8 +309,9 @@ def main(argv=None) -> int:
             if path.parent and not path.parent.exists():
                 raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
             writers.append(BagWriter(path, flush_interval=args.flush_interval))
+            writers[0].metadata("its", {"store": args.store})
         joins[0] += 1
-        return RecorderNode(writers[0])
+        return RecorderNode(writers[0], store=args.store)
 
     def rebuild(node) -> bool:
         if node.rejoin and joins[0] > REJOINS:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import psutil
 import pytest
 from geometry_msgs.msg import Point, PointStamped
@@ -15,6 +16,7 @@ from rclpy.serialization import serialize_message
 from std_srvs.srv import Trigger
 
 import its_msgs.msg
+from its_analysis_node import Recording
 from its_msgs.srv import Drag, PinVertex, RestoreFrame
 from its_sim_node.recording import bag
 from its_sim_node.recording.resim import resim
@@ -35,18 +37,19 @@ def _launch_recorded(scene_file, out, *extra):
     )
 
 
-def _wait_recording(client, launcher):
-    """Until the recorder subscribes to the states and the interactions (both latched deep
-    enough that a recorder a moment late still gets all: ros/qos.py)."""
+def _wait_recording(client, launcher, recorders: int = 1):
+    """Until the recorder (`recorders` of them) subscribes to the states and the interactions
+    (both latched deep enough that a recorder a moment late still gets all: ros/qos.py)."""
     client.topology()
 
     def subscribed():
         assert launcher.poll() is None, launcher.communicate()[0]
         return all(
-            any(
+            sum(
                 i.node_name == "its_recorder"
                 for i in client.node.get_subscriptions_info_by_topic(t)
             )
+            >= recorders
             for t in (topics.INTERACTIONS, topics.state("springs"), topics.state("shells"))
         )
 
@@ -60,10 +63,19 @@ def _run_frames(client, count: int):
 
 
 def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
+    """resim's copy of the recording holds every recorded force, bit for bit; a second
+    recorder keeps the session packed (test_stores.py has the packing's bounds)."""
     out = tmp_path / "session.mcap"
+    packed_out = tmp_path / "packed.mcap"
+    packer = subprocess.Popen(
+        [ITS, "record", str(packed_out), "--store", "packed"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     launcher = _launch_recorded(scene_file, out)
     with Client("its_test_recording", timeout=SYSTEM_DEADLINE) as c:
-        _wait_recording(c, launcher)
+        _wait_recording(c, launcher, recorders=2)
         c.call(PinVertex, "/its/pin", PinVertex.Request(vertex=0, dof_mask=7, pin=True))
         c.call(PinVertex, "/its/pin", PinVertex.Request(vertex=5, dof_mask=4, pin=True))
         c.call(
@@ -99,12 +111,28 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
     launcher.send_signal(signal.SIGINT)
     output, _ = launcher.communicate(timeout=20)
     assert launcher.returncode == 0, output
-    report = resim(out)
+    again = tmp_path / "again.mcap"  # written with the re-simulation's forces
+    report = resim(out, to=again)
     assert report.skipped == "" and report.frames > 100
     assert report.deviation == 0.0
     info = subprocess.run([ITS, "info", str(out)], capture_output=True, text=True, check=True)
     assert "experiments.springs.membrane_stiffness = 3500" in info.stdout
     assert "restore" in info.stdout and "reset" in info.stdout
+    packer.send_signal(signal.SIGINT)
+    output, _ = packer.communicate(timeout=20)
+    assert packer.returncode == 0, output
+    full, restored, packed = Recording(out), Recording(again), Recording(packed_out)
+    assert packed.store == "packed"
+    for experiment in ("springs", "shells"):
+        frames, x = full.positions(experiment)
+        _, x_packed = packed.positions(experiment, frames=frames)
+        assert np.abs(x_packed - x).max() < 2e-5  # 1/131070 of a box under 2 m
+        for kind in ("membrane", "bending", "total"):
+            frames, recorded = full.forces(experiment, kind)
+            published = ~np.isnan(recorded).any(axis=(1, 2))  # once a reader asked for them
+            frames_again, recomputed = restored.forces(experiment, kind, frames=frames)
+            assert published.sum() > 60 and list(frames_again) == list(frames)
+            assert np.array_equal(recomputed[published], recorded[published]), (experiment, kind)
 
 
 def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
