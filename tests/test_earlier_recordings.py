@@ -169,7 +169,7 @@ def test_a_record_that_does_not_decode_by_its_definition_is_refused_in_words():
 def test_info_says_whether_every_published_frame_is_recorded():
     assert info._completeness([0, 1, 2, 3]) == " (whole)"
     assert info._completeness([0, 1, 1, 2]) == " (whole)"  # a paused frame published again
-    assert info._completeness([0, 1, 2, 0, 1]) == " (whole, 2 runs from resets or loads)"
+    assert info._completeness([0, 1, 2, 0, 1]) == " (whole, 2 runs from resets, restores or loads)"
     assert info._completeness([0, 1, 5, 6, 9]) == " (5 published frames missing: 2..4, 7..8)"
     gaps = [0, 2, 4, 6, 8, 10]
     assert info._completeness(gaps) == " (5 published frames missing: 1, 3, 5 and 2 more gaps)"

@@ -20,6 +20,7 @@ ROS = {
     "geometry_msgs",
     "builtin_interfaces",
     "rcl_interfaces",
+    "diagnostic_msgs",
 }
 CORE = {
     "numpy",

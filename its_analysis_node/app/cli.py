@@ -429,7 +429,10 @@ def _launch_specs(args) -> list:
     nodes = ["its_analysis"]
     if getattr(args, "record", None):
         specs.append(
-            ProcessSpec("recorder", [*module, "record", args.record, "--store", args.store])
+            ProcessSpec(
+                "recorder",
+                [*module, "record", args.record, "--store", getattr(args, "store", "full")],
+            )
         )
         nodes.append("its_recorder")
     if rerun:
@@ -626,15 +629,29 @@ def cmd_status(args) -> int:
 
     with Client(timeout=args.timeout) as client:
         topology = client.topology()
+        health = client.health()
         experiments = list(topology.experiments)
-        states = client.latest_states(experiments)
+        absent = {}  # experiment -> why it has no state: its part is gone
+        for status in health:
+            values = {v.key: v.value for v in status.values}
+            if status.level == status.ERROR and "steps" in values:
+                part = status.name.split("part ", 1)[-1]
+                absent.update(
+                    {name: f"no state: {part} is gone" for name in values["steps"].split(",")}
+                )
+        states = client.latest_states([e for e in experiments if e not in absent])
+    held = any(s.name.endswith(": session") and s.message.startswith("held") for s in health)
     print(
         f"{'experiment':16s} {'frame':>7s} {'time [s]':>9s} {'step [s]':>10s} "
         f"{'requested':>10s} {'CG it':>6s} {'residual':>9s}  state"
     )
     for name in experiments:
+        if name in absent:
+            blank = " ".join(f"{'-':>{width}s}" for width in (7, 9, 10, 10, 6, 9))
+            print(f"{name:16s} {blank}  {absent[name]}")
+            continue
         s = states[name]
-        flags = ["paused" if s.paused else "running"]
+        flags = ["held" if held else "paused" if s.paused else "running"]
         if s.diverged:
             flags.append("DIVERGED")
         if not s.cg_converged:
@@ -649,6 +666,10 @@ def cmd_status(args) -> int:
             f"{', '.join(flags)}"
         )
     print(f"session {topology.session}")
+    levels = {0: "ok", 1: "WARNING", 2: "ERROR", 3: "STALE"}
+    for status in health:  # the simulation's account of its parts and readers (ros/health.py)
+        level = levels.get(int.from_bytes(status.level, "little"), "?")
+        print(f"{level:7s}  {status.name}: {status.message}")
     return 0
 
 

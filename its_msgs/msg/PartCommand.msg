@@ -13,5 +13,9 @@ bool publish                 # publish the frame even when it was not stepped (i
 bool report_anchors          # a grab among them: report the grabbed vertex's positions
 int64 anchors_for            # sequence of the grab (drag_start) drag_anchors belong to; -1: none
 float64[] drag_anchors       # that grab's vertex position in every experiment, xyz [m]
+uint32 catch_up              # 0: for every part; J: only for part J, started again after it was
+                             # lost: the whole interaction log and the states of the last frame it
+                             # published (a restore), then the session's frame (its sequence is
+                             # the latest command's: it answers that)
 
 string session  # the ITS system this belongs to: its_sim names one when it starts (its launch); readers drop what another names

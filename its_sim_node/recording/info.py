@@ -95,7 +95,7 @@ def _completeness(frames: list[int]) -> str:
         elif after < before:
             runs += 1  # numbered again from a reset or a scene load
     if not missing:
-        return f" (whole{f', {runs} runs from resets or loads' if runs > 1 else ''})"
+        return f" (whole{f', {runs} runs from resets, restores or loads' if runs > 1 else ''})"
     count = sum(last - first + 1 for first, last in missing)
     shown = ", ".join(f"{a}..{b}" if a != b else f"{a}" for a, b in missing[:3])
     more = f" and {len(missing) - 3} more gaps" if len(missing) > 3 else ""

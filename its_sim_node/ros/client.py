@@ -171,6 +171,26 @@ class Client:
             self.node.destroy_subscription(sub)
         return received[-1]
 
+    def health(self, node: str = "its_sim", timeout: float = 2.0) -> list:
+        """The newest statuses `node` published on /diagnostics (ros/health.py): the session,
+        each simulation part, the readers; empty when none came within `timeout` (a simulation
+        of an earlier ITS publishes none)."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        received = []
+
+        def keep(message):
+            mine = [s for s in message.status if s.name.startswith(f"{node}: ")]
+            if mine:
+                received.append(mine)
+
+        sub = self.node.create_subscription(DiagnosticArray, "/diagnostics", keep, LATCHED)
+        try:
+            self.spin_until(lambda: received, timeout)
+        finally:
+            self.node.destroy_subscription(sub)
+        return received[-1] if received else []
+
     def latest_states(
         self, experiments: list[str], *, after_frame: int = -1, timeout: float | None = None
     ) -> dict[str, ExperimentState]:

@@ -35,6 +35,7 @@ from .qos import (
     INTERACTIONS,
     LATCHED,
 )
+from .health import Health
 from .parts import PartLink, PartNode
 from .services import keep_replies
 from .state_node import NODE_NAME, StateNode
@@ -71,6 +72,7 @@ class SimNode(StateNode):
         self._restored = []  # the ExperimentState messages of a restore, for the parts
         # the other simulation nodes stepping this scene's experiments
         self._parts = PartLink(self) if session.part[1] > 1 else None
+        self.health = Health(self, self._parts)  # on /diagnostics
         self._drag_sub = self.create_subscription(
             PointStamped, topics.DRAG_TARGET, self._on_drag_target, 10
         )

@@ -13,21 +13,24 @@ one interaction log.
 from __future__ import annotations
 
 import collections
+import copy
+import dataclasses
 import os
 import time
 
 import numpy as np
 
-from its_msgs.msg import PartCommand, PartReport
+from its_msgs.msg import ExperimentState, PartCommand, PartReport
 
 from ..errors import ITSError, UsageError
-from ..scene.parts import Command, Coordinator, carry_out
+from ..scene.parts import Command, Coordinator, carry_out, catch_up
 from ..scene.session import Session
 from . import messages, topics
-from .state_node import NODE_NAME, StateNode
-from .qos import PARTS
+from .state_node import KEPT, NODE_NAME, StateNode
+from .qos import LIVE, PARTS, QUIET_SUBSCRIPTION
 
 LAG_WARNING = 5.0  # [s] part 0 names the parts it has waited for this long
+WATCH_PERIOD = 0.25  # [s] how often part 0 looks whether every part's node is still there
 HELLO_PERIOD = 0.1  # [s] how often a part says it is there until it steps its first frame, and
 # looks whether its readers changed after that
 
@@ -69,9 +72,22 @@ def command_from_message(msg: PartCommand, vertex_count: int) -> Command:
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class Lost:
+    """A part whose node DDS no longer sees (its process or its host gone, or cut off longer
+    than the participants' lease, ros/fastdds.xml): when, and at which of the session's
+    frames."""
+
+    frame: int
+    since: float  # [monotonic s]
+    wall: float  # [s since the epoch]
+
+
 class PartLink:
     """Part 0's end: sends the commands (held back until every part has said it is there),
-    takes the reports, says which parts it waits for."""
+    takes the reports, says which parts it waits for. A part that vanishes holds the session
+    (no frame is stepped for the experiments of some parts only) until it is started again,
+    when it is caught up from the last frame it published (`catch_up`)."""
 
     def __init__(self, node: StateNode):
         self.node = node
@@ -80,8 +96,16 @@ class PartLink:
         self._backlog: list[PartCommand] = []
         self._waiting_since = None
         self._failed = ""
+        self.lost: dict[int, Lost] = {}
+        self._present: set[int] = set()  # parts whose node DDS sees
+        self._catching_up: dict[int, int] = {}  # part -> the command its catch-up answers
+        self._log: list = []  # every Interaction message sent, for a part started again
+        # the other parts' experiments' last few states (CDR), newest last
+        self._latest: dict[str, collections.deque] = {}
+        self._watched: dict[str, object] = {}  # experiment name -> subscription to its state
         self._pub = node.create_publisher(PartCommand, topics.PART_COMMAND, PARTS)
         node.create_subscription(PartReport, topics.PART_REPORT, self._on_report, PARTS)
+        node.create_timer(WATCH_PERIOD, self._watch)
         # the first command: publish the initial frame (a part names the system's session in
         # every message, and learns it from the commands)
         self.send([], [], frame=node.session.frame, publish=True)
@@ -102,6 +126,7 @@ class PartLink:
             states=[messages.state_from_message(s, vertex_count) for s in states] or None,
         )
         self._backlog.append(command_message(command, self.node.session_id, published, states))
+        self._log.extend(published)
         self.flush()
 
     def flush(self) -> None:
@@ -123,7 +148,7 @@ class PartLink:
         if self._failed:
             return False
         self.flush()
-        if self.coordinator.caught_up and not self._backlog:
+        if self.coordinator.caught_up and not self._backlog and not self.lost:
             self._waiting_since = None
             return True
         now = time.monotonic()
@@ -153,12 +178,122 @@ class PartLink:
                 "experiments are out of step, no more frames"
             )
             return
+        answered = self.coordinator.answered.get(msg.part)
+        if msg.sequence < 0 and answered is not None and answered >= 0:
+            self._catch_up(msg.part)  # started again: it has carried out nothing
+            return
         try:
             self.coordinator.answer(msg.part, msg.sequence, msg.experiments, msg.anchors)
         except ITSError as error:
             self.node.get_logger().warn(f"report ignored: {error}", throttle_duration_sec=5.0)
             return
         self.subscribers[msg.part] = msg.subscribers
+        if msg.part in self._catching_up and msg.sequence >= self._catching_up[msg.part]:
+            del self._catching_up[msg.part]
+            lost = self.lost.pop(msg.part, None)
+            away = f" after {time.monotonic() - lost.since:.1f} s away" if lost else ""
+            self.node.get_logger().info(
+                f"{msg.node} is back{away}, caught up at frame {self.node.session.frame}; "
+                "the session goes on"
+            )
+        self.flush()
+
+    # -- parts that vanish and come back ----------------------------------------------------
+
+    def _watch(self) -> None:
+        """Name a part whose node DDS no longer sees, and follow the other parts' states (what a
+        part started again is restored from)."""
+        node, session = self.node, self.node.session
+        here = {i.node_name for i in node.get_publishers_info_by_topic(topics.PART_REPORT)}
+        for part in self.coordinator.parts:
+            if node_name(part) in here:
+                self._present.add(part)
+            elif part in self._present and part not in self.lost:
+                self._present.discard(part)
+                self.lost[part] = Lost(session.frame, time.monotonic(), time.time())
+                shares = ", ".join(session.experiment_names[i] for i in self._share(part))
+                node.get_logger().error(
+                    f"{node_name(part)} is gone (DDS no longer sees it: its process or its "
+                    f"host lost); the session holds at frame {session.frame} rather than step "
+                    f"only some experiments ({shares} are its); start it again with the same "
+                    "command to go on from its last frame"
+                )
+        others = [name for i, name in enumerate(session.experiment_names) if i not in session.own]
+        if sorted(others) != sorted(self._watched):  # at the start, and after a scene load
+            for subscription in self._watched.values():
+                node.destroy_subscription(subscription)
+            self._latest = {name: collections.deque(maxlen=KEPT) for name in others}
+            self._watched = {
+                name: node.create_subscription(
+                    ExperimentState,
+                    topics.state(name),
+                    lambda data, held=self._latest[name]: held.append(data),
+                    LIVE,
+                    raw=True,
+                    event_callbacks=QUIET_SUBSCRIPTION,
+                )
+                for name in others
+            }
+
+    def _share(self, part: int) -> range:
+        session = self.node.session
+        return range(part, len(session.experiment_names), session.part[1])
+
+    def _catch_up(self, part: int) -> None:
+        """A part started again: restore the whole session to the newest frame every experiment
+        published (what its own user's restore of states does: an interaction, recorded, that
+        `its resim` carries out alike), then send the part its catch-up (scene/parts.py
+        catch_up): every interaction so far and those states."""
+        from rclpy.serialization import deserialize_message
+
+        from its_msgs.srv import RestoreFrame
+
+        if part in self._catching_up:
+            return  # sent already; its hellos until it has carried it out
+        node, session = self.node, self.node.session
+        kept = {  # experiment -> {frame: its state}, of the frames kept here
+            name: {m.frame: m for m in (deserialize_message(d, ExperimentState) for d in held)}
+            for name, held in self._latest.items()
+        }
+        for name, held in node.published.items():
+            kept[name] = {m.frame: m for m in held}
+        names = session.experiment_names
+        common = set.intersection(*(set(kept.get(name, {})) for name in names))
+        if not common:
+            node.get_logger().error(
+                f"{node_name(part)} started again, but no frame of every experiment was "
+                "received here to restore the session from; it cannot go on"
+            )
+            self._failed = f"{node_name(part)}: nothing to catch it up from"
+            return
+        frame = max(common)  # the newest frame every experiment published
+        states = [copy.deepcopy(kept[name][frame]) for name in names]
+        node.get_logger().info(
+            f"{node_name(part)} started again: the session restored to frame {frame}, the "
+            f"last every experiment published, and {node_name(part)} caught up to it "
+            f"({len(self._log)} interactions carried out again)"
+        )
+        reply = node._srv_restore(RestoreFrame.Request(states=states), RestoreFrame.Response())
+        if not reply.success:
+            self._failed = f"{node_name(part)}: the session could not be restored ({reply.message})"
+            node.get_logger().error(self._failed)
+            return
+        vertex_count = session.vertex_count
+        command = Command(
+            self.coordinator.sequence,  # the restore's: the part answers it
+            [messages.interaction_from_message(i) for i in self._log],
+            session.frame,
+            True,
+            [messages.state_from_message(s, vertex_count) for s in states],
+            report_anchors=self.coordinator.rejoin(part),
+        )
+        if session.sim.drag is not None:
+            command.anchors_for = session.drag_sequence
+            command.drag_anchors = session.sim.drag_anchors
+        message = command_message(command, node.session_id, self._log, states)
+        message.catch_up = part
+        self._catching_up[part] = command.sequence
+        self._backlog.append(message)  # after the restore, in order
         self.flush()
 
 
@@ -236,6 +371,9 @@ class PartNode(StateNode):
 
     def _carry_out(self, msg: PartCommand):
         session = self.session
+        mine = msg.catch_up == session.part[0]
+        if (msg.catch_up and not mine) or (not mine and self._sequence < 0 and msg.sequence > 0):
+            return  # another part's catch-up; or started again: this one's is coming
         try:
             if self.session_id and msg.session != self.session_id:
                 raise ITSError(
@@ -243,11 +381,11 @@ class PartNode(StateNode):
                     f"{self.session_id!r}: two ITS systems share ROS_DOMAIN_ID "
                     f"{os.environ.get('ROS_DOMAIN_ID', '0')}"
                 )
-            if msg.sequence != self._sequence + 1:
+            if msg.sequence != self._sequence + 1 and not mine:
                 raise ITSError(f"command {msg.sequence} came after {self._sequence}; one is lost")
             self.session_id = msg.session
             command = command_from_message(msg, session.vertex_count)
-            outcome = carry_out(session, command)
+            outcome = (catch_up if mine else carry_out)(session, command)
         except ITSError as error:
             self.failed = str(error)
             self.get_logger().error(f"command {msg.sequence}: {error}; stopping")

@@ -5,6 +5,7 @@ as possible, the wait for those readers."""
 
 from __future__ import annotations
 
+import collections
 import time
 
 from rclpy.duration import Duration
@@ -18,6 +19,7 @@ from . import messages, topics
 from .qos import ACKNOWLEDGE_EVERY, ACKNOWLEDGE_TIMEOUT, QUIET_PUBLISHER, states
 
 NODE_NAME = "its_sim"
+KEPT = 4  # the last states published of each experiment kept (a session restored from them)
 
 
 class StateNode(Node):
@@ -30,9 +32,14 @@ class StateNode(Node):
         self.session = session
         self.session_id = ""  # the ITS system's name, in every message (messages.session_id)
         self._state_pubs: dict[int, object] = {}  # experiment position -> publisher
+        self.published: dict[str, collections.deque] = {}  # experiment -> its last KEPT states
         self._unacknowledged = 0  # frames published since the readers last acknowledged all
         self._behind_since = None  # when the simulation began waiting for them [monotonic s]
         self._make_state_publishers()
+
+    @property
+    def state_topics(self) -> list[str]:
+        return [p.topic_name for p in self._state_pubs.values()]
 
     def fewest_subscribers(self) -> int:
         """The fewest subscribers any of this node's state topics has (0 with none)."""
@@ -69,6 +76,7 @@ class StateNode(Node):
                 session=self.session_id,
             )
             self._state_pubs[index].publish(msg)
+            self.published.setdefault(experiment.name, collections.deque(maxlen=KEPT)).append(msg)
         self._unacknowledged += 1
 
     def _readers_caught_up(self) -> bool:

@@ -90,6 +90,38 @@ def carry_out(session: Session, command: Command) -> Outcome:
     return Outcome(stepped, publish, anchors, tuple(changes))
 
 
+def catch_up(session: Session, command: Command) -> Outcome:
+    """Bring a part started again (after it was lost) to the session as it is now: every
+    interaction since the start carried out as `its resim` does (a restore among them is
+    superseded by the one that follows), then a restore to the states of the last frame the
+    lost part published, then the frames up to the command's (its own experiments stepped from
+    those states with the present parameters)."""
+    for i in command.interactions:
+        session.interaction_count = i.sequence
+        if i.kind == "play":
+            session.paused, session.finished = False, False
+        elif i.kind in ("pause", "step"):
+            session.paused = True
+        elif i.kind != "restore":
+            replay(session, i)
+    count = command.interactions[-1].sequence + 1 if command.interactions else 0
+    _, changes = session.take()
+    if not command.states:
+        raise ControlError("a catch-up without the states to restore")
+    session.restore(states=command.states)
+    session.interaction_count = count  # the restore is this part's, not an interaction
+    changes += [c for c in session.take()[1] if c not in changes]
+    sim = session.sim
+    if command.drag_anchors is not None and sim.drag is not None:
+        sim.set_drag_anchors(command.drag_anchors)
+    while session.frame < command.frame:
+        session.advance()
+    anchors = None
+    if command.report_anchors and sim.drag is not None:
+        anchors = sim.drag_anchors[list(session.own)]
+    return Outcome(True, True, anchors, tuple(changes))
+
+
 class Coordinator:
     """Part 0's bookkeeping: numbers the commands, knows what each part answered, gathers a
     grab's anchors from the parts and hands them on with the next command."""
@@ -128,6 +160,16 @@ class Coordinator:
         """Whether every part has carried out every command: the next frame may be stepped
         (and, after a grab, every experiment's anchor is known here)."""
         return all(answered == self.sequence for answered in self.answered.values())
+
+    def rejoin(self, part: int) -> bool:
+        """A part started again: it has carried out nothing; its catch-up is the latest
+        command. True when that command must ask for its anchors (a grab awaits them)."""
+        self.answered[part] = -1
+        self._reported.pop(part, None)
+        if self._grab is None:
+            return False
+        self._grab = (self._grab[0], self.sequence)
+        return True
 
     def lagging(self) -> list[int]:
         return [p for p, answered in self.answered.items() if answered != self.sequence]
