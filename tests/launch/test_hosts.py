@@ -8,9 +8,12 @@ shared memory, which the namespaces share)."""
 
 import os
 import re
+import shlex
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -365,9 +368,10 @@ def test_a_recorder_cut_off_for_two_seconds_keeps_every_frame_or_names_each_it_l
 LOSS = 10  # [%] of UDP datagrams dropped each way at the recorder's and the analysis node's hosts
 
 
-def _lossy(hosts: Hosts, host: str, on: bool) -> int:
-    """Drop LOSS % of the UDP datagrams the host receives and of those it sends (nftables in
-    its namespace), or stop doing so; returns how many it dropped since it started."""
+def _lossy(hosts: Hosts, host: str, on: bool, protocols: str = "udp") -> int:
+    """Drop LOSS % of the packets of `protocols` ("udp", or "{ tcp, udp }") the host receives
+    and of those it sends (nftables in its namespace), or stop doing so; returns how many it
+    dropped since it started."""
     nft = hosts.command(host, ["nft"])
     if not on:
         listed = subprocess.run([*nft, "list", "table", "inet", "its_lossy"], capture_output=True)
@@ -378,8 +382,11 @@ def _lossy(hosts: Hosts, host: str, on: bool) -> int:
         "add table inet its_lossy",
         "add chain inet its_lossy in { type filter hook input priority 0 ; }",
         "add chain inet its_lossy out { type filter hook output priority 0 ; }",
-        f"add rule inet its_lossy in meta l4proto udp numgen random mod 100 < {LOSS} counter drop",
-        f"add rule inet its_lossy out meta l4proto udp numgen random mod 100 < {LOSS} counter drop",
+        *(
+            f"add rule inet its_lossy {way} meta l4proto {protocols} numgen random mod 100 "
+            f"< {LOSS} counter drop"
+            for way in ("in", "out")
+        ),
     ]
     for rule in rules:
         subprocess.run([*nft, *rule.split()], check=True, capture_output=True, text=True)
@@ -440,3 +447,197 @@ def test_a_tenth_of_the_datagrams_lost_each_way_loses_no_frame_and_keeps_real_ti
     # real time: the simulation published at the pace it simulated, lossy readers or not
     # (reliable delivery resends from the topic's history without holding the writer back)
     assert abs(measured[True][3] - (RUN - STEP)) < 0.1 * RUN, measured
+
+
+NAMED_WITHIN = 5.0  # [s] a vanished host's node is named by the simulation within this
+HELD = 2.0  # [s] simulated, real time, of the run a part and a reader vanish from
+
+
+def _vanish(hosts: Hosts, host: str) -> float:
+    """The host gone at once: its link down (nothing it says leaves), every process in it killed
+    (SIGKILL); the monotonic time it went."""
+    _ip("link", "set", hosts.veths[HOSTS.index(host)], "down")
+    gone = time.monotonic()
+    pids = _ip("netns", "pids", hosts.names[host]).stdout.split()
+    for pid in pids:
+        try:
+            os.kill(int(pid), signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    return gone
+
+
+def test_a_vanished_part_holds_the_session_until_it_is_started_again(hosts, tmp_path):
+    """--sim-nodes 2, each simulation node on its own host, the analysis node and the recorder
+    on theirs, a real-time run. sim1's host and the analysis node's vanish: its_sim names both
+    within NAMED_WITHIN, the session holds (no experiment steps, `its status` says so), and the
+    same command started again on sim1's host is caught up from the last frame; the session
+    goes on to its end without the analysis node, which `its status` names.
+    The recording holds every frame of every experiment, and re-simulates bit for bit (the
+    catch-up restored the whole session to the last frame every experiment published)."""
+    from .test_sim_nodes import NAMES, SCENE
+
+    hosts.multicast(False)
+    env = _environment(hosts, static=True)
+    scene = tmp_path / "four.yaml"
+    scene.write_text(SCENE)
+    out = tmp_path / "held.mcap"
+    command = [ITS, "launch", str(scene), "--headless", "--record", str(out), "--sim-nodes", "2"]
+    command += ["--duration", str(HELD)]
+    processes = {host: host for host in ("analysis", "recorder", "sim1", "sim")}
+    measured = {}
+
+    def vanish_and_return(nodes):
+        sim = nodes["sim"]
+        until(lambda: "every node is ready; starting" in sim.output(), sim.output, timeout=60)
+        quiet_for(0.5, lambda: not sim.alive(), "the run ended before sim1 vanished")
+        gone = {host: _vanish(hosts, host) for host in ("sim1", "analysis")}
+        for host, line in (("sim1", "its_sim_1 is gone"), ("analysis", "its_analysis no longer")):
+            until(lambda line=line: line in sim.output(), sim.output, timeout=3 * NAMED_WITHIN)
+            measured[host] = time.monotonic() - gone[host]
+        said = _run_user(hosts, env, "status")
+        held = re.search(r"ERROR +its_sim: session: held at frame (\d+): its_sim_1 gone", said)
+        assert held, said
+        assert re.search(r"e1 +- .* no state: its_sim_1 is gone", said), said
+        assert "ERROR    its_sim: part its_sim_1: gone since frame" in said, said
+        assert re.search(r"WARNING +its_sim: readers: its_analysis gone since frame \d+", said)
+        measured["held at"] = int(held.group(1))
+        for host in ("sim1", "analysis"):
+            nodes.pop(host).process.wait(timeout=10)
+        _ip("link", "set", hosts.veths[HOSTS.index("sim1")], "up")
+        nodes["sim1"] = NodeProcess(
+            hosts.command("sim1", [*command, "--only", "sim1"]), tmp_path / "sim1-again.log"
+        )
+        until(lambda: "its_sim_1 is back" in sim.output(), sim.output, timeout=60)
+        measured["held for"] = time.monotonic() - gone["sim1"]
+
+    _run_session(hosts, env, tmp_path, command, processes, vanish_and_return)
+    print(
+        f"sim1's and the analysis node's hosts gone: named after {measured['sim1']:.2f} and "
+        f"{measured['analysis']:.2f} s; the session held at frame {measured['held at']} for "
+        f"{measured['held for']:.1f} s until sim1, started again, was caught up, then went on"
+    )
+    assert measured["sim1"] <= NAMED_WITHIN and measured["analysis"] <= NAMED_WITHIN
+    frames: dict[str, dict[int, int]] = {name: {} for name in NAMES}  # frame -> publish time
+    for record in bag.read_records(out, checked=True):
+        if topics.is_state(record.topic):
+            message = record.decode(ExperimentState)
+            frames[message.experiment].setdefault(message.frame, record.publish_time)
+    last = round(HELD / STEP)
+    for name in NAMES:
+        assert sorted(frames[name]) == list(range(last + 1)), f"{name}: a frame is missing"
+    # held: part 0's experiments stepped no frame while sim1 was away
+    at = measured["held at"]
+    pause = (frames["e0"][at + 1] - frames["e0"][at]) / 1e9
+    assert pause > measured["held for"] - 1.0, (pause, measured)
+    # the catch-up is a restore of the whole session, recorded: it re-simulates bit for bit
+    report = resim(out)
+    assert report.skipped == "" and report.deviation == 0.0
+
+
+CUT_OFF = 6.0  # [s] the page's host is cut off (more than the page's STALL_MS, 4 s)
+ROUND_TRIPS = 30  # service calls timed from the page, each way of the network
+ROUND_TRIP = """async () => {
+    const start = performance.now();
+    const reply = await its.call("/its/ui/scenes", {});
+    return reply.failure ? -1 : performance.now() - start;
+}"""
+
+
+def _page_figures(page, seconds: float = 2.0) -> tuple[np.ndarray, float]:
+    """ROUND_TRIPS round trips of a service call the bridge answers itself [ms] (-1: failed),
+    and the frames the page received per second over `seconds` (it pulls the newest: fewer
+    than the simulation's 100 when a round trip is longer than a frame)."""
+    trips = np.array([page.evaluate(ROUND_TRIP) for _ in range(ROUND_TRIPS)])
+    before = page.evaluate("its.received")
+    quiet_for(seconds, lambda: False, "")
+    views = page.evaluate("its.received") - before  # one per experiment and frame
+    return trips, views / page.evaluate("its.experiments().length") / seconds
+
+
+@pytest.mark.skipif(shutil.which("nft") is None, reason="no nft (nftables) to drop packets")
+def test_the_page_on_its_own_host_works_under_loss_and_reconnects_after_a_cut(
+    hosts, scene_file, tmp_path
+):
+    """The interaction page in a browser on the user's host, the simulation, the analysis node
+    and the bridge on theirs, a real-time run: with LOSS % of the user host's packets dropped
+    each way (the page's WebSocket is TCP), every call from the page is answered and the frames
+    keep coming, and the round trip is reported; with the host cut off for CUT_OFF seconds the
+    page gives its silent connection up and connects again by itself once the link is back."""
+    from playwright.sync_api import sync_playwright
+
+    from its_analysis_node.ui.options import CHROMIUM, HEADLESS_CHROMIUM_ARGS
+
+    if not os.path.exists(CHROMIUM):
+        pytest.fail(f"{CHROMIUM} is missing: `make test` installs Debian's chromium package")
+    hosts.multicast(False)
+    env = _environment(hosts, static=True)
+    os.environ.update(env)
+    address = hosts.addresses["sim"]
+    command = [ITS, "launch", str(scene_file), "--headless", "--ui", "--ui-host", address]
+    command += ["--ui-port", "0", "--ui-ws-port", "0", "--only", "sim", "analysis", "ui"]
+    system = NodeProcess(hosts.command("sim", command), tmp_path / "system.log")
+    browser_in_host = tmp_path / "chromium"  # the browser as the user's host runs it
+    browser_in_host.write_text(
+        f'#!/bin/sh\nexec {shlex.join(hosts.command("user", [CHROMIUM]))} "$@"\n'
+    )
+    browser_in_host.chmod(0o755)
+    veth = hosts.veths[HOSTS.index("user")]
+    figures = {}
+    try:
+        url = until(
+            lambda: re.search(r"its ui: open (\S+)", system.output()),
+            lambda: f"the page's address:\n{system.output()}",
+            timeout=60,
+        ).group(1)
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(
+                executable_path=str(browser_in_host), args=list(HEADLESS_CHROMIUM_ARGS)
+            )
+            page = browser.new_page(viewport={"width": 800, "height": 500})
+            page.goto(url)
+            page.wait_for_function("window.its && window.its.ready", timeout=60_000)
+            figures["clean"] = _page_figures(page)
+            _lossy(hosts, "user", True, "{ tcp, udp }")
+            try:
+                figures["lossy"] = _page_figures(page)
+            finally:
+                dropped = _lossy(hosts, "user", False)
+            _ip("link", "set", veth, "down")
+            try:
+                until(
+                    lambda: page.evaluate("its.disconnects") > 0, "the page to give up", timeout=15
+                )
+                quiet_for(CUT_OFF - 4.0, lambda: False, "")  # the rest of the cut
+            finally:
+                _ip("link", "set", veth, "up")
+            back = time.monotonic()
+            seen = page.evaluate("its.received")
+            until(
+                lambda: (
+                    page.evaluate("its.connections()") > 1 and page.evaluate("its.received") > seen
+                ),
+                lambda: f"the page to connect again: {page.evaluate('its.message()')}",
+                timeout=20,
+            )
+            figures["back after"] = time.monotonic() - back
+            browser.close()
+    finally:
+        for key in env:
+            os.environ.pop(key, None)
+        code = system.stop(timeout=20)
+    assert code == 0, system.output()[-3000:]
+    assert dropped > 0
+    for way in ("clean", "lossy"):
+        trips, rate = figures[way]
+        assert (trips > 0).all(), f"{way}: a call failed: {trips}"
+        print(
+            f"the page, {way}: round trip median {np.median(trips):.1f} ms, 90th percentile "
+            f"{np.percentile(trips, 90):.1f} ms, largest {trips.max():.0f} ms; {rate:.0f} frames/s"
+        )
+    # TCP resends a lost packet after its retransmission timeout (200 ms at least, Linux): a
+    # pull that loses one waits that long, so the page shows fewer frames, but it goes on
+    assert figures["lossy"][1] >= 3.0, figures
+    print(f"{dropped} packets dropped at the page's host")
+    print(f"cut off for {CUT_OFF:g} s: frames again {figures['back after']:.2f} s after the link")
+    assert figures["back after"] < 10.0

@@ -11,6 +11,13 @@ const SUBPROTOCOL = "foxglove.sdk.v1";
 const encoder = new TextEncoder();
 const decoder = new TextDecoder();
 const FRAMES_ALIGN = 8; // [bytes] a /its/ui/frames reply's messages start on this (frames.py ALIGN)
+// A connection lost (the bridge stopped, the network cut off) is made again by itself: after
+// RETRY_MS, doubling up to RETRY_MAX_MS; an attempt that has not opened in CONNECT_TIMEOUT_MS is
+// given up (a connection attempt into a cut-off network otherwise waits for TCP's own timeout,
+// minutes).
+const RETRY_MS = 250;
+const RETRY_MAX_MS = 2000;
+const CONNECT_TIMEOUT_MS = 3000;
 
 export class Connection {
   constructor(url) {
@@ -24,60 +31,96 @@ export class Connection {
     this.clientChannels = new Map(); // topic -> client channel id
     this.nextCall = 1;
     this.open = false;
+    this.opened = 0; // connections that opened: more than one is a reconnection
+    this.attempts = 0; // failed attempts since the last open
     this.onOpen = () => {};
-    this.onClose = () => {};
+    this.onClose = (reason, retryInMs) => {};
     this.onAdvertise = () => {};
   }
 
   connect() {
+    // what the server announced belongs to one connection: a new one announces it again
+    for (const map of [this.channels, this.readers, this.subscriptions, this.services, this.clientChannels]) {
+      map.clear();
+    }
     const ws = new WebSocket(this.url, [SUBPROTOCOL]);
     const client = new FoxgloveClient({ ws });
     this.client = client;
-    client.on("open", () => {
+    const current = (handler) => (...args) => {
+      if (this.client === client) handler(...args); // not of a connection given up
+    };
+    const opening = setTimeout(() => {
+      if (this.client === client && !this.open) this.drop("no answer from the bridge");
+    }, CONNECT_TIMEOUT_MS);
+    client.on("open", current(() => {
+      clearTimeout(opening);
       this.open = true;
+      this.opened++;
+      this.attempts = 0;
       this.onOpen();
-    });
-    client.on("close", () => {
-      this.open = false;
-      for (const { reject } of this.pending.values()) reject(new Error("connection closed"));
-      this.pending.clear();
-      this.onClose();
-    });
-    client.on("advertise", (channels) => {
+    }));
+    client.on("close", current(() => {
+      clearTimeout(opening);
+      this.#lost(this.open ? "the connection closed" : "the bridge cannot be reached");
+    }));
+    client.on("advertise", current((channels) => {
       for (const channel of channels) {
         this.channels.set(channel.topic, channel);
         if (this.handlers.has(channel.topic)) this.#subscribe(channel.topic);
       }
       this.onAdvertise(channels.map((c) => c.topic));
-    });
-    client.on("unadvertise", (ids) => {
+    }));
+    client.on("unadvertise", current((ids) => {
       for (const [topic, channel] of this.channels) {
         if (ids.includes(channel.id)) {
           this.channels.delete(topic);
           this.readers.delete(topic);
         }
       }
-    });
-    client.on("advertiseServices", (services) => {
+    }));
+    client.on("advertiseServices", current((services) => {
       for (const service of services) this.services.set(service.name, service);
-    });
-    client.on("message", ({ subscriptionId, data }) => {
+    }));
+    client.on("message", current(({ subscriptionId, data }) => {
       const topic = this.subscriptions.get(subscriptionId);
       const handler = topic && this.handlers.get(topic);
       if (handler) handler(data, performance.now());
-    });
-    client.on("serviceCallResponse", ({ callId, data }) => {
+    }));
+    client.on("serviceCallResponse", current(({ callId, data }) => {
       const call = this.pending.get(callId);
       if (!call) return;
       this.pending.delete(callId);
       call.resolve(call.binary ? data : JSON.parse(decoder.decode(data)));
-    });
-    client.on("serviceCallFailure", ({ callId, message }) => {
+    }));
+    client.on("serviceCallFailure", current(({ callId, message }) => {
       const call = this.pending.get(callId);
       if (!call) return;
       this.pending.delete(callId);
       call.reject(new Error(message));
-    });
+    }));
+  }
+
+  /** Give the connection up (it answers no more: `reason`) and make it again. */
+  drop(reason) {
+    const old = this.client;
+    this.client = null;
+    try {
+      old?.close();
+    } catch {
+      // closing a socket that never opened: nothing to close
+    }
+    this.#lost(reason);
+  }
+
+  #lost(reason) {
+    this.open = false;
+    this.client = null;
+    for (const { reject } of this.pending.values()) reject(new Error(`connection lost: ${reason}`));
+    this.pending.clear();
+    const wait = Math.min(RETRY_MS * 2 ** this.attempts, RETRY_MAX_MS);
+    this.attempts++;
+    this.onClose(reason, wait);
+    setTimeout(() => this.connect(), wait);
   }
 
   /** Call `handler(raw DataView, received at [ms])` for every message on `topic`. */
@@ -87,6 +130,7 @@ export class Connection {
   }
 
   #subscribe(topic) {
+    if (!this.client) return;
     for (const t of this.subscriptions.values()) if (t === topic) return;
     const id = this.client.subscribe(this.channels.get(topic).id);
     this.subscriptions.set(id, topic);

@@ -16,6 +16,7 @@ const experimentOf = new Map(); // per-frame topic of the scene shown -> its exp
 let pulled = 0; // the sequence of the last reply of /its/ui/frames
 const PARAMETERS_RETRY_MS = 1000; // between two asks for the parameters the bridge refused
 let pulling = false; // a request for frames is in flight
+let pullSent = 0; // [ms] when it was sent
 const histograms = new Map(); // experiment -> decoded histogram last drawn
 let topology = null;
 let colliders = [];
@@ -29,6 +30,8 @@ const probes = []; // drag targets sent, awaiting the first frame that shows the
 const hooks = {
   ready: false,
   received: 0, // view messages received
+  disconnects: 0, // connections lost (each made again by itself)
+  connections: () => connection.opened, // connections opened: the first, then each made again
   rendered: 0, // view messages drawn
   renderedFrames: 0, // animation frames that drew something new
   draws: 0, // times the canvas was drawn (new data, the camera, a setting, the window)
@@ -77,6 +80,7 @@ function isPaused() {
 
 connection.onOpen = async () => {
   $("connection").textContent = "";
+  pulled = 0; // the frames' numbering is the bridge's: a bridge started again counts from 0
   connection.listen("/its/topology", (data) => setTopology(connection.decode("/its/topology", data)));
   connection.listen("/its/colliders", (data) => {
     colliders = connection.decode("/its/colliders", data).colliders;
@@ -92,9 +96,19 @@ connection.onOpen = async () => {
   loadParameters();
   loadScenes();
 };
-connection.onClose = () => {
-  $("connection").textContent = "disconnected; reload the page once the bridge runs again";
+connection.onClose = (reason, retryInMs) => {
+  hooks.disconnects++;
+  $("connection").textContent = `disconnected (${reason}); connecting again in ${(retryInMs / 1000).toFixed(1)} s`;
 };
+
+// A connection that stops answering (a network cut off keeps the socket open, silent) is given
+// up and made again: a request for frames is answered within the bridge's PULL_WAIT (1 s).
+const STALL_MS = 4000;
+setInterval(() => {
+  if (pulling && connection.open && performance.now() - pullSent > STALL_MS) {
+    connection.drop(`no answer for ${STALL_MS / 1000} s`);
+  }
+}, 500);
 
 async function waitForServices() {
   for (let i = 0; i < 100 && !connection.services.has("/its/ui/parameters"); i++) {
@@ -142,6 +156,7 @@ function setTopology(msg) {
 // the newest frame, never a queue of old ones waiting in the socket.
 async function pull() {
   pulling = true;
+  pullSent = performance.now();
   try {
     const reply = Connection.unpackFrames(await connection.callBinary("/its/ui/frames", { after: pulled }));
     const at = performance.now();
