@@ -152,10 +152,11 @@ class PartLink:
             self._waiting_since = None
             return True
         now = time.monotonic()
+        slow = [p for p in self.coordinator.lagging() if p not in self.lost]  # (gone: named)
         if self._waiting_since is None:
             self._waiting_since = now
-        elif now - self._waiting_since > LAG_WARNING:
-            names = ", ".join(node_name(p) for p in self.coordinator.lagging())
+        elif now - self._waiting_since > LAG_WARNING and slow:
+            names = ", ".join(node_name(p) for p in slow)
             self.node.get_logger().warn(
                 f"frame {self.node.session.frame + 1} waits for {names} (no answer to command "
                 f"{self.coordinator.sequence} for {now - self._waiting_since:.0f} s)",
