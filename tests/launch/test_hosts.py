@@ -16,6 +16,7 @@ import sys
 import time
 
 import numpy as np
+import psutil
 import pytest
 
 from its_msgs.msg import ExperimentState
@@ -23,9 +24,10 @@ from its_sim_node.recording import bag
 from its_sim_node.recording.resim import resim
 from its_sim_node.ros import topics
 
-from waiting import quiet_for, until
+from waiting import Sampled, quiet_for, until
 
 from .conftest import NodeProcess
+from .test_stop_and_crash import _waited_for_a_core
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 HOSTS = ("sim", "analysis", "recorder", "user", "sim1")
@@ -393,19 +395,23 @@ def _lossy(hosts: Hosts, host: str, on: bool, protocols: str = "udp") -> int:
     return 0
 
 
-def _delivery(path) -> tuple[dict[str, list[int]], np.ndarray, float, float]:
-    """Each experiment's recorded frames; every state's delay from publication to the
+def _delivery(path) -> tuple[dict[str, list[int]], np.ndarray, float, float, tuple]:
+    """Each experiment's recorded frames; every stepped state's delay from publication to the
     recorder [ms]; the wall time from the first stepped frame's publication (frame 1) to the
-    last's [s], and from frame 0's (published at start-up) to frame 1's: the start [s]."""
+    last's [s], and from frame 0's (published at start-up) to frame 1's: the start [s]; the
+    first stepped and the last frame's publication times [ns]."""
     frames, delays, published = {}, [], {}
     for record in bag.read_records(path, checked=True):
         if record.topic.startswith("/its/experiments/") and record.topic.endswith("/state"):
             state = record.decode(ExperimentState)
             frames.setdefault(state.experiment, []).append(state.frame)
-            delays.append((record.log_time - record.publish_time) / 1e9 * 1e3)
+            if state.frame:  # frame 0 waits for the readers to be found: that is the start
+                delays.append((record.log_time - record.publish_time) / 1e9 * 1e3)
             published.setdefault(state.frame, record.publish_time / 1e9)
     last = max(published)
-    return frames, np.asarray(delays), published[last] - published[1], published[1] - published[0]
+    span = published[last] - published[1]
+    ends = (int(published[1] * 1e9), int(published[last] * 1e9))
+    return frames, np.asarray(delays), span, published[1] - published[0], ends
 
 
 @pytest.mark.skipif(shutil.which("nft") is None, reason="no nft (nftables) to drop datagrams")
@@ -426,27 +432,38 @@ def test_a_tenth_of_the_datagrams_lost_each_way_loses_no_frame_and_keeps_real_ti
         command = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
         for host in ("recorder", "analysis"):
             _lossy(hosts, host, loss)
+        waits = []  # how long the simulation's process waited for a core, sampled
+
+        def watch(nodes, waits=waits):
+            launcher = psutil.Process(nodes["sim"].process.pid)
+            sim = until(launcher.children, "the simulation's process", timeout=30)[0]
+            waits.append(Sampled(lambda: _waited_for_a_core(sim.pid)))
+
         try:
-            _run_session(
-                hosts, env, tmp_path, [*command, "--duration", str(RUN)], processes, lambda _: None
-            )
+            _run_session(hosts, env, tmp_path, [*command, "--duration", str(RUN)], processes, watch)
         finally:
             dropped = sum(_lossy(hosts, host, False) for host in ("recorder", "analysis"))
+            for sampled in waits:
+                sampled.stop()
         assert (dropped > 0) == loss, dropped  # the fault was there, and only when meant
-        frames, delays, span, start = _delivery(out)
+        frames, delays, span, start, ends = _delivery(out)
+        starved = waits[0].between(*ends) / 1e9  # [s] ready to step but without a core
         for name, numbers in frames.items():
             assert set(numbers) == published, f"{name}: {len(published - set(numbers))} lost"
-        measured[loss] = (np.median(delays), np.percentile(delays, 99), delays.max(), span)
+        measured[loss] = (np.median(delays), np.percentile(delays, 99), delays.max(), span, starved)
         print(
             f"{'with' if loss else 'without'} {LOSS} % loss: every one of {len(published)} "
             f"frames recorded; delay median {measured[loss][0]:.1f} ms, 99th percentile "
             f"{measured[loss][1]:.1f} ms, largest {measured[loss][2]:.0f} ms; frames 1 to "
             f"{max(published)} published over {span:.2f} s of wall time ({RUN - STEP:g} s "
-            f"simulated); the start took {start:.2f} s; {dropped} datagrams dropped"
+            f"simulated; it waited {starved:.2f} s for a core); the start took {start:.2f} s; "
+            f"{dropped} datagrams dropped"
         )
     # real time: the simulation published at the pace it simulated, lossy readers or not
-    # (reliable delivery resends from the topic's history without holding the writer back)
-    assert abs(measured[True][3] - (RUN - STEP)) < 0.1 * RUN, measured
+    # (reliable delivery resends from the topic's history without holding the writer back),
+    # but for the time another test on the machine kept it from a core (that is not the loss)
+    late, starved = measured[True][3] - (RUN - STEP), measured[True][4]
+    assert -0.1 * RUN < late < 0.1 * RUN + starved, measured
 
 
 NAMED_WITHIN = 5.0  # [s] a vanished host's node is named by the simulation within this
