@@ -96,7 +96,7 @@ class Health:
         out, now = [], time.monotonic()
         session = self.node.session
         for part in parts.coordinator.parts:
-            share = ",".join(session.experiment_names[i] for i in parts._share(part))
+            share = ",".join(session.experiment_names[i] for i in parts.share(part))
             lost = parts.lost.get(part)
             if lost is None:
                 answered = parts.coordinator.answered[part]

@@ -212,7 +212,7 @@ class PartLink:
             elif part in self._present and part not in self.lost:
                 self._present.discard(part)
                 self.lost[part] = Lost(session.frame, time.monotonic(), time.time())
-                shares = ", ".join(session.experiment_names[i] for i in self._share(part))
+                shares = ", ".join(session.experiment_names[i] for i in self.share(part))
                 node.get_logger().error(
                     f"{node_name(part)} is gone (DDS no longer sees it: its process or its "
                     f"host lost); the session holds at frame {session.frame} rather than step "
@@ -236,7 +236,8 @@ class PartLink:
                 for name in others
             }
 
-    def _share(self, part: int) -> range:
+    def share(self, part: int) -> range:
+        """The experiments `part` steps (positions in the scene)."""
         session = self.node.session
         return range(part, len(session.experiment_names), session.part[1])
 

@@ -8,7 +8,7 @@ import yaml
 
 from its_sim_node.errors import ControlError
 from its_sim_node.scene.options import RunOptions
-from its_sim_node.scene.parts import Coordinator, carry_out
+from its_sim_node.scene.parts import Command, Coordinator, carry_out, catch_up
 from its_sim_node.scene.session import Session
 from its_sim_node.scene.spec import parse_scene
 
@@ -182,3 +182,62 @@ def test_a_part_outside_the_count_is_refused():
         _session((2, 2))
     with pytest.raises(ControlError, match="part 3 reported"):
         Coordinator(_session((0, 2))).answer(3, 0)
+
+
+class Rejoined(Shared):
+    """A shared run that also carries every command out in `spares`: parts started again."""
+
+    def __init__(self, count: int):
+        super().__init__(count)
+        self.log, self.spares = [], []
+
+    def _send(self, interactions, frame, states):
+        self.log.extend(interactions)
+        command = self.coordinator.command(interactions, frame=frame, publish=True, states=states)
+        for j, part in enumerate(self.others, start=1):
+            outcome = carry_out(part, command)
+            self.coordinator.answer(j, command.sequence, part.own, outcome.anchors)
+        for spare in self.spares:
+            carry_out(spare, command)
+
+
+def test_a_part_started_again_is_caught_up_and_steps_on_as_the_one_it_replaces():
+    """What its_sim does when a part comes back: the whole session restored to one frame's
+    states (a recorded restore, which the parts still there carry out), and the new part given
+    every interaction so far and those states. It then steps bit for bit as the part that never
+    left, with the same pins, parameters, drag and interaction count."""
+    run = Rejoined(2)
+    run.advance()
+    run.request("pin", 7, 4)
+    run.request("set_parameters", {"experiments.e1.membrane_stiffness": 2500.0})
+    run.request("drag", 20, (0.8, 0.6, 0.4), experiment="e3")  # e3: the part's
+    for _ in range(3):
+        run.advance()
+    run.request("reset")
+    run.advance()
+    stepping = {i: s for s in (run.first, *run.others) for i in s.own}
+    states = [stepping[i].sim.experiments[i].state.copy() for i in range(5)]
+    run.request("restore", states=states)
+    fresh = _session((1, 2))
+    session = run.first
+    command = Command(
+        run.coordinator.sequence,
+        list(run.log),
+        session.frame,
+        True,
+        states,
+        anchors_for=session.drag_sequence,
+        drag_anchors=session.sim.drag_anchors,
+    )
+    catch_up(fresh, command)
+    old = run.others[0]
+    assert fresh.frame == old.frame and fresh.interaction_count == old.interaction_count
+    run.spares.append(fresh)
+    for _ in range(4):
+        run.advance()
+    for index in old.own:
+        np.testing.assert_array_equal(
+            fresh.sim.experiments[index].state.positions, old.sim.experiments[index].state.positions
+        )
+        assert fresh.sim.experiments[index].material == old.sim.experiments[index].material
+    assert fresh.sim.pins == old.sim.pins and fresh.sim.drag == old.sim.drag
