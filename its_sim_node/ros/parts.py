@@ -27,7 +27,7 @@ from ..scene.parts import Command, Coordinator, carry_out, catch_up
 from ..scene.session import Session
 from . import messages, topics
 from .state_node import KEPT, NODE_NAME, StateNode
-from .qos import LIVE, PARTS, QUIET_SUBSCRIPTION
+from .qos import PARTS, QUIET_SUBSCRIPTION, RECENT
 
 LAG_WARNING = 5.0  # [s] part 0 names the parts it has waited for this long
 WATCH_PERIOD = 0.25  # [s] how often part 0 looks whether every part's node is still there
@@ -229,7 +229,7 @@ class PartLink:
                     ExperimentState,
                     topics.state(name),
                     lambda data, held=self._latest[name]: held.append(data),
-                    LIVE,
+                    RECENT,
                     raw=True,
                     event_callbacks=QUIET_SUBSCRIPTION,
                 )

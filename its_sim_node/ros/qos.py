@@ -59,6 +59,10 @@ def states(frame_rate: float | None, frame_bytes: int) -> QoSProfile:
 
 # New frames only: the analysis node's inputs and outputs, and the viewer's.
 LIVE = _reliable(100, DurabilityPolicy.VOLATILE)
+# The last few frames of a topic, those published before this reader came included: what its_sim
+# keeps of the other parts' states, to restore the session from when a part comes back
+# (ros/parts.py; a part lost at its first frame has published only that one, latched).
+RECENT = _reliable(4, DurabilityPolicy.TRANSIENT_LOCAL)
 # Between the simulation nodes of one scene: a lost command would leave the parts out of step,
 # so every one is kept until acknowledged (part 0 never runs far ahead: it waits for answers).
 PARTS = _reliable(1000, DurabilityPolicy.VOLATILE)
