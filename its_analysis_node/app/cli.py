@@ -444,6 +444,7 @@ def _launch_specs(args) -> list:
         ui = "ui" in (getattr(args, "only", None) or ()) or (_display() and not args.headless)
     if ui:
         where = ["--host", args.ui_host, "--port", str(args.ui_port)]
+        where += ["--token", args.ui_token] if getattr(args, "ui_token", None) else []
         specs.append(ProcessSpec("ui", [*module, "ui", *where, "--ws-port", str(args.ui_ws_port)]))
     # no frame before all listen; at the end it stops first, so the others get all it sent
     specs.append(ProcessSpec("sim", [*sim, "--wait-for", *nodes], stops_first=True))

@@ -44,7 +44,7 @@ from its_sim_node.ros.definitions import message_class, message_definition
 from its_sim_node.ros.qos import QUIET_SUBSCRIPTION
 from its_sim_node.scene.spec import SCENES_DIR
 
-from . import frames, relay
+from . import frames, gate, relay
 from .options import add_ui_arguments
 
 WEB = pathlib.Path(__file__).resolve().parent / "web"
@@ -346,9 +346,15 @@ class _Listener(ServerListener):
 
 
 class _PageHandler(http.server.SimpleHTTPRequestHandler):
-    """Serves the page and its bundle, nothing else (not the node_modules beside them)."""
+    """Serves the page and its bundle, nothing else (not the node_modules beside them); with a
+    token (gate.py), only to a request that carries it, which then gets it as a cookie too."""
+
+    token: str | None = None
 
     def do_GET(self):
+        if self.token and not gate.carries(self.token, self.path, self.headers.get("Cookie")):
+            self.send_error(403, "the ITS page needs its token: open the URL `its ui` printed")
+            return
         path = self.path.split("?", 1)[0]
         if path in PAGE_FILES:
             self.path = "/" + PAGE_FILES[path]
@@ -357,12 +363,18 @@ class _PageHandler(http.server.SimpleHTTPRequestHandler):
             return
         super().do_GET()
 
+    def end_headers(self):
+        if self.token:
+            self.send_header("Set-Cookie", f"{gate.COOKIE}={self.token}; HttpOnly; SameSite=Strict")
+        super().end_headers()
+
     def log_message(self, format, *args):
         pass  # a page load is not worth a line of the launcher's output
 
 
-def serve_page(host: str, port: int) -> http.server.ThreadingHTTPServer:
-    """The page's HTTP server, serving in a daemon thread."""
+def serve_page(host: str, port: int, token: str | None = None) -> http.server.ThreadingHTTPServer:
+    """The page's HTTP server, serving in a daemon thread (to requests with `token` only, when
+    one is given)."""
     if not (WEB / "dist" / "its.js").exists():
         raise UsageError(
             f"the interaction page is not built ({WEB / 'dist' / 'its.js'} is missing); "
@@ -370,12 +382,23 @@ def serve_page(host: str, port: int) -> http.server.ThreadingHTTPServer:
         )
     try:
         server = http.server.ThreadingHTTPServer(
-            (host, port), functools.partial(_PageHandler, directory=str(WEB))
+            (host, port),
+            functools.partial(type("Page", (_PageHandler,), {"token": token}), directory=str(WEB)),
         )
     except OSError as error:
         raise UsageError(f"cannot serve the page on {host}:{port}: {error.strerror}") from None
     threading.Thread(target=server.serve_forever, daemon=True, name="its-ui-page").start()
     return server
+
+
+def _refused(node):
+    def say(address: str) -> None:
+        node.get_logger().warn(
+            f"refused a WebSocket connection from {address}: it carries no token or a wrong "
+            "one (the page's URL has it)"
+        )
+
+    return say
 
 
 def _parser():
@@ -395,15 +418,23 @@ def _parser():
 
 def main(argv=None) -> int:
     def build(args):
-        page = serve_page(args.host, args.port)
-        try:
-            node = UiBridge(host=args.host, port=args.ws_port)
-        except RuntimeError as error:  # the SDK's way of saying the port is taken
+        token = gate.make_token(args.token) if gate.needs_token(args.host) else None
+        page = serve_page(args.host, args.port, token)
+        try:  # behind the gate, the WebSocket server itself listens on loopback
+            inner = ("127.0.0.1", 0) if token else (args.host, args.ws_port)
+            node = UiBridge(host=inner[0], port=inner[1])
+            ws_port = node.server.port
+            node.gate = None
+            if token:
+                node.gate = gate.Gate(args.host, args.ws_port, ws_port, token, _refused(node))
+                ws_port = node.gate.port
+        except (RuntimeError, OSError) as error:  # RuntimeError: the SDK's "port taken"
             page.shutdown()
             raise UsageError(f"cannot listen on {args.host}:{args.ws_port}: {error}") from None
         node.page = page
         host = "localhost" if args.host in ("127.0.0.1", "0.0.0.0") else args.host
-        url = f"http://{host}:{page.server_address[1]}/?ws=ws://{host}:{node.server.port}"
+        url = f"http://{host}:{page.server_address[1]}/?ws=ws://{host}:{ws_port}"
+        url += f"&token={token}" if token else ""
         node.get_logger().info(f"interaction page: {url}")
         print(f"its ui: open {url}", flush=True)
         return node
@@ -411,6 +442,8 @@ def main(argv=None) -> int:
     def finish(node) -> int:
         node.stop()
         node.page.shutdown()
+        if node.gate is not None:
+            node.gate.shutdown()
         return 0
 
     return runner.run("its ui", _parser(), build, argv, after=finish)

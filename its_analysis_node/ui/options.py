@@ -12,8 +12,13 @@ def add_ui_arguments(parser, *, prefix: str = "") -> None:
         f"--{prefix}host",
         default="127.0.0.1",
         help="address the page and its WebSocket listen on (default 127.0.0.1: this machine "
-        "only; 0.0.0.0: every network the machine is on, and anyone who reaches it can drive "
-        "the simulation)",
+        "only; 0.0.0.0: every network the machine is on: then only with the token the page's "
+        "URL carries)",
+    )
+    parser.add_argument(
+        f"--{prefix}token",
+        help="the key a page and a WebSocket client must carry when the address is not "
+        "loopback (default: one made at start, printed in the page's URL)",
     )
     parser.add_argument(
         f"--{prefix}port",

@@ -7,7 +7,9 @@ import { View } from "./view.js";
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
-const wsUrl = params.get("ws") || `ws://${location.hostname}:${Number(location.port) + 1}`;
+const token = params.get("token"); // a bridge listening beyond loopback wants it (gate.py)
+const wsBase = params.get("ws") || `ws://${location.hostname}:${Number(location.port) + 1}`;
+const wsUrl = token ? `${wsBase}/?token=${encodeURIComponent(token)}` : wsBase;
 
 const view = new View($("view"));
 const connection = new Connection(wsUrl);
