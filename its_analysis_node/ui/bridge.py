@@ -350,11 +350,13 @@ class _PageHandler(http.server.SimpleHTTPRequestHandler):
     token (gate.py), only to a request that carries it, which then gets it as a cookie too."""
 
     token: str | None = None
+    granted = False  # this request carried the token: its reply hands it on as a cookie
 
     def do_GET(self):
         if self.token and not gate.carries(self.token, self.path, self.headers.get("Cookie")):
             self.send_error(403, "the ITS page needs its token: open the URL `its ui` printed")
             return
+        self.granted = bool(self.token)
         path = self.path.split("?", 1)[0]
         if path in PAGE_FILES:
             self.path = "/" + PAGE_FILES[path]
@@ -364,7 +366,7 @@ class _PageHandler(http.server.SimpleHTTPRequestHandler):
         super().do_GET()
 
     def end_headers(self):
-        if self.token:
+        if self.granted:
             self.send_header("Set-Cookie", f"{gate.COOKIE}={self.token}; HttpOnly; SameSite=Strict")
         super().end_headers()
 

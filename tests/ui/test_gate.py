@@ -53,6 +53,7 @@ def _ports(url: str) -> tuple[int, int]:
 
 
 def _get(port: int, path: str, cookie: str | None = None) -> int:
+    """The reply's status; a refused one must not hand out the token (as a cookie)."""
     request = urllib.request.Request(f"http://127.0.0.1:{port}{path}")
     if cookie:
         request.add_header("Cookie", cookie)
@@ -60,6 +61,7 @@ def _get(port: int, path: str, cookie: str | None = None) -> int:
         with urllib.request.urlopen(request, timeout=10) as reply:
             return reply.status
     except urllib.error.HTTPError as error:
+        assert TOKEN not in str(error.headers), error.headers
         return error.code
 
 
