@@ -280,13 +280,11 @@ class PartLink:
             self._failed = f"{node_name(part)}: the session could not be restored ({reply.message})"
             node.get_logger().error(self._failed)
             return
-        vertex_count = session.vertex_count
-        command = Command(
+        command = Command(  # its interactions and states go as the messages they are
             self.coordinator.sequence,  # the restore's: the part answers it
-            [messages.interaction_from_message(i) for i in self._log],
+            [],
             session.frame,
             True,
-            [messages.state_from_message(s, vertex_count) for s in states],
             report_anchors=self.coordinator.rejoin(part),
         )
         if session.sim.drag is not None:

@@ -63,21 +63,18 @@ def carry_out(session: Session, command: Command) -> Outcome:
     if command.drag_anchors is not None and command.anchors_for == session.drag_sequence:
         if sim.drag is not None:
             sim.set_drag_anchors(command.drag_anchors)
+
     # every command's interactions were carried out at part 0's present frame, which is this
     # part's too (no frame is stepped before every part caught up)
-    for i in command.interactions:
-        session.interaction_count = i.sequence  # so that it is recorded as part 0 recorded it
-        if i.kind == "play":
-            session.paused, session.finished = False, False
-        elif i.kind in ("pause", "step"):
-            session.paused = True
-        elif i.kind == "restore" and i.value == "states":
-            if not command.states:
-                raise ControlError(f"interaction {i.sequence} restores states the command lacks")
-            session.restore(states=command.states)
+    def restore(i: Interaction) -> None:
+        if i.value != "states":
+            replay(session, i)  # from this part's own history
+        elif not command.states:
+            raise ControlError(f"interaction {i.sequence} restores states the command lacks")
         else:
-            replay(session, i)
-        session.interaction_count = i.sequence + 1
+            session.restore(states=command.states)
+
+    _carry_out_interactions(session, command.interactions, restore)
     _, changes = session.take()  # part 0 published the interactions
     stepped = False
     while session.frame < command.frame:
@@ -96,15 +93,8 @@ def catch_up(session: Session, command: Command) -> Outcome:
     superseded by the one that follows), then a restore to the states of the last frame the
     lost part published, then the frames up to the command's (its own experiments stepped from
     those states with the present parameters)."""
-    for i in command.interactions:
-        session.interaction_count = i.sequence
-        if i.kind == "play":
-            session.paused, session.finished = False, False
-        elif i.kind in ("pause", "step"):
-            session.paused = True
-        elif i.kind != "restore":
-            replay(session, i)
-    count = command.interactions[-1].sequence + 1 if command.interactions else 0
+    _carry_out_interactions(session, command.interactions, lambda i: None)
+    count = session.interaction_count
     _, changes = session.take()
     if not command.states:
         raise ControlError("a catch-up without the states to restore")
@@ -120,6 +110,22 @@ def catch_up(session: Session, command: Command) -> Outcome:
     if command.report_anchors and sim.drag is not None:
         anchors = sim.drag_anchors[list(session.own)]
     return Outcome(True, True, anchors, tuple(changes))
+
+
+def _carry_out_interactions(session: Session, interactions, restore) -> None:
+    """Carry interactions out as part 0 did, each counted as part 0 counted it (so that it is
+    recorded the same); `restore(interaction)` carries out a restore."""
+    for i in interactions:
+        session.interaction_count = i.sequence
+        if i.kind == "play":
+            session.paused, session.finished = False, False
+        elif i.kind in ("pause", "step"):
+            session.paused = True
+        elif i.kind == "restore":
+            restore(i)
+        else:
+            replay(session, i)
+        session.interaction_count = i.sequence + 1
 
 
 class Coordinator:
