@@ -72,7 +72,7 @@ class Recording:
         # topics and counts; whole and intact, or a RecordingError naming what is wrong
         self.summary = bag.summarize(path)
         # what the recorder kept of each state (stores.STORES; earlier ITS kept every field)
-        self.store = bag.metadata(path, checked=True).get("its", {}).get("store", "full")
+        self.store = bag.store_of(path, checked=True)
         topology = None
         for record in self._records():
             if record.topic == topics.TOPOLOGY:

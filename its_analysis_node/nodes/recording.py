@@ -24,7 +24,7 @@ def fill_cache(node, path) -> int:
     """Load the recording's topology and frames into the node's cache; the newest frames stay
     when the file holds more than the ring. Returns the frames stored."""
     bag.check(path)  # once: every CRC; the reads below then only decode
-    if bag.metadata(path, checked=True).get("its", {}).get("store") == "no-forces":
+    if bag.store_of(path, checked=True) == "no-forces":
         node.get_logger().warn(
             f"{path} was recorded with --store no-forces: its frames have no forces to colour "
             f"or count in histograms; `its resim {path} --to FULL.mcap` writes it again with them"

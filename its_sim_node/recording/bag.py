@@ -503,6 +503,12 @@ def metadata(source, *, checked: bool = False) -> dict[str, dict[str, str]]:
             stream.close()
 
 
+def store_of(source, *, checked: bool = False) -> str:
+    """What the recorder kept of each state (a name of stores.STORES, as its metadata says):
+    "full" for a recording made before the stores were offered, which kept every field."""
+    return metadata(source, checked=checked).get("its", {}).get("store", "full")
+
+
 def carry_over(
     source, writer: BagWriter, *, store: str, checked: bool = False
 ) -> dict[str, list[dict]]:

@@ -47,8 +47,7 @@ def info(path) -> str:
     if summary["differences"]:
         lines.append("written by an earlier ITS, whose messages differ from this one's:")
         lines += [f"  {line}" for line in schemas.described(summary["differences"])]
-    # recordings from before the stores were offered kept every field
-    store = bag.metadata(path, checked=True).get("its", {}).get("store", "full")
+    store = bag.store_of(path, checked=True)
     states = sum(sessions.values())
     lines.append(
         f"store:      {store}: {stores.STORES.get(store, 'unknown to this ITS')}"

@@ -120,7 +120,7 @@ def _compare(session, states, interactions, writer, progress, ignored) -> ResimR
         key = (state.experiment, state.frame, state.interaction_count)
         if key in seen or state.experiment not in names:
             if writer is not None:  # a latched repeat, as its first was written
-                writer.state(record, state, writer.forces.get(key))
+                writer.state(record, state, writer.forces_of(key))
             continue
         seen.add(key)
         while applied < state.interaction_count:
@@ -198,22 +198,30 @@ class _Rewriter:
         self._writer = bag.BagWriter(self._partial, flush_interval=float("inf"))
         self._channels = bag.carry_over(source, self._writer, store="full", checked=True)
         self._made: dict[str, int] = {}
-        self.forces: dict[tuple, object] = {}  # the forces written, by state key
+        # each experiment's last state written with forces: (its key, the forces); a latched
+        # repeat comes right after its first in resim's order
+        self._last: dict[str, tuple] = {}
         self.whole = False  # every state was re-simulated: the file is renamed into place
 
     def copy(self, record: bag.Record) -> None:
         record = record.in_current_layout()  # as the channels' schemas are this ITS's
         self._write(record, record.type_name, record.data)
 
+    def forces_of(self, key: tuple):
+        """The forces written with the state of `key` (experiment, frame, interactions), if it
+        was its experiment's last one written; else None."""
+        last = self._last.get(key[0])
+        return last[1] if last is not None and last[0] == key else None
+
     def state(self, record: bag.Record, state: ExperimentState, forces, key=None) -> None:
         """A state with `forces` (a ForceBreakdown; None: as recorded)."""
         if forces is None:
-            self.copy(record.in_current_layout())
+            self.copy(record)
             return
         for kind in FORCE_KINDS:
             setattr(state, messages.force_field(kind), messages.floats(getattr(forces, kind)))
         if key is not None:
-            self.forces[key] = forces
+            self._last[key[0]] = (key, forces)
         self._write(record, stores.STATE_TYPE, serialize_message(state))
 
     def _write(self, record, type_name, data) -> None:
