@@ -6,8 +6,7 @@ import time
 
 from rclpy.serialization import serialize_message
 
-from its_sim_node.ros import messages
-from scenes import swinging_sheet
+from scenes import published_state, swinging_sheet
 
 
 def timed(function, repeat):
@@ -45,22 +44,9 @@ def measure(n: int = 101, typical_step: float | None = None) -> str:
             else:
                 step = min(step, t)
     forces_time = both - step
-    e = sim.experiments[0]
 
     def build():
-        return messages.state_message(
-            name=e.name,
-            index=0,
-            state=e.state,
-            report=e.report,
-            forces=forces,
-            paused=False,
-            material=e.material,
-            settings=sim.settings,
-            pins=sim.pins,
-            drag=None,
-            session="publish-cost",
-        )
+        return published_state(sim, forces, "publish-cost")
 
     message = build()
     data = serialize_message(message)

@@ -39,3 +39,24 @@ def sampled_run(sim: Simulation, duration: float, sample: float = 0.0):
             samples.append(sim.experiments[0].state.positions.copy())
     wall = (time.perf_counter() - start) * steps / (steps - 1)
     return np.stack(samples), wall / duration, iterations / steps
+
+
+def published_state(sim: Simulation, forces, session: str):
+    """The ExperimentState the simulation node would publish of sim's first experiment now, with
+    `forces` (a ForceBreakdown, or None), as a benchmark of the wire measures it."""
+    from its_sim_node.ros import messages
+
+    e = sim.experiments[0]
+    return messages.state_message(
+        name=e.name,
+        index=0,
+        state=e.state,
+        report=e.report,
+        forces=forces,
+        paused=False,
+        material=e.material,
+        settings=sim.settings,
+        pins=sim.pins,
+        drag=None,
+        session=session,
+    )

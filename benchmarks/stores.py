@@ -23,9 +23,9 @@ from common import OUT, machine, progress
 from its_msgs.msg import ExperimentState
 from its_sim_node.recording import bag, stores
 from its_sim_node.recording.recorder import _converter
-from its_sim_node.ros import messages, topics
+from its_sim_node.ros import topics
 from its_sim_node.validation import figures as readme
-from scenes import swinging_sheet
+from scenes import published_state, swinging_sheet
 
 N = 41
 FRAMES = 200
@@ -37,26 +37,13 @@ def _frames() -> tuple[list[bytes], float]:
     """The published frames' bytes, and the wall time of a frame's steps [s] (median)."""
     sim = swinging_sheet(N)
     sim.step()  # loads the compiled kernels
-    e = sim.experiments[0]
     frames, times = [], []
     for _ in range(FRAMES):
         start = time.perf_counter()
         for _ in range(STEPS_PER_FRAME):
             sim.step()
         times.append(time.perf_counter() - start)
-        message = messages.state_message(
-            name=e.name,
-            index=0,
-            state=e.state,
-            report=e.report,
-            forces=sim.forces(0),
-            paused=False,
-            material=e.material,
-            settings=sim.settings,
-            pins=sim.pins,
-            drag=None,
-            session="stores-bench",
-        )
+        message = published_state(sim, sim.forces(0), "stores-bench")
         frames.append(serialize_message(message))
     return frames, statistics.median(times)
 

@@ -261,18 +261,25 @@ def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scen
     assert report.skipped == "" and report.deviation == 0.0
 
 
+def _four_on_two_nodes(hosts: Hosts, out) -> tuple[dict, object, list[str]]:
+    """Static peers, no multicast, test_sim_nodes' four experiments on two simulation nodes:
+    (the environment, the recording's path, the `its launch` command recording to it)."""
+    from .test_sim_nodes import SCENE
+
+    hosts.multicast(False)
+    scene = out.with_name("four.yaml")
+    scene.write_text(SCENE)
+    launch = [ITS, "launch", str(scene), "--headless", "--record", str(out), "--sim-nodes", "2"]
+    return _environment(hosts, static=True), out, launch
+
+
 def test_four_experiments_on_two_sim_nodes_on_two_hosts(hosts, tmp_path):
     """--sim-nodes 2 with each simulation node on its own host (static peers, no multicast):
     frames in lock step, a drag given in the second node's experiment pulls every experiment
     at the same offset, the recording is complete and re-simulates bit for bit."""
-    from .test_sim_nodes import NAMES, SCENE
+    from .test_sim_nodes import NAMES
 
-    hosts.multicast(False)
-    env = _environment(hosts, static=True)
-    scene = tmp_path / "four.yaml"
-    scene.write_text(SCENE)
-    out = tmp_path / "shared.mcap"
-    launch = [ITS, "launch", str(scene), "--headless", "--record", str(out), "--sim-nodes", "2"]
+    env, out, launch = _four_on_two_nodes(hosts, tmp_path / "shared.mcap")
     run = ["--paused", "--fast", "--duration", str(DURATION)]
 
     def drive(_):
@@ -492,14 +499,9 @@ def test_a_vanished_part_holds_the_session_until_it_is_started_again(hosts, tmp_
     goes on to its end without the analysis node, which `its status` names.
     The recording holds every frame of every experiment, and re-simulates bit for bit (the
     catch-up restored the whole session to the last frame every experiment published)."""
-    from .test_sim_nodes import NAMES, SCENE
+    from .test_sim_nodes import NAMES
 
-    hosts.multicast(False)
-    env = _environment(hosts, static=True)
-    scene = tmp_path / "four.yaml"
-    scene.write_text(SCENE)
-    out = tmp_path / "held.mcap"
-    command = [ITS, "launch", str(scene), "--headless", "--record", str(out), "--sim-nodes", "2"]
+    env, out, command = _four_on_two_nodes(hosts, tmp_path / "held.mcap")
     command += ["--duration", str(HELD)]
     processes = {host: host for host in ("analysis", "recorder", "sim1", "sim")}
     measured = {}

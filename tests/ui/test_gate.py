@@ -4,17 +4,15 @@ each refused connection, and lets the page that has it connect."""
 
 import os
 import re
-import signal
 import socket
-import subprocess
 import sys
-import threading
 import urllib.error
 import urllib.request
 
 import pytest
 
 from its_analysis_node.ui.options import CHROMIUM, HEADLESS_CHROMIUM_ARGS
+from test_page import Launched
 from waiting import until
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
@@ -23,27 +21,13 @@ TOKEN = "a-token-given-on-the-command-line"
 
 @pytest.fixture(scope="module")
 def bridge():
-    process = subprocess.Popen(
-        [ITS, "ui", "--host", "0.0.0.0", "--port", "0", "--ws-port", "0", "--token", TOKEN],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
+    launched = Launched(
+        [ITS, "ui", "--host", "0.0.0.0", "--port", "0", "--ws-port", "0", "--token", TOKEN]
     )
-    lines: list[str] = []
-    threading.Thread(target=lambda: lines.extend(process.stdout), daemon=True).start()
     try:
-        url = until(
-            lambda: next(
-                (m for m in map(re.compile(r"its ui: open (\S+)").search, lines) if m), None
-            ),
-            lambda: "the page's URL:\n" + "".join(lines),
-            timeout=60,
-        ).group(1)
-        yield url, lines
+        yield launched.url(), launched.lines
     finally:
-        os.killpg(process.pid, signal.SIGINT)
-        assert process.wait(timeout=30) == 0, "".join(lines)
+        assert launched.stop() == 0, "".join(launched.lines)
 
 
 def _ports(url: str) -> tuple[int, int]:

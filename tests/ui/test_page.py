@@ -4,7 +4,6 @@ follow, release, pin while paused, a refused parameter, cache navigation, and a 
 sends bad input."""
 
 import os
-import pathlib
 import re
 import signal
 import subprocess
@@ -39,21 +38,12 @@ SCENE = textwrap.dedent("""\
 
 
 class Launched:
-    """`its launch SCENE --ui` with its output collected, and the page's URL from it."""
+    """A command that starts the page (`its launch SCENE --ui`, `its ui`) with its output
+    collected, and the page's URL from it."""
 
-    def __init__(self, scene: pathlib.Path):
+    def __init__(self, argv: list[str]):
         self.process = subprocess.Popen(
-            [
-                ITS,
-                "launch",
-                str(scene),
-                "--headless",
-                "--ui",
-                "--ui-port",
-                "0",
-                "--ui-ws-port",
-                "0",
-            ],
+            argv,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
@@ -89,7 +79,8 @@ def system(tmp_path_factory):
         pytest.fail(f"{CHROMIUM} is missing: `make test` installs Debian's chromium package")
     scene = tmp_path_factory.mktemp("page") / "page_scene.yaml"
     scene.write_text(SCENE)
-    launched = Launched(scene)
+    ui = ["--headless", "--ui", "--ui-port", "0", "--ui-ws-port", "0"]
+    launched = Launched([ITS, "launch", str(scene), *ui])
     client = Client("its_test_page", timeout=SYSTEM_DEADLINE)
     try:
         yield launched, client
