@@ -32,7 +32,10 @@ class StateNode(Node):
         self.session = session
         self.session_id = ""  # the ITS system's name, in every message (messages.session_id)
         self._state_pubs: dict[int, object] = {}  # experiment position -> publisher
-        self.published: dict[str, collections.deque] = {}  # experiment -> its last KEPT states
+        # experiment -> its last KEPT states: what its_sim restores a shared session from when a
+        # part comes back (ros/parts.py), so kept by its_sim of a shared scene only
+        self.published: dict[str, collections.deque] = {}
+        self._keep_published = session.part[0] == 0 and session.part[1] > 1
         self._unacknowledged = 0  # frames published since the readers last acknowledged all
         self._behind_since = None  # when the simulation began waiting for them [monotonic s]
         self._make_state_publishers()
@@ -76,7 +79,9 @@ class StateNode(Node):
                 session=self.session_id,
             )
             self._state_pubs[index].publish(msg)
-            self.published.setdefault(experiment.name, collections.deque(maxlen=KEPT)).append(msg)
+            if self._keep_published:
+                kept = self.published.setdefault(experiment.name, collections.deque(maxlen=KEPT))
+                kept.append(msg)
         self._unacknowledged += 1
 
     def _readers_caught_up(self) -> bool:
