@@ -261,6 +261,18 @@ def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scen
     assert report.skipped == "" and report.deviation == 0.0
 
 
+def _stepped(path, experiment: str) -> int:
+    """The newest frame of an experiment the recording holds so far (-1: none yet)."""
+    if not path.exists():
+        return -1
+    frames = [
+        record.decode(ExperimentState).frame
+        for record in bag.read_records(path, truncated_ok=True)
+        if record.topic == topics.state(experiment)
+    ]
+    return max(frames, default=-1)
+
+
 def _four_on_two_nodes(hosts: Hosts, out) -> tuple[dict, object, list[str]]:
     """Static peers, no multicast, test_sim_nodes' four experiments on two simulation nodes:
     (the environment, the recording's path, the `its launch` command recording to it)."""
@@ -509,7 +521,8 @@ def test_a_vanished_part_holds_the_session_until_it_is_started_again(hosts, tmp_
     def vanish_and_return(nodes):
         sim = nodes["sim"]
         until(lambda: "every node is ready; starting" in sim.output(), sim.output, timeout=60)
-        quiet_for(0.5, lambda: not sim.alive(), "the run ended before sim1 vanished")
+        # into the run: sim1 has stepped frames (the recorder flushes them within a second)
+        until(lambda: _stepped(out, "e1") >= 5, "sim1's frames in the recording", timeout=60)
         gone = {host: _vanish(hosts, host) for host in ("sim1", "analysis")}
         for host, line in (("sim1", "its_sim_1 is gone"), ("analysis", "its_analysis no longer")):
             until(lambda line=line: line in sim.output(), sim.output, timeout=3 * NAMED_WITHIN)
