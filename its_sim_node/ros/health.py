@@ -4,7 +4,7 @@ the session (running, paused, or held for a lost part), each simulation part, an
 of the state topics, with those that went.
 
 A node is gone when DDS no longer sees it: at once when it stops, or when its participant has
-not been heard for the lease (3 s, ros/fastdds.xml) after its host vanished or was cut off.
+not been heard for the lease (4 s, ros/fastdds.xml) after its host vanished or was cut off.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from .qos import LATCHED
 DIAGNOSTICS = "/diagnostics"
 PERIOD = 0.5  # [s] how often the readers are looked at; a status changed is published at once
 REPEAT = 5.0  # [s] an unchanged status is published again this often (a monitor's heartbeat)
+UNNAMED = "_NODE_NAME_UNKNOWN_"  # rmw's name for a reader whose node is not discovered yet
 TRANSIENT = "its_cli"  # the node of an `its` command (ros/client.py): it reads and goes
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -42,7 +43,8 @@ class Health:
             i.node_name
             for topic in node.state_topics
             for i in node.get_subscriptions_info_by_topic(topic)
-            if i.node_name != TRANSIENT  # a command's, for the moment it asks
+            # a command's, for the moment it asks; or one DDS has not named yet
+            if i.node_name != TRANSIENT and not i.node_name.startswith(UNNAMED)
         }
         frame = node.session.frame
         for name in self.readers - names:

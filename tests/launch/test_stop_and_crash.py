@@ -116,7 +116,7 @@ def test_a_recorder_killed_at_any_moment_loses_at_most_one_flush_interval(scene_
                 group = list(enumerate(moments))[first : first + GROUP]
                 _kill_while_recording(client, seen, arrivals, tmp_path, group, interval)
                 # Fast DDS 2.14 often serves no new participant that takes the ports of a
-                # killed one the simulation still counts (until its 3 s lease runs out: 8 of 16
+                # killed one the simulation still counts (until its lease runs out, 4 s: 8 of 16
                 # recorders started so got nothing here, none started after it); a recorder
                 # says so and joins again, but this test measures the flush, not the join
                 client.spin_until(
