@@ -22,6 +22,8 @@ from its_sim_node.scene.options import add_run_arguments, sim_node_count
 
 from its_sim_node.recording.stores import STORES
 
+from ..data.names import PER_FRAME as PER_FRAME_NAMES
+from ..data.names import PER_VERTEX as PER_VERTEX_NAMES
 from ..data.names import PLOTTED as PLOT_WHATS
 from ..ui.options import add_ui_arguments
 
@@ -59,6 +61,16 @@ def _finite(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text} must be finite")
+    return value
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
     return value
 
 
@@ -282,14 +294,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", action="store_true", help="as the README's Markdown table")
     p = sub.add_parser(
         "sweep",
-        help="every combination of experiment parameters, side by side, summarised",
-        description="Run every combination of the given experiment parameter values as the "
-        "experiments of one recorded run (the scene's first experiment, or --base, with each "
-        "combination), spread over --sim-nodes simulation nodes, with a progress bar; then "
-        "write per experiment its parameters, frames, steps, CG iterations, divergence and "
-        "final energy as a CSV table and a plot.",
-        epilog="example: its sweep sheet_on_sphere membrane_stiffness=500,2000,8000 "
-        "bending_model=spring,discrete_shells --duration 2",
+        help="every combination of experiment parameters, run and summarised",
+        description="Run every combination of the given experiment parameter values (the "
+        "scene's first experiment, or --base, with each combination) and write per run its "
+        "parameters, frames, steps, CG iterations, divergence and final energy as a table and "
+        "a plot, with a progress bar. --engine ros (the default): the combinations are the "
+        "experiments of one recorded session, over --sim-nodes simulation nodes in lock step "
+        "(at most 256). --engine dask: each combination is its own headless run, a Dask task "
+        "on a local process pool (--workers) or a cluster (--scheduler), any number of them, "
+        "results streamed into CSV and Parquet as they finish.",
+        epilog="examples:\n  its sweep sheet_on_sphere membrane_stiffness=500,2000,8000 "
+        "bending_model=spring,discrete_shells --duration 2\n  its sweep sheet_corner_pin "
+        "membrane_stiffness=1000,2000,4000 bending_stiffness=0.01,0.02 --engine dask "
+        "--figure height:0",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scene", help="scene file or shipped scene name")
     p.add_argument("axes", nargs="+", metavar="NAME=V1,V2,...", help="an experiment parameter")
@@ -310,6 +328,49 @@ def _parser() -> argparse.ArgumentParser:
         "--base", default=None, help="the experiment the sweep varies (default: the first)"
     )
     p.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
+    p.add_argument(
+        "--engine",
+        choices=("ros", "dask"),
+        default="ros",
+        help="ros: one session in lock step (default); dask: independent headless runs",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="dask: the scheduler to run on (tcp://HOST:8786, or tls://... with Dask's TLS "
+        "configuration); default a local process pool",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive,
+        metavar="N",
+        help="dask, local pool: worker processes (default one per core)",
+    )
+    p.add_argument(
+        "--chunk",
+        type=_positive,
+        metavar="N",
+        help="dask: runs per task (default: about 2 s of work each)",
+    )
+    p.add_argument(
+        "--figure",
+        action="append",
+        default=[],
+        metavar="NAME[:VERTEX]",
+        help="dask: a column of the last frame's figure: "
+        + ", ".join(PER_FRAME_NAMES)
+        + ", or VERTEX's "
+        + ", ".join(f"{n}:VERTEX" for n in PER_VERTEX_NAMES)
+        + " (again for more)",
+    )
+    p.add_argument(
+        "--record-runs",
+        choices=list(STORES),
+        metavar="STORE",
+        help="dask: write every run's recording into OUT/SCENE-runs/ keeping "
+        + ", ".join(STORES)
+        + " (its record --store)",
+    )
 
     p = sub.add_parser(
         "demo",
@@ -780,6 +841,11 @@ def cmd_sweep(args) -> int:
     duration = args.duration or load_scene(scene).duration
     if not duration:
         raise UsageError(f"{scene.name} has no duration; give --duration T (simulated seconds)")
+    if args.engine == "dask":
+        return _sweep_dask(args, scene, axes, duration)
+    given = [f"--{o.replace('_', '-')}" for o in DASK_ONLY if getattr(args, o)]
+    if given:
+        raise UsageError(f"{', '.join(given)}: only with --engine dask")
     result = sweep.run(  # its launch refuses a second system on the domain
         scene,
         axes,
@@ -792,6 +858,47 @@ def cmd_sweep(args) -> int:
     print(
         f"its sweep: {len(result['rows'])} experiments; table {result['csv']}, plot "
         f"{result['png']}, recording {result['mcap']} (its info, its resim), scene {result['yaml']}"
+    )
+    return 0
+
+
+DASK_ONLY = ("scheduler", "workers", "chunk", "figure", "record_runs")
+SHOWN_ROWS = 64  # runs whose table `its sweep --engine dask` prints in full
+
+
+def _sweep_dask(args, scene, axes, duration) -> int:
+    from . import sweep, sweep_dask
+
+    if args.sim_nodes != 1:
+        raise UsageError("--sim-nodes is the ros engine's; --engine dask takes --workers")
+    if args.scheduler and args.workers:
+        raise UsageError("--workers sizes the local pool; a --scheduler has its own workers")
+    figures = [sweep_dask.parse_figure(text) for text in args.figure]
+    result = sweep_dask.run(
+        scene,
+        axes,
+        duration=duration,
+        out=pathlib.Path(args.out),
+        base=args.base,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        chunk=args.chunk,
+        figures=figures,
+        store=args.record_runs,
+    )
+    rows = result.get("rows")
+    if rows is not None and len(rows) <= SHOWN_ROWS:
+        shown = [{k: v for k, v in r.items() if k not in sweep_dask.EXTRA} for r in rows]
+        print(sweep.table(shown, axes, extra=[f.column for f in figures]))
+    rate = 60 * result["count"] / max(result["seconds"], 1e-9)
+    made = [f"table {result['csv']} and {result['parquet']}"]
+    if result["png"] is not None:
+        made.append(f"plot {result['png']}")
+    if result["runs"] is not None:
+        made.append(f"recordings in {result['runs']}/ (its info, its resim)")
+    print(
+        f"its sweep: {result['count']} runs in {result['seconds']:.1f} s ({rate:.0f} runs/min); "
+        + ", ".join(made)
     )
     return 0
 

@@ -30,6 +30,7 @@ import yaml
 
 from its_sim_node.errors import SceneError, UsageError
 from its_sim_node.physics.model import Material, Settings
+from its_sim_node.scene import headless
 
 SWEPT = tuple(f.name for f in dataclasses.fields(Material))  # what a sweep may vary
 LIMIT = 256  # experiments one sweep may make
@@ -42,6 +43,7 @@ COLUMNS = (
     "diverged_frames",
     "first_diverged_frame",
     "final_energy_J",
+    "final_state",  # headless.digest of the last published state: equal when bit for bit
 )
 
 
@@ -94,10 +96,9 @@ class Plan:
     base: str
 
 
-def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None) -> Plan:
-    """The scene whose experiments are the combinations, validated as a scene file is."""
-    from its_sim_node.scene.spec import parse_scene
-
+def template(scene: pathlib.Path, base: str | None = None) -> tuple[dict, dict, str]:
+    """The scene file's data (its mesh file's path made absolute, its duration dropped), its
+    base experiment (the first, or `base`) and that experiment's name."""
     try:
         data = yaml.safe_load(scene.read_text())
     except (OSError, yaml.YAMLError) as error:
@@ -110,6 +111,21 @@ def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None) -> P
     if base not in templates:
         known = ", ".join(map(str, templates))
         raise UsageError(f"--base {base}: the scene has no such experiment; it has {known}")
+    data = dict(data)
+    mesh = data.get("mesh")
+    if isinstance(mesh, dict) and isinstance(mesh.get("file"), str):  # from the new place too
+        path = pathlib.Path(mesh["file"])
+        if not path.is_absolute():
+            data["mesh"] = {**mesh, "file": str((scene.parent / path).resolve())}
+    data.pop("duration", None)
+    return data, templates[base], base
+
+
+def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None) -> Plan:
+    """The scene whose experiments are the combinations, validated as a scene file is."""
+    from its_sim_node.scene.spec import parse_scene
+
+    data, experiment, base = template(scene, base)
     count = math.prod(len(a.values) for a in axes)
     if count > LIMIT:
         raise UsageError(f"{count} combinations; a sweep makes at most {LIMIT} experiments")
@@ -120,14 +136,8 @@ def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None) -> P
         name = f"{base}_{k:0{width}d}"
         names.append(name)
         parameters.append(values)
-        experiments.append({**templates[base], **values, "name": name})
+        experiments.append({**experiment, **values, "name": name})
     data = {**data, "name": f"{data.get('name', scene.stem)}_sweep", "experiments": experiments}
-    mesh = data.get("mesh")
-    if isinstance(mesh, dict) and isinstance(mesh.get("file"), str):  # from the new place too
-        path = pathlib.Path(mesh["file"])
-        if not path.is_absolute():
-            data["mesh"] = {**mesh, "file": str((scene.parent / path).resolve())}
-    data.pop("duration", None)
     try:  # the same checks as a scene file's, the experiment named by its combination
         parse_scene(data, source=f"the sweep of {scene}")
     except SceneError as error:
@@ -193,7 +203,7 @@ def _follow(launcher, first: str, frames: int, count: int, stream) -> None:
 
     seen = {"frame": 0}
     started = None
-    bar = _Bar(stream, frames, count)
+    bar = _Bar(stream, frames, unit="frame", note=f"{count} experiments")
     with Client("its_sweep_progress", timeout=5.0) as client:
         client.node.create_subscription(
             ExperimentState,
@@ -212,24 +222,26 @@ def _follow(launcher, first: str, frames: int, count: int, stream) -> None:
 
 
 class _Bar:
-    """A progress bar on a terminal (redrawn in place), a line every tenth otherwise."""
+    """A progress bar on a terminal (redrawn in place), a line every tenth otherwise: `unit`s
+    done of `total`, the rate and the time left."""
 
     WIDTH = 30
 
-    def __init__(self, stream, frames: int, count: int):
-        self.stream, self.frames, self.count = stream, frames, count
+    def __init__(self, stream, total: int, *, unit: str, note: str):
+        self.stream, self.total, self.unit, self.note = stream, total, unit, note
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self._shown = -1
 
-    def show(self, frame: int, started) -> None:
-        fraction = min(frame / self.frames, 1.0)
+    def show(self, done: int, started) -> None:
+        """started: (monotonic time, units done then) the rate counts from, or None."""
+        fraction = min(done / self.total, 1.0)
         rate = ""
-        if started is not None and frame > started[1]:
-            per = (frame - started[1]) / (time.monotonic() - started[0])
-            rate = f", {per:.1f} frames/s, {(self.frames - frame) / per:.0f} s left"
+        if started is not None and done > started[1]:
+            per = (done - started[1]) / max(time.monotonic() - started[0], 1e-9)
+            rate = f", {per:.1f} {self.unit}s/s, {(self.total - done) / per:.0f} s left"
         text = (
             f"its sweep: [{'#' * round(self.WIDTH * fraction):<{self.WIDTH}}] "
-            f"{100 * fraction:3.0f} % frame {frame}/{self.frames} ({self.count} experiments{rate})"
+            f"{100 * fraction:3.0f} % {self.unit} {done}/{self.total} ({self.note}{rate})"
         )
         if self.tty:
             self.stream.write(f"\r{text}\033[K")
@@ -247,7 +259,6 @@ class _Bar:
 def summarize(path: pathlib.Path, sweep: Plan) -> list[dict]:
     """One row per experiment of the recording: its parameters and what its run did."""
     from its_msgs.msg import ExperimentState
-    from its_sim_node.physics.integrator import mechanical_energy
     from its_sim_node.physics.state import Control
     from its_sim_node.recording import bag
     from its_sim_node.ros import topics
@@ -265,31 +276,24 @@ def summarize(path: pathlib.Path, sweep: Plan) -> list[dict]:
         frames = [last[name][f] for f in sorted(last[name])]
         if not frames:
             raise UsageError(f"{path}: no frame of experiment {name} was recorded")
-        stepped = [m for m in frames if m.frame > 0]
-        diverged = [m.frame for m in stepped if m.diverged]
+        tally = headless.Tally()
+        for m in frames:
+            tally.add(m.frame, m.step_count, m.rejected_step_count, m.cg_iterations, m.diverged)
         end = frames[-1]
-        x = np.frombuffer(end.positions, np.float32).reshape(-1, 3).astype(float)
-        v = np.frombuffer(end.velocities, np.float32).reshape(-1, 3).astype(float)
+        x = np.frombuffer(end.positions, np.float32).reshape(-1, 3)
+        v = np.frombuffer(end.velocities, np.float32).reshape(-1, 3)
         control = Control(
             np.array(end.constrained_vertices, np.int64),
             np.array(end.constrained_dof_masks, np.uint8),
         )
-        experiment = sim.experiments[index]
-        with np.errstate(all="ignore"):  # a diverged state's energy is inf, and says so
-            energy = mechanical_energy(sim.model, experiment.material, sim.settings, control, x, v)
-        iterations = [m.cg_iterations for m in stepped] or [0]
+        energy = headless.final_energy(sim, index, x.astype(float), v.astype(float), control)
         rows.append(
             {
                 "experiment": name,
                 **values,
-                "frames": len(frames),
-                "steps": sum(m.step_count for m in stepped),
-                "rejected_steps": sum(m.rejected_step_count for m in stepped),
-                "cg_iterations_mean": float(np.mean(iterations)),
-                "cg_iterations_max": int(max(iterations)),
-                "diverged_frames": len(diverged),
-                "first_diverged_frame": diverged[0] if diverged else "",
-                "final_energy_J": float(energy),
+                **tally.row(),
+                "final_energy_J": energy,
+                "final_state": headless.digest(x, v),
             }
         )
     return rows
@@ -303,9 +307,9 @@ def write_csv(path: pathlib.Path, rows: list[dict], axes: list[Axis]) -> None:
         writer.writerows(rows)
 
 
-def table(rows: list[dict], axes: list[Axis]) -> str:
-    """The summary as aligned text (what `its sweep` prints)."""
-    fields = ["experiment", *(a.name for a in axes), *COLUMNS]
+def table(rows: list[dict], axes: list[Axis], *, extra=()) -> str:
+    """The summary as aligned text (what `its sweep` prints); extra: more columns after."""
+    fields = ["experiment", *(a.name for a in axes), *COLUMNS, *extra]
     cells = [fields] + [[_cell(row[f]) for f in fields] for row in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(fields))]
     return "\n".join("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells)

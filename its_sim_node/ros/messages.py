@@ -149,6 +149,44 @@ def state_message(
     return msg
 
 
+def session_state(session, index: int, forces: ForceBreakdown | None, session_id: str):
+    """The ExperimentState of experiment `index` of a scene.session.Session now: what the
+    simulation node publishes, and a headless run's recording holds."""
+    sim = session.sim
+    experiment = sim.experiments[index]
+    control = sim.control(index)
+    drag = None if control.drag_vertex < 0 else (control.drag_vertex, control.drag_target)
+    return state_message(
+        name=experiment.name,
+        index=index,
+        state=experiment.state,
+        report=session.reports[index],
+        forces=forces,
+        paused=session.paused,
+        material=experiment.material,
+        settings=sim.settings,
+        pins=sim.pins,
+        drag=drag,
+        interaction_count=session.interaction_count,
+        session=session_id,
+    )
+
+
+def session_topology(session, session_id: str) -> MeshTopology:
+    """The MeshTopology of a scene.session.Session's scene."""
+    sim = session.sim
+    return topology_message(
+        scene=session.spec.name,
+        model=sim.model,
+        total_mass=sim.settings.total_mass,
+        experiments=[e.name for e in sim.experiments],
+        spacing=session.spec.spacing,
+        bounds=sim.bounds,
+        when=session.time,
+        session=session_id,
+    )
+
+
 def topology_message(
     *,
     scene: str,

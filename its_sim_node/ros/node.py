@@ -323,19 +323,7 @@ class SimNode(StateNode):
         return [self._interactions_pub]
 
     def _publish_scene(self):
-        session = self.session
-        sim = session.sim
-        topology = messages.topology_message(
-            scene=session.spec.name,
-            model=sim.model,
-            total_mass=sim.settings.total_mass,
-            experiments=[e.name for e in sim.experiments],
-            spacing=session.spec.spacing,
-            bounds=sim.bounds,
-            when=session.time,
-            session=self.session_id,
-        )
-        self._topology_pub.publish(topology)
+        self._topology_pub.publish(messages.session_topology(self.session, self.session_id))
         self._publish_colliders()
 
     def _publish_colliders(self):

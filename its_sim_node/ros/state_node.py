@@ -55,32 +55,15 @@ class StateNode(Node):
         session = self.session
         sim = session.sim
         mode = session.options.forces
-        pins = sim.pins
         listeners = {i: p.get_subscription_count() for i, p in self._state_pubs.items()}
         sent = [i for i in self._state_pubs if listeners[i] > 0 or latch]  # else not even built
         wanted = [i for i in sent if mode == "always" or (mode == "auto" and listeners[i] > 0)]
         forces = dict(zip(wanted, sim.forces_of(wanted)))  # the experiments' side by side
         for index in sent:
-            experiment = sim.experiments[index]
-            control = sim.control(index)
-            drag = None if control.drag_vertex < 0 else (control.drag_vertex, control.drag_target)
-            msg = messages.state_message(
-                name=experiment.name,
-                index=index,
-                state=experiment.state,
-                report=session.reports[index],
-                forces=forces.get(index),
-                paused=session.paused,
-                material=experiment.material,
-                settings=sim.settings,
-                pins=pins,
-                drag=drag,
-                interaction_count=session.interaction_count,
-                session=self.session_id,
-            )
+            msg = messages.session_state(session, index, forces.get(index), self.session_id)
             self._state_pubs[index].publish(msg)
             if self._keep_published:
-                kept = self.published.setdefault(experiment.name, collections.deque(maxlen=KEPT))
+                kept = self.published.setdefault(msg.experiment, collections.deque(maxlen=KEPT))
                 kept.append(msg)
         self._unacknowledged += 1
 

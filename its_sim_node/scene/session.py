@@ -83,7 +83,8 @@ class Session:
     spec: the parsed scene; options: how it runs (its `scene` is the file's path); part:
     (index, count) when the experiments are shared among `count` simulation nodes and this
     is the `index`th (0: the one users talk to): it steps experiments index, index + count, ...
-    and keeps only the clock of the others (`own`, `Simulation.pass_frame`, ros/parts.py).
+    and keeps only the clock of the others (`own`, `Simulation.pass_frame`, ros/parts.py);
+    model: the scene's Model when built already (runs of one scene share it).
     """
 
     def __init__(
@@ -93,13 +94,14 @@ class Session:
         *,
         paused: bool = False,
         part: tuple[int, int] = (0, 1),
+        model=None,
     ):
         index, count = part
         if not 0 <= index < count:
             raise ControlError(f"part {index} of {count}: must be 0 <= part < count")
         self.part = part
         self.spec = spec
-        self.sim = build_simulation(spec)
+        self.sim = build_simulation(spec, model)
         self.options = options
         self.paused = paused
         self.finished = False  # a scripted run (exit_at_end) reached its duration

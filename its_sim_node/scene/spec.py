@@ -211,18 +211,22 @@ def build_mesh(spec: SceneSpec) -> Mesh:
     return mesh.transformed(rotation=rotation_from_degrees(m.rotate), translation=m.translate)
 
 
-def build_simulation(spec: SceneSpec, mesh: Mesh | None = None) -> Simulation:
+def build_simulation(spec: SceneSpec, mesh: Mesh | Model | None = None) -> Simulation:
     """Compile a scene into a Simulation with its initial pins; reset returns here. Bending
     stiffnesses given by the material's constants and a mass given by a density are worked
-    out on the mesh here."""
+    out on the mesh here. mesh: the scene's mesh already built, or its Model (which never
+    changes: runs of one scene may share it)."""
     # the step's modules load the compiled kernels: reading a scene file does not need them
     from ..physics import Simulation
 
-    mesh = build_mesh(spec) if mesh is None else mesh
-    try:
-        model = Model.build(mesh)
-    except MeshError as error:
-        raise SceneError(f"{spec.path}: mesh: {error}") from None
+    if isinstance(mesh, Model):
+        model = mesh
+    else:
+        mesh = build_mesh(spec) if mesh is None else mesh
+        try:
+            model = Model.build(mesh)
+        except MeshError as error:
+            raise SceneError(f"{spec.path}: mesh: {error}") from None
     materials = {}
     for e in spec.experiments:
         material = e.material

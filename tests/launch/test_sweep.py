@@ -7,11 +7,15 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+
+from its_analysis_node import Recording
 
 from its_analysis_node.app.sweep import Axis, parse_axes, plan
 from its_sim_node.errors import SceneError, UsageError
 from its_sim_node.recording.resim import resim
+from its_sim_node.scene.headless import digest
 
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 pytestmark = pytest.mark.usefixtures("stop_leftovers")
@@ -58,16 +62,33 @@ def test_the_plan_is_the_cartesian_product_of_the_base_experiment(scene_file):
         plan(scene_file, parse_axes(["membrane_stiffness=100,-5"]))
 
 
-def test_sweep_runs_every_combination_on_two_sim_nodes_and_summarises(scene_file, tmp_path):
-    out = tmp_path / "sweep"
+AXES = ["membrane_stiffness=1000,4000", "bending_model=spring,discrete_shells"]
+
+
+@pytest.fixture(scope="module")
+def pinned(scene_file, tmp_path_factory):
+    """The probe scene hanging from a corner: each material bends it its own way."""
+    path = tmp_path_factory.mktemp("pinned") / scene_file.name
+    path.write_text(scene_file.read_text() + "pins:\n  - {vertex: 0}\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def lock_step(pinned, tmp_path_factory):
+    """The sweep of AXES over two simulation nodes in lock step: (its run, its folder)."""
+    out = tmp_path_factory.mktemp("sweep")
     done = subprocess.run(
-        [ITS, "sweep", str(scene_file), "membrane_stiffness=1000,4000"]
-        + ["bending_model=spring,discrete_shells", "--duration", "0.2", "--sim-nodes", "2"]
+        [ITS, "sweep", str(pinned), *AXES, "--duration", "0.2", "--sim-nodes", "2"]
         + ["--out", str(out)],
         capture_output=True,
         text=True,
         timeout=180,
     )
+    return done, out
+
+
+def test_sweep_runs_every_combination_on_two_sim_nodes_and_summarises(lock_step):
+    done, out = lock_step
     assert done.returncode == 0, done.stdout + done.stderr
     assert "100 % frame 20/20 (4 experiments" in done.stderr  # the progress bar's last line
     with open(out / "probe_scene-sweep.csv") as stream:
@@ -88,3 +109,41 @@ def test_sweep_runs_every_combination_on_two_sim_nodes_and_summarises(scene_file
     assert "springs_3" in done.stdout and "final_energy_J" in done.stdout
     report = resim(out / "probe_scene-sweep.mcap")
     assert report.skipped == "" and report.deviation == 0.0
+
+
+def test_a_dask_sweep_has_the_lock_step_sweeps_numbers_and_recordings_every_reader_opens(
+    lock_step, pinned, tmp_path
+):
+    """Each combination alone in one worker process: every row's figures and last state are
+    those of the same experiment stepped by a simulation node beside the others."""
+    done, ros = lock_step
+    assert done.returncode == 0, done.stdout + done.stderr
+    out = tmp_path / "dask"
+    ran = subprocess.run(
+        [ITS, "sweep", str(pinned), *AXES, "--duration", "0.2", "--engine", "dask"]
+        + ["--workers", "1", "--record-runs", "no-forces", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert ran.returncode == 0, ran.stdout + ran.stderr
+    with open(ros / "probe_scene-sweep.csv") as stream:
+        expected = list(csv.DictReader(stream))
+    with open(out / "probe_scene-sweep.csv") as stream:
+        rows = sorted(csv.DictReader(stream), key=lambda r: int(r["run"]))
+    assert [r["experiment"] for r in rows] == [r["experiment"] for r in expected]
+    for row, other in zip(rows, expected):
+        assert {k: row[k] for k in other} == other  # final_state: bit for bit
+    assert len({r["final_state"] for r in rows}) == 4
+    run = out / "probe_scene-runs" / "springs_2.mcap"
+    report = resim(run)
+    assert report.skipped == "" and report.deviation == 0.0 and report.frames == 21
+    recording = Recording(run)
+    assert recording.vertex_fields == ("positions", "velocities")  # --record-runs no-forces
+    frames, positions = recording.positions("springs_2")
+    assert list(frames) == list(range(21))
+    x = positions[-1].astype(np.float32)
+    v = recording.velocities("springs_2")[1][-1].astype(np.float32)
+    assert digest(x, v) == rows[2]["final_state"]
+    info = subprocess.run([ITS, "info", str(run)], capture_output=True, text=True, timeout=30)
+    assert info.returncode == 0 and "springs_2: frames 0..20 (whole)" in info.stdout
