@@ -93,6 +93,7 @@ LONGEST = [
     "tests/launch/test_sim_node.py",
     "tests/launch/test_sweep.py",
     "tests/launch/test_launcher.py",
+    "tests/launch/test_sweep_hosts.py",
     "tests/launch/test_sim_nodes.py",
     "tests/launch/test_analysis.py",
 ]

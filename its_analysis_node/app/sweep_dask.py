@@ -255,9 +255,19 @@ def run_one(job: Job, k: int, mesh_path: str | None = None, model=None):
     }
     for figure in job.figures:
         row[figure.column] = _figure(figure, session, x, v)
-    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    row["worker"] = _worker()
     row["run_seconds"] = time.perf_counter() - started
     return row, recording
+
+
+def _worker() -> str:
+    """Who ran a run: the Dask worker's address, or host:pid outside one."""
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):  # not in a worker's task
+        return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def _figure(figure: Figure, session, x: np.ndarray, v: np.ndarray) -> float:
@@ -355,6 +365,10 @@ class _Tables:
         self.count += 1
         if len(self._pending) >= ROW_GROUP:
             self._flush()
+
+    def sync(self) -> None:
+        """The CSV's rows so far to the file (readable while the sweep runs)."""
+        self._csv.flush()
 
     def _flush(self) -> None:
         import pyarrow as pa
@@ -458,6 +472,7 @@ def run(
                     tables.add(row)
                     if recording is not None:
                         (runs / f"{row['experiment']}.mcap").write_bytes(recording)
+                tables.sync()
                 bar.show(tables.count, (started, 0))
                 if size is None:
                     size = _chunk_size(job, slots, min(r["run_seconds"] for r, _ in results))

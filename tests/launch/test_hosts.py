@@ -56,19 +56,21 @@ def _unavailable() -> str | None:
 
 
 class Hosts:
-    """Namespaces on one bridge, 10.213.<tag>.1-5/24: the hosts of HOSTS, in order."""
+    """Namespaces on one bridge, 10.213.<tag>.1-<n>/24: the hosts named, in order (HOSTS); salt
+    sets another module's apart (its own names and bridge in the same process)."""
 
-    def __init__(self):
-        tag = os.getpid() % 10000
+    def __init__(self, hosts: tuple[str, ...] = HOSTS, salt: int = 0):
+        tag = (os.getpid() + salt) % 10000
+        self.hosts = hosts
         self.bridge = f"itsbr{tag}"
-        self.names = {h: f"its-{tag}-{h}" for h in HOSTS}
-        self.addresses = {h: f"10.213.{tag % 250}.{k + 1}" for k, h in enumerate(HOSTS)}
+        self.names = {h: f"its-{tag}-{h}" for h in hosts}
+        self.addresses = {h: f"10.213.{tag % 250}.{k + 1}" for k, h in enumerate(hosts)}
         self._made: list[str] = []
         self.veths: list[str] = []
         _ip("link", "add", self.bridge, "type", "bridge")
         _ip("link", "set", self.bridge, "type", "bridge", "mcast_snooping", "0")
         _ip("link", "set", self.bridge, "up")
-        for k, host in enumerate(HOSTS):
+        for k, host in enumerate(hosts):
             ns, veth = self.names[host], f"itsv{tag}{k}"
             _ip("netns", "add", ns)
             self._made.append(ns)
@@ -492,15 +494,19 @@ HELD = 2.0  # [s] simulated, real time, of the run a part and a reader vanish fr
 def _vanish(hosts: Hosts, host: str) -> float:
     """The host gone at once: its link down (nothing it says leaves), every process in it killed
     (SIGKILL); the monotonic time it went."""
-    _ip("link", "set", hosts.veths[HOSTS.index(host)], "down")
+    _ip("link", "set", hosts.veths[hosts.hosts.index(host)], "down")
     gone = time.monotonic()
-    pids = _ip("netns", "pids", hosts.names[host]).stdout.split()
-    for pid in pids:
+    kill_all(hosts, host)
+    return gone
+
+
+def kill_all(hosts: Hosts, host: str) -> None:
+    """SIGKILL every process in the host's namespace."""
+    for pid in _ip("netns", "pids", hosts.names[host]).stdout.split():
         try:
             os.kill(int(pid), signal.SIGKILL)
         except ProcessLookupError:
             pass
-    return gone
 
 
 def test_a_vanished_part_holds_the_session_until_it_is_started_again(hosts, tmp_path):
