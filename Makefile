@@ -102,7 +102,7 @@ bench:
 	@$(MAKE) --no-print-directory -j3 setup $(BROWSER)
 	cd benchmarks && export NUMBA_NUM_THREADS=$$(nproc --all) && \
 	  taskset -c 0 ../$(PY) run.py && taskset -c 0 ../$(PY) accuracy.py && ../$(PY) sim_nodes.py && \
-	  taskset -c 0 ../$(PY) stores.py && ../$(PY) cli.py
+	  taskset -c 0 ../$(PY) stores.py && ../$(PY) cli.py && ../$(PY) sweeps.py
 
 clean:
 	rm -rf $(VENV) build out

@@ -14,6 +14,7 @@ import hashlib
 
 import numpy as np
 
+from ..physics import threads
 from ..physics.integrator import mechanical_energy
 from ..physics.state import Control
 from .options import RunOptions
@@ -85,6 +86,7 @@ def run(spec: SceneSpec, *, duration: float, source: str = "", on_frame=None, mo
     model: the scene's Model, when runs of the scene share one."""
     if not duration > 0:
         raise ValueError(f"duration {duration}: a headless run needs one > 0 s")
+    threads.configure()  # BLAS on one thread: its idle threads would take the other cores
     options = RunOptions(scene=source, duration=duration, history_frames=0, threads=1)
     session = Session(spec, options, model=model)
     tallies = [Tally() for _ in session.sim.experiments]
