@@ -72,7 +72,9 @@ def main() -> int:
         k: sum(r["final_state"] == reference[name]["final_state"] for name, r in rows[k].items())
         for k in rows
     }
-    run_seconds = [float(r["run_seconds"]) for r in rows[2].values()]
+    own = {  # a run's own time on the Dask workers, the median [s]
+        k: statistics.median(float(r["run_seconds"]) for r in rows[k].values()) for k in (2, 3)
+    }
     lines = [
         "# Parameter sweeps",
         "",
@@ -85,20 +87,24 @@ def main() -> int:
         f"included, the fastest of {REPEATS} alternating runs.",
         "",
         "| engine | setting | wall [s] | runs per minute | of the lock step's best | "
-        "final states equal to the lock step's |",
-        "|---|---|---|---|---|---|",
+        "a run's own time, median [s] | final states equal to the lock step's |",
+        "|---|---|---|---|---|---|---|",
     ]
     lock_best = max(rate[0], rate[1])
     for k, (engine, setting, _) in enumerate(CONFIGURATIONS):
         lines.append(
             f"| {engine} | {setting} | {best[k]:.1f} | {rate[k]:.0f} | {rate[k] / lock_best:.2f}x "
-            f"| {same[k]} of {count} |"
+            f"| {f'{own[k]:.3f}' if k in own else '-'} | {same[k]} of {count} |"
         )
+    fixed = best[3] - count * own[3] / 2  # [s] of the 2-worker sweep not spent in runs
     lines += [
         "",
         f"Two Dask workers run {rate[3] / rate[2]:.2f}x the runs a minute of one on these two "
-        f"cores (a run alone takes {statistics.median(run_seconds):.2f} s, the median on one "
-        "worker; the pool's start and the client's share of the cores make up the rest). The "
+        f"cores. A run takes about as long beside another as alone ({own[3]:.3f} s against "
+        f"{own[2]:.3f}), so the runs themselves scale {2 * own[2] / own[3]:.2f}x; what is left "
+        f"of the two-worker sweep's wall time, {fixed:.1f} s, is its fixed cost (the command's "
+        "start, the pool's processes and their first kernel loads, the table's plot) and the "
+        "client's share of the cores, which a longer sweep spreads over more runs. The "
         "lock-step engine steps the experiments side by side on both cores too, but every frame "
         "of every experiment is published, crosses DDS to the analysis node and the recorder, "
         "and waits for the slowest; its numbers are the same, bit for bit. It is the engine "

@@ -462,9 +462,14 @@ def run(
     try:
         with _client(scheduler, workers) as client:
             slots = max(1, sum(client.nthreads().values()))
-            # the first run alone tells how long one takes, and so the chunk size
-            after, size = min(2, job.count), chunk  # the second run is a warm worker's
-            pending = as_completed([client.submit(run_chunk, job, 0, after, pure=False)])
+            # Without --chunk every worker starts with two runs (the second a warm worker's),
+            # and the first of them back tells how long a run takes, and so the chunk size.
+            size, after, first = chunk, 0, []
+            while after < job.count and len(first) < slots:
+                stop = min(after + (chunk or 2), job.count)
+                first.append(client.submit(run_chunk, job, after, stop, pure=False))
+                after = stop
+            pending = as_completed(first)
             bar.show(0, None)
             for future in pending:
                 results = _result(future, job)
