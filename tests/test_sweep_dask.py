@@ -6,6 +6,8 @@ import csv
 import os
 import pathlib
 import re
+import shutil
+import signal
 import subprocess
 import sys
 
@@ -17,7 +19,10 @@ from its_analysis_node.app.cli import main
 from its_analysis_node.app.sweep import parse_axes
 from its_sim_node.errors import SceneError, UsageError
 
+from waiting import until
+
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
+DASK = os.path.join(os.path.dirname(sys.executable), "dask")
 TINY = """\
 name: tiny
 mesh: {generator: sheet, width: 1.0, height: 1.0, columns: 3, rows: 3}
@@ -130,3 +135,72 @@ def test_make_job_names_what_is_wrong(tiny):
         sweep_dask.make_job(tiny, parse_axes(["membrane_stiffness=1,2"]), duration=0.1, base="nope")
     with pytest.raises(SceneError, match=r"experiment t_0 \(bending_model=hinge\)"):
         sweep_dask.make_job(tiny, parse_axes(["bending_model=hinge"]), duration=0.1)
+
+
+def _started(argv, log: pathlib.Path):
+    stream = open(log, "w")
+    return subprocess.Popen(argv, stdout=stream, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="no openssl to make a certificate")
+def test_a_tls_scheduler_takes_the_users_tls_configuration_and_refuses_others(tiny, tmp_path):
+    """A scheduler and a worker speaking TLS only, their certificate made here; the sweep's
+    client connects with Dask's own TLS settings (the environment's DASK_... variables) and
+    is refused, in one line, without them or over plain TCP."""
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    subprocess.run(
+        ["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1"]
+        + ["-keyout", str(key), "-out", str(cert), "-subj", "/CN=its-test"]
+        + ["-addext", "subjectAltName=IP:127.0.0.1"],
+        check=True,
+        capture_output=True,
+    )
+    tls = ["--tls-ca-file", str(cert), "--tls-cert", str(cert), "--tls-key", str(key)]
+    logs = {name: tmp_path / f"{name}.log" for name in ("scheduler", "worker")}
+    processes = [
+        _started(
+            [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--protocol", "tls"]
+            + ["--no-dashboard", *tls],
+            logs["scheduler"],
+        )
+    ]
+    try:
+        found = until(
+            lambda: re.search(r"Scheduler at:\s+(tls://\S+)", logs["scheduler"].read_text()),
+            "the scheduler to listen",
+        )
+        address = found.group(1)
+        processes.append(
+            _started(
+                [DASK, "worker", address, "--nthreads", "1", "--no-dashboard", *tls],
+                logs["worker"],
+            )
+        )
+        until(lambda: "Registered to:" in logs["worker"].read_text(), "the worker to join")
+        configured = {
+            **os.environ,
+            "DASK_DISTRIBUTED__COMM__TLS__CA_FILE": str(cert),
+            "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": str(cert),
+            "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY": str(key),
+        }
+        argv = [ITS, "sweep", str(tiny), "membrane_stiffness=1000,2000", "--engine", "dask"]
+        argv += ["--duration", "0.02", "--out", str(tmp_path / "out")]
+        done = subprocess.run(
+            [*argv, "--scheduler", address], env=configured, capture_output=True, text=True
+        )
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert "its sweep: 2 runs in" in done.stdout
+        refused = subprocess.run([*argv, "--scheduler", address], capture_output=True, text=True)
+        assert refused.returncode == 2
+        assert refused.stderr.strip().splitlines() == [
+            f"its sweep: --scheduler {address}: a TLS address needs Dask's TLS configuration "
+            "(distributed.comm.tls.ca-file, .client.cert and .client.key, or the "
+            "DASK_DISTRIBUTED__COMM__TLS__... variables; README, Parameter sweeps)"
+        ]
+        plain = address.replace("tls://", "tcp://")
+        refused = subprocess.run([*argv, "--scheduler", plain], capture_output=True, text=True)
+        assert refused.returncode == 2 and "cannot connect" in refused.stderr
+    finally:
+        for process in processes:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()

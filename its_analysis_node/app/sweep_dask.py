@@ -398,6 +398,14 @@ def _client(scheduler: str | None, workers: int | None):
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as error:
             raise UsageError(f"--scheduler {scheduler}: cannot connect ({error})") from None
+        except TypeError as error:  # a tls:// address without a TLS configuration
+            if "TLS" not in str(error):
+                raise
+            raise UsageError(
+                f"--scheduler {scheduler}: a TLS address needs Dask's TLS configuration "
+                "(distributed.comm.tls.ca-file, .client.cert and .client.key, or the "
+                "DASK_DISTRIBUTED__COMM__TLS__... variables; README, Parameter sweeps)"
+            ) from None
         with client:
             yield client
         return
