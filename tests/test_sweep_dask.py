@@ -14,7 +14,7 @@ import sys
 import pyarrow.parquet as pq
 import pytest
 
-from its_analysis_node.app import sweep_dask
+from its_analysis_node.app import sweep, sweep_dask
 from its_analysis_node.app.cli import main
 from its_analysis_node.app.sweep import parse_axes
 from its_sim_node.errors import SceneError, UsageError
@@ -88,7 +88,7 @@ def test_the_mesh_file_travels_with_the_job_and_figures_come_from_the_last_frame
         ).replace("vertex: 8", "vertex: 0")
     )
     axes = parse_axes(["membrane_stiffness=500,1000"])
-    figures = [sweep_dask.parse_figure(t) for t in ("height:5", "kinetic_energy", "speed:0")]
+    figures = [sweep.parse_figure(t) for t in ("height:5", "kinetic_energy", "speed:0")]
     job = sweep_dask.make_job(scene, axes, duration=0.05, figures=figures)
     mesh.unlink()  # a worker has the file's bytes, never the client's path
     row, recording = sweep_dask.run_one(job, 1)
@@ -204,3 +204,20 @@ def test_a_tls_scheduler_takes_the_users_tls_configuration_and_refuses_others(ti
         for process in processes:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
+
+
+def test_the_scene_names_figures_and_a_bad_one_is_refused(tiny, tmp_path):
+    named = tmp_path / "named.yaml"
+    named.write_text(TINY + "figures: [kinetic_energy, height:4]\n")
+    axes = parse_axes(["membrane_stiffness=500,1000"])
+    given = [sweep.parse_figure("height:4"), sweep.parse_figure("speed:2")]
+    job = sweep_dask.make_job(named, axes, duration=0.03, figures=given)
+    assert [f.column for f in job.figures] == ["kinetic_energy", "height_4", "speed_2"]
+    row, _ = sweep_dask.run_one(job, 0)
+    assert row["kinetic_energy"] > 0 and row["height_4"] < 0 and row["speed_2"] > 0
+    named.write_text(TINY + "figures: [nope]\n")
+    with pytest.raises(UsageError, match=r"named.yaml: figures: nope: one of time_step"):
+        sweep_dask.make_job(named, axes, duration=0.03)
+    named.write_text(TINY + "figures: [3]\n")
+    with pytest.raises(SceneError, match=r"figures\[0\] = 3; give a figure's name"):
+        sweep_dask.make_job(named, axes, duration=0.03)

@@ -357,7 +357,8 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME[:VERTEX]",
-        help="dask: a column of the last frame's figure: "
+        help="a column of each run's last frame's figure (besides those the scene's figures: "
+        "list names): "
         + ", ".join(PER_FRAME_NAMES)
         + ", or VERTEX's "
         + ", ".join(f"{n}:VERTEX" for n in PER_VERTEX_NAMES)
@@ -853,8 +854,9 @@ def cmd_sweep(args) -> int:
         out=pathlib.Path(args.out),
         sim_nodes=args.sim_nodes,
         base=args.base,
+        figures=[sweep.parse_figure(text) for text in args.figure],
     )
-    print(sweep.table(result["rows"], axes))
+    print(sweep.table(result["rows"], axes, extra=[f.column for f in result["figures"]]))
     print(
         f"its sweep: {len(result['rows'])} experiments; table {result['csv']}, plot "
         f"{result['png']}, recording {result['mcap']} (its info, its resim), scene {result['yaml']}"
@@ -862,7 +864,7 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-DASK_ONLY = ("scheduler", "workers", "chunk", "figure", "record_runs")
+DASK_ONLY = ("scheduler", "workers", "chunk", "record_runs")
 SHOWN_ROWS = 64  # runs whose table `its sweep --engine dask` prints in full
 
 
@@ -873,7 +875,7 @@ def _sweep_dask(args, scene, axes, duration) -> int:
         raise UsageError("--sim-nodes is the ros engine's; --engine dask takes --workers")
     if args.scheduler and args.workers:
         raise UsageError("--workers sizes the local pool; a --scheduler has its own workers")
-    figures = [sweep_dask.parse_figure(text) for text in args.figure]
+    figures = [sweep.parse_figure(text) for text in args.figure]
     result = sweep_dask.run(
         scene,
         axes,
@@ -889,7 +891,7 @@ def _sweep_dask(args, scene, axes, duration) -> int:
     rows = result.get("rows")
     if rows is not None and len(rows) <= SHOWN_ROWS:
         shown = [{k: v for k, v in r.items() if k not in sweep_dask.EXTRA} for r in rows]
-        print(sweep.table(shown, axes, extra=[f.column for f in figures]))
+        print(sweep.table(shown, axes, extra=[f.column for f in result["figures"]]))
     rate = 60 * result["count"] / max(result["seconds"], 1e-9)
     made = [f"table {result['csv']} and {result['parquet']}"]
     if result["png"] is not None:

@@ -32,6 +32,8 @@ from its_sim_node.errors import SceneError, UsageError
 from its_sim_node.physics.model import Material, Settings
 from its_sim_node.scene import headless
 
+from ..data.names import PER_FRAME, PER_VERTEX
+
 SWEPT = tuple(f.name for f in dataclasses.fields(Material))  # what a sweep may vary
 LIMIT = 256  # experiments one sweep may make
 COLUMNS = (
@@ -87,6 +89,76 @@ def parse_axes(texts: list[str]) -> list[Axis]:
 
 
 @dataclasses.dataclass(frozen=True)
+class Figure:
+    """A figure of a run's last frame its table gets a column for: a per-frame figure of `its
+    plot` (kinetic_energy, cg_iterations, ...) or, with a vertex, a per-vertex one (height:120,
+    speed:120, total_force:120: the force's magnitude [N])."""
+
+    name: str
+    vertex: int = -1
+
+    @property
+    def column(self) -> str:
+        return self.name if self.vertex < 0 else f"{self.name}_{self.vertex}"
+
+
+def parse_figure(text: str, where: str = "--figure") -> Figure:
+    """NAME or NAME:VERTEX (where: what gave it, for the error); UsageError naming what is
+    allowed."""
+    name, _, vertex = text.partition(":")
+    if name in PER_FRAME and not vertex:
+        return Figure(name)
+    if name in PER_VERTEX:
+        try:
+            index = int(vertex)
+        except ValueError:
+            index = -1
+        if index >= 0:
+            return Figure(name, index)
+        raise UsageError(f"{where} {text}: {name} is a vertex's; give {name}:VERTEX")
+    raise UsageError(
+        f"{where} {text}: one of {', '.join(PER_FRAME)}, or VERTEX's "
+        f"{', '.join(f'{n}:VERTEX' for n in PER_VERTEX)}"
+    )
+
+
+def figures_of(spec, given=()) -> tuple[Figure, ...]:
+    """The figures the scene names (its figures: list) and then those given, each once;
+    UsageError for an unknown one or a vertex the mesh lacks."""
+    figures = [parse_figure(text, f"{spec.path}: figures:") for text in spec.figures]
+    figures += [f for f in given if f not in figures]
+    vertices = None
+    for f in figures:
+        if f.vertex < 0:
+            continue
+        if vertices is None:
+            from its_sim_node.scene.spec import build_mesh
+
+            vertices = build_mesh(spec).vertex_count
+        if f.vertex >= vertices:
+            raise UsageError(
+                f"figure {f.name}:{f.vertex}: the mesh has {vertices} vertices (0..{vertices - 1})"
+            )
+    return tuple(dict.fromkeys(figures))
+
+
+def figure_value(figure: Figure, *, x, v, masses, fields: dict, force) -> float:
+    """A figure of a last frame: x, v its published positions and velocities (n, 3), masses
+    the vertices' (n,), fields its per-frame figures by name (time_step, cg_iterations, ...),
+    force(kind) the (n, 3) forces of a kind (membrane, bending, total)."""
+    name, i = figure.name, figure.vertex
+    if name == "kinetic_energy":
+        return 0.5 * float(masses @ np.einsum("ij,ij->i", v, v))
+    if name in PER_FRAME:
+        return float(fields[name])
+    if name == "height":
+        return float(x[i, 2])
+    if name == "speed":
+        return float(np.linalg.norm(v[i]))
+    return float(np.linalg.norm(force(name.removesuffix("_force"))[i]))
+
+
+@dataclasses.dataclass(frozen=True)
 class Plan:
     """The sweep's scene (as YAML data), its experiments' names and their parameters."""
 
@@ -94,6 +166,7 @@ class Plan:
     names: tuple[str, ...]
     parameters: tuple[dict, ...]
     base: str
+    figures: tuple[Figure, ...] = ()
 
 
 def template(scene: pathlib.Path, base: str | None = None) -> tuple[dict, dict, str]:
@@ -121,8 +194,9 @@ def template(scene: pathlib.Path, base: str | None = None) -> tuple[dict, dict, 
     return data, templates[base], base
 
 
-def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None) -> Plan:
-    """The scene whose experiments are the combinations, validated as a scene file is."""
+def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None, figures=()) -> Plan:
+    """The scene whose experiments are the combinations, validated as a scene file is; its
+    figures the scene's and then `figures`."""
     from its_sim_node.scene.spec import parse_scene
 
     data, experiment, base = template(scene, base)
@@ -139,7 +213,7 @@ def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None) -> P
         experiments.append({**experiment, **values, "name": name})
     data = {**data, "name": f"{data.get('name', scene.stem)}_sweep", "experiments": experiments}
     try:  # the same checks as a scene file's, the experiment named by its combination
-        parse_scene(data, source=f"the sweep of {scene}")
+        spec = parse_scene(data, source=f"the sweep of {scene}")
     except SceneError as error:
 
         def named(match):
@@ -148,7 +222,7 @@ def plan(scene: pathlib.Path, axes: list[Axis], *, base: str | None = None) -> P
             return f"experiment {names[k]} ({given})"
 
         raise SceneError(re.sub(r"experiments\[(\d+)\]", named, str(error))) from None
-    return Plan(data, tuple(names), tuple(parameters), base)
+    return Plan(data, tuple(names), tuple(parameters), base, figures_of(spec, figures))
 
 
 def run(
@@ -159,10 +233,11 @@ def run(
     out: pathlib.Path,
     sim_nodes: int = 1,
     base: str | None = None,
+    figures=(),
     stream=sys.stderr,
 ) -> dict:
     """Run the sweep, write its scene, recording, log, CSV and plot into `out`; the paths."""
-    sweep = plan(scene, axes, base=base)
+    sweep = plan(scene, axes, base=base, figures=figures)
     out.mkdir(parents=True, exist_ok=True)
     stem = f"{scene.stem}-sweep"
     paths = {kind: out / f"{stem}.{kind}" for kind in ("yaml", "mcap", "log", "csv", "png")}
@@ -189,9 +264,9 @@ def run(
             + " | ".join(tail)
         )
     rows = summarize(paths["mcap"], sweep)
-    write_csv(paths["csv"], rows, axes)
+    write_csv(paths["csv"], rows, axes, extra=[f.column for f in sweep.figures])
     plot(paths["png"], rows, axes, title=f"{scene.stem}: {len(rows)} experiments, {duration:g} s")
-    return {"rows": rows, **paths}
+    return {"rows": rows, "figures": sweep.figures, **paths}
 
 
 def _follow(launcher, first: str, frames: int, count: int, stream) -> None:
@@ -287,20 +362,37 @@ def summarize(path: pathlib.Path, sweep: Plan) -> list[dict]:
             np.array(end.constrained_dof_masks, np.uint8),
         )
         energy = headless.final_energy(sim, index, x.astype(float), v.astype(float), control)
-        rows.append(
-            {
-                "experiment": name,
-                **values,
-                **tally.row(),
-                "final_energy_J": energy,
-                "final_state": headless.digest(x, v),
-            }
-        )
+        row = {
+            "experiment": name,
+            **values,
+            **tally.row(),
+            "final_energy_J": energy,
+            "final_state": headless.digest(x, v),
+        }
+        for figure in sweep.figures:
+            row[figure.column] = _recorded_figure(figure, end, sim, x, v, path)
+        rows.append(row)
     return rows
 
 
-def write_csv(path: pathlib.Path, rows: list[dict], axes: list[Axis]) -> None:
-    fields = ["experiment", *(a.name for a in axes), *COLUMNS]
+def _recorded_figure(figure: Figure, end, sim, x, v, path) -> float:
+    """A figure of a recorded last state (ExperimentState `end`)."""
+
+    def force(kind: str) -> np.ndarray:
+        values = np.frombuffer(getattr(end, f"{kind}_force"), np.float32)
+        if not values.size:
+            raise UsageError(f"{path}: the last state of {end.experiment} holds no forces")
+        return values.reshape(-1, 3).astype(float)
+
+    fields = {name: getattr(end, name) for name in PER_FRAME if name != "kinetic_energy"}
+    masses = sim.model.masses(sim.settings.total_mass)
+    return figure_value(
+        figure, x=x.astype(float), v=v.astype(float), masses=masses, fields=fields, force=force
+    )
+
+
+def write_csv(path: pathlib.Path, rows: list[dict], axes: list[Axis], *, extra=()) -> None:
+    fields = ["experiment", *(a.name for a in axes), *COLUMNS, *extra]
     with open(path, "w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=fields)
         writer.writeheader()

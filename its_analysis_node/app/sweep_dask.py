@@ -34,48 +34,13 @@ import yaml
 from its_sim_node.errors import ITSError, SceneError, UsageError
 from its_sim_node.physics.model import Settings
 
-from ..data.names import PER_FRAME, PER_VERTEX
-from .sweep import COLUMNS, Axis, _Bar, template
+from .sweep import COLUMNS, Axis, Figure, _Bar, figure_value, figures_of, template
 
 LIMIT = 1_000_000  # runs one sweep may make (a bound on a typo, not on the engine)
 IN_FLIGHT = 4  # chunks per worker submitted ahead: each worker always has the next at hand
 CHUNK_SECONDS = 2.0  # [s of one core] a chunk of an automatic --chunk should take at least
 ROW_GROUP = 1000  # rows the Parquet file is written in at a time
 EXTRA = ("worker", "run_seconds")  # what the runs say beyond the lock-step sweep's columns
-FIGURES = (*PER_FRAME, *PER_VERTEX)
-
-
-@dataclasses.dataclass(frozen=True)
-class Figure:
-    """A figure of a run's last frame its table gets a column for: a per-frame figure of `its
-    plot` (kinetic_energy, cg_iterations, ...) or, with a vertex, a per-vertex one (height:120,
-    speed:120, total_force:120: the force's magnitude [N])."""
-
-    name: str
-    vertex: int = -1
-
-    @property
-    def column(self) -> str:
-        return self.name if self.vertex < 0 else f"{self.name}_{self.vertex}"
-
-
-def parse_figure(text: str) -> Figure:
-    """NAME or NAME:VERTEX; UsageError naming what is allowed."""
-    name, _, vertex = text.partition(":")
-    if name in PER_FRAME and not vertex:
-        return Figure(name)
-    if name in PER_VERTEX:
-        try:
-            index = int(vertex)
-        except ValueError:
-            index = -1
-        if index >= 0:
-            return Figure(name, index)
-        raise UsageError(f"--figure {text}: {name} is a vertex's; give {name}:VERTEX")
-    raise UsageError(
-        f"--figure {text}: one of {', '.join(PER_FRAME)}, or VERTEX's "
-        f"{', '.join(f'{n}:VERTEX' for n in PER_VERTEX)}"
-    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,7 +95,8 @@ def make_job(
     store: str | None = None,
 ) -> Job:
     """The sweep's job, every combination checked as a scene file is (SceneError naming the
-    first that is not valid, UsageError for a bad axis, base or figure)."""
+    first that is not valid, UsageError for a bad axis, base or figure); its figures the
+    scene's (figures:) and then `figures`."""
     from its_sim_node.scene.spec import build_simulation, parse_scene
 
     count = math.prod(len(a.values) for a in axes)
@@ -157,24 +123,18 @@ def make_job(
         str(scene.resolve()),
         str(path) if mesh is not None else None,
     )
-    vertices = None
     with _mesh_file(job) as mesh_path:
         for k in range(count):  # every combination's experiment, as the lock-step plan checks
             try:
                 spec = parse_scene(job.scene_of(k, mesh_path), source=f"the sweep of {scene}")
-                if vertices is None:  # the mesh, once: the runs share it
-                    vertices = build_simulation(spec).model.vertex_count
+                if k == 0:  # the mesh, once: the runs share it
+                    build_simulation(spec)
+                    job = dataclasses.replace(job, figures=figures_of(spec, figures))
             except SceneError as error:
                 given = ", ".join(f"{n}={v}" for n, v in job.values(k).items())
                 raise SceneError(
                     str(error).replace("experiments[0]", f"experiment {job.name(k)} ({given})")
                 ) from None
-    for f in figures:
-        if f.vertex >= 0 and f.vertex >= vertices:
-            raise UsageError(
-                f"--figure {f.name}:{f.vertex}: the mesh has {vertices} vertices "
-                f"(0..{vertices - 1})"
-            )
     return job
 
 
@@ -272,26 +232,25 @@ def _worker() -> str:
 
 def _figure(figure: Figure, session, x: np.ndarray, v: np.ndarray) -> float:
     """The figure's value at the run's last frame, as the published state gives it."""
+    from its_sim_node.scene import headless
+
     sim, report, state = session.sim, session.reports[0], session.sim.experiments[0].state
-    name, i = figure.name, figure.vertex
-    if name == "kinetic_energy":
-        masses = sim.model.masses(sim.settings.total_mass)
-        return 0.5 * float(masses @ np.einsum("ij,ij->i", v, v))
-    if name == "time_step":
-        return float(state.time_step)
-    if name == "requested_time_step":
-        return float(sim.settings.time_step)
-    if name == "contact_count":
-        return float(state.contacts.count)
-    if name in ("cg_iterations", "cg_residual", "step_count", "rejected_step_count"):
-        return float(getattr(report, name)) if report is not None else 0.0
-    if name == "height":
-        return float(x[i, 2])
-    if name == "speed":
-        return float(np.linalg.norm(v[i]))
-    kind = name.removesuffix("_force")  # membrane, bending, total
-    force = np.asarray(getattr(sim.forces(0), kind)[i], np.float32)
-    return float(np.linalg.norm(force.astype(float)))
+    fields = {
+        "time_step": state.time_step,
+        "requested_time_step": sim.settings.time_step,
+        "contact_count": state.contacts.count,
+    }
+    for name in ("cg_iterations", "cg_residual", "step_count", "rejected_step_count"):
+        fields[name] = getattr(report, name) if report is not None else 0
+    forces = {}
+
+    def force(kind: str) -> np.ndarray:
+        if not forces:
+            forces.update(dataclasses.asdict(sim.forces(0)))
+        return headless.published(forces[kind])
+
+    masses = sim.model.masses(sim.settings.total_mass)
+    return figure_value(figure, x=x, v=v, masses=masses, fields=fields, force=force)
 
 
 # -- on the client -----------------------------------------------------------------------------
@@ -498,6 +457,7 @@ def run(
     elapsed = time.monotonic() - started
     bar.done(True)
     result = {**paths, "runs": runs if store else None, "count": tables.count}
+    result["figures"] = job.figures
     result["seconds"] = elapsed
     if job.count <= PLOTTED_LIMIT:
         import pyarrow.parquet as pq

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 
 SCENES_DIR = pathlib.Path(__file__).resolve().parents[2] / "scenes"
 NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+FIGURE = re.compile(r"^[a-z_]+(:[0-9]+)?$")
 DENSITY_LIMIT = 1e5  # [kg/m^3]
 
 
@@ -80,6 +81,7 @@ class SceneSpec:
     spacing: tuple[float, float, float]  # display offset between experiments [m]
     duration: float  # simulated seconds a run of the scene lasts; 0: until stopped [s]
     density: float | None = None  # [kg/m^3] instead of total_mass: density * area * thickness
+    figures: tuple[str, ...] = ()  # what `its sweep` reports of each run's last frame
 
 
 def resolve_path(path: str | pathlib.Path) -> pathlib.Path:
@@ -129,6 +131,7 @@ def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
             "pins",
             "display",
             "duration",
+            "figures",
         },
     )
     stem = pathlib.Path(source).stem
@@ -179,6 +182,10 @@ def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
     display = r.mapping(top.get("display", {}), "display", {"spacing"})
     spacing = r.vector(display.get("spacing", (1.5, 0.0, 0.0)), "display.spacing")
     duration = r.number(top.get("duration", 0.0), "duration", minimum=0.0)
+    figures = tuple(
+        r.figure(item, f"figures[{i}]")
+        for i, item in enumerate(r.sequence(top.get("figures", []), "figures"))
+    )
     return SceneSpec(
         name,
         str(top.get("description", "")),
@@ -192,6 +199,7 @@ def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
         spacing,
         duration,
         density,
+        figures,
     )
 
 
@@ -313,6 +321,16 @@ class _Reader:
         if not isinstance(value, (list, tuple)) or len(value) != 3:
             self.fail(key, f"= {value!r}; must be a list of three numbers")
         return tuple(float(self.number(v, f"{key}[{i}]")) for i, v in enumerate(value))
+
+    def figure(self, value, key):
+        """NAME or NAME:VERTEX (which names are known, its sweep says)."""
+        if not isinstance(value, str) or not FIGURE.match(value):
+            self.fail(
+                key,
+                f"= {value!r}; give a figure's name, or NAME:VERTEX for a vertex's (e.g. "
+                "kinetic_energy, height:120)",
+            )
+        return value
 
     def name(self, value, key):
         if not isinstance(value, str) or not NAME.match(value):

@@ -63,6 +63,7 @@ def test_the_plan_is_the_cartesian_product_of_the_base_experiment(scene_file):
 
 
 AXES = ["membrane_stiffness=1000,4000", "bending_model=spring,discrete_shells"]
+FIGURES = ["--figure", "height:35", "--figure", "total_force:7", "--figure", "cg_iterations"]
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +79,7 @@ def lock_step(pinned, tmp_path_factory):
     """The sweep of AXES over two simulation nodes in lock step: (its run, its folder)."""
     out = tmp_path_factory.mktemp("sweep")
     done = subprocess.run(
-        [ITS, "sweep", str(pinned), *AXES, "--duration", "0.2", "--sim-nodes", "2"]
+        [ITS, "sweep", str(pinned), *AXES, "--duration", "0.2", "--sim-nodes", "2", *FIGURES]
         + ["--out", str(out)],
         capture_output=True,
         text=True,
@@ -120,7 +121,7 @@ def test_a_dask_sweep_has_the_lock_step_sweeps_numbers_and_recordings_every_read
     assert done.returncode == 0, done.stdout + done.stderr
     out = tmp_path / "dask"
     ran = subprocess.run(
-        [ITS, "sweep", str(pinned), *AXES, "--duration", "0.2", "--engine", "dask"]
+        [ITS, "sweep", str(pinned), *AXES, "--duration", "0.2", "--engine", "dask", *FIGURES]
         + ["--workers", "1", "--record-runs", "no-forces", "--out", str(out)],
         capture_output=True,
         text=True,
@@ -132,8 +133,9 @@ def test_a_dask_sweep_has_the_lock_step_sweeps_numbers_and_recordings_every_read
     with open(out / "probe_scene-sweep.csv") as stream:
         rows = sorted(csv.DictReader(stream), key=lambda r: int(r["run"]))
     assert [r["experiment"] for r in rows] == [r["experiment"] for r in expected]
+    assert {"height_35", "total_force_7", "cg_iterations"} <= set(expected[0])
     for row, other in zip(rows, expected):
-        assert {k: row[k] for k in other} == other  # final_state: bit for bit
+        assert {k: row[k] for k in other} == other  # final_state and figures: bit for bit
     assert len({r["final_state"] for r in rows}) == 4
     run = out / "probe_scene-runs" / "springs_2.mcap"
     report = resim(run)
