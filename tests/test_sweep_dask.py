@@ -170,13 +170,6 @@ def test_a_tls_scheduler_takes_the_users_tls_configuration_and_refuses_others(ti
             "the scheduler to listen",
         )
         address = found.group(1)
-        processes.append(
-            _started(
-                [DASK, "worker", address, "--nthreads", "1", "--no-dashboard", *tls],
-                logs["worker"],
-            )
-        )
-        until(lambda: "Registered to:" in logs["worker"].read_text(), "the worker to join")
         configured = {
             **os.environ,
             "DASK_DISTRIBUTED__COMM__TLS__CA_FILE": str(cert),
@@ -185,11 +178,26 @@ def test_a_tls_scheduler_takes_the_users_tls_configuration_and_refuses_others(ti
         }
         argv = [ITS, "sweep", str(tiny), "membrane_stiffness=1000,2000", "--engine", "dask"]
         argv += ["--duration", "0.02", "--out", str(tmp_path / "out")]
-        done = subprocess.run(
-            [*argv, "--scheduler", address], env=configured, capture_output=True, text=True
+        said = tmp_path / "sweep.log"
+        with open(said, "w") as log:  # started before any worker: its runs wait for one
+            sweep = subprocess.Popen(
+                [*argv, "--scheduler", address],
+                env=configured,
+                stdout=log,
+                stderr=log,
+                start_new_session=True,
+            )
+        processes.append(sweep)
+        until(lambda: "has no workers yet" in said.read_text(), "the sweep to say it waits")
+        processes.append(
+            _started(
+                [DASK, "worker", address, "--nthreads", "1", "--no-dashboard", *tls],
+                logs["worker"],
+            )
         )
-        assert done.returncode == 0, done.stdout + done.stderr
-        assert "its sweep: 2 runs in" in done.stdout
+        assert sweep.wait(timeout=60) == 0, said.read_text()
+        assert "its sweep: 2 runs in" in said.read_text()
+        assert "Registered to:" in logs["worker"].read_text()
         refused = subprocess.run([*argv, "--scheduler", address], capture_output=True, text=True)
         assert refused.returncode == 2
         assert refused.stderr.strip().splitlines() == [
@@ -202,7 +210,10 @@ def test_a_tls_scheduler_takes_the_users_tls_configuration_and_refuses_others(ti
         assert refused.returncode == 2 and "cannot connect" in refused.stderr
     finally:
         for process in processes:
-            os.killpg(process.pid, signal.SIGKILL)
+            try:
+                os.killpg(process.pid, signal.SIGKILL)
+            except ProcessLookupError:  # ended already
+                pass
             process.wait()
 
 

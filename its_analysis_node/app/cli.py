@@ -14,6 +14,7 @@ import os
 import pathlib
 import sys
 import tempfile
+import textwrap
 
 from its_sim_node.errors import ITSError, UsageError
 from its_sim_node.physics.threads import cores
@@ -295,14 +296,17 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "sweep",
         help="every combination of experiment parameters, run and summarised",
-        description="Run every combination of the given experiment parameter values (the "
-        "scene's first experiment, or --base, with each combination) and write per run its "
-        "parameters, frames, steps, CG iterations, divergence and final energy as a table and "
-        "a plot, with a progress bar. --engine ros (the default): the combinations are the "
-        "experiments of one recorded session, over --sim-nodes simulation nodes in lock step "
-        "(at most 256). --engine dask: each combination is its own headless run, a Dask task "
-        "on a local process pool (--workers) or a cluster (--scheduler), any number of them, "
-        "results streamed into CSV and Parquet as they finish.",
+        description=textwrap.fill(
+            "Run every combination of the given experiment parameter values (the "
+            "scene's first experiment, or --base, with each combination) and write per run its "
+            "parameters, frames, steps, CG iterations, divergence and final energy as a table and "
+            "a plot, with a progress bar. --engine ros (the default): the combinations are the "
+            "experiments of one recorded session, over --sim-nodes simulation nodes in lock step "
+            "(at most 256). --engine dask: each combination is its own headless run, a Dask task "
+            "on a local process pool (--workers) or a cluster (--scheduler), any number of them, "
+            "results streamed into CSV and Parquet as they finish.",
+            width=79,
+        ),
         epilog="examples:\n  its sweep sheet_on_sphere membrane_stiffness=500,2000,8000 "
         "bending_model=spring,discrete_shells --duration 2\n  its sweep sheet_corner_pin "
         "membrane_stiffness=1000,2000,4000 bending_stiffness=0.01,0.02 --engine dask "

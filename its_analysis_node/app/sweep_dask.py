@@ -428,7 +428,15 @@ def run(
     started = time.monotonic()
     try:
         with _client(scheduler, workers) as client:
-            slots = max(1, sum(client.nthreads().values()))
+            slots = sum(client.nthreads().values())
+            if not slots:  # a cluster whose workers are not up yet: its tasks wait for them
+                print(
+                    f"its sweep: the scheduler at {scheduler} has no workers yet; the runs "
+                    f"start when one joins (dask worker {scheduler})",
+                    file=stream,
+                    flush=True,
+                )
+            slots = max(1, slots)
             # Without --chunk every worker starts with two runs (the second a warm worker's),
             # and the first of them back tells how long a run takes, and so the chunk size.
             size, after, first = chunk, 0, []
