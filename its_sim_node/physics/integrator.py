@@ -160,7 +160,19 @@ def uses_multigrid(
 def stiffness_ratio(blocks: np.ndarray, masses: np.ndarray) -> float:
     """The median over vertices of (trace of A's diagonal block / 3 m) - 1: about h^2 k / m."""
     trace = blocks[:, 0, 0] + blocks[:, 1, 1] + blocks[:, 2, 2]
-    return float(np.median(trace / (3.0 * masses))) - 1.0
+    return _median(trace / (3.0 * masses)) - 1.0
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median's value (NaN if any is), by one partition: a tenth of np.median's time on a
+    small sheet's vertices (1.3 us against 12.8 at 121), where it was a twentieth of a step."""
+    k = values.size // 2
+    if values.size == 0 or np.isnan(values).any():
+        return float("nan")
+    if values.size % 2:
+        return float(np.partition(values, k)[k])
+    below, middle = np.partition(values, (k - 1, k))[k - 1 : k + 1]
+    return float((below + middle) / 2.0)
 
 
 def force_breakdown(

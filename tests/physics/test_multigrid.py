@@ -406,6 +406,20 @@ def test_auto_chooses_multigrid_only_for_large_stiff_systems():
     assert integrator.stiffness_ratio(blocks(5, 7.0), np.ones(5)) == pytest.approx(7.0)
 
 
+def test_the_stiffness_ratio_is_np_medians_to_the_bit():
+    """Its median by one partition (a tenth of np.median's time on a small sheet) gives
+    np.median's value exactly, odd and even counts, and NaN where any value is."""
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 120, 121, 10_201):
+        traces = rng.standard_normal((n, 3, 3)) * 10.0 ** rng.uniform(-4, 4, (n, 1, 1))
+        masses = rng.uniform(0.1, 2.0, n)
+        trace = traces[:, 0, 0] + traces[:, 1, 1] + traces[:, 2, 2]
+        expected = float(np.median(trace / (3.0 * masses))) - 1.0
+        assert integrator.stiffness_ratio(traces, masses) == expected
+    traces[0, 0, 0] = np.nan
+    assert np.isnan(integrator.stiffness_ratio(traces, masses))
+
+
 def test_an_unknown_preconditioner_is_refused_with_the_choices():
     with pytest.raises(ParameterError, match="block_jacobi"):
         Settings(preconditioner="ilu")
