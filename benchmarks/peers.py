@@ -7,7 +7,9 @@ The peers live in their own environment, build/peers-venv, which this script cre
 peers/requirements.txt on first use; `make test` never needs them. Each peer run is a
 subprocess (peers/run_peer.py) given the scene as arrays: our vertices, triangles, area-lumped
 masses and pins, so every engine simulates the same mesh and mass distribution with its own
-membrane and bending model (E = 1e7 Pa, t = 1 mm, nu = 0: E t = 1e4 N/m, D = 8.3e-4 N m).
+membrane and bending model (E = 1e7 Pa, t = 1 mm, nu = 0: E t = 1e4 N/m, D = 8.3e-4 N m), and
+none with self-contact (ours has none; Newton's particle-particle and brute-force
+triangle-particle contacts, on by default, took 96 % of its semi-implicit step at 21 x 21).
 
 Accuracy: the accuracy benchmark's tilted hanging sheet at 11 x 11 and 21 x 21 against its
 Radau reference over the first 0.4 s (before nearby trajectories separate), each engine at
@@ -39,14 +41,20 @@ REQUIREMENTS = RUNNER.with_name("requirements.txt")
 CORE = os.environ.get("ITS_BENCH_CORE", "0")  # the core every timed run is pinned to
 # engine, its settings: solver steps per step and iterations, as the engines' own examples set
 # them up for cloth. Newton's semi-implicit (symplectic Euler) solver is explicit: its solver
-# steps are given per millisecond of simulated time (4: the fewest of 1, 4, 16 that kept
-# 21 x 21 finite at dt = 1 ms; larger sheets need more, and the tables show them diverging).
+# steps are per millisecond of simulated time, and SEARCHED (0 here): the fewest of
+# SUBSTEP_CHOICES that keep the sheet bounded at that size (stable_substeps), as a user tunes
+# an explicit solver; a fixed count is too many on small sheets and diverges on large ones.
+SEARCHED = 0
 PEERS = {
     "MuJoCo 4.0 flex, discrete": ("mujoco", 1, 1),
     "Newton 1.8 VBD (10 iterations)": ("vbd", 1, 10),
     "Newton 1.8 XPBD (5 substeps x 10 iterations)": ("xpbd", 5, 10),
-    "Newton 1.8 semi-implicit (4 substeps per ms)": ("semi_implicit", 4, 1),
+    "Newton 1.8 semi-implicit (fewest stable substeps per ms)": ("semi_implicit", SEARCHED, 1),
 }
+SUBSTEP_CHOICES = (1, 2, 4, 8, 16, 32, 64)  # per ms, the semi-implicit solver's search
+SEARCH_DURATION = 0.2  # [s] a candidate must stay bounded over (the sheet's first fall)
+BOUNDED = 10.0  # [m] the 1 m sheet, pinned at two corners, stays within this of the origin
+_searched: dict = {}  # (n, tilted) -> substeps per ms
 PER_MILLISECOND = {"semi_implicit"}  # engines whose substeps are per ms, not per step
 
 
@@ -111,6 +119,32 @@ def run_peer(
         return np.load(out), info["wall"] / duration
 
 
+def stable_substeps(python, n: int, scene, *, tilted: bool = False) -> int:
+    """The fewest semi-implicit substeps per ms (SUBSTEP_CHOICES) whose run at dt = 1 ms stays
+    finite and within BOUNDED over SEARCH_DURATION on the sheet `scene` (n x n); the largest
+    choice if none does. The explicit solver's stability bound is per solver step, so the
+    count per ms found at 1 ms holds at any dt."""
+    key = (n, tilted)
+    if key not in _searched:
+        _searched[key] = SUBSTEP_CHOICES[-1]
+        for substeps in SUBSTEP_CHOICES:
+            samples, _ = run_peer(
+                python, "semi_implicit", substeps, 1, scene, duration=SEARCH_DURATION
+            )
+            if np.isfinite(samples).all() and np.abs(samples).max() <= BOUNDED:
+                _searched[key] = substeps
+                break
+    return _searched[key]
+
+
+def settings_of(python, name: str, n: int, scene, *, tilted: bool = False) -> tuple:
+    """(engine, substeps, iterations) of a peer on an n x n sheet, its searched setting found."""
+    engine, substeps, iterations = PEERS[name]
+    if substeps == SEARCHED:
+        substeps = stable_substeps(python, n, scene, tilted=tilted)
+    return engine, substeps, iterations
+
+
 def ours(n: int, *, duration: float, cg_tolerance=None, tilted: bool = False, sample=0.0, dt=1e-3):
     """(samples, wall per simulated second) of our implicit Euler at step dt (CG at the given
     tolerance, or the default)."""
@@ -168,7 +202,9 @@ def _accuracy(python, progress) -> dict:
                             dt=1.0 / rate,
                         )
                     else:
-                        engine, substeps, iterations = PEERS[name]
+                        engine, substeps, iterations = settings_of(
+                            python, name, n, scene, tilted=True
+                        )
                         samples, _ = run_peer(
                             python,
                             engine,
@@ -187,7 +223,7 @@ def _wall(python, name, n, scene, dt, duration) -> float:
     """Wall time per simulated second of one run (inf if a peer's run went non-finite)."""
     if name == OURS:
         return ours(n, duration=duration, dt=dt)[1]
-    engine, substeps, iterations = PEERS[name]
+    engine, substeps, iterations = settings_of(python, name, n, scene)
     try:
         samples, wall = run_peer(
             python, engine, substeps, iterations, scene, duration=duration, dt=dt, limit=RUN_LIMIT
@@ -284,6 +320,16 @@ def report(progress) -> list[str]:
                 )
         lines += _interactive(python, progress, accuracy, scene_of)
         lines += _equal_accuracy(python, progress, accuracy, scene_of)
+    if _searched:
+        found = ", ".join(
+            f"{n} x {n}{' (tilted)' if tilted else ''}: {k}"
+            for (n, tilted), k in sorted(_searched.items())
+        )
+        lines += [
+            f"Newton's semi-implicit substeps per ms, the fewest of {SUBSTEP_CHOICES} that kept "
+            f"the sheet within {BOUNDED:g} m over its first {SEARCH_DURATION:g} s: {found}.",
+            "",
+        ]
     for engine, warnings in sorted(WARNINGS.items()):
         for warning in sorted(warnings):
             lines += [f"{engine} warned: {warning}", ""]
@@ -410,3 +456,25 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
                 f"{mine:.3g} s: **{peer / mine:.1f}x**",
             )
     return lines + [""]
+
+
+def main() -> int:
+    """The peers' section alone (`make bench` runs it within run.py): written into the
+    performance page in place of its last one, and the README's peers headlines."""
+    from common import OUT, machine, progress
+
+    page = OUT / "README.md"
+    text = page.read_text()
+    heading = "## Peers side by side"
+    if heading not in text:
+        raise SystemExit(f"{page} has no {heading!r} section to replace")
+    lines = report(progress)
+    lines[2:2] = [f"Machine: {machine()}; this section measured on its own (peers.py).", ""]
+    page.write_text(text[: text.index(heading)] + "\n".join(lines))
+    readme.publish("performance", ["peers"])
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -77,8 +77,12 @@ def newton_run(scene, dt, duration, sample, solver_name, substeps, iterations):
         vertices=[wp.vec3(*p) for p in start],
         indices=[int(i) for i in scene["triangles"].ravel()],
         density=area_density,
+        # mu t and lambda t of the same linear membrane (nu = 0: lambda = 0). The semi-implicit
+        # solver's triangles are the stable Neo-Hookean with the raw lambda, whose small-strain
+        # Lame constant is lambda - mu, so it is given lambda + mu (and with 0 it drops the area
+        # term: mu |F|^2 alone pulls every triangle to a point); VBD adds mu to what it is given.
         tri_ke=membrane / 2.0,
-        tri_ka=0.0,
+        tri_ka=membrane / 2.0 if solver_name == "semi_implicit" else 0.0,
         tri_kd=0.0,
         edge_ke=float(scene["bending_d"]) / h**3,  # small-angle match to D on right-triangle cells
         edge_kd=0.0,
@@ -93,9 +97,14 @@ def newton_run(scene, dt, duration, sample, solver_name, substeps, iterations):
     if solver_name == "vbd":
         builder.color(include_bending=True)
     model = builder.finalize(device="cpu")
+    # No self-contact, as in the model every engine is compared on (ours has none): Newton
+    # builds a particle hash grid for particle-particle contact wherever particles have a
+    # radius (rebuilt every solver step), and its semi-implicit solver tests every particle
+    # against every triangle by default; at 21 x 21 the two took 96 % of a step.
+    model.particle_grid = None
     # the rest shape is the flat sheet even when the start is tilted
     if solver_name == "semi_implicit":
-        solver = newton.solvers.SolverSemiImplicit(model=model)
+        solver = newton.solvers.SolverSemiImplicit(model=model, enable_tri_contact=False)
     elif solver_name == "vbd":
         solver = newton.solvers.SolverVBD(model=model, iterations=iterations)
     else:
