@@ -310,6 +310,14 @@ def report(progress) -> list[str]:
             best = min(row[name] for name in PEERS)
             cells = " | ".join(f"{row[name]:.3g} s" for name in names)
             lines.append(f"| {n} x {n} | {cells} | {best / row[OURS]:.2f} |")
+            for name in PEERS:  # where a peer is ahead, the headlines say so too
+                if row[name] < row[OURS]:
+                    readme.headline(
+                        "peers",
+                        f"- dt = 1 ms, {n} x {n}: **{name} is ahead**, {row[name]:.3g} s per "
+                        f"simulated second against ours {row[OURS]:.3g} s "
+                        f"({row[OURS] / row[name]:.2f}x faster than ours)",
+                    )
             if n in EQUAL_ACCURACY_SIZES:
                 fastest = min(PEERS, key=lambda name: row[name])
                 readme.headline(
