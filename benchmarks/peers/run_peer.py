@@ -102,6 +102,7 @@ def newton_run(scene, dt, duration, sample, solver_name, substeps, iterations):
     # radius (rebuilt every solver step), and its semi-implicit solver tests every particle
     # against every triangle by default; at 21 x 21 the two took 96 % of a step.
     model.particle_grid = None
+    model.particle_max_radius = 0.0  # what XPBD's particle-particle contact is keyed on
     # the rest shape is the flat sheet even when the start is tilted
     if solver_name == "semi_implicit":
         solver = newton.solvers.SolverSemiImplicit(model=model, enable_tri_contact=False)
