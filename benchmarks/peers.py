@@ -479,7 +479,9 @@ def main() -> int:
     lines = report(progress)
     lines[2:2] = [f"Machine: {machine()}; this section measured on its own (peers.py).", ""]
     page.write_text(text[: text.index(heading)] + "\n".join(lines))
-    readme.publish("performance", ["peers"])
+    from run import SECTIONS  # the order of the page's sections
+
+    readme.publish("performance", SECTIONS)
     print("\n".join(lines))
     return 0
 

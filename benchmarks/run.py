@@ -35,6 +35,16 @@ from its_analysis_node.analysis.cache import FrameCache
 from scenes import swinging_sheet
 
 SECOND = 1000  # steps: the benchmark scene's whole simulated second at dt = 1 ms
+# the performance page's sections, in the README's order (peers.py publishes its own alone)
+SECTIONS = [
+    "scaling",
+    "features",
+    "experiments",
+    "end to end",
+    "interaction page",
+    "real time",
+    "peers",
+]
 
 
 def phases(n: int, steps: int) -> dict:
@@ -194,18 +204,7 @@ def main() -> int:
     lines += realtime.section(progress, readme.headline)
     lines += peers.report(progress)
     (OUT / "README.md").write_text("\n".join(lines))
-    readme.publish(
-        "performance",
-        [
-            "scaling",
-            "features",
-            "experiments",
-            "end to end",
-            "interaction page",
-            "real time",
-            "peers",
-        ],
-    )
+    readme.publish("performance", SECTIONS)
     print("\n".join(lines))
     return 0
 
