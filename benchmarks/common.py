@@ -9,6 +9,17 @@ import sys
 from its_sim_node.validation import figures as readme
 
 OUT = pathlib.Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
+# the performance page's sections, in the README's order (run.py writes them all; peers.py can
+# write its own alone)
+PERFORMANCE_SECTIONS = [
+    "scaling",
+    "features",
+    "experiments",
+    "end to end",
+    "interaction page",
+    "real time",
+    "peers",
+]
 
 
 def progress(text: str):

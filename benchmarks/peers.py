@@ -469,7 +469,7 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
 def main() -> int:
     """The peers' section alone (`make bench` runs it within run.py): written into the
     performance page in place of its last one, and the README's peers headlines."""
-    from common import OUT, machine, progress
+    from common import OUT, PERFORMANCE_SECTIONS, machine, progress
 
     page = OUT / "README.md"
     text = page.read_text()
@@ -479,9 +479,7 @@ def main() -> int:
     lines = report(progress)
     lines[2:2] = [f"Machine: {machine()}; this section measured on its own (peers.py).", ""]
     page.write_text(text[: text.index(heading)] + "\n".join(lines))
-    from run import SECTIONS  # the order of the page's sections
-
-    readme.publish("performance", SECTIONS)
+    readme.publish("performance", PERFORMANCE_SECTIONS)
     print("\n".join(lines))
     return 0
 

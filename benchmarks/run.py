@@ -24,7 +24,7 @@ import numpy as np
 
 from its_sim_node.physics import Bounds, PhaseTimer, Settings, Sphere
 import end_to_end
-from common import OUT, machine, progress, pyplot
+from common import OUT, PERFORMANCE_SECTIONS, machine, progress, pyplot
 import executor
 import peers
 import publish_cost
@@ -35,16 +35,6 @@ from its_analysis_node.analysis.cache import FrameCache
 from scenes import swinging_sheet
 
 SECOND = 1000  # steps: the benchmark scene's whole simulated second at dt = 1 ms
-# the performance page's sections, in the README's order (peers.py publishes its own alone)
-SECTIONS = [
-    "scaling",
-    "features",
-    "experiments",
-    "end to end",
-    "interaction page",
-    "real time",
-    "peers",
-]
 
 
 def phases(n: int, steps: int) -> dict:
@@ -204,7 +194,7 @@ def main() -> int:
     lines += realtime.section(progress, readme.headline)
     lines += peers.report(progress)
     (OUT / "README.md").write_text("\n".join(lines))
-    readme.publish("performance", SECTIONS)
+    readme.publish("performance", PERFORMANCE_SECTIONS)
     print("\n".join(lines))
     return 0
 
