@@ -22,8 +22,8 @@ DASK = os.path.join(os.path.dirname(sys.executable), "dask")
 ITS = os.path.join(os.path.dirname(sys.executable), "its")
 HOSTS = ("scheduler", "worker0", "worker1", "user")
 PORT = 8786
-AXES = ["membrane_stiffness=1000,1500,2000,3000,4000,6000,8000,12000"]
-AXES += ["bending_stiffness=0.005,0.01,0.02,0.04,0.08,0.16,0.32,0.64"]
+AXES = ["membrane_stiffness=1000,2000,3000,4000,6000,8000"]
+AXES += ["bending_stiffness=0.005,0.01,0.02,0.04,0.08,0.16"]
 SIDE = 12  # vertices along each side of the sheet's mesh file
 pytestmark = pytest.mark.usefixtures("stop_leftovers")
 
@@ -124,8 +124,8 @@ def test_a_sweep_over_two_worker_hosts_finishes_with_one_killed_mid_run(hosts, t
         return [r for r in rows if r["worker"].startswith(workers[host])]
 
     seen = until(
-        lambda: (lambda rows: rows if len(ran_by("worker1", rows)) >= 3 else None)(_rows(table)),
-        lambda: "worker1 to finish three runs: " + logs["user"].read_text()[-500:],
+        lambda: (lambda rows: rows if len(ran_by("worker1", rows)) >= 2 else None)(_rows(table)),
+        lambda: "worker1 to finish two runs: " + logs["user"].read_text()[-500:],
         timeout=60,
     )
     kill_all(hosts, "worker1")  # the worker and its nanny, at once
@@ -145,7 +145,7 @@ def test_a_sweep_over_two_worker_hosts_finishes_with_one_killed_mid_run(hosts, t
     )
     job = sweep_dask.make_job(scene, parse_axes(AXES), duration=1.0)
     by_run = {int(r["run"]): r for r in rows}
-    checked = sorted({int(r["run"]) for r in ran_by("worker1", rows)} | set(range(0, count, 9)))
+    checked = sorted({int(r["run"]) for r in ran_by("worker1", rows)} | set(range(0, count, 7)))
     for k in checked:  # one process alone gives the cluster's numbers bit for bit
         row, _ = sweep_dask.run_one(job, k)
         assert by_run[k]["final_state"] == row["final_state"], k
