@@ -97,7 +97,7 @@ def make_job(
     """The sweep's job, every combination checked as a scene file is (SceneError naming the
     first that is not valid, UsageError for a bad axis, base or figure); its figures the
     scene's (figures:) and then `figures`."""
-    from its_sim_node.scene.spec import build_simulation, parse_scene
+    from its_sim_node.scene.spec import build_simulation, parse_experiment, parse_scene
 
     count = math.prod(len(a.values) for a in axes)
     if count > LIMIT:
@@ -123,13 +123,16 @@ def make_job(
         str(scene.resolve()),
         str(path) if mesh is not None else None,
     )
+    source = f"the sweep of {scene}"
     with _mesh_file(job) as mesh_path:
         for k in range(count):  # every combination's experiment, as the lock-step plan checks
             try:
-                spec = parse_scene(job.scene_of(k, mesh_path), source=f"the sweep of {scene}")
-                if k == 0:  # the mesh, once: the runs share it
+                if k == 0:  # the scene and its mesh, once: the runs share them
+                    spec = parse_scene(job.scene_of(k, mesh_path), source=source)
                     build_simulation(spec)
                     job = dataclasses.replace(job, figures=figures_of(spec, figures))
+                else:  # the rest of the scene is the same for every run
+                    parse_experiment(job.scene_of(k)["experiments"][0], source=source)
             except SceneError as error:
                 given = ", ".join(f"{n}={v}" for n, v in job.values(k).items())
                 raise SceneError(

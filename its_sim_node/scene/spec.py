@@ -203,6 +203,12 @@ def parse_scene(data, *, source: str = "<scene>") -> SceneSpec:
     )
 
 
+def parse_experiment(item, *, source: str = "<scene>") -> ExperimentSpec:
+    """One entry of a scene's experiments, validated as parse_scene validates it (its errors
+    name it experiments[0]): what a sweep checks of each combination beside the one scene."""
+    return _experiments(_Reader(source), [item])[0]
+
+
 def build_mesh(spec: SceneSpec) -> Mesh:
     """The scene's mesh, loaded or generated, then rotated and translated."""
     m = spec.mesh
