@@ -177,46 +177,61 @@ def _step_label(per_second: int) -> str:
     return f"1/{per_second} s"
 
 
-def _accuracy(python, progress) -> dict:
-    """{(engine, steps per second): (error at 11 x 11, at 21 x 21)} [m], RMS over the first
-    0.4 s against the Radau reference."""
+CONVERGED = 16  # the converged run of an engine: its finest step / 16 (substeps x 16)
+
+
+def _accuracy(python, progress) -> tuple[dict, dict]:
+    """({(engine, steps per second): (error at 11 x 11, at 21 x 21)} [m], RMS over the first
+    0.4 s against the Radau reference; the same against the engine's own converged run, its
+    finest step divided by CONVERGED: its own time-stepping error, the model difference left
+    out)."""
     interval = wp.DURATION / wp.FRAMES
     early = wp.EARLY_FRAMES * interval
     errors: dict = {}
+    own: dict = {}
     with tempfile.TemporaryDirectory() as folder:
         for n in (11, 21):
             reference = wp.reference(n)[: wp.EARLY_FRAMES + 1]
             scene = pathlib.Path(folder) / f"tilted{n}.npz"
             scene_arrays(wp.tilted_sheet(n), scene)
+
+            def run(name, rate, finer=1, n=n, scene=scene):
+                if name in (OURS, TIGHT):
+                    tolerance = 1e-6 if name == TIGHT else None
+                    return ours(
+                        n,
+                        duration=early,
+                        cg_tolerance=tolerance,
+                        tilted=True,
+                        sample=interval,
+                        dt=1.0 / (rate * finer),
+                    )[0]
+                engine, substeps, iterations = settings_of(python, name, n, scene, tilted=True)
+                if engine in PER_MILLISECOND:  # its step is its substeps': finer by more of them
+                    substeps, finer = substeps * finer, 1
+                return run_peer(
+                    python,
+                    engine,
+                    substeps,
+                    iterations,
+                    scene,
+                    duration=early,
+                    sample=interval,
+                    dt=1.0 / (rate * finer),
+                )[0]
+
             for name, rates in STEPS.items():
+                progress(f"bench: peers accuracy {n} x {n} {name}, its converged run")
+                converged = run(name, max(rates), CONVERGED)
                 for rate in rates:
                     progress(f"bench: peers accuracy {n} x {n} {name} dt {_step_label(rate)}")
-                    if name in (OURS, TIGHT):
-                        tolerance = 1e-6 if name == TIGHT else None
-                        samples, _ = ours(
-                            n,
-                            duration=early,
-                            cg_tolerance=tolerance,
-                            tilted=True,
-                            sample=interval,
-                            dt=1.0 / rate,
-                        )
-                    else:
-                        engine, substeps, iterations = settings_of(
-                            python, name, n, scene, tilted=True
-                        )
-                        samples, _ = run_peer(
-                            python,
-                            engine,
-                            substeps,
-                            iterations,
-                            scene,
-                            duration=early,
-                            sample=interval,
-                            dt=1.0 / rate,
-                        )
+                    samples = run(name, rate)
                     errors.setdefault((name, rate), []).append(wp.errors(samples, reference)[1])
-    return {key: tuple(value) for key, value in errors.items()}
+                    own.setdefault((name, rate), []).append(wp.errors(samples, converged)[1])
+    return (
+        {key: tuple(value) for key, value in errors.items()},
+        {key: tuple(value) for key, value in own.items()},
+    )
 
 
 def _wall(python, name, n, scene, dt, duration) -> float:
@@ -255,7 +270,7 @@ def _fastest(python, progress, runs, scene_of) -> dict:
 
 def report(progress) -> list[str]:
     python = ensure_environment(progress)
-    accuracy = _accuracy(python, progress)
+    accuracy, own = _accuracy(python, progress)
     lines = [
         "## Peers side by side",
         "",
@@ -268,15 +283,23 @@ def report(progress) -> list[str]:
         "### Accuracy: RMS vertex error over the first 0.4 s against the Radau reference",
         "",
         "The accuracy benchmark's tilted hanging sheet (accuracy.md), at steps on which the "
-        "reference's samples fall.",
+        "reference's samples fall; beside it, against the engine's own converged run (its "
+        f"finest step divided by {CONVERGED}, or {CONVERGED} times the substeps): its own "
+        "time-stepping error, without the difference between its membrane and bending and "
+        "ours, which is the rest of the first.",
         "",
-        "| engine | dt | 11 x 11 [m] | 21 x 21 [m] |",
-        "|---|---|---|---|",
+        "| engine | dt | 11 x 11 [m] | 21 x 21 [m] | own converged run: 11 x 11 [m] "
+        "| 21 x 21 [m] |",
+        "|---|---|---|---|---|---|",
     ]
     for name, rates in STEPS.items():
         for rate in rates:
             small, large = accuracy[(name, rate)]
-            lines.append(f"| {name} | {_step_label(rate)} | {small:.3g} | {large:.3g} |")
+            mine_small, mine_large = own[(name, rate)]
+            lines.append(
+                f"| {name} | {_step_label(rate)} | {small:.3g} | {large:.3g} | "
+                f"{mine_small:.3g} | {mine_large:.3g} |"
+            )
     names = [OURS, *PEERS]
     lines += [
         "",
