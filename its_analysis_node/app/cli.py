@@ -894,8 +894,7 @@ def _sweep_dask(args, scene, axes, duration) -> int:
     )
     rows = result.get("rows")
     if rows is not None and len(rows) <= SHOWN_ROWS:
-        shown = [{k: v for k, v in r.items() if k not in sweep_dask.EXTRA} for r in rows]
-        print(sweep.table(shown, axes, extra=[f.column for f in result["figures"]]))
+        print(sweep.table(rows, axes, extra=[f.column for f in result["figures"]]))
     rate = 60 * result["count"] / max(result["seconds"], 1e-9)
     made = [f"table {result['csv']} and {result['parquet']}"]
     if result["png"] is not None:

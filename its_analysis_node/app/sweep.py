@@ -247,8 +247,7 @@ def run(
     command = [str(its), "launch", str(paths["yaml"]), "--headless", "--fast", "--no-ui"]
     command += ["--duration", str(duration), "--record", str(paths["mcap"])]
     command += ["--sim-nodes", str(min(sim_nodes, len(sweep.names)))]
-    step = float((sweep.data.get("globals") or {}).get("time_step", Settings.time_step))
-    frames = max(1, round(duration / step))
+    frames = frames_in(sweep.data, duration)
     with open(paths["log"], "w") as log:
         launcher = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, text=True)
         try:
@@ -267,6 +266,12 @@ def run(
     write_csv(paths["csv"], rows, axes, extra=[f.column for f in sweep.figures])
     plot(paths["png"], rows, axes, title=f"{scene.stem}: {len(rows)} experiments, {duration:g} s")
     return {"rows": rows, "figures": sweep.figures, **paths}
+
+
+def frames_in(data: dict, duration: float) -> int:
+    """The frames a run of scene data lasts for `duration` simulated seconds (at least one)."""
+    step = float((data.get("globals") or {}).get("time_step", Settings.time_step))
+    return max(1, round(duration / step))
 
 
 def _follow(launcher, first: str, frames: int, count: int, stream) -> None:
@@ -353,7 +358,7 @@ def summarize(path: pathlib.Path, sweep: Plan) -> list[dict]:
             raise UsageError(f"{path}: no frame of experiment {name} was recorded")
         tally = headless.Tally()
         for m in frames:
-            tally.add(m.frame, m.step_count, m.rejected_step_count, m.cg_iterations, m.diverged)
+            tally.add(m.frame, m)
         end = frames[-1]
         x = np.frombuffer(end.positions, np.float32).reshape(-1, 3)
         v = np.frombuffer(end.velocities, np.float32).reshape(-1, 3)

@@ -32,9 +32,8 @@ import numpy as np
 import yaml
 
 from its_sim_node.errors import ITSError, SceneError, UsageError
-from its_sim_node.physics.model import Settings
 
-from .sweep import COLUMNS, Axis, Figure, _Bar, figure_value, figures_of, template
+from .sweep import COLUMNS, Axis, Figure, _Bar, figure_value, figures_of, frames_in, template
 
 LIMIT = 1_000_000  # runs one sweep may make (a bound on a typo, not on the engine)
 IN_FLIGHT = 4  # chunks per worker submitted ahead: each worker always has the next at hand
@@ -78,7 +77,7 @@ class Job:
 
     def scene_of(self, k: int, mesh_path: str | None = None) -> dict:
         """The one-experiment scene of combination k (its mesh at mesh_path when a file)."""
-        template = next(e for e in self.scene["experiments"] if e.get("name") == self.base)
+        template = self.scene["experiments"][0]  # the base experiment alone (make_job)
         data = {**self.scene, "experiments": [{**template, **self.values(k), "name": self.name(k)}]}
         if mesh_path is not None:
             data["mesh"] = {**data["mesh"], "file": mesh_path}
@@ -162,25 +161,29 @@ def run_chunk(job: Job, first: int, stop: int) -> list[tuple[dict, bytes | None]
     from its_sim_node.scene.spec import build_simulation, parse_scene
 
     with _mesh_file(job) as mesh_path:
-        # the runs differ in their experiment's material alone: they share the scene's Model
+        # the runs differ in their experiment alone: they share the scene and its Model
         spec = parse_scene(job.scene_of(first, mesh_path), source=job.source)
         model = build_simulation(spec).model
-        return [run_one(job, k, mesh_path, model) for k in range(first, stop)]
+        return [run_one(job, k, mesh_path, model, spec) for k in range(first, stop)]
 
 
-def run_one(job: Job, k: int, mesh_path: str | None = None, model=None):
+def run_one(job: Job, k: int, mesh_path: str | None = None, model=None, scene=None):
     """Run combination k; (its row of the table, with job.store its recording's bytes else
     None). mesh_path: where the job's mesh file is written already (None: written for this
-    run); model: the scene's Model, built already."""
+    run); model, scene: the scene's Model and SceneSpec (of any combination), built already."""
     from its_sim_node.scene import headless
-    from its_sim_node.scene.spec import parse_scene
+    from its_sim_node.scene.spec import parse_experiment, parse_scene
 
     if job.mesh is not None and mesh_path is None:
         with _mesh_file(job) as written:
-            return run_one(job, k, written, model)
+            return run_one(job, k, written, model, scene)
     started = time.perf_counter()
     data = job.scene_of(k, mesh_path)
-    spec = parse_scene(data, source=job.source)
+    if scene is None:
+        spec = parse_scene(data, source=job.source)
+    else:  # the scene's the same for every combination but its experiment
+        experiment = parse_experiment(data["experiments"][0], source=job.source)
+        spec = dataclasses.replace(scene, experiments=(experiment,))
     recorder, folder = None, None
     if job.store is not None:
         from its_sim_node.recording.headless import RunRecorder
@@ -338,7 +341,7 @@ class _Tables:
         if self._pending:
             self._parquet.write_table(pa.Table.from_pylist(self._pending, schema=self.schema))
             self._pending = []
-        self._csv.flush()
+        self.sync()
 
     def close(self) -> None:
         self._flush()
@@ -424,8 +427,7 @@ def run(
     runs = out / f"{scene.stem}-runs"
     if store is not None:
         runs.mkdir(exist_ok=True)
-    step = float((job.scene.get("globals") or {}).get("time_step", Settings.time_step))
-    frames = max(1, round(duration / step))
+    frames = frames_in(job.scene, duration)
     tables = _Tables(job, paths["csv"], paths["parquet"])
     bar = _Bar(stream, job.count, unit="run", note=f"{frames} frames each")
     started = time.monotonic()
@@ -450,7 +452,7 @@ def run(
             pending = as_completed(first)
             bar.show(0, None)
             for future in pending:
-                results = _result(future, job)
+                results = _result(future)
                 for row, recording in results:
                     tables.add(row)
                     if recording is not None:
@@ -485,7 +487,7 @@ def run(
     return result
 
 
-def _result(future, job: Job):
+def _result(future):
     """The chunk's results, or an error naming its runs and what went wrong."""
     from distributed import CancelledError
 

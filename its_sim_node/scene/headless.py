@@ -33,14 +33,17 @@ class Tally:
     iterations: list[int] = dataclasses.field(default_factory=list)
     diverged: list[int] = dataclasses.field(default_factory=list)
 
-    def add(self, frame: int, step_count: int, rejected: int, cg_iterations: int, diverged: bool):
+    def add(self, frame: int, report) -> None:
+        """Frame `frame` and what stepping it did: `report` a StepReport or a recorded
+        ExperimentState (the same fields: step_count, rejected_step_count, cg_iterations,
+        diverged); None for the initial state."""
         self.frames += 1
-        if frame == 0:  # the initial state: nothing was stepped
+        if frame == 0 or report is None:  # the initial state: nothing was stepped
             return
-        self.steps += step_count
-        self.rejected_steps += rejected
-        self.iterations.append(cg_iterations)
-        if diverged:
+        self.steps += report.step_count
+        self.rejected_steps += report.rejected_step_count
+        self.iterations.append(report.cg_iterations)
+        if report.diverged:
             self.diverged.append(frame)
 
     def row(self) -> dict:
@@ -93,16 +96,7 @@ def run(spec: SceneSpec, *, duration: float, source: str = "", on_frame=None, mo
 
     def seen():
         for tally, report in zip(tallies, session.reports):
-            if report is None:
-                tally.add(session.frame, 0, 0, 0, False)
-            else:
-                tally.add(
-                    session.frame,
-                    report.step_count,
-                    report.rejected_step_count,
-                    report.cg_iterations,
-                    report.diverged,
-                )
+            tally.add(session.frame, report)
         if on_frame is not None:
             on_frame(session)
 
