@@ -39,7 +39,6 @@ class RunRecorder:
         self._writer = BagWriter(self.path, flush_interval=float("inf"))
         self._writer.attach("scene.yaml", scene, media_type="application/yaml")
         self._writer.metadata("its", {"scene_path": scene_path, "store": store})
-        self._states: dict[str, int] = {}
         self._scene_written = False
 
     def _write(self, topic: str, type_name: str, profiles, message, when: float) -> None:
