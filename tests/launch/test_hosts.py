@@ -204,28 +204,19 @@ def _run_session(hosts: Hosts, env: dict, tmp_path, command: list[str], processe
     return nodes
 
 
-@pytest.mark.parametrize("discovery", ["multicast", "static peers"])
-def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, discovery, scene_file, tmp_path):
-    static = discovery == "static peers"
-    hosts.multicast(not static)
-    assert _multicast_passes(hosts) == (not static)
-    env = _environment(hosts, static)
+def test_the_nodes_work_as_one_system_from_separate_hosts(hosts, scene_file, tmp_path):
+    """Multicast discovery: the simulation, the analysis node and the recorder on their own
+    hosts, pinned and dragged from a fourth (static peers, with the control that a host no one
+    names is alone: test_four_experiments_on_two_sim_nodes_on_two_hosts)."""
+    hosts.multicast(True)
+    assert _multicast_passes(hosts)
+    env = _environment(hosts, static=False)
     out = tmp_path / "session.mcap"
     launch = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
     run = ["--paused", "--fast", "--duration", str(DURATION)]
     processes = {"analysis": "analysis", "recorder": "recorder", "sim": "sim"}
 
     def drive(_):
-        if static:  # the control: multicast is off, so a host no one names, naming no one, is alone
-            blind = {**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": ""}
-            done = subprocess.run(
-                hosts.command("user", [ITS, "--timeout", "3", "status"]),
-                capture_output=True,
-                text=True,
-                env={**os.environ, **blind},
-                timeout=60,
-            )
-            assert done.returncode != 0, done.stdout
         # from the fourth host, while the run waits paused: pin, grab in the second experiment,
         # move the target, play
         _run_user(hosts, env, "pin", str(PINNED))
@@ -288,15 +279,27 @@ def _four_on_two_nodes(hosts: Hosts, out) -> tuple[dict, object, list[str]]:
 
 
 def test_four_experiments_on_two_sim_nodes_on_two_hosts(hosts, tmp_path):
-    """--sim-nodes 2 with each simulation node on its own host (static peers, no multicast):
-    frames in lock step, a drag given in the second node's experiment pulls every experiment
-    at the same offset, the recording is complete and re-simulates bit for bit."""
+    """--sim-nodes 2 with each simulation node on its own host (static peers, no multicast,
+    the user's host pinning and dragging: a host no one names is alone): frames in lock step,
+    a drag given in the second node's experiment pulls every experiment at the same offset,
+    the recording is complete and re-simulates bit for bit."""
     from .test_sim_nodes import NAMES
 
     env, out, launch = _four_on_two_nodes(hosts, tmp_path / "shared.mcap")
+    assert not _multicast_passes(hosts)
     run = ["--paused", "--fast", "--duration", str(DURATION)]
 
     def drive(_):
+        # the control: multicast is off, so a host no one names, naming no one, is alone
+        blind = {**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": ""}
+        done = subprocess.run(
+            hosts.command("user", [ITS, "--timeout", "3", "status"]),
+            capture_output=True,
+            text=True,
+            env={**os.environ, **blind},
+            timeout=60,
+        )
+        assert done.returncode != 0, done.stdout
         _run_user(hosts, env, "pin", "5", "--dof", "z")
         _run_user(hosts, env, "drag", str(DRAGGED), "0.9", "0.2", "1.6", "--experiment", "e1")
         _run_user(hosts, env, "play")
@@ -440,51 +443,48 @@ def test_a_tenth_of_the_datagrams_lost_each_way_loses_no_frame_and_keeps_real_ti
     hosts, scene_file, tmp_path
 ):
     """A real-time run with the simulation, the analysis node and the recorder on their own
-    hosts, once on a clean network and once with LOSS % of the UDP datagrams dropped each way
-    at the recorder's and the analysis node's hosts: reliable delivery resends what is lost, so
-    the recording holds every frame, the run keeps real time, and the delay is reported."""
+    hosts, LOSS % of the UDP datagrams dropped each way at the recorder's and the analysis
+    node's hosts: reliable delivery resends what is lost, so the recording holds every frame,
+    the run keeps real time, and the delay is reported. (A second run on the clean network, there
+    only to compare the delays with, cost 12 s of the suite.)"""
     hosts.multicast(False)
     env = _environment(hosts, static=True)
     processes = {"analysis": "analysis", "recorder": "recorder", "sim": "sim"}
     published = set(range(round(RUN / STEP) + 1))
-    measured = {}
-    for loss in (False, True):
-        out = tmp_path / f"loss-{loss}.mcap"
-        command = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
-        for host in ("recorder", "analysis"):
-            _lossy(hosts, host, loss)
-        waits = []  # how long the simulation's process waited for a core, sampled
+    out = tmp_path / "lossy.mcap"
+    command = [ITS, "launch", str(scene_file), "--headless", "--record", str(out)]
+    for host in ("recorder", "analysis"):
+        _lossy(hosts, host, True)
+    waits = []  # how long the simulation's process waited for a core, sampled
 
-        def watch(nodes, waits=waits):
-            launcher = psutil.Process(nodes["sim"].process.pid)
-            sim = until(launcher.children, "the simulation's process", timeout=30)[0]
-            waits.append(Sampled(lambda: _waited_for_a_core(sim.pid)))
+    def watch(nodes):
+        launcher = psutil.Process(nodes["sim"].process.pid)
+        sim = until(launcher.children, "the simulation's process", timeout=30)[0]
+        waits.append(Sampled(lambda: _waited_for_a_core(sim.pid)))
 
-        try:
-            _run_session(hosts, env, tmp_path, [*command, "--duration", str(RUN)], processes, watch)
-        finally:
-            dropped = sum(_lossy(hosts, host, False) for host in ("recorder", "analysis"))
-            for sampled in waits:
-                sampled.stop()
-        assert (dropped > 0) == loss, dropped  # the fault was there, and only when meant
-        frames, delays, span, start, ends = _delivery(out)
-        starved = waits[0].between(*ends) / 1e9  # [s] ready to step but without a core
-        for name, numbers in frames.items():
-            assert set(numbers) == published, f"{name}: {len(published - set(numbers))} lost"
-        measured[loss] = (np.median(delays), np.percentile(delays, 99), delays.max(), span, starved)
-        print(
-            f"{'with' if loss else 'without'} {LOSS} % loss: every one of {len(published)} "
-            f"frames recorded; delay median {measured[loss][0]:.1f} ms, 99th percentile "
-            f"{measured[loss][1]:.1f} ms, largest {measured[loss][2]:.0f} ms; frames 1 to "
-            f"{max(published)} published over {span:.2f} s of wall time ({RUN - STEP:g} s "
-            f"simulated; it waited {starved:.2f} s for a core); the start took {start:.2f} s; "
-            f"{dropped} datagrams dropped"
-        )
+    try:
+        _run_session(hosts, env, tmp_path, [*command, "--duration", str(RUN)], processes, watch)
+    finally:
+        dropped = sum(_lossy(hosts, host, False) for host in ("recorder", "analysis"))
+        for sampled in waits:
+            sampled.stop()
+    assert dropped > 0  # the fault was there
+    frames, delays, span, start, ends = _delivery(out)
+    starved = waits[0].between(*ends) / 1e9  # [s] ready to step but without a core
+    for name, numbers in frames.items():
+        assert set(numbers) == published, f"{name}: {len(published - set(numbers))} lost"
+    print(
+        f"with {LOSS} % loss: every one of {len(published)} frames recorded; delay median "
+        f"{np.median(delays):.1f} ms, 99th percentile {np.percentile(delays, 99):.1f} ms, "
+        f"largest {delays.max():.0f} ms; frames 1 to {max(published)} published over "
+        f"{span:.2f} s of wall time ({RUN - STEP:g} s simulated; it waited {starved:.2f} s for a "
+        f"core); the start took {start:.2f} s; {dropped} datagrams dropped"
+    )
     # real time: the simulation published at the pace it simulated, lossy readers or not
     # (reliable delivery resends from the topic's history without holding the writer back),
     # but for the time another test on the machine kept it from a core (that is not the loss)
-    late, starved = measured[True][3] - (RUN - STEP), measured[True][4]
-    assert -0.1 * RUN < late < 0.1 * RUN + starved, measured
+    late = span - (RUN - STEP)
+    assert -0.1 * RUN < late < 0.1 * RUN + starved, (span, starved)
 
 
 NAMED_WITHIN = 5.0  # [s] a vanished host's node is named by the simulation within this

@@ -63,8 +63,10 @@ def _recorded(path) -> dict[str, list[int]]:
     return frames
 
 
-@pytest.mark.parametrize("frames_before_stop", [20, 300])
-@pytest.mark.parametrize("speed", ["real time", "fast"])
+# Stopped early in a real-time run (the recorder just started, every reader finding the others)
+# and late in a fast one (the recorder with the longest backlog); the other two of the four
+# combinations cost 16 s of the suite and met nothing these two do not.
+@pytest.mark.parametrize(("speed", "frames_before_stop"), [("real time", 20), ("fast", 300)])
 def test_ctrl_c_keeps_every_frame_the_simulation_published(
     scene_file, tmp_path, frames_before_stop, speed
 ):

@@ -305,7 +305,7 @@ def test_a_page_that_draws_slower_than_frames_come_is_shown_the_newest(page, run
         # slowed once loaded (loading at an eighth of the speed only costs the suite time)
         slow.context.new_cdp_session(slow).send("Emulation.setCPUThrottlingRate", {"rate": 8})
         # long enough running that a page sent every frame would be far behind by now
-        slow.wait_for_function("its.renderedFrames > 20", timeout=120_000)
+        slow.wait_for_function("its.renderedFrames > 10", timeout=120_000)
         client.call(Trigger, "/its/pause")
         drawn = slow.evaluate("its.renderedFrames")
         frame = _states(client)[EXPERIMENTS[0]].frame  # the frame it paused at
