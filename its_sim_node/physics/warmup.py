@@ -4,9 +4,9 @@ The kernels are compiled on first call and cached (`cache=True`, in the machine'
 kernel_cache.py); a version of them never compiled on the machine is otherwise compiled for tens
 of seconds inside the first step of the first simulation it runs, which a user sees as a frozen
 first frame and a launched test as a timeout. `compile_all` steps a tiny sheet twice with every
-element term, both preconditioners and both integrators, with colliders, bounds, a pin and a
-drag, and takes the energies the adaptive step watches and the static solver's stiffness, so
-that each kernel is compiled once for the argument types a step gives it.
+element term, both preconditioners and the integrators (BDF2 with one of them), with colliders,
+bounds, a pin and a drag, and takes the energies the adaptive step watches and the static
+solver's stiffness, so that each kernel is compiled once for the argument types a step gives it.
 Two processes can share the work (`--part 1/2`, `--part 2/2`: the multigrid's kernels apart
 from the rest); what one of them compiles, the other loads from the cache.
 
@@ -37,6 +37,8 @@ def _runs(part: int, parts: int) -> list[dict]:
         )
         if not (p == "multigrid" and i == "explicit")
     ]
+    # BDF2's own kernels (its step's start and positions) take the same types on any terms
+    runs.append({**runs[0], "integrator": "bdf2"})
     if parts == 1:
         return runs
     multigrid = [r for r in runs if r["preconditioner"] == "multigrid"]

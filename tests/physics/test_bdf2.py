@@ -167,3 +167,32 @@ def test_a_rejected_step_is_retried_by_backward_euler(monkeypatch):
     (report,) = sim.step()
     assert report.rejected_step_count >= 1
     assert fresh[3:5] == [False, True]
+
+
+def test_the_step_start_and_positions_kernels_are_the_formulas():
+    """kernels.bdf2_prediction and bdf2_positions against BDF2's docstring read in numpy, with a
+    pinned vertex, one held to a plane and one to a line."""
+    from its_sim_node.physics import kernels
+    from its_sim_node.physics.solver import ConstraintFilter
+
+    rng = np.random.default_rng(7)
+    n = 9
+    x0, v0, xb, vb, v1 = (rng.standard_normal((n, 3)) for _ in range(5))
+    masses = rng.uniform(0.5, 2.0, n)
+    directions = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (0.6, 0.8, 0), (0, 0, 1), (0, 0.6, 0.8)]
+    S = ConstraintFilter.from_directions([2, 2, 2, 5, 7, 7], directions)
+    a2, share, big_h = -0.3, 0.45, 0.01
+    out = np.empty((5, 3 * n))
+    flat = [a.reshape(-1) for a in (x0, v0, xb, vb)]
+    kernels.bdf2_prediction(*flat, masses, a2, share, big_h, S.index, S.projector, out)
+    shift, s, v_p, x_p, inertia = (o.reshape(n, 3) for o in out)
+    np.testing.assert_allclose(shift, a2 * (xb - x0), rtol=1e-15)
+    np.testing.assert_allclose(s, S.apply(share * (v0 - vb)), rtol=1e-14, atol=1e-15)
+    assert np.all(s[2] == 0.0)  # pinned: no predicted change
+    np.testing.assert_allclose(v_p, v0 + s, rtol=1e-15)
+    np.testing.assert_allclose(x_p, x0 + shift + big_h * v_p, rtol=1e-14)
+    np.testing.assert_allclose(inertia, a2 * masses[:, None] * (vb - v0), rtol=1e-15)
+    x1 = np.empty(3 * n)
+    kernels.bdf2_positions(x0.reshape(-1), out[0], v1.reshape(-1), big_h, S.index, S.projector, x1)
+    expected = x0 + shift + big_h * v1 - S.removed(shift)
+    np.testing.assert_allclose(x1.reshape(n, 3), expected, rtol=1e-14, atol=1e-15)
