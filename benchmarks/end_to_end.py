@@ -65,9 +65,11 @@ def launch_rate(
     time_step: float = 0.001,
     experiments: int = 1,
     sim_nodes: int = 1,
+    ui: bool = False,
 ) -> dict:
-    """Run `its launch` to `duration` simulated seconds (with --sim-nodes); frames per second
-    of the recording (of the first experiment's state: every experiment steps once a frame)."""
+    """Run `its launch` to `duration` simulated seconds (with --sim-nodes, and with `ui` the
+    page's bridge, no page open); frames per second of the recording (of the first
+    experiment's state: every experiment steps once a frame)."""
     record = WORK / f"sheet{n}-{experiments}-{time_step:g}-{sim_nodes}.mcap"
     record.unlink(missing_ok=True)
     its = pathlib.Path(sys.executable).with_name("its")
@@ -88,6 +90,8 @@ def launch_rate(
         "--sim-nodes",
         str(sim_nodes),
     ]
+    if ui:
+        command += ["--ui", "--ui-port", "0", "--ui-ws-port", "0"]
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, timeout=1800)
     wall = time.perf_counter() - start

@@ -492,17 +492,10 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
 def main() -> int:
     """The peers' section alone (`make bench` runs it within run.py): written into the
     performance page in place of its last one, and the README's peers headlines."""
-    from common import OUT, PERFORMANCE_SECTIONS, machine, progress
+    from common import progress, write_alone
 
-    page = OUT / "README.md"
-    text = page.read_text()
-    heading = "## Peers side by side"
-    if heading not in text:
-        raise SystemExit(f"{page} has no {heading!r} section to replace")
     lines = report(progress)
-    lines[2:2] = [f"Machine: {machine()}; this section measured on its own (peers.py).", ""]
-    page.write_text(text[: text.index(heading)] + "\n".join(lines))
-    readme.publish("performance", PERFORMANCE_SECTIONS)
+    write_alone("## Peers side by side", lines, "peers.py")
     print("\n".join(lines))
     return 0
 

@@ -136,9 +136,10 @@ def real_time_table(progress, headline) -> list[str]:
         "one process; on two cores several experiments step in threads, one experiment runs "
         "its parallel kernels on both (the multigrid's; block Jacobi's are sequential). "
         "Full system: `its launch "
-        "--headless --fast --record` with simulation, analysis and recorder on both cores "
-        "(one experiment's kernels on the threads the others leave, `--threads` by default: "
-        "one here; four experiments a core each); "
+        "--headless --fast --record --ui` with simulation, analysis, recorder and the "
+        "page's bridge on both cores (no page open: the interaction page's section measures "
+        "one; one experiment's kernels on the threads the others leave, `--threads` by "
+        "default: one here; four experiments a core each); "
         "real time there is at least 1/dt recorded frames per second. In brackets: the "
         "measured wall time per simulated second at that N and at the next size tried.",
         "",
@@ -168,7 +169,7 @@ def real_time_table(progress, headline) -> list[str]:
 
             def full(n, dt=dt, experiments=experiments):
                 result = end_to_end.launch_rate(
-                    n, duration=REAL_TIME_WINDOW, time_step=dt, experiments=experiments
+                    n, duration=REAL_TIME_WINDOW, time_step=dt, experiments=experiments, ui=True
                 )
                 return (1.0 / dt) / result["rate"]  # wall per simulated second
 
@@ -181,7 +182,7 @@ def real_time_table(progress, headline) -> list[str]:
                 f"{cell(*found['2 cores'])} | {cell(*system)} |"
             )
             headline(
-                "real time",
+                "largest real-time sheet",
                 f"- largest real-time sheet at dt = {_label(dt)}, {experiments} experiment(s): "
                 f"alone {_size(found['2 cores'][0])} (2 cores), "
                 f"full system {_size(system[0])}",
@@ -403,12 +404,22 @@ def section(progress, headline) -> list[str]:
     return lines
 
 
-if __name__ == "__main__":  # this section alone, printed (make bench publishes it)
+if __name__ == "__main__":
+    # this section printed (make bench publishes it); `real-time`: its real-time table alone,
+    # written into the performance page and the README's headlines
     import sys
 
     from its_sim_node.validation import figures as readme
-    from common import progress
+    from common import progress, write_alone
 
     threads.configure()  # as the simulation node: experiments side by side, BLAS on one thread
-    print("\n".join(section(progress, readme.headline)))
+    if sys.argv[1:] == ["real-time"]:
+        start_kernel_threads()
+        lines = real_time_table(progress, readme.headline)
+        write_alone("## Real time", lines, "realtime.py real-time")
+    elif sys.argv[1:]:
+        sys.exit(f"usage: {sys.argv[0]} [real-time]")
+    else:
+        lines = section(progress, readme.headline)
+    print("\n".join(lines))
     sys.exit(0)

@@ -274,5 +274,15 @@ def section(progress, headline) -> list[str]:
 
 
 if __name__ == "__main__":
-    for size in [int(a) for a in sys.argv[1:]] or [41]:
-        print(size, measure(size))
+    # the section alone, written into the performance page and the README's headlines; with
+    # sizes, each size's figures printed only
+    if sys.argv[1:]:
+        for size in [int(a) for a in sys.argv[1:]]:
+            print(size, measure(size))
+    else:
+        from its_sim_node.validation import figures as readme
+        from common import progress, write_alone
+
+        section_lines = section(progress, readme.headline)
+        write_alone("## The interaction page", section_lines, "ui_latency.py")
+        print("\n".join(section_lines))
