@@ -275,14 +275,6 @@ def _keep_acceleration(state: State, dv: np.ndarray, h: float) -> None:
     state.acceleration = dv / h
 
 
-# BDF2's linearisation point: v0 plus this share of the velocity's linear extrapolation
-# w (v0 - v_before). The whole of it (exact for smooth motion) extrapolates the stiff springs'
-# step-to-step oscillation too, and diverged on the 21 x 21 benchmark sheet at 1/60 and 1/120 s;
-# with 0.75 the error there was half backward Euler's (a third with v0 alone); a half was stable
-# at every step and size measured and took 5-8 % off the error over the first 0.4 s at 1/60 s
-# against v0 alone (docs/physics.md).
-PREDICTED_SHARE = 0.5
-
 # A step more than this many times the one before is taken by backward Euler: variable-step
 # BDF2 is zero-stable only for ratios below 1 + sqrt(2) (Grigorieff 1983), and a frame's short
 # last step followed by a full one can give any ratio
@@ -303,18 +295,17 @@ class BDF2:
 
         x1 = x0 + a2 (x_before - x0) + H v1,  M (v1 - v0 - a2 (v_before - v0)) = H f(x1, v1).
 
-    One linear solve a step: one Newton step from a predicted velocity v_p = v0 + s, where
-    s = PREDICTED_SHARE w (v0 - v_before) (filtered) is part of the velocity's extrapolation,
-    and x_p = x0 + a2 (x_before - x0) + H v_p, with the forces and Jacobians there
-    (K = df/dx, D = df/dv at x_p). With dv = v1 - v0, x1 - x_p = H (dv - s), and the system is
-    backward Euler's at step H,
+    One linear solve a step: one Newton step from the prediction that the velocity stays,
+    x_p = x0 + a2 (x_before - x0) + H v0 and v_p = v0, with the forces and Jacobians there
+    (K = df/dx, D = df/dv at x_p). Then x1 - x_p = H dv, and the system is backward Euler's at
+    step H,
 
-        (M - H D - H^2 K) dv = H f(x_p, v_p) + a2 M (v_before - v0) - (H D + H^2 K) s,
+        (M - H D - H^2 K) dv = H f(x_p, v0) + a2 M (v_before - v0),
 
     so the constraint filter, the drag, both preconditioners and the multigrid serve it
-    unchanged, and CG's first guess and tolerance are of dv as backward Euler's are (solved for
-    dv - s instead, the smaller right-hand side took more iterations to the same relative
-    residual). Linearised about (x0, v0) instead, every inexact part of the Jacobians (the
+    unchanged. (A prediction part of the way along the velocity's extrapolation was more
+    accurate early on but fed the undamped sheet energy: docs/physics.md.) Linearised about
+    (x0, v0) instead, every inexact part of the Jacobians (the
     compression clamp, the hinges' Gauss-Newton blocks) and the stiff springs' curvature would
     leave an O(h^2) error a step: first order (docs/physics.md has the measurements). Removed
     directions (pins, contacts) keep their position, as backward Euler's do. A step with no step
@@ -330,12 +321,11 @@ class BDF2:
         before = state.previous
         if before is None or h > BDF2_MAX_STEP_RATIO * before.step:
             return BACKWARD_EULER.trial(start, h, constraints, prescribed, state, settings, timer)
-        ratio = h / before.step
-        _, a2, beta = bdf2_coefficients(ratio)
+        _, a2, beta = bdf2_coefficients(h / before.step)
         big_h = beta * h
         x0, v0 = state.positions, state.velocities
-        # shift: the history's position from x0 (x1 = x0 + shift + H v1), s, v_p, x_p, inertia
-        shift, s, v_p, x_p, inertia = start_of_step = np.empty((5, v0.size))
+        # shift: the history's position from x0 (x1 = x0 + shift + H v1), x_p, inertia
+        shift, x_p, inertia = start_of_step = np.empty((3, v0.size))
         kernels.bdf2_prediction(
             x0.reshape(-1),
             v0.reshape(-1),
@@ -343,21 +333,16 @@ class BDF2:
             before.velocities.reshape(-1),
             start.model.masses(start.settings.total_mass),
             a2,
-            PREDICTED_SHARE * ratio,
             big_h,
-            constraints.index,
-            projector := np.ascontiguousarray(constraints.projector),
             start_of_step,
         )
         timer.mark("other")
-        at_prediction = start.evaluation_at(x_p.reshape(-1, 3), v_p.reshape(-1, 3))
+        at_prediction = start.evaluation_at(x_p.reshape(-1, 3), v0)
         timer.mark("forces")
 
         def rhs(e, elements):
-            b = np.empty(s.size)  # -(H D + H^2 K) s
-            kernels.element_product(elements, 0.0, big_h, big_h * big_h, s, b)
+            b = big_h * e.force.reshape(-1)
             b += inertia
-            b += big_h * e.force.reshape(-1)
             return b
 
         _, result, clamped = _implicit_solve(
@@ -372,7 +357,7 @@ class BDF2:
             v1.reshape(-1),
             big_h,
             constraints.index,
-            projector,
+            np.ascontiguousarray(constraints.projector),
             x1.reshape(-1),
         )
         return Trial(dv, x1, v1, _cg(result), clamped)

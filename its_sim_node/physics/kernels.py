@@ -49,20 +49,15 @@ def filter_in_place(v, index, projector):
 
 
 @numba.jit(**_OPTIONS)
-def bdf2_prediction(x0, v0, x_before, v_before, masses, a2, share, big_h, index, projector, out):
+def bdf2_prediction(x0, v0, x_before, v_before, masses, a2, big_h, out):
     """BDF2's step start in one pass over flat (3n,) vectors (integrator.BDF2): out[0] the
-    history's shift a2 (x_before - x0), out[1] the prediction's velocity change
-    s = S share (v0 - v_before), out[2] v_p = v0 + s, out[3] x_p = (x0 + shift) + H v_p,
-    out[4] the inertia a2 M (v_before - v0)."""
-    shift, s, v_p, x_p, inertia = out[0], out[1], out[2], out[3], out[4]
+    history's shift a2 (x_before - x0), out[1] the prediction x_p = (x0 + shift) + H v0,
+    out[2] the inertia a2 M (v_before - v0)."""
+    shift, x_p, inertia = out[0], out[1], out[2]
     for j in range(x0.shape[0]):
         shift[j] = a2 * (x_before[j] - x0[j])
-        s[j] = share * (v0[j] - v_before[j])
+        x_p[j] = (x0[j] + shift[j]) + big_h * v0[j]
         inertia[j] = a2 * masses[j // 3] * (v_before[j] - v0[j])
-    filter_in_place(s, index, projector)
-    for j in range(x0.shape[0]):
-        v_p[j] = v0[j] + s[j]
-        x_p[j] = (x0[j] + shift[j]) + big_h * v_p[j]
 
 
 @numba.jit(**_OPTIONS)

@@ -181,18 +181,35 @@ def test_the_step_start_and_positions_kernels_are_the_formulas():
     masses = rng.uniform(0.5, 2.0, n)
     directions = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (0.6, 0.8, 0), (0, 0, 1), (0, 0.6, 0.8)]
     S = ConstraintFilter.from_directions([2, 2, 2, 5, 7, 7], directions)
-    a2, share, big_h = -0.3, 0.45, 0.01
-    out = np.empty((5, 3 * n))
+    a2, big_h = -0.3, 0.01
+    out = np.empty((3, 3 * n))
     flat = [a.reshape(-1) for a in (x0, v0, xb, vb)]
-    kernels.bdf2_prediction(*flat, masses, a2, share, big_h, S.index, S.projector, out)
-    shift, s, v_p, x_p, inertia = (o.reshape(n, 3) for o in out)
+    kernels.bdf2_prediction(*flat, masses, a2, big_h, out)
+    shift, x_p, inertia = (o.reshape(n, 3) for o in out)
     np.testing.assert_allclose(shift, a2 * (xb - x0), rtol=1e-15)
-    np.testing.assert_allclose(s, S.apply(share * (v0 - vb)), rtol=1e-14, atol=1e-15)
-    assert np.all(s[2] == 0.0)  # pinned: no predicted change
-    np.testing.assert_allclose(v_p, v0 + s, rtol=1e-15)
-    np.testing.assert_allclose(x_p, x0 + shift + big_h * v_p, rtol=1e-14)
+    np.testing.assert_allclose(x_p, x0 + shift + big_h * v0, rtol=1e-14)
     np.testing.assert_allclose(inertia, a2 * masses[:, None] * (vb - v0), rtol=1e-15)
     x1 = np.empty(3 * n)
     kernels.bdf2_positions(x0.reshape(-1), out[0], v1.reshape(-1), big_h, S.index, S.projector, x1)
     expected = x0 + shift + big_h * v1 - S.removed(shift)
     np.testing.assert_allclose(x1.reshape(n, 3), expected, rtol=1e-14, atol=1e-15)
+    free = np.setdiff1d(np.arange(n), S.index)
+    np.testing.assert_array_equal(x1.reshape(n, 3)[free], (x0 + shift + big_h * v1)[free])
+
+
+@pytest.mark.parametrize(("n", "dt", "seconds"), [(11, 1 / 30, 20.0), (21, 1 / 60, 10.0)])
+def test_the_undamped_sheet_never_gains_energy_over_a_long_swing(n, dt, seconds):
+    """The accuracy benchmark's tilted sheet, undamped, swinging long at large steps: BDF2's
+    mechanical energy stays at or below where it started (a prediction along the velocity's
+    extrapolation, tried for accuracy, more than doubled it here within 20 s)."""
+    from its_sim_node.validation import stress
+    from its_sim_node.validation import work_precision as wp
+
+    sim = wp.tilted_sheet(n, integrator="bdf2", time_step=dt)
+    start = stress.energy(sim)
+    highest = -np.inf
+    for frame in range(round(seconds / dt)):
+        sim.step()
+        if frame % 10 == 9:
+            highest = max(highest, stress.energy(sim))
+    assert highest <= start, (highest, start)
