@@ -84,9 +84,13 @@ def measure(
                 cdp = page.context.new_cdp_session(page)
                 cdp.send("Emulation.setCPUThrottlingRate", {"rate": slowed})
             page.wait_for_function("window.its && window.its.ready", timeout=120_000)
-            time.sleep(2.0)  # past the start
-            probe = "({drawn: its.renderedFrames, t: performance.now()})"
             name = page.evaluate("its.experiments()[1]")
+            # past the start: the page has drawn frames the analysis node sent (a fixed two
+            # seconds once measured a page that had drawn none yet: 0 frames/s)
+            page.wait_for_function(
+                f"its.shownFrame('{name}') >= 0 && its.renderedFrames >= 3", timeout=120_000
+            )
+            probe = "({drawn: its.renderedFrames, t: performance.now()})"
             published = _Published(name)
             # at least RATE_WINDOW seconds and RATE_FRAMES published frames (at 101 x 101 a
             # frame can take seconds: a fixed window would count none); the simulation's rate
