@@ -305,13 +305,13 @@ class BDF2:
     so the constraint filter, the drag, both preconditioners and the multigrid serve it
     unchanged. (A prediction part of the way along the velocity's extrapolation was more
     accurate early on but fed the undamped sheet energy: docs/physics.md.) Linearised about
-    (x0, v0) instead, every inexact part of the Jacobians (the
-    compression clamp, the hinges' Gauss-Newton blocks) and the stiff springs' curvature would
-    leave an O(h^2) error a step: first order (docs/physics.md has the measurements). Removed
-    directions (pins, contacts) keep their position, as backward Euler's do. A step with no step
-    before it (State.previous is None) or more than BDF2_MAX_STEP_RATIO times it is backward
-    Euler's. It evaluates nothing at (x0, v0), except for such a step (or where a contact's
-    release asks for the forces there)."""
+    (x0, v0) instead, every inexact part of the Jacobians (the compression clamp, the hinges'
+    Gauss-Newton blocks) and the stiff springs' curvature would leave an O(h^2) error a step:
+    first order (docs/physics.md has the measurements). Removed directions (pins, contacts)
+    keep their position, as backward Euler's do. A step with no step before it
+    (State.previous is None) or more than BDF2_MAX_STEP_RATIO times it is backward Euler's.
+    It evaluates nothing at (x0, v0), except for such a step (or where a contact's release asks
+    for the forces there)."""
 
     name = "bdf2"
     jacobian = False  # at the state a step starts from: its own are at the prediction
@@ -350,7 +350,7 @@ class BDF2:
         )
         dv = result.x.reshape(-1, 3)
         v1 = v0 + dv
-        x1 = np.empty_like(x0)
+        x1 = np.empty(x0.shape)  # C order: its flat view is what the kernel writes
         kernels.bdf2_positions(
             x0.reshape(-1),
             shift,
