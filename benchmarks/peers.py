@@ -40,25 +40,22 @@ RUNNER = pathlib.Path(__file__).resolve().parent / "peers" / "run_peer.py"
 REQUIREMENTS = RUNNER.with_name("requirements.txt")
 CORE = os.environ.get("ITS_BENCH_CORE", "0")  # the core every timed run is pinned to
 # engine, its settings: solver steps per step and iterations, as the engines' own examples set
-# them up for cloth. Newton's semi-implicit (symplectic Euler) solver is explicit, and XPBD's
-# stiff membrane constraints also hold only below a substep length (a fixed 5 substeps a step
-# diverged from dt = 1/480 s on at 21 x 21): their solver steps are per millisecond of
-# simulated time, and SEARCHED (0 here): the fewest of SUBSTEP_CHOICES that keep the sheet
-# bounded at that size (stable_substeps), as a user tunes such a solver; a fixed count is too
-# many on small sheets and diverges on large ones. VBD keeps its examples' 10 iterations: it is
-# stable at any step here, and its iterations trade accuracy for time (the accuracy table).
+# them up for cloth. Newton's semi-implicit (symplectic Euler) solver is explicit: its solver
+# steps are per millisecond of simulated time, and SEARCHED (0 here): the fewest of
+# SUBSTEP_CHOICES that keep the sheet bounded at that size (stable_substeps), as a user tunes
+# an explicit solver; a fixed count is too many on small sheets and diverges on large ones.
 SEARCHED = 0
 PEERS = {
     "MuJoCo 4.0 flex, discrete": ("mujoco", 1, 1),
     "Newton 1.8 VBD (10 iterations)": ("vbd", 1, 10),
-    "Newton 1.8 XPBD (fewest stable substeps per ms, 10 iterations)": ("xpbd", SEARCHED, 10),
+    "Newton 1.8 XPBD (5 substeps x 10 iterations)": ("xpbd", 5, 10),
     "Newton 1.8 semi-implicit (fewest stable substeps per ms)": ("semi_implicit", SEARCHED, 1),
 }
-SUBSTEP_CHOICES = (1, 2, 4, 8, 16, 32, 64)  # per ms, the searched solvers' choices
+SUBSTEP_CHOICES = (1, 2, 4, 8, 16, 32, 64)  # per ms, the semi-implicit solver's search
 SEARCH_DURATION = 0.2  # [s] a candidate must stay bounded over (the sheet's first fall)
 BOUNDED = 10.0  # [m] the 1 m sheet, pinned at two corners, stays within this of the origin
-_searched: dict = {}  # (engine, n, tilted) -> substeps per ms
-PER_MILLISECOND = {"semi_implicit", "xpbd"}  # engines whose substeps are per ms, not per step
+_searched: dict = {}  # (n, tilted) -> substeps per ms
+PER_MILLISECOND = {"semi_implicit"}  # engines whose substeps are per ms, not per step
 
 
 def substeps_of(engine: str, substeps: int, dt: float) -> int:
@@ -122,17 +119,17 @@ def run_peer(
         return np.load(out), info["wall"] / duration
 
 
-def stable_substeps(python, engine: str, iterations: int, n: int, scene, *, tilted=False) -> int:
-    """The fewest substeps per ms (SUBSTEP_CHOICES) of `engine` whose run at dt = 1 ms stays
+def stable_substeps(python, n: int, scene, *, tilted: bool = False) -> int:
+    """The fewest semi-implicit substeps per ms (SUBSTEP_CHOICES) whose run at dt = 1 ms stays
     finite and within BOUNDED over SEARCH_DURATION on the sheet `scene` (n x n); the largest
-    choice if none does. The stability bound is per solver step, so the count per ms found at
-    1 ms holds at any dt."""
-    key = (engine, n, tilted)
+    choice if none does. The explicit solver's stability bound is per solver step, so the
+    count per ms found at 1 ms holds at any dt."""
+    key = (n, tilted)
     if key not in _searched:
         _searched[key] = SUBSTEP_CHOICES[-1]
         for substeps in SUBSTEP_CHOICES:
             samples, _ = run_peer(
-                python, engine, substeps, iterations, scene, duration=SEARCH_DURATION
+                python, "semi_implicit", substeps, 1, scene, duration=SEARCH_DURATION
             )
             if np.isfinite(samples).all() and np.abs(samples).max() <= BOUNDED:
                 _searched[key] = substeps
@@ -144,7 +141,7 @@ def settings_of(python, name: str, n: int, scene, *, tilted: bool = False) -> tu
     """(engine, substeps, iterations) of a peer on an n x n sheet, its searched setting found."""
     engine, substeps, iterations = PEERS[name]
     if substeps == SEARCHED:
-        substeps = stable_substeps(python, engine, iterations, n, scene, tilted=tilted)
+        substeps = stable_substeps(python, n, scene, tilted=tilted)
     return engine, substeps, iterations
 
 
@@ -354,16 +351,14 @@ def report(progress) -> list[str]:
                 )
         lines += _interactive(python, progress, accuracy, scene_of)
         lines += _equal_accuracy(python, progress, accuracy, scene_of)
-    for engine in sorted({engine for engine, _, _ in _searched}):
+    if _searched:
         found = ", ".join(
             f"{n} x {n}{' (tilted)' if tilted else ''}: {k}"
-            for (which, n, tilted), k in sorted(_searched.items())
-            if which == engine
+            for (n, tilted), k in sorted(_searched.items())
         )
         lines += [
-            f"Newton's {engine.replace('_', '-')} substeps per ms, the fewest of "
-            f"{SUBSTEP_CHOICES} that kept the sheet within {BOUNDED:g} m over its first "
-            f"{SEARCH_DURATION:g} s: {found}.",
+            f"Newton's semi-implicit substeps per ms, the fewest of {SUBSTEP_CHOICES} that kept "
+            f"the sheet within {BOUNDED:g} m over its first {SEARCH_DURATION:g} s: {found}.",
             "",
         ]
     for engine, warnings in sorted(WARNINGS.items()):
@@ -398,8 +393,8 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         f"### Wall time per simulated second at dt = {_step_label(INTERACTIVE)}",
         "",
         f"The interactive step (one step a displayed frame). The benchmark sheet released "
-        f"horizontal, {SIMULATED:g} s simulated (Newton's solvers {INTERACTIVE_SHORT:g} s, "
-        f"those substepped per ms {SHORT:g} s); "
+        f"horizontal, {SIMULATED:g} s simulated (Newton's solvers {INTERACTIVE_SHORT:g} s, its "
+        f"semi-implicit one {SHORT:g} s); "
         "below each engine, its error at this step over the first 0.4 s at 11 x 11 / 21 x 21 "
         "[mm] (the accuracy table). The ratio is to the fastest peer at least as accurate as "
         f"ours at both sizes; inf: the run went non-finite or was stopped after {RUN_LIMIT:g} s, "
