@@ -131,7 +131,7 @@ try:
 except OSError:
     print("no group"); sys.exit()
 print("listening", flush=True)
-s.settimeout(3.0)
+s.settimeout(1.5)  # the sender starts once this listens, and sends every 0.1 s for 2 s
 try:
     print(s.recv(64).decode())
 except socket.timeout:
@@ -635,7 +635,7 @@ def test_the_page_on_its_own_host_works_under_loss_and_reconnects_after_a_cut(
             page = browser.new_page(viewport={"width": 800, "height": 500})
             page.goto(url)
             page.wait_for_function("window.its && window.its.ready", timeout=60_000)
-            figures["clean"] = _page_figures(page)
+            figures["clean"] = _page_figures(page, seconds=1.0)  # the baseline, printed
             _lossy(hosts, "user", True, "{ tcp, udp }")
             try:
                 figures["lossy"] = _page_figures(page)

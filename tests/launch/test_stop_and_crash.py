@@ -153,11 +153,11 @@ def _udp_only() -> dict[str, str]:
     return {**os.environ, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}  # this module's domain too
 
 
-# [s] after a frame sent live is on disk, GROUP recorders at a time side by side: the five
-# places of a 0.2 s grid in the 0.5 s flush interval (0.2, 0.4, 0.1, 0.3, 0.0 past a flush)
-# and one after several flushes (the ten moments of 0.2-3.0 s this took before repeated these
-# places, for 15 s more)
-MOMENTS = [0.8, 0.2, 2.8, 0.6, 1.0, 0.4]
+# [s] after a frame sent live is on disk, GROUP recorders at a time side by side: places of a
+# 0.2 s grid in the 0.5 s flush interval (0.1, 0.2, 0.0 past a flush) and one after several
+# flushes (0.3 past the fifth). The ten moments of 0.2-3.0 s this took first repeated these
+# places, for 15 s more; six (0.4 and 0.3 past a first flush too) cost 8 s more than these four.
+MOMENTS = [0.6, 0.2, 2.8, 1.0]
 
 
 def _kill_while_recording(client, seen, arrivals, tmp_path, group, interval):
