@@ -82,11 +82,11 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: rank[item.nodeid])
 
 
-# The launching modules by their time alone (make test here, 2026-12-21), the longest first: a
+# The launching modules by their time alone (make test here, 2026-12-24), the longest first: a
 # long one started last would run alone at the end.
 LONGEST = [
-    "tests/launch/test_recording.py",
     "tests/launch/test_hosts.py",
+    "tests/launch/test_recording.py",
     "tests/ui/test_page.py",
     "tests/launch/test_stop_and_crash.py",
     "tests/launch/test_bad_input.py",

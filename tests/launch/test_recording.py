@@ -1,14 +1,13 @@
-"""Recording a live session, re-simulating it exactly, crashing the recorder, replaying."""
+"""Recording a live session, re-simulating it exactly, replaying (a recorder killed:
+test_stop_and_crash.py)."""
 
 import os
 import signal
 import statistics
 import subprocess
 import sys
-import time
 
 import numpy as np
-import psutil
 import pytest
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -133,51 +132,6 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
             frames_again, recomputed = restored.forces(experiment, kind, frames=frames)
             assert published.sum() > 60 and list(frames_again) == list(frames)
             assert np.array_equal(recomputed[published], recorded[published]), (experiment, kind)
-
-
-def test_recorder_killed_hard_loses_at_most_a_second(scene_file, tmp_path):
-    out = tmp_path / "crash.mcap"
-    launcher = _launch_recorded(scene_file, out)
-    with Client("its_test_crash", timeout=SYSTEM_DEADLINE) as c:
-        _wait_recording(c, launcher)
-        # what the test means: the recorder has flushed frames, and the run has gone on for
-        # longer than one flush interval (1 s, 100 frames) since the first of them
-        until(
-            lambda: len(_flushed_frames(out)) >= 150 or launcher.poll() is not None,
-            "150 frames flushed",
-            timeout=30,
-        )
-        assert launcher.poll() is None, launcher.communicate()[0]
-        recorder = next(
-            p for p in psutil.Process(launcher.pid).children() if "record" in " ".join(p.cmdline())
-        )
-        killed_at = time.time_ns()  # the recorder's log times are this clock's
-        recorder.send_signal(signal.SIGKILL)
-    output, _ = launcher.communicate(timeout=20)
-    assert launcher.returncode == 1 and "recorder died (signal 9)" in output
-    check = subprocess.run([ITS, "info", str(out)], capture_output=True, text=True)
-    assert check.returncode == 2 and "truncated" in check.stderr and "its recover" in check.stderr
-    fixed = tmp_path / "fixed.mcap"
-    done = subprocess.run([ITS, "recover", str(out), str(fixed)], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    frames = sorted(_flushed_frames(fixed))
-    assert frames == list(range(frames[0], frames[-1] + 1)), "a gap"
-    # what it had received up to one flush interval (1 s) before the kill is on disk, and a
-    # tenth of a second for the scheduler (test_stop_and_crash.py measures it at ten moments)
-    summary = bag.summarize(fixed)
-    assert (killed_at - summary["end"]) / 1e9 <= 1.0 + 0.1, (killed_at, summary)
-    assert summary["topics"]["/its/topology"]["count"] == 1
-
-
-def _flushed_frames(path) -> list[int]:
-    """The frames of `springs` a (growing or truncated) recording holds in complete chunks."""
-    if not path.exists():
-        return []
-    return [
-        deserialize_frame(r)
-        for r in bag.read_records(path, truncated_ok=True)
-        if r.topic == "/its/experiments/springs/state"
-    ]
 
 
 def deserialize_frame(record):

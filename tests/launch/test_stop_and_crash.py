@@ -139,6 +139,19 @@ GROUP = 2  # five at a time lost 1.2 s once on a loaded machine: starved, not th
 # the other readers: that is the product's to mend; this test measures the recorder's flush.
 
 
+def _recovered_by_the_command_line(killed, recovered) -> None:
+    """What a user sees of a killed recorder's file: `its info` refuses it as truncated and
+    names `its recover`, which writes what bag.recover wrote, the topology once."""
+    check = subprocess.run([ITS, "info", str(killed)], capture_output=True, text=True)
+    assert check.returncode == 2, check.stdout + check.stderr
+    assert "truncated" in check.stderr and "its recover" in check.stderr, check.stderr
+    fixed = recovered.with_name("recovered-by-its.mcap")
+    done = subprocess.run([ITS, "recover", str(killed), str(fixed)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert _recorded(fixed) == _recorded(recovered)
+    assert bag.summarize(fixed)["topics"]["/its/topology"]["count"] == 1
+
+
 def _waited_for_a_core(pid: int) -> int | None:
     """How long [ns] the process's main thread (where its callbacks run) has been ready to run
     but waiting for a core, by the kernel's count (/proc/PID/schedstat); None once it is gone."""
@@ -202,6 +215,8 @@ def _kill_while_recording(client, seen, arrivals, tmp_path, group, interval):
         recorders[k].wait(timeout=10)
         waited[k].stop()
         kept = bag.recover(tmp_path / f"killed{k}.mcap", tmp_path / f"recovered{k}.mcap")
+        if k == 0:
+            _recovered_by_the_command_line(tmp_path / "killed0.mcap", tmp_path / "recovered0.mcap")
         frames = sorted(_recorded(tmp_path / f"recovered{k}.mcap")["springs"])
         # no gap in what it kept: every frame published in its span is there (the simulation
         # publishes only to subscribers, so before this probe was there only the latched frame 0
