@@ -491,7 +491,8 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
 
 def main() -> int:
     """The peers' section alone (`make bench` runs it within run.py): written into the
-    performance page in place of its last one, and the README's peers headlines."""
+    performance page in place of its own section (common.write_alone), with the README's peers
+    headlines."""
     from common import progress, write_alone
 
     lines = report(progress)

@@ -214,10 +214,11 @@ def _kill_while_recording(client, seen, arrivals, tmp_path, group, interval):
     for k, moment in group:
         recorders[k].wait(timeout=10)
         waited[k].stop()
-        kept = bag.recover(tmp_path / f"killed{k}.mcap", tmp_path / f"recovered{k}.mcap")
+        killed, recovered = tmp_path / f"killed{k}.mcap", tmp_path / f"recovered{k}.mcap"
+        kept = bag.recover(killed, recovered)
         if k == 0:
-            _recovered_by_the_command_line(tmp_path / "killed0.mcap", tmp_path / "recovered0.mcap")
-        frames = sorted(_recorded(tmp_path / f"recovered{k}.mcap")["springs"])
+            _recovered_by_the_command_line(killed, recovered)
+        frames = sorted(_recorded(recovered)["springs"])
         # no gap in what it kept: every frame published in its span is there (the simulation
         # publishes only to subscribers, so before this probe was there only the latched frame 0
         # went out, which a late recorder receives with the others the topic keeps)
