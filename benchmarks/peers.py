@@ -1,7 +1,8 @@
 """Peers side by side (performance issue, item 3): MuJoCo 4 (2D flex shell, its `discrete`
 integrator) and Newton 1.8 (Warp on the CPU: VBD, XPBD and semi-implicit, each with the cloth
-mesh's triangle membrane and bending, `add_cloth_mesh` with `tri_ke` / `edge_ke`), on the same
-sheet and machine, every run pinned to one core.
+mesh's triangle membrane and bending, `add_cloth_mesh` with `tri_ke` / `edge_ke`; Style3D with
+its own stretch and quadratic bending, `style3d.add_cloth_mesh`), on the same sheet and machine,
+every run pinned to one core, each engine's free settings searched (PEERS).
 
 The peers live in their own environment, build/peers-venv, which this script creates from
 peers/requirements.txt on first use; `make test` never needs them. Each peer run is a
@@ -14,8 +15,8 @@ triangle-particle contacts, on by default, took 96 % of its semi-implicit step a
 Accuracy: the accuracy benchmark's tilted hanging sheet at 11 x 11 and 21 x 21 against its
 Radau reference over the first 0.4 s (before nearby trajectories separate), each engine at
 several steps. Timing: the benchmark sheet released horizontal, wall time per simulated second,
-at dt = 1 ms and at the interactive dt = 1/60 s for every engine, and at equal accuracy: the
-most accurate peer at each of its steps against our largest step that is at least as accurate.
+at dt = 1 ms and at the interactive dt = 1/60 s for every engine, and at equal accuracy: every
+peer at each of its steps against our largest step that is at least as accurate.
 """
 
 from __future__ import annotations
@@ -39,23 +40,38 @@ VENV = ROOT / "build" / "peers-venv"
 RUNNER = pathlib.Path(__file__).resolve().parent / "peers" / "run_peer.py"
 REQUIREMENTS = RUNNER.with_name("requirements.txt")
 CORE = os.environ.get("ITS_BENCH_CORE", "0")  # the core every timed run is pinned to
-# engine, its settings: solver steps per step and iterations, as the engines' own examples set
-# them up for cloth. Newton's semi-implicit (symplectic Euler) solver is explicit: its solver
-# steps are per millisecond of simulated time, and SEARCHED (0 here): the fewest of
-# SUBSTEP_CHOICES that keep the sheet bounded at that size (stable_substeps), as a user tunes
-# an explicit solver; a fixed count is too many on small sheets and diverges on large ones.
-SEARCHED = 0
+# engine, its free settings: solver steps per step and iterations. Each is set as a user would
+# tune it for this sheet, searched over its choices, never fixed at one engine's example:
+# - STABLE substeps (Newton's semi-implicit solver, explicit): the fewest per millisecond of
+#   simulated time (SUBSTEP_CHOICES) that keep the sheet bounded at that size
+#   (stable_substeps); a fixed count is too many on small sheets and diverges on large ones;
+# - ACCURATE settings (the iterative solvers, whose error depends on them as much as on dt): at
+#   each step, the cheapest of LADDERS[engine] whose error on the reference sheets is within
+#   ACCURATE_WITHIN of the least error any of them reaches at that step (_search).
+STABLE, ACCURATE = "stable", "accurate"
 PEERS = {
     "MuJoCo 4.0 flex, discrete": ("mujoco", 1, 1),
-    "Newton 1.8 VBD (10 iterations)": ("vbd", 1, 10),
-    "Newton 1.8 XPBD (5 substeps x 10 iterations)": ("xpbd", 5, 10),
-    "Newton 1.8 semi-implicit (fewest stable substeps per ms)": ("semi_implicit", SEARCHED, 1),
+    "Newton 1.8 VBD": ("vbd", ACCURATE, ACCURATE),
+    "Newton 1.8 XPBD": ("xpbd", ACCURATE, 1),
+    "Newton 1.8 Style3D": ("style3d", 1, ACCURATE),
+    "Newton 1.8 semi-implicit (fewest stable substeps per ms)": ("semi_implicit", STABLE, 1),
 }
-SUBSTEP_CHOICES = (1, 2, 4, 8, 16, 32, 64)  # per ms, the semi-implicit solver's search
+# (substeps, iterations) an ACCURATE engine is searched over: VBD's and Style3D's iterations a
+# step (their examples: 10); XPBD's substeps per ms at one iteration each (small steps, Macklin
+# et al. 2019: its examples' 5 substeps x 10 iterations a step went non-finite at 21 x 21 from
+# dt = 1/480 s), its stability also found at every size (stable_substeps)
+LADDERS = {
+    "vbd": [(1, k) for k in (5, 10, 20, 40)],
+    "style3d": [(1, k) for k in (5, 10, 20, 40)],
+    "xpbd": [(k, 1) for k in (2, 4, 8, 16)],
+}
+ACCURATE_WITHIN = 1.25  # a setting this many times the least error of its ladder is as good
+SUBSTEP_CHOICES = (1, 2, 4, 8, 16, 32, 64)  # per ms, the stability search's
 SEARCH_DURATION = 0.2  # [s] a candidate must stay bounded over (the sheet's first fall)
 BOUNDED = 10.0  # [m] the 1 m sheet, pinned at two corners, stays within this of the origin
-_searched: dict = {}  # (n, tilted) -> substeps per ms
-PER_MILLISECOND = {"semi_implicit"}  # engines whose substeps are per ms, not per step
+_searched: dict = {}  # (engine, n, tilted, at least) -> substeps per ms
+_chosen: dict = {}  # (peer, steps per second) -> (substeps, iterations) found by _search
+PER_MILLISECOND = {"semi_implicit", "xpbd"}  # engines whose substeps are per ms, not per step
 
 
 def substeps_of(engine: str, substeps: int, dt: float) -> int:
@@ -119,29 +135,41 @@ def run_peer(
         return np.load(out), info["wall"] / duration
 
 
-def stable_substeps(python, n: int, scene, *, tilted: bool = False) -> int:
-    """The fewest semi-implicit substeps per ms (SUBSTEP_CHOICES) whose run at dt = 1 ms stays
-    finite and within BOUNDED over SEARCH_DURATION on the sheet `scene` (n x n); the largest
-    choice if none does. The explicit solver's stability bound is per solver step, so the
-    count per ms found at 1 ms holds at any dt."""
-    key = (n, tilted)
+def stable_substeps(
+    python, engine: str, n: int, scene, *, tilted: bool = False, least: int = 1
+) -> int:
+    """The fewest substeps per ms, at least `least`, of SUBSTEP_CHOICES (and `least` itself)
+    whose run at dt = 1 ms (one iteration a substep) stays finite and within BOUNDED over
+    SEARCH_DURATION on the sheet `scene` (n x n); the largest choice if none does. The
+    stability bound of these solvers is per solver step, so the count per ms found at 1 ms
+    holds at any dt."""
+    key = (engine, n, tilted, least)
     if key not in _searched:
-        _searched[key] = SUBSTEP_CHOICES[-1]
-        for substeps in SUBSTEP_CHOICES:
-            samples, _ = run_peer(
-                python, "semi_implicit", substeps, 1, scene, duration=SEARCH_DURATION
-            )
+        choices = sorted({least, *(k for k in SUBSTEP_CHOICES if k > least)})
+        _searched[key] = choices[-1]
+        for substeps in choices:
+            samples, _ = run_peer(python, engine, substeps, 1, scene, duration=SEARCH_DURATION)
             if np.isfinite(samples).all() and np.abs(samples).max() <= BOUNDED:
                 _searched[key] = substeps
                 break
     return _searched[key]
 
 
-def settings_of(python, name: str, n: int, scene, *, tilted: bool = False) -> tuple:
-    """(engine, substeps, iterations) of a peer on an n x n sheet, its searched setting found."""
+def _nearest_step(name: str, dt: float) -> int:
+    """The step (steps per second) of STEPS[name] nearest dt: where a setting was searched."""
+    return min(STEPS[name], key=lambda rate: abs(np.log(rate * dt)))
+
+
+def settings_of(python, name: str, n: int, scene, dt: float, *, tilted: bool = False) -> tuple:
+    """(engine, substeps, iterations) of a peer on an n x n sheet at step dt, its searched
+    settings found (ACCURATE ones by _search at the step nearest dt, which must have run)."""
     engine, substeps, iterations = PEERS[name]
-    if substeps == SEARCHED:
-        substeps = stable_substeps(python, n, scene, tilted=tilted)
+    if ACCURATE in (substeps, iterations):
+        substeps, iterations = _chosen[(name, _nearest_step(name, dt))]
+    if substeps == STABLE:
+        substeps = stable_substeps(python, engine, n, scene, tilted=tilted)
+    elif engine == "xpbd":  # as accurate as searched, and at least as many as keep it bounded
+        substeps = stable_substeps(python, engine, n, scene, tilted=tilted, least=substeps)
     return engine, substeps, iterations
 
 
@@ -184,18 +212,34 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
     """({(engine, steps per second): (error at 11 x 11, at 21 x 21)} [m], RMS over the first
     0.4 s against the Radau reference; the same against the engine's own converged run, its
     finest step divided by CONVERGED: its own time-stepping error, the model difference left
-    out)."""
+    out). The ACCURATE engines' settings are searched here first (_search)."""
     interval = wp.DURATION / wp.FRAMES
     early = wp.EARLY_FRAMES * interval
     errors: dict = {}
     own: dict = {}
     with tempfile.TemporaryDirectory() as folder:
+        references, scenes = {}, {}
         for n in (11, 21):
-            reference = wp.reference(n)[: wp.EARLY_FRAMES + 1]
-            scene = pathlib.Path(folder) / f"tilted{n}.npz"
-            scene_arrays(wp.tilted_sheet(n), scene)
+            references[n] = wp.reference(n)[: wp.EARLY_FRAMES + 1]
+            scenes[n] = pathlib.Path(folder) / f"tilted{n}.npz"
+            scene_arrays(wp.tilted_sheet(n), scenes[n])
 
-            def run(name, rate, finer=1, n=n, scene=scene):
+        def peer(engine, substeps, iterations, n, dt):
+            return run_peer(
+                python,
+                engine,
+                substeps,
+                iterations,
+                scenes[n],
+                duration=early,
+                sample=interval,
+                dt=dt,
+            )[0]
+
+        kept = _search(peer, references, progress)
+        for n in (11, 21):
+
+            def run(name, rate, finer=1, n=n):
                 if name in (OURS, TIGHT):
                     tolerance = 1e-6 if name == TIGHT else None
                     return ours(
@@ -206,19 +250,15 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
                         sample=interval,
                         dt=1.0 / (rate * finer),
                     )[0]
-                engine, substeps, iterations = settings_of(python, name, n, scene, tilted=True)
+                dt = 1.0 / (rate * finer)
+                engine, substeps, iterations = settings_of(
+                    python, name, n, scenes[n], 1.0 / rate, tilted=True
+                )
+                if finer == 1 and (name, rate, substeps, iterations, n) in kept:
+                    return kept[(name, rate, substeps, iterations, n)]  # run by the search
                 if engine in PER_MILLISECOND:  # its step is its substeps': finer by more of them
-                    substeps, finer = substeps * finer, 1
-                return run_peer(
-                    python,
-                    engine,
-                    substeps,
-                    iterations,
-                    scene,
-                    duration=early,
-                    sample=interval,
-                    dt=1.0 / (rate * finer),
-                )[0]
+                    substeps, dt = substeps * finer, 1.0 / rate
+                return peer(engine, substeps, iterations, n, dt)
 
             for name, rates in STEPS.items():
                 progress(f"bench: peers accuracy {n} x {n} {name}, its converged run")
@@ -226,19 +266,54 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
                 for rate in rates:
                     progress(f"bench: peers accuracy {n} x {n} {name} dt {_step_label(rate)}")
                     samples = run(name, rate)
-                    errors.setdefault((name, rate), []).append(wp.errors(samples, reference)[1])
-                    own.setdefault((name, rate), []).append(wp.errors(samples, converged)[1])
+                    errors.setdefault((name, rate), []).append(_error(samples, references[n]))
+                    own.setdefault((name, rate), []).append(_error(samples, converged))
     return (
         {key: tuple(value) for key, value in errors.items()},
         {key: tuple(value) for key, value in own.items()},
     )
 
 
+def _error(samples, reference) -> float:
+    """RMS over the samples' distance to the reference's; inf where a run went non-finite."""
+    error = wp.errors(samples, reference)[1]
+    return error if np.isfinite(error) else float("inf")
+
+
+def _search(peer, references, progress) -> dict:
+    """The ACCURATE engines' settings (_chosen): at each of its steps, every setting of the
+    engine's ladder run on both reference sheets; the cheapest (substeps x iterations) whose
+    larger error of the two is within ACCURATE_WITHIN of the least any setting reached there.
+    Returns the runs' samples, {(peer, rate, substeps, iterations, n): samples}."""
+    kept = {}
+    for name, (engine, substeps, iterations) in PEERS.items():
+        if ACCURATE not in (substeps, iterations):
+            continue
+        for rate in STEPS[name]:
+            found = []
+            for setting in LADDERS[engine]:
+                worst = 0.0
+                for n, reference in references.items():
+                    progress(f"bench: peers search {name} {setting} {n} x {n} {_step_label(rate)}")
+                    samples = peer(engine, *setting, n, 1.0 / rate)
+                    kept[(name, rate, *setting, n)] = samples
+                    worst = max(worst, _error(samples, reference))
+                found.append((worst, setting))
+            least = min(worst for worst, _ in found)
+            good = [setting for worst, setting in found if worst <= ACCURATE_WITHIN * least]
+            _chosen[(name, rate)] = min(good, key=lambda setting: setting[0] * setting[1])
+            SEARCH_ERRORS[(name, rate)] = found
+    return kept
+
+
+SEARCH_ERRORS: dict = {}  # (peer, rate) -> [(larger error of the two sheets, setting)]
+
+
 def _wall(python, name, n, scene, dt, duration) -> float:
     """Wall time per simulated second of one run (inf if a peer's run went non-finite)."""
     if name == OURS:
         return ours(n, duration=duration, dt=dt)[1]
-    engine, substeps, iterations = settings_of(python, name, n, scene)
+    engine, substeps, iterations = settings_of(python, name, n, scene, dt)
     try:
         samples, wall = run_peer(
             python, engine, substeps, iterations, scene, duration=duration, dt=dt, limit=RUN_LIMIT
@@ -288,25 +363,27 @@ def report(progress) -> list[str]:
         "time-stepping error, without the difference between its membrane and bending and "
         "ours, which is the rest of the first.",
         "",
-        "| engine | dt | 11 x 11 [m] | 21 x 21 [m] | own converged run: 11 x 11 [m] "
+        "| engine | dt | setting | 11 x 11 [m] | 21 x 21 [m] | own converged run: 11 x 11 [m] "
         "| 21 x 21 [m] |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, rates in STEPS.items():
         for rate in rates:
             small, large = accuracy[(name, rate)]
             mine_small, mine_large = own[(name, rate)]
             lines.append(
-                f"| {name} | {_step_label(rate)} | {small:.3g} | {large:.3g} | "
-                f"{mine_small:.3g} | {mine_large:.3g} |"
+                f"| {name} | {_step_label(rate)} | {_setting(name, rate)} | {small:.3g} | "
+                f"{large:.3g} | {mine_small:.3g} | {mine_large:.3g} |"
             )
+    lines += ["", *_search_lines()]
     names = [OURS, *PEERS]
     lines += [
         "",
         "### Wall time per simulated second at dt = 1 ms",
         "",
         f"The benchmark sheet released horizontal, {SIMULATED:g} s simulated (Newton's solvers, "
-        f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on). inf: the run went "
+        f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on), each peer at the settings "
+        "searched at 1/960 s (the accuracy table). inf: the run went "
         f"non-finite or was stopped after {RUN_LIMIT:g} s, or one at a smaller sheet did or "
         f"took over {RUN_BUDGET:g} s (larger "
         "sheets are then not run).",
@@ -353,11 +430,13 @@ def report(progress) -> list[str]:
         lines += _equal_accuracy(python, progress, accuracy, scene_of)
     if _searched:
         found = ", ".join(
-            f"{n} x {n}{' (tilted)' if tilted else ''}: {k}"
-            for (n, tilted), k in sorted(_searched.items())
+            f"{engine} {n} x {n}{' (tilted)' if tilted else ''}"
+            f"{f' (at least {least})' if least > 1 else ''}: {k}"
+            for (engine, n, tilted, least), k in sorted(_searched.items())
         )
         lines += [
-            f"Newton's semi-implicit substeps per ms, the fewest of {SUBSTEP_CHOICES} that kept "
+            f"Substeps per ms of Newton's semi-implicit solver and XPBD, the fewest of "
+            f"{SUBSTEP_CHOICES} (XPBD: at least as many as its accuracy search took) that kept "
             f"the sheet within {BOUNDED:g} m over its first {SEARCH_DURATION:g} s: {found}.",
             "",
         ]
@@ -396,8 +475,9 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         f"horizontal, {SIMULATED:g} s simulated (Newton's solvers {INTERACTIVE_SHORT:g} s, its "
         f"semi-implicit one {SHORT:g} s); "
         "below each engine, its error at this step over the first 0.4 s at 11 x 11 / 21 x 21 "
-        "[mm] (the accuracy table). The ratio is to the fastest peer at least as accurate as "
-        f"ours at both sizes; inf: the run went non-finite or was stopped after {RUN_LIMIT:g} s, "
+        "[mm] (the accuracy table, with the settings searched at this step). The ratio is to "
+        "the fastest peer at least as accurate as ours at both sizes; inf: the run went "
+        f"non-finite or was stopped after {RUN_LIMIT:g} s, "
         "or it (or the one at a smaller sheet) "
         f"did, or took over {RUN_BUDGET:g} s, so larger sheets are not run.",
         "",
@@ -432,61 +512,136 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
 
 
 def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
-    """The best peer at each of its steps against our largest step that is at least as
-    accurate at both sizes, timed at 41 x 41 and 101 x 101."""
-    best = min(PEERS, key=lambda name: max(accuracy[(name, STEPS[name][0])]))
-    pairs = []
-    for rate in STEPS[best]:
-        level = accuracy[(best, rate)]
-        ours_rates = [
-            r for r in STEPS[OURS] if all(a <= b for a, b in zip(accuracy[(OURS, r)], level))
-        ]
-        pairs.append((rate, min(ours_rates) if ours_rates else None))
+    """Every peer at each of its steps (at the settings searched there) against our largest
+    step that is at least as accurate at both sizes, timed at 41 x 41 and 101 x 101; the
+    README's headline per peer and size is its most favourable step."""
+    pairs = {}  # peer -> [(its rate, our rate or None)]
+    for name in PEERS:
+        for rate in STEPS[name]:
+            level = accuracy[(name, rate)]
+            if not all(np.isfinite(level)):
+                continue  # went non-finite: no accuracy to match
+            ours_rates = [
+                r for r in STEPS[OURS] if all(a <= b for a, b in zip(accuracy[(OURS, r)], level))
+            ]
+            pairs.setdefault(name, []).append((rate, min(ours_rates) if ours_rates else None))
     lines = [
         "",
         "### At equal accuracy",
         "",
-        f"The best peer ({best}) at each step it was measured at, against our largest step "
-        "whose error is at most the peer's at both 11 x 11 and 21 x 21 (the table above); "
-        f"wall time per simulated second on the benchmark sheet, {SIMULATED:g} s simulated. The "
-        "accuracy comes from the smaller sheets because the reference does: the sheet's motion "
-        "hardly depends on its resolution (accuracy.md, CG's tolerance: a step's own error is "
-        "nearly the same at 41 x 41 and 101 x 101).",
+        "Every peer at each step it was measured at (with the settings searched there), "
+        "against our largest step whose error is at most the peer's at both 11 x 11 and "
+        "21 x 21 (the accuracy table); wall time per simulated second on the benchmark sheet "
+        f"(ours {SIMULATED:g} s simulated; the peers {SHORT:g} s, {INTERACTIVE_SHORT:g} s at "
+        f"1/60 s, MuJoCo {SIMULATED:g} s at 41 x 41 and {INTERACTIVE_SHORT:g} s at "
+        "101 x 101: their cost a step is fixed). The accuracy comes from the smaller sheets "
+        "because the reference does: the sheet's motion hardly depends on its resolution "
+        "(accuracy.md, CG's tolerance: a step's own error is nearly the same at 41 x 41 and "
+        "101 x 101). A peer whose run went non-finite at a step has no row there.",
         "",
-        "| N x N | peer's dt | peer's error 11 / 21 [mm] | peer [s] | our dt | our error "
+        "| N x N | peer | peer's dt | peer's error 11 / 21 [mm] | peer [s] | our dt | our error "
         "11 / 21 [mm] | ours [s] | peer / ours |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def duration(name, n, rate):
+        if name == OURS:
+            return SIMULATED
+        if PEERS[name][0] == "mujoco":
+            return SIMULATED if n <= 41 else INTERACTIVE_SHORT
+        if rate == INTERACTIVE and PEERS[name][0] not in PER_MILLISECOND:
+            return INTERACTIVE_SHORT
+        return SHORT
+
     runs = []
     for n in EQUAL_ACCURACY_SIZES:
-        for rate, ours_rate in pairs:
-            runs.append((best, n, 1.0 / rate, SIMULATED))
-            if ours_rate is not None:
-                runs.append((OURS, n, 1.0 / ours_rate, SIMULATED))
+        for name, matched in pairs.items():
+            for rate, ours_rate in matched:
+                runs.append((name, n, 1.0 / rate, duration(name, n, rate)))
+                if ours_rate is not None:
+                    runs.append((OURS, n, 1.0 / ours_rate, SIMULATED))
     wall = _fastest(python, progress, list(dict.fromkeys(runs)), scene_of)
     for n in EQUAL_ACCURACY_SIZES:
-        for rate, ours_rate in pairs:
-            peer = wall[(best, n, 1.0 / rate, SIMULATED)]
-            theirs = "/".join(f"{1e3 * e:.2f}" for e in accuracy[(best, rate)])
-            if ours_rate is None:
+        for name, matched in pairs.items():
+            ratios = []
+            for rate, ours_rate in matched:
+                peer = wall[(name, n, 1.0 / rate, duration(name, n, rate))]
+                theirs = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(name, rate)])
+                head = f"| {n} x {n} | {name} | {_step_label(rate)} | {theirs} | {peer:.3g} |"
+                if ours_rate is None:
+                    lines.append(f"{head} none of ours is as accurate | | | |")
+                    ratios.append((0.0, rate, None, peer, None))
+                    continue
+                mine = wall[(OURS, n, 1.0 / ours_rate, SIMULATED)]
+                error = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(OURS, ours_rate)])
                 lines.append(
-                    f"| {n} x {n} | {_step_label(rate)} | {theirs} | {peer:.3g} | none of ours "
-                    "is as accurate | | | |"
+                    f"{head} {_step_label(ours_rate)} | {error} | {mine:.3g} | {peer / mine:.1f} |"
                 )
-                continue
-            mine = wall[(OURS, n, 1.0 / ours_rate, SIMULATED)]
-            error = "/".join(f"{1e3 * e:.2f}" for e in accuracy[(OURS, ours_rate)])
-            lines.append(
-                f"| {n} x {n} | {_step_label(rate)} | {theirs} | {peer:.3g} | "
-                f"{_step_label(ours_rate)} | {error} | {mine:.3g} | {peer / mine:.1f} |"
-            )
+                ratios.append((peer / mine, rate, ours_rate, peer, mine))
+            ratio, rate, ours_rate, peer, mine = min(ratios)
+            theirs = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(name, rate)])
+            if ours_rate is None:
+                said = f"{peer:.3g} s, **more accurate than any step of ours**"
+            else:
+                error = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(OURS, ours_rate)])
+                said = (
+                    f"{peer:.3g} s, ours at {_step_label(ours_rate)} ({error} mm) {mine:.3g} s: "
+                    f"**{ratio:.1f}x**" + (" (**the peer is ahead**)" if ratio < 1 else "")
+                )
             readme.headline(
                 "peers",
-                f"- at equal accuracy, {n} x {n}: {best} at {_step_label(rate)} "
-                f"({theirs} mm) {peer:.3g} s, ours at {_step_label(ours_rate)} ({error} mm) "
-                f"{mine:.3g} s: **{peer / mine:.1f}x**",
+                f"- at equal accuracy, {n} x {n}, {name} at its most favourable step, "
+                f"{_step_label(rate)} ({theirs} mm): {said}",
             )
     return lines + [""]
+
+
+def _setting(name: str, rate: int) -> str:
+    """The settings a row of the accuracy table ran with, in words."""
+    if name not in PEERS:
+        return "CG 1e-6" if name == TIGHT else "CG at its default"
+    engine, substeps, iterations = PEERS[name]
+    substeps, iterations = _chosen.get((name, rate), (substeps, iterations))
+    words = []
+    if substeps == STABLE:
+        words.append("fewest stable substeps per ms")
+    elif engine in PER_MILLISECOND:
+        words.append(f"{substeps} substeps per ms")
+    elif substeps > 1:
+        words.append(f"{substeps} substeps")
+    if engine in LADDERS:
+        words.append(f"{iterations} iteration{'' if iterations == 1 else 's'}")
+    return " x ".join(words) or "its defaults"
+
+
+def _search_lines() -> list[str]:
+    """What the settings searches found: the accuracy ladders (_search) and stability
+    (stable_substeps)."""
+    lines = []
+    if SEARCH_ERRORS:
+        lines.append(
+            "The iterative solvers' settings, searched at each step on the accuracy sheets: "
+            "every setting's larger error of 11 x 11 and 21 x 21 [mm]; taken (in bold): the "
+            f"cheapest (substeps x iterations) within {ACCURATE_WITHIN:g} times the least "
+            "(inf: non-finite)."
+        )
+        lines.append("")
+        for (name, rate), found in SEARCH_ERRORS.items():
+            cells = []
+            for worst, setting in found:
+                cell = f"{_setting_words(name, setting)}: {1e3 * worst:.3g}"
+                cells.append(f"**{cell}**" if setting == _chosen[(name, rate)] else cell)
+            lines.append(f"- {name}, {_step_label(rate)}: " + ", ".join(cells))
+        lines.append("")
+    return lines
+
+
+def _setting_words(name: str, setting: tuple) -> str:
+    engine = PEERS[name][0]
+    substeps, iterations = setting
+    if engine in PER_MILLISECOND:
+        return f"{substeps}/ms"
+    return f"{iterations} it" if substeps == 1 else f"{substeps} x {iterations}"
 
 
 def main() -> int:

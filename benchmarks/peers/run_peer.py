@@ -69,6 +69,8 @@ def newton_run(scene, dt, duration, sample, solver_name, substeps, iterations):
             np.linalg.norm(rest[scene["triangles"][:, 0]] - rest[scene["triangles"][:, 1]], axis=1)
         )
     )
+    if solver_name == "style3d":
+        return style3d_run(scene, dt, duration, sample, substeps, iterations, area_density)
     builder.add_cloth_mesh(
         pos=wp.vec3(0.0, 0.0, 0.0),
         rot=wp.quat_identity(),
@@ -110,6 +112,58 @@ def newton_run(scene, dt, duration, sample, solver_name, substeps, iterations):
         solver = newton.solvers.SolverVBD(model=model, iterations=iterations)
     else:
         solver = newton.solvers.SolverXPBD(model=model, iterations=iterations)
+    return _newton_loop(model, solver, dt, substeps, duration, sample)
+
+
+def style3d_run(scene, dt, duration, sample, substeps, iterations, area_density):
+    """Newton's Style3D cloth solver (projective dynamics with PCG) on the scene: Baraff and
+    Witkin's stretch energy with weft, warp and shear stiffness A (ku (|Fu| - 1)^2 + kv (|Fv| -
+    1)^2 + ks (Fu . Fv)^2) / 2, which for small strains is the linear membrane of E t with
+    nu = 0 at ku = kv = E t and ks = E t / 2 (Fu . Fv is twice the shear strain); Bergou et al.'s
+    quadratic bending (k / 2) x^T Q x, Q approximating the squared Laplacian, at k = D. The
+    rest shape is the flat sheet (its panel coordinates: rest x, y). `iterations`: its
+    non-linear iterations a step (each with its default 10 PCG iterations)."""
+    import warp as wp
+
+    import newton
+    from newton.solvers import style3d
+
+    rest, start = scene["rest"], scene["start"]
+    membrane = float(scene["young"]) * float(scene["thickness"])
+    bending = float(scene["bending_d"])
+    builder = newton.ModelBuilder(gravity=(0.0, 0.0, -float(scene["gravity"])))
+    newton.solvers.SolverStyle3D.register_custom_attributes(builder)
+    style3d.add_cloth_mesh(
+        builder,
+        pos=wp.vec3(0.0, 0.0, 0.0),
+        rot=wp.quat_identity(),
+        vel=wp.vec3(0.0, 0.0, 0.0),
+        vertices=[wp.vec3(*p) for p in start],
+        indices=[int(i) for i in scene["triangles"].ravel()],
+        panel_verts=[wp.vec2(*p) for p in rest[:, :2]],
+        density=area_density,
+        tri_aniso_ke=wp.vec3(membrane, membrane, membrane / 2.0),
+        edge_aniso_ke=wp.vec3(bending, bending, bending),
+        tri_ka=0.0,
+        tri_kd=0.0,
+        edge_kd=0.0,
+        particle_radius=1e-3,
+    )
+    for vertex, mass in enumerate(scene["masses"]):  # the area-lumped masses of the scene
+        builder.particle_mass[vertex] = float(mass)
+    for p in scene["pinned"]:
+        builder.particle_mass[int(p)] = 0.0
+        builder.particle_flags[int(p)] = builder.particle_flags[int(p)] & ~1  # not active
+    model = builder.finalize(device="cpu")
+    solver = newton.solvers.SolverStyle3D(
+        model=model, config=newton.solvers.SolverStyle3D.Config(iterations=iterations)
+    )
+    solver.collision = None  # no self-contact, as in the model every engine is compared on
+    return _newton_loop(model, solver, dt, substeps, duration, sample)
+
+
+def _newton_loop(model, solver, dt, substeps, duration, sample):
+    """_loop over a Newton solver's steps, `substeps` of them a step of dt."""
     states = [model.state(), model.state()]
     control = model.control()
     sub = dt / substeps
@@ -154,7 +208,7 @@ def main():
     parser.add_argument("scene")
     parser.add_argument("out")
     parser.add_argument(
-        "--engine", required=True, choices=["mujoco", "semi_implicit", "vbd", "xpbd"]
+        "--engine", required=True, choices=["mujoco", "semi_implicit", "vbd", "xpbd", "style3d"]
     )
     parser.add_argument("--dt", type=float, default=1e-3)
     parser.add_argument("--duration", type=float, default=1.0)
