@@ -191,10 +191,11 @@ INTERACTIVE_SHORT = 0.25  # [s] Newton's solvers at the interactive step: 15 ste
 RUN_BUDGET = 120.0  # [s] a peer's run that takes longer is not repeated on larger sheets
 RUN_LIMIT = 300.0  # [s] a peer's timed run still going then is stopped and counts as inf
 # the steps each engine's accuracy is measured at: the Radau reference's samples (1/30 s
-# apart) fall on them; ours also at 1/120 s, where it may still match the peers' best; every
-# engine at the interactive 1/60 s too
+# apart) fall on them; every engine at the interactive 1/60 s too; ours on a finer ladder (and
+# at 1/30 s), so that the step matched to a peer's error at equal accuracy is not up to twice
+# as small as it need be
 STEPS = {
-    OURS: (960, 480, 240, 120, 60),
+    OURS: (960, 720, 480, 360, 240, 180, 120, 90, 60, 30),
     TIGHT: (960,),
     **{name: (960, 480, 240, 60) for name in PEERS},
 }
@@ -632,7 +633,16 @@ def _search_lines() -> list[str]:
                 cell = f"{_setting_words(name, setting)}: {1e3 * worst:.3g}"
                 cells.append(f"**{cell}**" if setting == _chosen[(name, rate)] else cell)
             lines.append(f"- {name}, {_step_label(rate)}: " + ", ".join(cells))
-        lines.append("")
+        lines += [
+            "",
+            "Two peers do not converge to a model as their steps shrink: Style3D multiplies "
+            "every velocity by 0.998 at the end of each step (its update kernel), a damping "
+            "per step, not per second, so its finer steps damp the swing more (its error "
+            "grows again below 1/240 s, and its own converged run is a damped one); XPBD's "
+            "error is not monotonic in its substeps (the ladder above), and its own converged "
+            "run is farther from its runs than the reference is.",
+            "",
+        ]
     return lines
 
 
