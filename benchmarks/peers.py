@@ -168,7 +168,7 @@ def settings_of(python, name: str, n: int, scene, dt: float, *, tilted: bool = F
         substeps, iterations = _chosen[(name, _nearest_step(name, dt))]
     if substeps == STABLE:
         substeps = stable_substeps(python, engine, n, scene, tilted=tilted)
-    elif engine == "xpbd":  # as accurate as searched, and at least as many as keep it bounded
+    elif engine in PER_MILLISECOND:  # as accurate as searched, and at least as many as stable
         substeps = stable_substeps(python, engine, n, scene, tilted=tilted, least=substeps)
     return engine, substeps, iterations
 
@@ -602,7 +602,11 @@ def _setting(name: str, rate: int) -> str:
     if name not in PEERS:
         return "CG 1e-6" if name == TIGHT else "CG at its default"
     engine, substeps, iterations = PEERS[name]
-    substeps, iterations = _chosen.get((name, rate), (substeps, iterations))
+    return _setting_words(engine, *_chosen.get((name, rate), (substeps, iterations)))
+
+
+def _setting_words(engine: str, substeps, iterations) -> str:
+    """A peer's (substeps, iterations), in words."""
     words = []
     if substeps == STABLE:
         words.append("fewest stable substeps per ms")
@@ -630,7 +634,7 @@ def _search_lines() -> list[str]:
         for (name, rate), found in SEARCH_ERRORS.items():
             cells = []
             for worst, setting in found:
-                cell = f"{_setting_words(name, setting)}: {1e3 * worst:.3g}"
+                cell = f"{_setting_words(PEERS[name][0], *setting)}: {1e3 * worst:.3g}"
                 cells.append(f"**{cell}**" if setting == _chosen[(name, rate)] else cell)
             lines.append(f"- {name}, {_step_label(rate)}: " + ", ".join(cells))
         lines += [
@@ -644,14 +648,6 @@ def _search_lines() -> list[str]:
             "",
         ]
     return lines
-
-
-def _setting_words(name: str, setting: tuple) -> str:
-    engine = PEERS[name][0]
-    substeps, iterations = setting
-    if engine in PER_MILLISECOND:
-        return f"{substeps}/ms"
-    return f"{iterations} it" if substeps == 1 else f"{substeps} x {iterations}"
 
 
 def main() -> int:

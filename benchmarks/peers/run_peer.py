@@ -53,24 +53,19 @@ def mujoco_run(scene, dt, duration, sample):
 
 
 def newton_run(scene, dt, duration, sample, solver_name, substeps, iterations):
-    import warp as wp
-
+    wp = _warp()
     import newton
 
-    wp.config.quiet = True
-    wp.init()
     rest, start = scene["rest"], scene["start"]
     builder = newton.ModelBuilder(gravity=(0.0, 0.0, -float(scene["gravity"])))
     young, thickness = float(scene["young"]), float(scene["thickness"])
     membrane = young * thickness  # E t [N/m], nu = 0: mu = E t / 2, lambda = 0
-    area_density = float(scene["masses"].sum()) / _area(rest, scene["triangles"])
+    area_density = _area_density(scene)
     h = float(
         np.median(
             np.linalg.norm(rest[scene["triangles"][:, 0]] - rest[scene["triangles"][:, 1]], axis=1)
         )
     )
-    if solver_name == "style3d":
-        return style3d_run(scene, dt, duration, sample, substeps, iterations, area_density)
     builder.add_cloth_mesh(
         pos=wp.vec3(0.0, 0.0, 0.0),
         rot=wp.quat_identity(),
@@ -115,7 +110,7 @@ def newton_run(scene, dt, duration, sample, solver_name, substeps, iterations):
     return _newton_loop(model, solver, dt, substeps, duration, sample)
 
 
-def style3d_run(scene, dt, duration, sample, substeps, iterations, area_density):
+def style3d_run(scene, dt, duration, sample, substeps, iterations):
     """Newton's Style3D cloth solver (projective dynamics with PCG) on the scene: Baraff and
     Witkin's stretch energy with weft, warp and shear stiffness A (ku (|Fu| - 1)^2 + kv (|Fv| -
     1)^2 + ks (Fu . Fv)^2) / 2, which for small strains is the linear membrane of E t with
@@ -123,8 +118,7 @@ def style3d_run(scene, dt, duration, sample, substeps, iterations, area_density)
     quadratic bending (k / 2) x^T Q x, Q approximating the squared Laplacian, at k = D. The
     rest shape is the flat sheet (its panel coordinates: rest x, y). `iterations`: its
     non-linear iterations a step (each with its default 10 PCG iterations)."""
-    import warp as wp
-
+    wp = _warp()
     import newton
     from newton.solvers import style3d
 
@@ -141,7 +135,7 @@ def style3d_run(scene, dt, duration, sample, substeps, iterations, area_density)
         vertices=[wp.vec3(*p) for p in start],
         indices=[int(i) for i in scene["triangles"].ravel()],
         panel_verts=[wp.vec2(*p) for p in rest[:, :2]],
-        density=area_density,
+        density=_area_density(scene),
         tri_aniso_ke=wp.vec3(membrane, membrane, membrane / 2.0),
         edge_aniso_ke=wp.vec3(bending, bending, bending),
         tri_ka=0.0,
@@ -175,6 +169,20 @@ def _newton_loop(model, solver, dt, substeps, duration, sample):
             states[0], states[1] = states[1], states[0]
 
     return _loop(step, lambda: states[0].particle_q.numpy().astype(float), dt, duration, sample)
+
+
+def _warp():
+    """Warp, started quietly (its kernels on the CPU)."""
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.init()
+    return wp
+
+
+def _area_density(scene) -> float:
+    """[kg/m^2] the sheet's mass over its rest area."""
+    return float(scene["masses"].sum()) / _area(scene["rest"], scene["triangles"])
 
 
 def _area(x, t):
@@ -219,6 +227,10 @@ def main():
     scene = dict(np.load(args.scene))
     if args.engine == "mujoco":
         samples, wall = mujoco_run(scene, args.dt, args.duration, args.sample)
+    elif args.engine == "style3d":
+        samples, wall = style3d_run(
+            scene, args.dt, args.duration, args.sample, args.substeps, args.iterations
+        )
     else:
         samples, wall = newton_run(
             scene, args.dt, args.duration, args.sample, args.engine, args.substeps, args.iterations
