@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 
+from its_sim_node.physics import Settings
 from its_sim_node.validation import figures as readme
 from its_sim_node.validation import work_precision as wp
 from scenes import PLATE_BENDING, sampled_run, swinging_sheet
@@ -184,6 +185,10 @@ def ours(n: int, *, duration: float, cg_tolerance=None, tilted: bool = False, sa
 
 
 OURS, TIGHT = "ours", "ours, CG 1e-6"
+# our free setting, searched as the peers' ACCURATE ones are: CG's relative tolerance (looser is
+# cheaper: fewer iterations a step); the default first, then the looser ones the accuracy page's
+# CG table measures (its largest move of the trajectory there: 8 % of the step's own error)
+OUR_TOLERANCES = (Settings.cg_tolerance, 0.03, 0.1)
 TIMING_SIZES, EQUAL_ACCURACY_SIZES = (11, 21, 41, 101), (41, 101)  # N
 SIMULATED = 1.0  # [s] per timed run (Newton's solvers: SHORT from 41 x 41 on)
 SHORT = 0.05
@@ -237,12 +242,20 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
                 dt=dt,
             )[0]
 
+        def mine(tolerance, n, dt):
+            return ours(
+                n, duration=early, cg_tolerance=tolerance, tilted=True, sample=interval, dt=dt
+            )[0]
+
         kept = _search(peer, references, progress)
+        kept.update(_search_ours(mine, references, progress))
         for n in (11, 21):
 
             def run(name, rate, finer=1, n=n):
+                if name == OURS and finer == 1:
+                    return kept[(OURS, rate, our_tolerance(1.0 / rate), n)]  # run by the search
                 if name in (OURS, TIGHT):
-                    tolerance = 1e-6 if name == TIGHT else None
+                    tolerance = 1e-6 if name == TIGHT else our_tolerance(1.0 / rate)
                     return ours(
                         n,
                         duration=early,
@@ -310,10 +323,38 @@ def _search(peer, references, progress) -> dict:
 SEARCH_ERRORS: dict = {}  # (peer, rate) -> [(larger error of the two sheets, setting)]
 
 
+def _search_ours(mine, references, progress) -> dict:
+    """Our CG tolerance at each of our steps (_chosen[(OURS, rate)]), as _search finds a peer's
+    setting: every one of OUR_TOLERANCES run on both reference sheets, the loosest whose larger
+    error is within ACCURATE_WITHIN of the least any reached there. mine(tolerance, n, dt) runs
+    one. Returns the runs' samples, {(OURS, rate, tolerance, n): samples}."""
+    kept = {}
+    for rate in STEPS[OURS]:
+        found = []
+        for tolerance in OUR_TOLERANCES:
+            worst = 0.0
+            for n, reference in references.items():
+                progress(f"bench: peers search ours CG {tolerance:g} {n} x {n} {_step_label(rate)}")
+                samples = mine(tolerance, n, 1.0 / rate)
+                kept[(OURS, rate, tolerance, n)] = samples
+                worst = max(worst, _error(samples, reference))
+            found.append((worst, tolerance))
+        least = min(worst for worst, _ in found)
+        good = [tolerance for worst, tolerance in found if worst <= ACCURATE_WITHIN * least]
+        _chosen[(OURS, rate)] = max(good)
+        SEARCH_ERRORS[(OURS, rate)] = found
+    return kept
+
+
+def our_tolerance(dt: float) -> float:
+    """Our CG tolerance at step dt: the one searched at our step nearest dt."""
+    return _chosen[(OURS, _nearest_step(OURS, dt))]
+
+
 def _wall(python, name, n, scene, dt, duration) -> float:
     """Wall time per simulated second of one run (inf if a peer's run went non-finite)."""
     if name == OURS:
-        return ours(n, duration=duration, dt=dt)[1]
+        return ours(n, duration=duration, cg_tolerance=our_tolerance(dt), dt=dt)[1]
     engine, substeps, iterations = settings_of(python, name, n, scene, dt)
     try:
         samples, wall = run_peer(
@@ -352,7 +393,9 @@ def report(progress) -> list[str]:
         "",
         "Same mesh, masses and pins; each engine's own membrane and bending model for "
         "E t = 1e4 N/m and D = 8.3e-4 N m; one core each (`taskset -c 0`). Ours: implicit "
-        "Euler, CG at its default tolerance unless shown. The peers' first step (Warp's "
+        "Euler, its CG tolerance searched at each step as the peers' settings are (of "
+        f"{', '.join(f'{t:g}' for t in OUR_TOLERANCES)}; {Settings.cg_tolerance:g} is its "
+        "default) and shown with each of our rows. The peers' first step (Warp's "
         "kernel compilation) is not timed; every time is the fastest of two alternating "
         "rounds.",
         "",
@@ -383,11 +426,10 @@ def report(progress) -> list[str]:
         "### Wall time per simulated second at dt = 1 ms",
         "",
         f"The benchmark sheet released horizontal, {SIMULATED:g} s simulated (Newton's solvers, "
-        f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on), each peer at the settings "
-        "searched at 1/960 s (the accuracy table). inf: the run went "
-        f"non-finite or was stopped after {RUN_LIMIT:g} s, or one at a smaller sheet did or "
-        f"took over {RUN_BUDGET:g} s (larger "
-        "sheets are then not run).",
+        f"whose cost per step is fixed, {SHORT:g} s from 41 x 41 on), each engine at the "
+        "settings searched at 1/960 s (ours: CG's tolerance; the accuracy table). inf: the "
+        f"run went non-finite or was stopped after {RUN_LIMIT:g} s, or one at a smaller "
+        f"sheet did or took over {RUN_BUDGET:g} s (larger sheets are then not run).",
         "",
         "| N x N | " + " | ".join(names) + " | best peer / ours |",
         "|---|" + "---|" * (len(names) + 1),
@@ -423,7 +465,8 @@ def report(progress) -> list[str]:
                 fastest = min(PEERS, key=lambda name: row[name])
                 readme.headline(
                     "peers",
-                    f"- dt = 1 ms, {n} x {n}: ours {row[OURS]:.3g} s per simulated second, "
+                    f"- dt = 1 ms, {n} x {n}: ours ({_tolerance_words(our_tolerance(1e-3))}) "
+                    f"{row[OURS]:.3g} s per simulated second, "
                     f"the fastest peer ({fastest}) {row[fastest]:.3g} s: "
                     f"**{row[fastest] / row[OURS]:.1f}x**",
                 )
@@ -463,6 +506,7 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
     runs = [(name, n, dt, duration(name)) for n in EQUAL_ACCURACY_SIZES for name in names]
     wall = _fastest(python, progress, runs, scene_of)
     mine = accuracy[(OURS, INTERACTIVE)]
+    mine_cg = our_tolerance(dt)
     as_accurate = [
         name
         for name in PEERS
@@ -506,8 +550,8 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         lines.append(f"| {n} x {n} | {cells} | {ratio} |")
         readme.headline(
             "peers",
-            f"- dt = {_step_label(INTERACTIVE)}, {n} x {n}: ours {row[OURS]:.3g} s per "
-            f"simulated second, {said}",
+            f"- dt = {_step_label(INTERACTIVE)}, {n} x {n}: ours ({_tolerance_words(mine_cg)}) "
+            f"{row[OURS]:.3g} s per simulated second, {said}",
         )
     return lines + [""]
 
@@ -540,8 +584,8 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
         "(accuracy.md, CG's tolerance: a step's own error is nearly the same at 41 x 41 and "
         "101 x 101). A peer whose run went non-finite at a step has no row there.",
         "",
-        "| N x N | peer | peer's dt | peer's error 11 / 21 [mm] | peer [s] | our dt | our error "
-        "11 / 21 [mm] | ours [s] | peer / ours |",
+        "| N x N | peer | peer's dt | peer's error 11 / 21 [mm] | peer [s] | our dt, CG | "
+        "our error 11 / 21 [mm] | ours [s] | peer / ours |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
 
@@ -575,8 +619,10 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
                     continue
                 mine = wall[(OURS, n, 1.0 / ours_rate, SIMULATED)]
                 error = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(OURS, ours_rate)])
+                setting = _tolerance_words(_chosen[(OURS, ours_rate)])
                 lines.append(
-                    f"{head} {_step_label(ours_rate)} | {error} | {mine:.3g} | {peer / mine:.1f} |"
+                    f"{head} {_step_label(ours_rate)}, {setting} | {error} | {mine:.3g} | "
+                    f"{peer / mine:.1f} |"
                 )
                 ratios.append((peer / mine, rate, ours_rate, peer, mine))
             ratio, rate, ours_rate, peer, mine = min(ratios)
@@ -586,7 +632,8 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
             else:
                 error = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(OURS, ours_rate)])
                 said = (
-                    f"{peer:.3g} s, ours at {_step_label(ours_rate)} ({error} mm) {mine:.3g} s: "
+                    f"{peer:.3g} s, ours at {_step_label(ours_rate)} with "
+                    f"{_tolerance_words(_chosen[(OURS, ours_rate)])} ({error} mm) {mine:.3g} s: "
                     f"**{ratio:.1f}x**" + (" (**the peer is ahead**)" if ratio < 1 else "")
                 )
             readme.headline(
@@ -599,10 +646,17 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
 
 def _setting(name: str, rate: int) -> str:
     """The settings a row of the accuracy table ran with, in words."""
-    if name not in PEERS:
-        return "CG 1e-6" if name == TIGHT else "CG at its default"
+    if name == TIGHT:
+        return "CG 1e-6"
+    if name == OURS:
+        return _tolerance_words(_chosen[(OURS, rate)])
     engine, substeps, iterations = PEERS[name]
     return _setting_words(engine, *_chosen.get((name, rate), (substeps, iterations)))
+
+
+def _tolerance_words(tolerance: float) -> str:
+    default = " (its default)" if tolerance == Settings.cg_tolerance else ""
+    return f"CG {tolerance:g}{default}"
 
 
 def _setting_words(engine: str, substeps, iterations) -> str:
@@ -625,16 +679,20 @@ def _search_lines() -> list[str]:
     lines = []
     if SEARCH_ERRORS:
         lines.append(
-            "The iterative solvers' settings, searched at each step on the accuracy sheets: "
-            "every setting's larger error of 11 x 11 and 21 x 21 [mm]; taken (in bold): the "
-            f"cheapest (substeps x iterations) within {ACCURATE_WITHIN:g} times the least "
-            "(inf: non-finite)."
+            "The iterative solvers' settings, ours included (CG's tolerance), searched at each "
+            "step on the accuracy sheets: every setting's larger error of 11 x 11 and 21 x 21 "
+            "[mm]; taken (in bold): the cheapest (substeps x iterations; ours: the loosest "
+            f"tolerance) within {ACCURATE_WITHIN:g} times the least (inf: non-finite)."
         )
         lines.append("")
         for (name, rate), found in SEARCH_ERRORS.items():
             cells = []
             for worst, setting in found:
-                cell = f"{_setting_words(PEERS[name][0], *setting)}: {1e3 * worst:.3g}"
+                if name == OURS:
+                    words = _tolerance_words(setting)
+                else:
+                    words = _setting_words(PEERS[name][0], *setting)
+                cell = f"{words}: {1e3 * worst:.3g}"
                 cells.append(f"**{cell}**" if setting == _chosen[(name, rate)] else cell)
             lines.append(f"- {name}, {_step_label(rate)}: " + ", ".join(cells))
         lines += [
