@@ -2,7 +2,8 @@
 integrator) and Newton 1.8 (Warp on the CPU: VBD, XPBD and semi-implicit, each with the cloth
 mesh's triangle membrane and bending, `add_cloth_mesh` with `tri_ke` / `edge_ke`; Style3D with
 its own stretch and quadratic bending, `style3d.add_cloth_mesh`), on the same sheet and machine,
-every run pinned to one core, each engine's free settings searched (PEERS).
+every run pinned to one core, each engine's free settings searched (PEERS; ours, CG's tolerance:
+OUR_TOLERANCES).
 
 The peers live in their own environment, build/peers-venv, which this script creates from
 peers/requirements.txt on first use; `make test` never needs them. Each peer run is a
