@@ -243,13 +243,14 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
                 dt=dt,
             )[0]
 
-        def mine(tolerance, n, dt):
-            return ours(
-                n, duration=early, cg_tolerance=tolerance, tilted=True, sample=interval, dt=dt
-            )[0]
+        def searched(name, setting, n, dt):
+            if name == OURS:
+                return ours(
+                    n, duration=early, cg_tolerance=setting, tilted=True, sample=interval, dt=dt
+                )[0]
+            return peer(PEERS[name][0], *setting, n, dt)
 
-        kept = _search(peer, references, progress)
-        kept.update(_search_ours(mine, references, progress))
+        kept = _search(searched, references, progress)
         for n in (11, 21):
 
             def run(name, rate, finer=1, n=n):
@@ -269,8 +270,8 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
                 engine, substeps, iterations = settings_of(
                     python, name, n, scenes[n], 1.0 / rate, tilted=True
                 )
-                if finer == 1 and (name, rate, substeps, iterations, n) in kept:
-                    return kept[(name, rate, substeps, iterations, n)]  # run by the search
+                if finer == 1 and (name, rate, (substeps, iterations), n) in kept:
+                    return kept[(name, rate, (substeps, iterations), n)]  # run by the search
                 if engine in PER_MILLISECOND:  # its step is its substeps': finer by more of them
                     substeps, dt = substeps * finer, 1.0 / rate
                 return peer(engine, substeps, iterations, n, dt)
@@ -295,56 +296,47 @@ def _error(samples, reference) -> float:
     return error if np.isfinite(error) else float("inf")
 
 
-def _search(peer, references, progress) -> dict:
-    """The ACCURATE engines' settings (_chosen): at each of its steps, every setting of the
-    engine's ladder run on both reference sheets; the cheapest (substeps x iterations) whose
-    larger error of the two is within ACCURATE_WITHIN of the least any setting reached there.
-    Returns the runs' samples, {(peer, rate, substeps, iterations, n): samples}."""
+def _search(run, references, progress) -> dict:
+    """The searched settings (_chosen) at each step: the ACCURATE engines' ladders and our
+    OUR_TOLERANCES (_ladder), run(name, setting, n, dt) running one. Returns the runs' samples,
+    {(name, rate, setting, n): samples}."""
     kept = {}
     for name, (engine, substeps, iterations) in PEERS.items():
-        if ACCURATE not in (substeps, iterations):
-            continue
-        for rate in STEPS[name]:
-            found = []
-            for setting in LADDERS[engine]:
-                worst = 0.0
-                for n, reference in references.items():
-                    progress(f"bench: peers search {name} {setting} {n} x {n} {_step_label(rate)}")
-                    samples = peer(engine, *setting, n, 1.0 / rate)
-                    kept[(name, rate, *setting, n)] = samples
-                    worst = max(worst, _error(samples, reference))
-                found.append((worst, setting))
-            least = min(worst for worst, _ in found)
-            good = [setting for worst, setting in found if worst <= ACCURATE_WITHIN * least]
-            _chosen[(name, rate)] = min(good, key=lambda setting: setting[0] * setting[1])
-            SEARCH_ERRORS[(name, rate)] = found
+        if ACCURATE in (substeps, iterations):
+            _ladder(name, LADDERS[engine], run, references, progress, kept)
+    _ladder(OURS, OUR_TOLERANCES, run, references, progress, kept)
     return kept
 
 
-SEARCH_ERRORS: dict = {}  # (peer, rate) -> [(larger error of the two sheets, setting)]
+def _cost(name: str, setting) -> float:
+    """How much a setting costs against the others of its ladder: a peer's substeps x
+    iterations; our CG's inverse tolerance (looser takes fewer iterations)."""
+    return 1.0 / setting if name == OURS else setting[0] * setting[1]
 
 
-def _search_ours(mine, references, progress) -> dict:
-    """Our CG tolerance at each of our steps (_chosen[(OURS, rate)]), as _search finds a peer's
-    setting: every one of OUR_TOLERANCES run on both reference sheets, the loosest whose larger
-    error is within ACCURATE_WITHIN of the least any reached there. mine(tolerance, n, dt) runs
-    one. Returns the runs' samples, {(OURS, rate, tolerance, n): samples}."""
-    kept = {}
-    for rate in STEPS[OURS]:
+def _ladder(name, settings, run, references, progress, kept) -> None:
+    """At each of name's steps, every setting run on both reference sheets (their samples into
+    kept); the cheapest (_cost) whose larger error of the two is within ACCURATE_WITHIN of the
+    least any setting reached there goes into _chosen, every setting's error into
+    SEARCH_ERRORS."""
+    for rate in STEPS[name]:
         found = []
-        for tolerance in OUR_TOLERANCES:
+        for setting in settings:
             worst = 0.0
             for n, reference in references.items():
-                progress(f"bench: peers search ours CG {tolerance:g} {n} x {n} {_step_label(rate)}")
-                samples = mine(tolerance, n, 1.0 / rate)
-                kept[(OURS, rate, tolerance, n)] = samples
+                words = _words(name, setting)
+                progress(f"bench: peers search {name} {words} {n} x {n} {_step_label(rate)}")
+                samples = run(name, setting, n, 1.0 / rate)
+                kept[(name, rate, setting, n)] = samples
                 worst = max(worst, _error(samples, reference))
-            found.append((worst, tolerance))
+            found.append((worst, setting))
         least = min(worst for worst, _ in found)
-        good = [tolerance for worst, tolerance in found if worst <= ACCURATE_WITHIN * least]
-        _chosen[(OURS, rate)] = max(good)
-        SEARCH_ERRORS[(OURS, rate)] = found
-    return kept
+        good = [setting for worst, setting in found if worst <= ACCURATE_WITHIN * least]
+        _chosen[(name, rate)] = min(good, key=lambda setting: _cost(name, setting))
+        SEARCH_ERRORS[(name, rate)] = found
+
+
+SEARCH_ERRORS: dict = {}  # (name, rate) -> [(larger error of the two sheets, setting)]
 
 
 def our_tolerance(dt: float) -> float:
@@ -466,7 +458,7 @@ def report(progress) -> list[str]:
                 fastest = min(PEERS, key=lambda name: row[name])
                 readme.headline(
                     "peers",
-                    f"- dt = 1 ms, {n} x {n}: ours ({_tolerance_words(our_tolerance(1e-3))}) "
+                    f"- dt = 1 ms, {n} x {n}: ours ({_setting(OURS, _nearest_step(OURS, 1e-3))}) "
                     f"{row[OURS]:.3g} s per simulated second, "
                     f"the fastest peer ({fastest}) {row[fastest]:.3g} s: "
                     f"**{row[fastest] / row[OURS]:.1f}x**",
@@ -507,7 +499,6 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
     runs = [(name, n, dt, duration(name)) for n in EQUAL_ACCURACY_SIZES for name in names]
     wall = _fastest(python, progress, runs, scene_of)
     mine = accuracy[(OURS, INTERACTIVE)]
-    mine_cg = our_tolerance(dt)
     as_accurate = [
         name
         for name in PEERS
@@ -551,7 +542,7 @@ def _interactive(python, progress, accuracy, scene_of) -> list[str]:
         lines.append(f"| {n} x {n} | {cells} | {ratio} |")
         readme.headline(
             "peers",
-            f"- dt = {_step_label(INTERACTIVE)}, {n} x {n}: ours ({_tolerance_words(mine_cg)}) "
+            f"- dt = {_step_label(INTERACTIVE)}, {n} x {n}: ours ({_setting(OURS, INTERACTIVE)}) "
             f"{row[OURS]:.3g} s per simulated second, {said}",
         )
     return lines + [""]
@@ -620,7 +611,7 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
                     continue
                 mine = wall[(OURS, n, 1.0 / ours_rate, SIMULATED)]
                 error = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(OURS, ours_rate)])
-                setting = _tolerance_words(_chosen[(OURS, ours_rate)])
+                setting = _setting(OURS, ours_rate)
                 lines.append(
                     f"{head} {_step_label(ours_rate)}, {setting} | {error} | {mine:.3g} | "
                     f"{peer / mine:.1f} |"
@@ -634,7 +625,7 @@ def _equal_accuracy(python, progress, accuracy, scene_of) -> list[str]:
                 error = "/".join(f"{1e3 * e:.3g}" for e in accuracy[(OURS, ours_rate)])
                 said = (
                     f"{peer:.3g} s, ours at {_step_label(ours_rate)} with "
-                    f"{_tolerance_words(_chosen[(OURS, ours_rate)])} ({error} mm) {mine:.3g} s: "
+                    f"{_setting(OURS, ours_rate)} ({error} mm) {mine:.3g} s: "
                     f"**{ratio:.1f}x**" + (" (**the peer is ahead**)" if ratio < 1 else "")
                 )
             readme.headline(
@@ -650,14 +641,17 @@ def _setting(name: str, rate: int) -> str:
     if name == TIGHT:
         return "CG 1e-6"
     if name == OURS:
-        return _tolerance_words(_chosen[(OURS, rate)])
+        return _words(OURS, _chosen[(OURS, rate)])
     engine, substeps, iterations = PEERS[name]
-    return _setting_words(engine, *_chosen.get((name, rate), (substeps, iterations)))
+    return _words(name, _chosen.get((name, rate), (substeps, iterations)))
 
 
-def _tolerance_words(tolerance: float) -> str:
-    default = " (its default)" if tolerance == Settings.cg_tolerance else ""
-    return f"CG {tolerance:g}{default}"
+def _words(name: str, setting) -> str:
+    """A setting of ours (CG's tolerance) or of a peer ((substeps, iterations)), in words."""
+    if name == OURS:
+        default = " (its default)" if setting == Settings.cg_tolerance else ""
+        return f"CG {setting:g}{default}"
+    return _setting_words(PEERS[name][0], *setting)
 
 
 def _setting_words(engine: str, substeps, iterations) -> str:
@@ -689,11 +683,7 @@ def _search_lines() -> list[str]:
         for (name, rate), found in SEARCH_ERRORS.items():
             cells = []
             for worst, setting in found:
-                if name == OURS:
-                    words = _tolerance_words(setting)
-                else:
-                    words = _setting_words(PEERS[name][0], *setting)
-                cell = f"{words}: {1e3 * worst:.3g}"
+                cell = f"{_words(name, setting)}: {1e3 * worst:.3g}"
                 cells.append(f"**{cell}**" if setting == _chosen[(name, rate)] else cell)
             lines.append(f"- {name}, {_step_label(rate)}: " + ", ".join(cells))
         lines += [
