@@ -34,12 +34,10 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_srvs.srv import Trigger
 
-from its_msgs.srv import Drag, LoadScene, NavigateCache, PinVertex, RestoreFrame, SetHistogram
 from its_sim_node.errors import ControlError, ITSError, UsageError
 from its_sim_node.ros import runner, topics
-from its_sim_node.ros.client import from_parameter_value, to_parameter_value
+from its_sim_node.ros.client import SERVICES, from_parameter_value, to_parameter_value
 from its_sim_node.ros.definitions import message_class, message_definition
 from its_sim_node.ros.qos import QUIET_SUBSCRIPTION
 from its_sim_node.scene.spec import SCENES_DIR
@@ -62,15 +60,6 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-SERVICES = {  # name: type; the simulation's and the analysis node's
-    **{topics.trigger(name): Trigger for name in topics.TRIGGERS},
-    topics.PIN: PinVertex,
-    topics.DRAG: Drag,
-    topics.LOAD_SCENE: LoadScene,
-    topics.RESTORE_FRAME: RestoreFrame,
-    topics.HISTOGRAM_SET: SetHistogram,
-    topics.CACHE_NAVIGATE: NavigateCache,
-}
 SIM = "/its_sim"
 _KINDS = {
     ParameterType.PARAMETER_BOOL: "bool",

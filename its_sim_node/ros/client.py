@@ -12,6 +12,9 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from its_msgs.srv import Drag, LoadScene, NavigateCache, PinVertex, RestoreFrame, SetHistogram
 
 from ..errors import ITSError
 from ..scene.text import yaml_problem
@@ -33,12 +36,24 @@ QUIET = 0.25
 AGREE = 0.5  # [s] for the experiments' newest frames to be one frame
 
 
-PARAMETER_SERVICES = (  # `its set` calls all four: made together, they settle together
-    (DescribeParameters, "describe_parameters"),
-    (ListParameters, "list_parameters"),
-    (SetParameters, "set_parameters"),
-    (GetParameters, "get_parameters"),
-)
+SERVICES = {  # name: type; the simulation's and the analysis node's
+    **{topics.trigger(name): Trigger for name in topics.TRIGGERS},
+    topics.PIN: PinVertex,
+    topics.DRAG: Drag,
+    topics.LOAD_SCENE: LoadScene,
+    topics.RESTORE_FRAME: RestoreFrame,
+    topics.HISTOGRAM_SET: SetHistogram,
+    topics.CACHE_NAVIGATE: NavigateCache,
+}
+PARAMETER_SERVICES = {  # the simulation's rclpy parameter services
+    f"/{NODE}/{name}": kind
+    for kind, name in (
+        (DescribeParameters, "describe_parameters"),
+        (ListParameters, "list_parameters"),
+        (SetParameters, "set_parameters"),
+        (GetParameters, "get_parameters"),
+    )
+}
 
 
 class ClientError(ITSError):
@@ -81,6 +96,13 @@ class Client:
         return True
 
     def _service_client(self, service_type, name: str):
+        """The client of `name`. The first one made also makes those of every other service
+        of the system's nodes (a few milliseconds): they settle together, so a session of calls
+        to several services waits SETTLE once, not once for each."""
+        if not self._service_clients:
+            made = time.monotonic()
+            for other, kind in {**SERVICES, **PARAMETER_SERVICES}.items():
+                self._service_clients[other] = (self.node.create_client(kind, other), made)
         if name not in self._service_clients:
             self._service_clients[name] = (
                 self.node.create_client(service_type, name),
@@ -129,8 +151,6 @@ class Client:
 
     def set_parameter(self, name: str, text_or_value) -> None:
         """Set one parameter; a string is read as YAML and coerced to the declared type."""
-        for kind, service in PARAMETER_SERVICES:  # made together, they settle together
-            self._service_client(kind, f"/{NODE}/{service}")
         descriptors = self.describe([name])
         known = self.list_parameters()
         if name not in known:
