@@ -29,15 +29,19 @@ PY_SOURCES := its_sim_node its_analysis_node tests benchmarks
 $(DEPS_LIST): FORCE
 	@$(PYTHON) tools/deps-fingerprint $@
 
-# uv installs the pinned set (constraints.txt pins uv too) in a sixth of pip's time, and compiles
-# the bytecode as pip does: without it, where PYTHONDONTWRITEBYTECODE is set, every process
-# compiled every module it imports (a simulation node took 3.4 s to import instead of 1.2).
+# Bytecode is written by the first process that imports a module, for every recipe here: where
+# PYTHONDONTWRITEBYTECODE is set (as in CI), every process would compile every module it imports
+# (a simulation node took 3.4 s to import instead of 1.2). Compiling only what is imported, once,
+# instead of the whole environment at install (uv's --compile-bytecode: 20 s of the 24 s install,
+# most of it for modules nothing here imports).
+unexport PYTHONDONTWRITEBYTECODE
+
+# uv installs the pinned set (constraints.txt pins uv too) in a sixth of pip's time.
 $(DEPS_STAMP): $(DEPS_LIST)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@echo "setup: installing Python and ROS 2 Jazzy dependencies into $(VENV)"
 	@$(PY) -m pip install -q -c constraints.txt uv
-	@$(VENV)/bin/uv pip install -q --compile-bytecode --python $(PY) -c constraints.txt \
-		-e '.[dev,msgs]'
+	@$(VENV)/bin/uv pip install -q --python $(PY) -c constraints.txt -e '.[dev,msgs]'
 	@touch $@
 
 $(MSGS_STAMP): $(DEPS_STAMP) $(MSGS_SOURCES)
@@ -63,9 +67,7 @@ $(UI_BUNDLE): $(UI_SOURCES)
 	@cd $(WEB) && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build
 	@touch $@
 
-# ...and our own modules' bytecode, for the same reason (compileall skips those up to date)
 setup: $(MSGS_STAMP) $(UI_BUNDLE) $(KERNELS_STAMP)
-	@$(PY) -m compileall -q its_sim_node its_analysis_node >/dev/null
 
 # The browser the page's tests drive (Debian's chromium; Playwright's own download is not
 # reachable here).
