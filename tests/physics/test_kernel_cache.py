@@ -3,6 +3,7 @@ same commit in another folder loads them, a change compiles them again."""
 
 import importlib.util
 import itertools
+import shutil
 
 from its_sim_node.physics import kernel_cache
 
@@ -27,6 +28,9 @@ def _checkout(folder, factor=2.0):
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "probe_kernels.py"
     path.write_text(KERNELS.format(factor=factor))
+    # Python's own bytecode of the module is stamped with its source's mtime (in seconds) and
+    # size, which a rewrite with another factor within the second keeps: read the source anew
+    shutil.rmtree(folder / "__pycache__", ignore_errors=True)
     spec = importlib.util.spec_from_file_location(f"probe_kernels_{next(_names)}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
