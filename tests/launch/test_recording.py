@@ -130,7 +130,9 @@ def test_recorded_session_resimulates_bit_for_bit(scene_file, tmp_path):
             frames, recorded = full.forces(experiment, kind)
             published = ~np.isnan(recorded).any(axis=(1, 2))  # once a reader asked for them
             frames_again, recomputed = restored.forces(experiment, kind, frames=frames)
-            assert published.sum() > 60 and list(frames_again) == list(frames)
+            # at least the frame numbers driven above (20 and 3 steps, 10 beyond them after the
+            # restore; the reset's repeat the first), the analysis node reading from frame 0
+            assert published.sum() >= 33 and list(frames_again) == list(frames)
             assert np.array_equal(recomputed[published], recorded[published]), (experiment, kind)
 
 
