@@ -1,5 +1,6 @@
 """CG's tolerance at the performance benchmark's sizes: how far a loose tolerance moves the
-trajectory, against how far the time step itself is from converged.
+trajectory, against how far the time step itself is from converged; and at the interactive
+step, each integrator's error against the Radau reference with each tolerance.
 
 The benchmark sheet (scenes.swinging_sheet) released horizontal, 0.6 s sampled every 0.05 s at
 41 x 41 and 101 x 101. Per tolerance: the RMS vertex distance from the same step solved to
@@ -12,6 +13,7 @@ what the table shows. The sheet's behaviour hardly depends on its resolution (th
 from __future__ import annotations
 
 from its_sim_node.validation import figures as readme
+from its_sim_node.validation import work_precision as wp
 from common import progress
 from its_sim_node.physics import Settings
 from scenes import sampled_run, swinging_sheet
@@ -65,5 +67,49 @@ def section() -> list[str]:
                     f"at most {100 * (moved / own).max():.1f} % of the time step's own error, "
                     f"{iterations:.1f} CG iterations a step",
                 )
+    lines += [""]
+    return lines + _interactive()
+
+
+INTERACTIVE = 1.0 / 60.0  # [s] the step of an interactive session
+INTERACTIVE_TOLERANCES = (1e-6, Settings.cg_tolerance, 0.03, 0.1)
+INTEGRATORS = {"implicit": "implicit Euler", "bdf2": "BDF2"}
+
+
+def _interactive() -> list[str]:
+    """Each integrator at the interactive step with each tolerance, on the reference sheets of
+    the run time against error section: the error over its first 0.4 s and over all 60 frames."""
+    interval = wp.DURATION / wp.FRAMES
+    references = {n: wp.reference(n) for n in (11, 21)}
+    early = wp.EARLY_FRAMES + 1
+    lines = [
+        f"At the interactive step, dt = 1/{round(1 / INTERACTIVE)} s: the sheets of the run time "
+        f"against error section (tilted, {wp.DURATION:g} s undamped) against their Radau "
+        f"reference, RMS vertex distance over the first {wp.EARLY_FRAMES * interval:g} s and over "
+        f"all {wp.FRAMES} frames, 11 x 11 / 21 x 21 [mm].",
+        "",
+        "| integrator | tolerance | CG iterations a step | first "
+        f"{wp.EARLY_FRAMES * interval:g} s [mm] | {wp.FRAMES} frames [mm] |",
+        "|---|---|---|---|---|",
+    ]
+    for method, name in INTEGRATORS.items():
+        for tolerance in INTERACTIVE_TOLERANCES:
+            progress(f"bench: CG tolerance at 1/60 s, {name}, {tolerance:g}")
+            first, whole, iterations = [], [], []
+            for n, reference in references.items():
+                sim = wp.tilted_sheet(
+                    n, time_step=INTERACTIVE, integrator=method, cg_tolerance=tolerance
+                )
+                samples, _, mean = sampled_run(sim, wp.DURATION, interval)
+                first.append(wp.errors(samples[:early], reference[:early])[1])
+                whole.append(wp.errors(samples, reference)[1])
+                iterations.append(mean)
+            lines.append(
+                f"| {name} | {tolerance:g} | {'/'.join(f'{i:.1f}' for i in iterations)} | "
+                + " | ".join(
+                    "/".join(f"{1e3 * e:.3g}" for e in errors) for errors in (first, whole)
+                )
+                + " |"
+            )
     lines += [""]
     return lines
