@@ -554,11 +554,15 @@ def main(argv) -> int:
         f"Machine: {machine()}; one core (`taskset -c 0`).",
         "",
     ]
+    partial = set(sections) != set(SECTIONS)
     for section in sections:
-        lines += SECTIONS[section][1]()
+        measured = SECTIONS[section][1]()
+        if partial:  # the page's first line keeps the date of the sections not measured now
+            measured[1:1] = ["", f"Measured alone: {machine()}."]
+        lines += measured
     page = OUT / "accuracy.md"
     text = "\n".join(lines)
-    if set(sections) != set(SECTIONS) and page.exists():
+    if partial and page.exists():
         text = _merged(page.read_text(), text)
     page.write_text(text)
     readme.publish("accuracy", list(SECTIONS))
