@@ -172,7 +172,11 @@ class Settings:
         maximum=10.0,
     )
     cg_tolerance: float = parameter(
-        1.0e-2, "relative residual at which CG stops", unit="1", above=0.0, maximum=1.0
+        1.0e-2,
+        "relative residual at which CG stops (bdf2: at most 0.03, a looser one feeds it energy)",
+        unit="1",
+        above=0.0,
+        maximum=1.0,
     )
     cg_max_iterations: int = parameter(
         500, "CG iteration limit per solve", minimum=1, maximum=100_000
