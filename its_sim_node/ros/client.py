@@ -29,7 +29,8 @@ NODE = "its_sim"
 # A service server answers a new client only once it has discovered the client's reply reader;
 # Fast DDS waits 100 ms for that (ros2/rmw_fastrtps#842) and our servers then send the reply
 # again (ros/services.py). So that they rarely need to, a client's first request waits until
-# its endpoints are this old [s]; later requests on the same client go at once.
+# its endpoints are this old [s]; later requests go at once (Client makes the clients of every
+# service together, so its first request to another service does not wait again).
 SETTLE = 0.3
 # [s] while paused, no frame follows the latched ones: they are the newest after this quiet
 QUIET = 0.25

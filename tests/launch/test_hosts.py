@@ -542,7 +542,7 @@ def test_a_vanished_part_holds_the_session_until_it_is_started_again(hosts, tmp_
         measured["held at"] = int(held.group(1))
         for host in ("sim1", "analysis"):
             nodes.pop(host).process.wait(timeout=10)
-            _ip("link", "set", hosts.veths[HOSTS.index(host)], "up")  # sim1 comes back, empty
+            _ip("link", "set", hosts.veths[HOSTS.index(host)], "up")  # back, empty
         nodes["sim1"] = NodeProcess(
             hosts.command("sim1", [*command, "--only", "sim1"]), tmp_path / "sim1-again.log"
         )
