@@ -12,6 +12,8 @@ what the table shows. The sheet's behaviour hardly depends on its resolution (th
 
 from __future__ import annotations
 
+import numpy as np
+
 from its_sim_node.validation import figures as readme
 from its_sim_node.validation import work_precision as wp
 from common import progress
@@ -81,7 +83,6 @@ def _interactive() -> list[str]:
     the run time against error section: the error over its first 0.4 s and over all 60 frames."""
     interval = wp.DURATION / wp.FRAMES
     references = {n: wp.reference(n) for n in (11, 21)}
-    early = wp.EARLY_FRAMES + 1
     lines = [
         f"At the interactive step, dt = 1/{round(1 / INTERACTIVE)} s: the sheets of the run time "
         f"against error section (tilted, {wp.DURATION:g} s undamped) against their Radau "
@@ -100,9 +101,10 @@ def _interactive() -> list[str]:
                 sim = wp.tilted_sheet(
                     n, time_step=INTERACTIVE, integrator=method, cg_tolerance=tolerance
                 )
-                samples, _, mean = sampled_run(sim, wp.DURATION, interval)
-                first.append(wp.errors(samples[:early], reference[:early])[1])
-                whole.append(wp.errors(samples, reference)[1])
+                samples, wall, mean = sampled_run(sim, wp.DURATION, interval)
+                run = wp.assess(method, tolerance, np.stack(samples), wall, False, reference)
+                first.append(run.early_error)
+                whole.append(run.frame_error)
                 iterations.append(mean)
             lines.append(
                 f"| {name} | {tolerance:g} | {'/'.join(f'{i:.1f}' for i in iterations)} | "

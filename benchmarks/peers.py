@@ -243,11 +243,14 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
                 dt=dt,
             )[0]
 
+        def mine(tolerance, n, dt):
+            return ours(
+                n, duration=early, cg_tolerance=tolerance, tilted=True, sample=interval, dt=dt
+            )[0]
+
         def searched(name, setting, n, dt):
             if name == OURS:
-                return ours(
-                    n, duration=early, cg_tolerance=setting, tilted=True, sample=interval, dt=dt
-                )[0]
+                return mine(setting, n, dt)
             return peer(PEERS[name][0], *setting, n, dt)
 
         kept = _search(searched, references, progress)
@@ -258,14 +261,7 @@ def _accuracy(python, progress) -> tuple[dict, dict]:
                     return kept[(OURS, rate, our_tolerance(1.0 / rate), n)]  # run by the search
                 if name in (OURS, TIGHT):
                     tolerance = 1e-6 if name == TIGHT else our_tolerance(1.0 / rate)
-                    return ours(
-                        n,
-                        duration=early,
-                        cg_tolerance=tolerance,
-                        tilted=True,
-                        sample=interval,
-                        dt=1.0 / (rate * finer),
-                    )[0]
+                    return mine(tolerance, n, 1.0 / (rate * finer))
                 dt = 1.0 / (rate * finer)
                 engine, substeps, iterations = settings_of(
                     python, name, n, scenes[n], 1.0 / rate, tilted=True
